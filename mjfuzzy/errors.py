@@ -1,0 +1,93 @@
+"""Every error mjfuzzy raises, in one place.
+
+Each class subclasses a builtin so callers can catch what they already know
+(``ValueError``, ``LookupError``, ``OSError``), and every message says what was
+expected, what came, and how to fix it, in one line.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "MjfuzzyError",
+    "ConfigError",
+    "ShapeError",
+    "PoleError",
+    "UnknownNameError",
+    "PlacementError",
+    "ModelError",
+    "check_array",
+]
+
+
+class MjfuzzyError(Exception):
+    """Base class of every mjfuzzy error."""
+
+
+class ConfigError(MjfuzzyError, ValueError):
+    """A parameter, schedule or option has an invalid value."""
+
+
+class ShapeError(ConfigError):
+    """An array has the wrong shape."""
+
+
+class PoleError(ConfigError):
+    """Requested closed-loop poles cannot be placed (outside the unit circle, not
+    closed under conjugation, or of too high a multiplicity)."""
+
+
+class PlacementError(MjfuzzyError, ArithmeticError):
+    """A pole placement failed: the pair (A, B) is uncontrollable or too ill-conditioned."""
+
+
+class UnknownNameError(MjfuzzyError, LookupError):
+    """A scenario, plant, rule layout, joint or actuator name is not known."""
+
+    def __str__(self) -> str:  # LookupError would repr() the message
+        return str(self.args[0]) if self.args else ""
+
+
+class ModelError(MjfuzzyError, OSError):
+    """A model file is missing or cannot be compiled."""
+
+
+def check_array(name: str, value, trailing: tuple[int, ...], *, dtype=float) -> np.ndarray:
+    """Convert ``value`` to an array whose last dimensions are ``trailing``.
+
+    Leading (batch) dimensions are allowed and kept.
+
+    Parameters
+    ----------
+    name : str
+        Name used in the error message.
+    value : array_like
+        The input.
+    trailing : tuple of int
+        Required trailing shape; ``-1`` accepts any length in that position.
+    dtype : numpy dtype
+        Target dtype.
+
+    Returns
+    -------
+    numpy.ndarray
+
+    Raises
+    ------
+    ShapeError
+        If the trailing shape does not match or the values are not numeric.
+    """
+    try:
+        arr = np.asarray(value, dtype=dtype)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"{name} must be numeric with shape (..., "
+                         f"{', '.join(map(str, trailing))}); got {value!r} ({exc})") from None
+    nd = len(trailing)
+    ok = arr.ndim >= nd and all(
+        t == -1 or s == t for s, t in zip(arr.shape[arr.ndim - nd:], trailing, strict=True)
+    )
+    if not ok:
+        want = ", ".join("n" if t == -1 else str(t) for t in trailing)
+        raise ShapeError(f"{name} must have shape (..., {want}); got shape {arr.shape}")
+    return arr

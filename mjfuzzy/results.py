@@ -1,0 +1,166 @@
+"""Closed-loop results: the :class:`Trajectory` object and its files.
+
+A trajectory saves as ``trajectory.npz`` (every array) and ``summary.json`` (the full
+configuration, package versions, status and headline metrics), so a run can be
+reloaded, re-plotted or compared without re-simulating.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ConfigError
+
+__all__ = ["Trajectory", "settle_step", "package_versions"]
+
+ARRAYS = ("t", "x", "y", "x_hat", "e", "u", "alpha", "A_hat", "B_hat", "K", "eps", "delta",
+          "placed", "excited", "lam_rho", "lam_norm", "sum_rho", "sum_norm", "V1", "V2", "V3",
+          "V", "A_true", "B_true")
+
+
+def package_versions() -> dict:
+    """Versions of mjfuzzy and the libraries that shape its numbers."""
+    out = {"python": platform.python_version()}
+    for pkg in ("mjfuzzy", "numpy", "scipy", "mujoco", "dm-control", "control", "matplotlib"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def settle_step(x, tol) -> int | None:
+    """First step after which ``max_i |x_i| <= tol`` for the rest of the run, or None."""
+    inside = np.max(np.abs(x), axis=-1) <= tol
+    if not inside[-1]:
+        return None
+    outside = np.nonzero(~inside)[0]
+    return 0 if outside.size == 0 else int(outside[-1] + 1)
+
+
+@dataclass
+class Trajectory:
+    """One closed-loop run.
+
+    Arrays over the N steps taken (k = 0..N-1) or the N+1 time points (k = 0..N):
+
+    ========  ===============  ====================================================
+    name      shape            meaning
+    ========  ===============  ====================================================
+    t         (N+1,)           time k Te (s)
+    x         (N+1, n)         true plant state
+    y         (N+1, n)         measured state (x plus noise) seen by the controller
+    x_hat     (N+1, n)         prediction of x(k) made at k-1 (eq. 12); NaN at k=0
+    e         (N, n)           prediction error e(k) = x_hat(k+1) - y(k+1) (eq. 12)
+    u         (N, m)           applied input (eq. 8, after saturation)
+    alpha     (N, r)           normalized rule weights (eq. 5)
+    A_hat     (N+1, r, n, n)   estimates (eq. 13); A_hat[k] is used at step k
+    B_hat     (N+1, r, n, m)   estimates (eq. 14)
+    K         (N, r, m, n)     gains used at step k (placed from A_hat[k], B_hat[k])
+    eps       (N,)             normalized step (eq. 15), 0 without excitation
+    delta     (N,)             adaptation gain delta(k)
+    placed    (N, r)           True where K was placed at k (False: previous gain kept)
+    excited   (N,)             False where x'x + u'u = 0 (no update)
+    lam_rho   (N, r)           max_j spectral radius of G_ij (eqs. 10, 22)
+    lam_norm  (N, r)           max_j 2-norm of G_ij (the proof's bound)
+    sum_rho   (N,)             sum_i alpha_i lam_rho_i (eq. 22: < 1)
+    sum_norm  (N,)             sum_i alpha_i lam_norm_i
+    V1,V2,V3  (N+1,)           Lyapunov terms (eqs. 19-21), V = V1 + V2 + V3 (eq. 18)
+    A_true    (N+1, r, n, n)   the plant's own local models the estimates are measured
+    B_true    (N+1, r, n, m)   against (current parameters)
+    ========  ===============  ====================================================
+    """
+
+    arrays: dict
+    config: dict
+    status: str = "ok"
+    diverged_step: int | None = None
+    events: list = field(default_factory=list)
+
+    def __getattr__(self, name):
+        arrays = self.__dict__.get("arrays", {})
+        if name in arrays:
+            return arrays[name]
+        raise AttributeError(name)
+
+    @property
+    def n_steps(self) -> int:
+        """Number of steps taken."""
+        return int(self.arrays["u"].shape[0])
+
+    def metrics(self) -> dict:
+        """Headline numbers of the run."""
+        x, u = self.arrays["x"], self.arrays["u"]
+        x0 = np.max(np.abs(x[0])) if x.size else 0.0
+        tol = 0.02 * x0 if x0 > 0 else 1e-3
+        finite = np.all(np.isfinite(x), axis=-1)
+        last = x[finite][-1] if np.any(finite) else np.full(x.shape[-1], np.nan)
+        sum_rho = self.arrays["sum_rho"]
+        V = self.arrays["V"]
+        V23 = self.arrays["V2"] + self.arrays["V3"]
+        dv = np.diff(V23)
+        kinds = {}
+        for ev in self.events:
+            kinds[ev["kind"]] = kinds.get(ev["kind"], 0) + 1
+        return {
+            "status": self.status,
+            "diverged_step": self.diverged_step,
+            "steps": self.n_steps,
+            "final_norm_x": float(np.linalg.norm(last)),
+            "final_x": [float(v) for v in last],
+            "settle_tolerance": float(tol),
+            "settle_step": settle_step(x[finite], tol) if np.any(finite) else None,
+            "max_abs_u": float(np.max(np.abs(u))) if u.size else 0.0,
+            "rms_e": float(np.sqrt(np.mean(self.arrays["e"] ** 2))) if u.size else 0.0,
+            "cond22_rho_fraction": float(np.mean(sum_rho < 1.0)) if u.size else None,
+            "cond22_norm_fraction": (float(np.mean(self.arrays["sum_norm"] < 1.0))
+                                     if u.size else None),
+            "max_sum_rho": float(np.nanmax(sum_rho)) if u.size else None,
+            "max_sum_norm": float(np.nanmax(self.arrays["sum_norm"])) if u.size else None,
+            "V_first": float(V[0]) if V.size else None,
+            "V_last": float(V[-1]) if V.size else None,
+            "V23_increase_steps": int(np.sum(dv > 1e-12 * (1 + np.abs(V23[:-1])))),
+            "event_counts": kinds,
+        }
+
+    def save(self, out_dir) -> Path:
+        """Write ``trajectory.npz`` and ``summary.json`` into ``out_dir``."""
+        out = Path(out_dir)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"cannot create output directory {out}: {exc.strerror}") from None
+        np.savez_compressed(out / "trajectory.npz", **self.arrays)
+        summary = {"config": self.config, "metrics": self.metrics(), "events": self.events,
+                   "versions": package_versions()}
+        (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json))
+        return out
+
+    @classmethod
+    def load(cls, out_dir) -> Trajectory:
+        """Read a trajectory written by :meth:`save`."""
+        out = Path(out_dir)
+        if not (out / "trajectory.npz").is_file() or not (out / "summary.json").is_file():
+            raise ConfigError(f"{out} holds no saved run (expected trajectory.npz and "
+                              "summary.json)")
+        with np.load(out / "trajectory.npz") as z:
+            arrays = {k: z[k] for k in z.files}
+        s = json.loads((out / "summary.json").read_text())
+        m = s["metrics"]
+        return cls(arrays, s["config"], m["status"], m["diverged_step"], s["events"])
+
+
+def _json(obj):
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    if isinstance(obj, (complex, np.complexfloating)):
+        return [obj.real, obj.imag]
+    return str(obj)

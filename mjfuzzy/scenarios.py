@@ -1,0 +1,232 @@
+"""The paper's examples as named, fully specified scenarios.
+
+A :class:`Scenario` is everything a closed-loop run needs except the plant object: the
+physical parameters and their schedule, Te, the rule base, the poles of each rule, the
+initial estimates, delta, the initial state and the run length. Where the paper is silent
+(membership functions, initial states, delta for the pendulum) the choice is made here,
+documented in ``choices`` and saved with every run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import ConfigError, UnknownNameError
+from .fuzzy import FuzzySet, RuleBase
+from .membership import Complement, Gaussian, SigmoidBand
+from .plants import ArmParams, ArmPlant, ParamSchedule, PendulumParams, PendulumPlant
+
+__all__ = ["Scenario", "SCENARIOS", "get_scenario", "make_plant", "PLANT_KINDS",
+           "register_plant_kind"]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A fully specified closed-loop experiment.
+
+    Attributes
+    ----------
+    name, description : str
+    system : str
+        Model family (``"pendulum"`` or ``"arm"``); selects the plant classes.
+    params : dataclass
+        Initial physical parameters.
+    schedule : dict
+        ``{k: {param: value}}`` changes applied at step k.
+    dt : float
+        Sampling period Te (s).
+    rules : RuleBase
+    layout : str
+        Name of the rule layout.
+    poles : tuple
+        Requested closed-loop poles of each rule, shape (r, n).
+    A0, B0 : numpy.ndarray or None
+        Initial estimates (r, n, n) and (r, n, m); ``None`` = the plant's own
+        linearization at the rule operating points (eq. 6).
+    init : str
+        Where A0, B0 come from (``"paper"`` or ``"linearization"``).
+    delta : float or dict
+        Adaptation gain delta or a schedule ``{k: delta}``.
+    x0 : tuple
+        Initial state.
+    steps : int
+        Default run length.
+    u_max : float, tuple or None
+        Actuator limit (None = no saturation, the paper's setting).
+    noise_std : float
+        Standard deviation of additive measurement noise (0 = none).
+    seed : int
+        Seed of the noise generator.
+    choices : dict
+        What this scenario decided where the paper is silent, and why.
+    """
+
+    name: str
+    description: str
+    system: str
+    params: object
+    schedule: dict
+    dt: float
+    rules: RuleBase
+    layout: str
+    poles: tuple
+    A0: np.ndarray | None
+    B0: np.ndarray | None
+    init: str
+    delta: float | dict
+    x0: tuple
+    steps: int
+    u_max: float | tuple | None = None
+    noise_std: float = 0.0
+    seed: int = 0
+    choices: dict = field(default_factory=dict)
+
+    def replace(self, **changes) -> Scenario:
+        """A copy with fields changed (e.g. ``delta=0.5``)."""
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def u_ops(self) -> np.ndarray:
+        """Input operating point of every rule, shape (r, m) (zero: the paper's form)."""
+        m = PLANT_CLASSES[self.system].n_inputs
+        return np.zeros((self.rules.n_rules, m))
+
+
+# ---------------------------------------------------------------- pendulum (paper §4.1)
+
+PAPER_PENDULUM_A = np.array([[[1.0, 0.01], [0.1709, 1.0]], [[1.0, 0.01], [0.7685, 1.0]]])
+PAPER_PENDULUM_B = np.array([[[0.0], [-0.0018]], [[0.0], [-0.29e-3]]])
+
+
+def _pendulum(layout: str = "paper") -> Scenario:
+    if layout != "paper":
+        raise UnknownNameError(f"unknown rule layout {layout!r} for pendulum; known: ['paper']")
+    about0 = SigmoidBand(low=-np.pi / 4, high=np.pi / 4, slope=7.0)
+    sets = (FuzzySet("about 0", about0, 0.0),
+            FuzzySet("about ±88°", Complement(about0), float(np.deg2rad(88.0))))
+    rules = RuleBase(2, (0,), (sets,), ((0,), (1,)))
+    return Scenario(
+        name="pendulum",
+        description="Inverted pendulum on a cart (paper §4.1): m=2 kg, M=8 kg, becoming m=4, "
+                    "M=11 at k=20",
+        system="pendulum",
+        params=PendulumParams(m=2.0, M=8.0, l=0.5, g=9.8),
+        schedule={20: {"m": 4.0, "M": 11.0}},
+        dt=0.01,
+        rules=rules,
+        layout=layout,
+        poles=((0.7 + 0.0208j, 0.7 - 0.0208j), (0.8, 0.6)),
+        A0=PAPER_PENDULUM_A,
+        B0=PAPER_PENDULUM_B,
+        init="paper",
+        delta=1.0,
+        x0=(0.3, 0.0),
+        steps=300,
+        choices={
+            "membership": "Wang-Tanaka pair on x1: 'about 0' = sigmoid band on [-pi/4, pi/4], "
+                          "slope 7; 'about ±88°' its complement (the paper gives none)",
+            "operating points": "rule 1 at x1 = 0, rule 2 at x1 = 88° (used for the true "
+                                "local models of V, eqs. 16-21)",
+            "x0": "0.3 rad, at rest (the paper prints no initial state)",
+            "delta": "1.0 constant (the paper gives none for the pendulum)",
+            "sign": "input term - a cos(x1) u (corrected eq. 28, NOTES §1)",
+            "A0, B0": "the paper's printed A_i, B_i (A_2, B_2 match no operating point of "
+                      "eq. 28; NOTES §1)",
+        },
+    )
+
+
+# ---------------------------------------------------------------- arm (paper §4.2)
+
+ARM_P1 = (0.1 + 0.1j, 0.1 - 0.1j, 0.4 + 0.2j, 0.4 - 0.2j)
+ARM_P2 = (0.0016 + 0.3834j, 0.0016 - 0.3834j, -0.0022 + 0.5879j, -0.0022 - 0.5879j)
+
+
+def _arm(layout: str = "pairs") -> Scenario:
+    near = Gaussian(center=0.0, sigma=0.4)
+    sets = (FuzzySet("about 0", near, 0.0), FuzzySet("away from 0", Complement(near), np.pi / 4))
+    if layout == "pairs":
+        rules = RuleBase(4, (0, 1), (sets, sets), ((0, 0), (1, 1)))
+        poles = (ARM_P1, ARM_P2)
+    elif layout == "grid":
+        rules = RuleBase.grid(4, (0, 1), (sets, sets))
+        poles = tuple(ARM_P1 if rule == (0, 0) else ARM_P2 for rule in rules.rules)
+    else:
+        raise UnknownNameError(f"unknown rule layout {layout!r} for arm; known: "
+                               "['pairs', 'grid']")
+    return Scenario(
+        name="arm",
+        description="Two-link robot arm (paper §4.2): m1=m2=1 kg, becoming 1.5 kg at k=30",
+        system="arm",
+        params=ArmParams(),
+        schedule={30: {"m1": 1.5, "m2": 1.5}},
+        dt=0.01,
+        rules=rules,
+        layout=layout,
+        poles=poles,
+        A0=None,
+        B0=None,
+        init="linearization",
+        delta=1.0,
+        x0=(0.3, 0.3, 0.0, 0.0),
+        steps=1000,
+        choices={
+            "layout": "'pairs': 2 rules with two premises each (x1 and x2 both about 0 / both "
+                      "away); 'grid': all 4 combinations (the paper's wording allows both)",
+            "membership": "on each of q1, q2: 'about 0' = Gaussian(0, 0.4 rad), 'away from 0' "
+                          "its complement, operating point pi/4",
+            "poles": "p1 for the rule at the origin, p2 for the others",
+            "A0, B0": "the Euler model's own Jacobians (eq. 6) at the rule operating points with "
+                      "the initial masses, u0 = 0 (controllable)",
+            "x0": "q = (0.3, 0.3) rad at rest (the paper prints no initial state)",
+            "delta": "1.0 constant (the paper: 'variable between 0 and 2')",
+        },
+    )
+
+
+SCENARIOS: dict[str, Callable[..., Scenario]] = {"pendulum": _pendulum, "arm": _arm}
+SCENARIO_LAYOUTS = {"pendulum": ("paper",), "arm": ("pairs", "grid")}
+
+PLANT_CLASSES = {"pendulum": PendulumPlant, "arm": ArmPlant}
+
+
+def _analytic(scenario: Scenario):
+    return PLANT_CLASSES[scenario.system](scenario.params, dt=scenario.dt)
+
+
+#: Plant kinds: ``kind -> factory(scenario) -> Plant``.
+PLANT_KINDS: dict[str, Callable] = {"analytic": _analytic}
+
+
+def register_plant_kind(kind: str, factory: Callable) -> None:
+    """Make ``--plant KIND`` build plants with ``factory(scenario)``."""
+    PLANT_KINDS[kind] = factory
+
+
+def get_scenario(name: str, layout: str | None = None) -> Scenario:
+    """The named scenario (optionally with a rule layout).
+
+    Raises
+    ------
+    UnknownNameError
+        Unknown scenario or layout.
+    """
+    if name not in SCENARIOS:
+        raise UnknownNameError(f"unknown scenario {name!r}; known: {sorted(SCENARIOS)} "
+                               "(see 'mjfuzzy list')")
+    return SCENARIOS[name]() if layout is None else SCENARIOS[name](layout)
+
+
+def make_plant(scenario: Scenario, kind: str = "analytic"):
+    """Build the plant of ``kind`` for ``scenario``."""
+    if kind not in PLANT_KINDS:
+        raise UnknownNameError(f"unknown plant kind {kind!r}; known: {sorted(PLANT_KINDS)}")
+    plant = PLANT_KINDS[kind](scenario)
+    ParamSchedule(scenario.schedule).validate(plant.params)
+    if scenario.delta is None:
+        raise ConfigError("delta must be given")
+    return plant

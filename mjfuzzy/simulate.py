@@ -1,0 +1,213 @@
+"""The closed loop of the paper's Fig. 1: plant, T-S estimator, per-rule pole placement, PDC.
+
+At each step k (Te apart):
+
+1. scheduled parameter changes take effect on the plant;
+2. alpha(k) from the measured state (eq. 5);
+3. K_i(k) placed from the current estimates A_hat_i(k), B_hat_i(k) (a failed placement
+   keeps the previous K_i and records an event);
+4. u(k) = -sum alpha_i K_i y(k) (eq. 8), optionally saturated;
+5. the plant advances one period to x(k+1);
+6. the estimator predicts x_hat(k+1), forms e(k) and updates the estimates (eqs. 12-15).
+
+The stability monitor (eqs. 10, 18-25) is computed afterwards over the stored
+trajectory in one vectorized pass: it observes the loop and never changes it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import ConfigError, PlacementError
+from .estimator import DeltaSchedule, GradientEstimator
+from .pdc import pdc_control, saturate
+from .placement import PolePlacer
+from .plants.base import ParamSchedule, param_table
+from .results import Trajectory
+from .scenarios import Scenario, make_plant
+from .stability import closed_loop_matrices, condition_22, lambda_max, lyapunov_terms
+
+__all__ = ["simulate", "scenario_config"]
+
+
+def scenario_config(scenario: Scenario, plant) -> dict:
+    """JSON-ready description of everything that defines a run."""
+    return {
+        "scenario": scenario.name,
+        "description": scenario.description,
+        "layout": scenario.layout,
+        "plant": plant.describe(),
+        "params": param_table(scenario.params),
+        "schedule": ParamSchedule(scenario.schedule).describe(),
+        "dt": scenario.dt,
+        "rules": scenario.rules.describe(),
+        "operating_points": scenario.rules.operating_points().tolist(),
+        "poles": [[[complex(p).real, complex(p).imag] for p in row] for row in scenario.poles],
+        "init": scenario.init,
+        "delta": DeltaSchedule(scenario.delta).describe(),
+        "x0": list(scenario.x0),
+        "u_max": scenario.u_max,
+        "noise_std": scenario.noise_std,
+        "seed": scenario.seed,
+        "choices": scenario.choices,
+    }
+
+
+def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer=None,
+             progress=None) -> Trajectory:
+    """Run the adaptive T-S closed loop for ``steps`` periods.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    plant : Plant, optional
+        Default: the scenario's analytic plant.
+    steps : int, optional
+        Default: ``scenario.steps``.
+    placer : object with ``gains(A, B) -> (K, ok)``, optional
+        Default: :class:`~mjfuzzy.placement.PolePlacer` on the scenario's poles
+        (the benchmark swaps in python-control's ``place``).
+    progress : callable, optional
+        ``progress(k, steps)`` called every 100 steps.
+
+    Returns
+    -------
+    Trajectory
+        Status ``"diverged"`` (with the step) if the state became non-finite or left the
+        plant's bounds; everything up to that step is kept.
+    """
+    plant = make_plant(scenario) if plant is None else plant
+    steps = scenario.steps if steps is None else int(steps)
+    if steps < 1:
+        raise ConfigError(f"steps must be >= 1; got {steps}")
+    rules = scenario.rules
+    n, m, r = plant.n_states, plant.n_inputs, rules.n_rules
+    if rules.n_states != n:
+        raise ConfigError(f"the rule base is for {rules.n_states} states, the plant has {n}")
+    schedule = ParamSchedule(scenario.schedule)
+    schedule.validate(plant.params)
+    delta = DeltaSchedule(scenario.delta)
+    placer = PolePlacer(scenario.poles, m) if placer is None else placer
+    x_ops, u_ops = rules.operating_points(), scenario.u_ops
+
+    if scenario.A0 is None:
+        A0, B0 = plant.linearize(x_ops, u_ops)
+    else:
+        A0, B0 = np.asarray(scenario.A0, float), np.asarray(scenario.B0, float)
+    if A0.shape != (r, n, n) or B0.shape != (r, n, m):
+        raise ConfigError(f"initial estimates must have shapes {(r, n, n)} and {(r, n, m)}; got "
+                          f"{A0.shape} and {B0.shape}")
+    est = GradientEstimator(A0, B0, delta)
+    K_prev, ok = placer.gains(est.A, est.B)
+    if not np.all(ok):
+        raise PlacementError(f"the initial estimates of rules {np.nonzero(~ok)[0].tolist()} are "
+                             "uncontrollable; give controllable A0, B0")
+
+    rng = np.random.default_rng(scenario.seed)
+    noise = float(scenario.noise_std)
+
+    def measure(xs):
+        return xs + noise * rng.standard_normal(n) if noise > 0 else xs
+
+    u_max = scenario.u_max
+    X = np.full((steps + 1, n), np.nan)
+    Y = np.full((steps + 1, n), np.nan)
+    XH = np.full((steps + 1, n), np.nan)
+    E = np.full((steps, n), np.nan)
+    U = np.full((steps, m), np.nan)
+    AL = np.full((steps, r), np.nan)
+    AH = np.full((steps + 1, r, n, n), np.nan)
+    BH = np.full((steps + 1, r, n, m), np.nan)
+    KK = np.full((steps, r, m, n), np.nan)
+    EPS = np.zeros(steps)
+    DEL = np.zeros(steps)
+    PLACED = np.ones((steps, r), bool)
+    EXC = np.ones(steps, bool)
+    params_at = []
+    events = []
+    status, diverged_step = "ok", None
+
+    x = plant.reset(scenario.x0)
+    y = measure(x)
+    X[0], Y[0], AH[0], BH[0] = x, y, est.A, est.B
+    bounds = plant.bounds
+    taken = 0
+    for k in range(steps):
+        change = schedule.at(k)
+        if change:
+            plant.set_params(**change)
+            events.append({"k": k, "kind": "params_changed", "detail": change})
+        params_at.append(plant.params)
+        alpha, vanished = rules.alpha(y)
+        if vanished:
+            events.append({"k": k, "kind": "weights_vanished",
+                           "detail": "all rule weights ~0; alpha set uniform"})
+        K, ok = placer.gains(est.A, est.B)
+        if not ok.all():
+            K = np.where(ok[:, None, None], K, K_prev)
+            PLACED[k] = ok
+            events.append({"k": k, "kind": "placement_failed",
+                           "detail": f"rules {np.nonzero(~ok)[0].tolist()} uncontrollable or "
+                                     "ill-conditioned; previous gain kept"})
+        u = saturate(pdc_control(alpha, K, y), u_max)
+        try:
+            x_next = plant.step(u)
+        except FloatingPointError as exc:  # a plant may flag numerical failure itself
+            x_next = np.full(n, np.nan)
+            events.append({"k": k, "kind": "plant_error", "detail": str(exc)})
+        y_next = measure(x_next)
+        DEL[k] = delta(k)
+        x_hat, e, eps, excited = est.update(alpha, y, u, y_next)
+        if not excited:
+            EXC[k] = False
+            events.append({"k": k, "kind": "no_excitation",
+                           "detail": "x'x + u'u = 0: eps undefined, no update (eq. 15)"})
+        X[k + 1], Y[k + 1], XH[k + 1], E[k], U[k], AL[k] = x_next, y_next, x_hat, e, u, alpha
+        AH[k + 1], BH[k + 1], KK[k], EPS[k] = est.A, est.B, K, eps
+        K_prev = K
+        taken = k + 1
+        if not (np.all(np.isfinite(x_next)) and np.all(np.abs(x_next) <= bounds)):
+            status, diverged_step = "diverged", k + 1
+            events.append({"k": k + 1, "kind": "diverged",
+                           "detail": "state non-finite or beyond the plant bounds "
+                                     f"{bounds.tolist()}: {x_next.tolist()}"})
+            break
+        y = y_next
+        if progress is not None and (k + 1) % 100 == 0:
+            progress(k + 1, steps)
+
+    N = taken
+    arrays = {
+        "t": np.arange(N + 1) * plant.dt, "x": X[:N + 1], "y": Y[:N + 1], "x_hat": XH[:N + 1],
+        "e": E[:N], "u": U[:N], "alpha": AL[:N], "A_hat": AH[:N + 1], "B_hat": BH[:N + 1],
+        "K": KK[:N], "eps": EPS[:N], "delta": DEL[:N], "placed": PLACED[:N],
+        "excited": EXC[:N],
+    }
+    arrays.update(_monitor(arrays, plant, params_at, x_ops, u_ops))
+    config = scenario_config(scenario, plant)
+    config["steps"] = steps
+    return Trajectory(arrays, config, status, diverged_step, events)
+
+
+def _monitor(a: dict, plant, params_at: list, x_ops, u_ops) -> dict:
+    """Stability quantities over the whole trajectory (eqs. 10, 16-22)."""
+    N = a["u"].shape[0]
+    with np.errstate(all="ignore"):
+        G = closed_loop_matrices(a["A_hat"][:N], a["B_hat"][:N], a["K"])
+        lam_rho, lam_norm = lambda_max(G)
+        sum_rho, _ = condition_22(a["alpha"], lam_rho)
+        sum_norm, _ = condition_22(a["alpha"], lam_norm)
+    # The plant's own local models with the parameters in force at each k (cached per set).
+    cache = {}
+    p_list = params_at + params_at[-1:] if params_at else [plant.params]
+    At, Bt = [], []
+    for p in p_list:
+        if p not in cache:
+            cache[p] = plant.linearize(x_ops, u_ops, params=p)
+        At.append(cache[p][0])
+        Bt.append(cache[p][1])
+    A_true, B_true = np.stack(At), np.stack(Bt)
+    with np.errstate(all="ignore"):
+        V1, V2, V3 = lyapunov_terms(a["x"], a["A_hat"], a["B_hat"], A_true, B_true)
+    return {"lam_rho": lam_rho, "lam_norm": lam_norm, "sum_rho": sum_rho, "sum_norm": sum_norm,
+            "V1": V1, "V2": V2, "V3": V3, "V": V1 + V2 + V3, "A_true": A_true, "B_true": B_true}
