@@ -39,7 +39,8 @@ def adaptation_gain(delta, alpha, x, u):
     Returns
     -------
     eps : numpy.ndarray, shape (...)
-        0 where the excitation ``x'x + u'u`` is zero (eps is undefined there: no update).
+        0 where the excitation ``x'x + u'u`` is zero (eps is undefined there: no update)
+        or below the smallest normal float (eps would overflow).
     excited : numpy.ndarray of bool, shape (...)
         False where the excitation was zero.
     """
@@ -47,7 +48,8 @@ def adaptation_gain(delta, alpha, x, u):
     u = np.asarray(u)
     alpha = np.asarray(alpha)
     denom = np.sum(alpha * alpha, axis=-1) * (np.sum(x * x, axis=-1) + np.sum(u * u, axis=-1))
-    excited = denom > 0.0
+    # Below the smallest normal float, delta/denom overflows: treat as no excitation.
+    excited = denom > np.finfo(float).tiny
     eps = np.asarray(delta) / np.where(excited, denom, 1.0)
     return np.where(excited, eps, 0.0), excited
 

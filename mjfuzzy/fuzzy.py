@@ -70,7 +70,8 @@ class RuleBase:
                               f"premises, {len(self.sets)} lists")
         for p in self.premises:
             if not 0 <= p < self.n_states:
-                raise ConfigError(f"premise index {p} is outside the state (0..{self.n_states - 1})")
+                raise ConfigError(f"premise index {p} is outside the state "
+                                  f"(0..{self.n_states - 1})")
         if len(self.rules) == 0:
             raise ConfigError("a rule base needs at least one rule")
         for rule in self.rules:

@@ -94,7 +94,8 @@ class SigmoidBand(MembershipFunction):
 
     def __call__(self, z):
         z = np.asarray(z)
-        return _sigmoid(self.slope * (z - self.low)) * (1.0 - _sigmoid(self.slope * (z - self.high)))
+        rise = _sigmoid(self.slope * (z - self.low))
+        return rise * (1.0 - _sigmoid(self.slope * (z - self.high)))
 
 
 @dataclass(frozen=True)

@@ -107,7 +107,7 @@ class Trajectory:
         dv = np.diff(V23)
         kinds = {}
         for ev in self.events:
-            kinds[ev["kind"]] = kinds.get(ev["kind"], 0) + 1
+            kinds[ev["kind"]] = kinds.get(ev["kind"], 0) + ev.get("count", 1)
         return {
             "status": self.status,
             "diverged_step": self.diverged_step,

@@ -136,41 +136,38 @@ def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer
         change = schedule.at(k)
         if change:
             plant.set_params(**change)
-            events.append({"k": k, "kind": "params_changed", "detail": change})
+            _record(events, k, "params_changed", change)
         params_at.append(plant.params)
         alpha, vanished = rules.alpha(y)
         if vanished:
-            events.append({"k": k, "kind": "weights_vanished",
-                           "detail": "all rule weights ~0; alpha set uniform"})
+            _record(events, k, "weights_vanished", "all rule weights ~0; alpha set uniform")
         K, ok = placer.gains(est.A, est.B)
         if not ok.all():
             K = np.where(ok[:, None, None], K, K_prev)
             PLACED[k] = ok
-            events.append({"k": k, "kind": "placement_failed",
-                           "detail": f"rules {np.nonzero(~ok)[0].tolist()} uncontrollable or "
-                                     "ill-conditioned; previous gain kept"})
+            _record(events, k, "placement_failed",
+                    f"rules {np.nonzero(~ok)[0].tolist()} uncontrollable or ill-conditioned; "
+                    "previous gain kept")
         u = saturate(pdc_control(alpha, K, y), u_max)
         try:
             x_next = plant.step(u)
         except FloatingPointError as exc:  # a plant may flag numerical failure itself
             x_next = np.full(n, np.nan)
-            events.append({"k": k, "kind": "plant_error", "detail": str(exc)})
+            _record(events, k, "plant_error", str(exc))
         y_next = measure(x_next)
         DEL[k] = delta(k)
         x_hat, e, eps, excited = est.update(alpha, y, u, y_next)
         if not excited:
             EXC[k] = False
-            events.append({"k": k, "kind": "no_excitation",
-                           "detail": "x'x + u'u = 0: eps undefined, no update (eq. 15)"})
+            _record(events, k, "no_excitation", "x'x + u'u = 0: eps undefined, no update (eq. 15)")
         X[k + 1], Y[k + 1], XH[k + 1], E[k], U[k], AL[k] = x_next, y_next, x_hat, e, u, alpha
         AH[k + 1], BH[k + 1], KK[k], EPS[k] = est.A, est.B, K, eps
         K_prev = K
         taken = k + 1
         if not (np.all(np.isfinite(x_next)) and np.all(np.abs(x_next) <= bounds)):
             status, diverged_step = "diverged", k + 1
-            events.append({"k": k + 1, "kind": "diverged",
-                           "detail": "state non-finite or beyond the plant bounds "
-                                     f"{bounds.tolist()}: {x_next.tolist()}"})
+            _record(events, k + 1, "diverged", "state non-finite or beyond the plant bounds "
+                    f"{bounds.tolist()}: {x_next.tolist()}")
             break
         y = y_next
         if progress is not None and (k + 1) % 100 == 0:
@@ -187,6 +184,17 @@ def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer
     config = scenario_config(scenario, plant)
     config["steps"] = steps
     return Trajectory(arrays, config, status, diverged_step, events)
+
+
+def _record(events: list, k: int, kind: str, detail) -> None:
+    """Append an event; a repeat of the previous step's event extends it (``count``)."""
+    last = events[-1] if events else None
+    if last is not None and last["kind"] == kind and last["detail"] == detail \
+            and last["last_k"] == k - 1:
+        last["last_k"] = k
+        last["count"] += 1
+    else:
+        events.append({"k": k, "last_k": k, "count": 1, "kind": kind, "detail": detail})
 
 
 def _monitor(a: dict, plant, params_at: list, x_ops, u_ops) -> dict:

@@ -1,0 +1,43 @@
+"""``mjfuzzy reproduce``: both paper examples on every plant kind, figures and a report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .figures import paper_figures
+from .report import write_report
+from .scenarios import PLANT_KINDS, get_scenario, make_plant
+from .simulate import simulate
+
+__all__ = ["reproduce", "RUNS"]
+
+#: (scenario, layout) pairs reproduced.
+RUNS = (("pendulum", "paper"), ("arm", "pairs"), ("arm", "grid"))
+
+
+def reproduce(out_dir, plants=None, log=print) -> Path:
+    """Run every paper scenario on each plant kind, save runs and figures, write the report.
+
+    Returns
+    -------
+    pathlib.Path
+        The report's path.
+    """
+    out = Path(out_dir)
+    plants = sorted(PLANT_KINDS) if plants is None else plants
+    runs, figures = {}, {}
+    for kind in plants:
+        for name, layout in RUNS:
+            sc = get_scenario(name, layout)
+            tr = simulate(sc, make_plant(sc, kind))
+            d = out / f"{name}-{layout}-{kind}"
+            tr.save(d)
+            figures[f"{name}/{layout} on {kind}"] = paper_figures(tr, d)
+            runs[(name, layout, kind)] = tr
+            m = tr.metrics()
+            log(f"{name}/{layout} on {kind}: {m['status']}, settle k={m['settle_step']}, final "
+                f"|x|={m['final_norm_x']:.3g}, max |u|={m['max_abs_u']:.4g}")
+            if name == "pendulum":
+                ref = simulate(sc.replace(schedule={}), make_plant(sc.replace(schedule={}), kind))
+                runs[(name, layout, kind, "no-change")] = ref
+    return write_report(out, runs, figures)

@@ -1,0 +1,79 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mjfuzzy.cli import main, parse_delta
+
+
+def _run(*args):
+    return subprocess.run([sys.executable, "-m", "mjfuzzy.cli", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+def test_list(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    assert "pendulum" in out and "arm" in out and "grid" in out and "analytic" in out
+
+
+def test_run_writes_trajectory_summary_and_figures(tmp_path):
+    out = tmp_path / "run"
+    assert main(["run", "arm", "--rules", "grid", "--steps", "80", "--delta", "1.5,40=0.5",
+                 "--x0", "0.2,0.1,0,0", "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["config"]["layout"] == "grid" and s["config"]["steps"] == 80
+    assert s["config"]["delta"] == {"0": 1.5, "40": 0.5}
+    assert s["config"]["x0"] == [0.2, 0.1, 0.0, 0.0]
+    assert s["metrics"]["status"] in ("ok", "diverged")
+    assert s["versions"]["numpy"] == np.__version__
+    z = np.load(out / "trajectory.npz")
+    for key in ("t", "x", "x_hat", "e", "u", "alpha", "A_hat", "B_hat", "K", "sum_rho", "V"):
+        assert key in z.files
+    assert z["alpha"].shape == (80, 4)
+    np.testing.assert_array_equal(z["delta"][:40], 1.5)
+    np.testing.assert_array_equal(z["delta"][40:], 0.5)
+    for name in ("fig06_x1.png", "fig09_x4.png", "fig10_u.png", "stability.png"):
+        assert (out / name).stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("args,msg", [
+    (["run", "nosuch"], "unknown scenario"),
+    (["run", "pendulum", "--delta", "2"], "(0, 2)"),
+    (["run", "pendulum", "--delta", "abc"], "--delta"),
+    (["run", "pendulum", "--x0", "0.1,0,0"], "--x0 needs 2"),
+    (["run", "pendulum", "--rules", "grid"], "unknown rule layout"),
+    (["run", "pendulum", "--plant", "nosuch"], "unknown plant kind"),
+    (["run", "pendulum", "--steps", "0"], "--steps"),
+    (["run", "pendulum", "--out", "/proc/forbidden"], "cannot write"),
+    (["run"], "required"),
+    (["frobnicate"], "invalid choice"),
+])
+def test_bad_input_is_one_line_and_exit_2(args, msg):
+    r = _run(*args)
+    assert r.returncode == 2
+    assert msg in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+
+
+def test_parse_delta():
+    assert parse_delta("0.7") == 0.7
+    assert parse_delta("1.5,200=0.5") == {0: 1.5, 200: 0.5}
+
+
+@pytest.mark.slow
+def test_reproduce_writes_figures_and_a_report(tmp_path):
+    r = _run("reproduce", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    report = (tmp_path / "report.md").read_text()
+    assert "stabilizes the pendulum" in report and "eq. (22)" in report
+    assert "0.17294" in report  # the erratum, computed
+    for d in ("pendulum-paper-analytic", "arm-pairs-analytic", "arm-grid-analytic"):
+        assert (tmp_path / d / "summary.json").is_file()
+    for fig in ("fig02_u.png", "fig03_x1.png", "fig04_x2.png"):
+        assert (tmp_path / "pendulum-paper-analytic" / fig).is_file()
+        assert f"pendulum-paper-analytic/{fig}" in report
+    for fig in ("fig06_x1.png", "fig07_x2.png", "fig08_x3.png", "fig09_x4.png", "fig10_u.png"):
+        assert (tmp_path / "arm-pairs-analytic" / fig).is_file()

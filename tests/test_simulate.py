@@ -1,0 +1,129 @@
+import numpy as np
+import pytest
+
+from mjfuzzy.errors import ConfigError, PlacementError
+from mjfuzzy.placement import PolePlacer
+from mjfuzzy.plants import ArmParams, PendulumParams
+from mjfuzzy.results import Trajectory
+from mjfuzzy.scenarios import get_scenario
+from mjfuzzy.simulate import simulate
+from mjfuzzy.stability import closed_loop_matrices
+
+
+def test_pendulum_stabilizes_through_the_mass_change():
+    tr = simulate(get_scenario("pendulum"))
+    m = tr.metrics()
+    assert m["status"] == "ok" and m["steps"] == 300
+    assert m["settle_step"] is not None and m["settle_step"] < 100
+    assert m["final_norm_x"] < 1e-9
+    assert [e["k"] for e in tr.events if e["kind"] == "params_changed"] == [20]
+    # the monitor's reference models switch with the masses
+    assert not np.allclose(tr.B_true[19], tr.B_true[21])
+    np.testing.assert_allclose(tr.B_true[21, 0, 1, 0], -0.01 / 15 / (2 / 3 - 4 * 0.5 / 15))
+
+
+def test_paper_sign_as_printed_is_an_option():
+    sc = get_scenario("pendulum")
+    sc = sc.replace(params=PendulumParams(input_sign=1.0))
+    tr = simulate(sc)
+    assert tr.config["params"]["input_sign"]["value"] == 1.0
+    # the printed B_i have the wrong sign for this plant: the first move pushes the pole over
+    assert tr.x[2, 0] > tr.x[0, 0]
+
+
+def _tail(x, n=200):
+    return float(np.sqrt(np.mean(x[-n:] ** 2)))
+
+
+@pytest.mark.parametrize("layout", ["pairs", "grid"])
+def test_arm_keeps_a_residual_motion_from_the_gravity_offset(layout):
+    # NOTES §1: q = 0 is not an equilibrium for u = 0 and u = -K x has no offset term,
+    # so the paper's law cannot hold the arm still there: it stays bounded near the origin
+    # but keeps moving, and the prediction error does not vanish.
+    tr = simulate(get_scenario("arm", layout))
+    assert tr.status == "ok"
+    assert np.max(np.abs(tr.x[-200:, :2])) < 0.01  # positions near 0
+    assert _tail(tr.x[:, 2:]) > 1e-2  # but the joints keep moving
+    assert _tail(tr.e) > 1e-3
+    assert tr.metrics()["settle_step"] is None
+
+
+def test_arm_without_gravity_settles():
+    sc = get_scenario("arm")
+    sc = sc.replace(params=ArmParams(g=0.0))
+    tr = simulate(sc)
+    m = tr.metrics()
+    assert m["status"] == "ok" and m["settle_step"] is not None and m["settle_step"] < 100
+    assert m["final_norm_x"] < 1e-12
+    assert m["event_counts"].get("no_excitation", 0) > 0  # x = u = 0 reached exactly
+
+
+def test_divergence_is_detected_and_everything_before_is_kept(tmp_path):
+    sc = get_scenario("pendulum").replace(x0=(1.2, 0.0), u_max=5.0)
+    tr = simulate(sc)
+    assert tr.status == "diverged" and tr.diverged_step is not None
+    N = tr.diverged_step
+    assert tr.x.shape[0] == N + 1 and tr.u.shape[0] == N and tr.V.shape[0] == N + 1
+    assert np.max(np.abs(tr.u)) <= 5.0
+    assert abs(tr.x[-1, 0]) > np.pi / 2
+    tr.save(tmp_path)
+    back = Trajectory.load(tmp_path)
+    assert back.status == "diverged" and back.diverged_step == N
+    np.testing.assert_array_equal(back.x, tr.x)
+    assert back.metrics() == tr.metrics()
+
+
+class _FailingPlacer(PolePlacer):
+    def gains(self, A, B):
+        K, ok = super().gains(A, B)
+        if getattr(self, "calls", 0) in (5, 6):
+            ok = ok.copy()
+            ok[1] = False
+            K = K.copy()
+            K[1] = 0.0
+        self.calls = getattr(self, "calls", 0) + 1
+        return K, ok
+
+
+def test_failed_placement_keeps_the_previous_gain():
+    sc = get_scenario("pendulum")
+    tr = simulate(sc, placer=_FailingPlacer(sc.poles, 1))
+    # call 0 is the initial placement; calls 5, 6 are steps 4, 5
+    assert not tr.placed[4, 1] and not tr.placed[5, 1] and tr.placed[6, 1]
+    np.testing.assert_array_equal(tr.K[4, 1], tr.K[3, 1])
+    np.testing.assert_array_equal(tr.K[5, 1], tr.K[3, 1])
+    ev = [e for e in tr.events if e["kind"] == "placement_failed"]
+    assert ev == [{"k": 4, "last_k": 5, "count": 2, "kind": "placement_failed",
+                   "detail": ev[0]["detail"]}]
+
+
+def test_uncontrollable_initial_estimates_are_refused():
+    sc = get_scenario("pendulum")
+    sc = sc.replace(B0=np.zeros((2, 2, 1)))
+    with pytest.raises(PlacementError, match="initial estimates"):
+        simulate(sc)
+
+
+def test_noise_is_seeded():
+    sc = get_scenario("pendulum").replace(noise_std=1e-3, seed=7)
+    a, b = simulate(sc, steps=50), simulate(sc, steps=50)
+    c = simulate(sc.replace(seed=8), steps=50)
+    np.testing.assert_array_equal(a.x, b.x)
+    assert not np.array_equal(a.x, c.x)
+    assert not np.array_equal(a.x, a.y)
+
+
+def test_monitor_matches_a_direct_computation():
+    tr = simulate(get_scenario("arm"), steps=60)
+    k = 37
+    G = closed_loop_matrices(tr.A_hat[k], tr.B_hat[k], tr.K[k])
+    lam = [max(np.max(np.abs(np.linalg.eigvals(G[i, j]))) for j in range(2)) for i in range(2)]
+    assert tr.sum_rho[k] == pytest.approx(float(np.dot(tr.alpha[k], lam)))
+    V = np.linalg.norm(tr.x[k]) + np.sum((tr.A_hat[k] - tr.A_true[k]) ** 2) \
+        + np.sum((tr.B_hat[k] - tr.B_true[k]) ** 2)
+    assert tr.V[k] == pytest.approx(V)
+
+
+def test_bad_steps():
+    with pytest.raises(ConfigError, match="steps"):
+        simulate(get_scenario("pendulum"), steps=0)
