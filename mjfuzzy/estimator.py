@@ -23,6 +23,9 @@ __all__ = [
 ]
 
 
+_TINY = np.finfo(float).tiny
+
+
 def predict_next_state(alpha, A_hat, B_hat, x, u) -> np.ndarray:
     """Model prediction ``x_hat(k+1) = sum_i alpha_i (A_hat_i x + B_hat_i u)`` (eq. 12)."""
     return ts_model_step(alpha, A_hat, B_hat, x, u)
@@ -47,9 +50,11 @@ def adaptation_gain(delta, alpha, x, u):
     x = np.asarray(x)
     u = np.asarray(u)
     alpha = np.asarray(alpha)
-    denom = np.sum(alpha * alpha, axis=-1) * (np.sum(x * x, axis=-1) + np.sum(u * u, axis=-1))
+    denom = (alpha * alpha).sum(axis=-1) * ((x * x).sum(axis=-1) + (u * u).sum(axis=-1))
     # Below the smallest normal float, delta/denom overflows: treat as no excitation.
-    excited = denom > np.finfo(float).tiny
+    excited = denom > _TINY
+    if np.all(excited):
+        return np.asarray(delta) / denom, excited
     eps = np.asarray(delta) / np.where(excited, denom, 1.0)
     return np.where(excited, eps, 0.0), excited
 

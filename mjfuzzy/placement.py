@@ -131,6 +131,7 @@ class PolePlacer:
                     group += 1
                     j += width
             self._F = F  # (r, m, n)
+            self._lamI = self.poles[:, :, None, None] * np.eye(n)  # lambda_j I, (r, n, n, n)
         self._eye = np.eye(n)
 
     def gains(self, A, B):
@@ -162,7 +163,8 @@ class PolePlacer:
 
         The 1-norm condition number ``||M||_1 ||M^-1||_1`` comes for free with the
         inverse (``np.linalg.cond`` would add an SVD, three times the cost of the
-        whole placement). Singular or non-finite matrices get ``ok = False``.
+        whole placement). Singular or non-finite matrices get a NaN or infinite
+        condition number, which fails every ``cond < limit`` test.
         """
         try:
             Minv = np.linalg.inv(M)
@@ -170,8 +172,7 @@ class PolePlacer:
             Minv = self._inv_each(M)
         with np.errstate(invalid="ignore", over="ignore"):
             cond = np.abs(M).sum(axis=-2).max(axis=-1) * np.abs(Minv).sum(axis=-2).max(axis=-1)
-        ok = cond < self.cond_max  # NaN compares False
-        return Minv, ok
+        return Minv, cond
 
     def _ackermann(self, A, B):
         n = self.n_states
@@ -179,7 +180,8 @@ class PolePlacer:
         for _ in range(n - 1):
             cols.append(np.matmul(A, cols[-1][..., None])[..., 0])
         C = np.stack(cols, axis=-1)  # (..., r, n, n)
-        Cinv, ok = self._inverse(C)
+        Cinv, cond = self._inverse(C)
+        ok = cond < self.cond_max  # NaN compares False
         # phi(A) by Horner: A^n + c1 A^(n-1) + ... + cn I
         c = self._coeffs
         P = A + c[:, 1, None, None] * self._eye
@@ -190,18 +192,17 @@ class PolePlacer:
 
     def _parametric(self, A, B):
         lam = self.poles  # (r, n)
-        Mlam = A[..., :, None, :, :] - lam[:, :, None, None] * self._eye  # (..., r, n, n, n)
+        Mlam = A[..., :, None, :, :] - self._lamI  # A - lambda_j I, (..., r, n, n, n)
         rhs = np.swapaxes(np.matmul(B, self._F), -1, -2)  # (..., r, n_poles, n): B f_j
         try:
             v = np.linalg.solve(Mlam, rhs[..., None])[..., 0]  # (..., r, n_poles, n)
         except np.linalg.LinAlgError:
             v = self._solve_each(Mlam, rhs)
         V = np.swapaxes(v, -1, -2)  # columns v_j
-        Vinv, ok = self._inverse(V)
+        Vinv, cond = self._inverse(V)
+        ok = cond < self.cond_max
         K = np.real(np.matmul(self._F, Vinv))  # K = F V^-1
-        if self.refine_cond is not None:
-            with np.errstate(invalid="ignore", over="ignore"):
-                cond = np.abs(V).sum(axis=-2).max(axis=-1) * np.abs(Vinv).sum(axis=-2).max(axis=-1)
+        if self.refine_cond is not None and not np.all(cond < self.refine_cond):
             bad = ~(cond < self.refine_cond)
             for idx in zip(*np.nonzero(bad), strict=True):
                 K[idx], ok[idx] = self._refined(A[idx], B[idx], lam[idx[-1]])
@@ -238,12 +239,11 @@ class PolePlacer:
                     cols_v.append(W @ f)
                     cols_f.append(f.astype(complex))
                     j += 1
-            V = np.stack(cols_v, axis=-1)
-            Vinv, ok = self._inverse(V)
+            Vinv, cond = self._inverse(np.stack(cols_v, axis=-1))
             K = np.real(np.stack(cols_f, axis=-1) @ Vinv)
         except np.linalg.LinAlgError:
             return np.zeros((self.n_inputs, n)), False
-        return K, bool(ok)
+        return K, bool(cond < self.cond_max)
 
     @staticmethod
     def _inv_each(M):

@@ -66,6 +66,16 @@ def claims(runs: dict) -> list[dict]:
                                     f"last 20% = {_tail_rms(vel):.3g} rad/s, RMS prediction "
                                     f"error = {m['rms_e']:.3g}, max |u| = "
                                     f"{m['max_abs_u']:.4g} N m"})
+            ref = runs.get((scen, layout, plant, "no-gravity"))
+            if ref is not None:
+                rm = ref.metrics()
+                out.append({"claim": "Diagnosis: the residual motion comes from gravity (q = 0 "
+                                     "is not an equilibrium; u = -Kx has no offset term)",
+                            "run": tag + ", g = 0",
+                            "verdict": _verdict(rm["settle_step"] is not None and not ok),
+                            "evidence": f"with g = 0 the same law settles at k = "
+                                        f"{rm['settle_step']}, final |x| = "
+                                        f"{rm['final_norm_x']:.3g}"})
         out.append({"claim": "Theorem, eq. (22): sum_i alpha_i lambda_i,max < 1 along the run",
                     "run": tag,
                     "verdict": _verdict(m["cond22_rho_fraction"] == 1.0),

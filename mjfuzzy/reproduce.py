@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 from .figures import paper_figures
@@ -38,6 +39,10 @@ def reproduce(out_dir, plants=None, log=print) -> Path:
             log(f"{name}/{layout} on {kind}: {m['status']}, settle k={m['settle_step']}, final "
                 f"|x|={m['final_norm_x']:.3g}, max |u|={m['max_abs_u']:.4g}")
             if name == "pendulum":
-                ref = simulate(sc.replace(schedule={}), make_plant(sc.replace(schedule={}), kind))
-                runs[(name, layout, kind, "no-change")] = ref
+                ref = sc.replace(schedule={})
+                runs[(name, layout, kind, "no-change")] = simulate(ref, make_plant(ref, kind))
+            elif layout == "pairs":
+                # Diagnosis of the residual motion (NOTES §1): the same run without gravity.
+                ref = sc.replace(params=dataclasses.replace(sc.params, g=0.0))
+                runs[(name, layout, kind, "no-gravity")] = simulate(ref, make_plant(ref, kind))
     return write_report(out, runs, figures)

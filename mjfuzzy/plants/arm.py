@@ -75,15 +75,23 @@ def arm_terms(q, qd, p: ArmParams):
 def arm_accel(q, qd, u, p: ArmParams):
     """``qdd = M(q)^-1 (u - C(q, qd) qd - G(q))`` = F(x) + H(x) u of §4.2.
 
-    The 2x2 inverse is written out (it broadcasts, is complex-safe for eq. 6's complex
-    step, and is 10x cheaper than ``np.linalg.solve`` on one 2x2 system).
+    Written out term by term, with the 2x2 inverse in closed form: it broadcasts, is
+    complex-safe for eq. 6's complex step, and costs a third of building M and calling
+    ``np.linalg.solve`` (it runs at every step of every episode). :func:`arm_terms` is
+    the same model in matrix form, and the tests check that the two agree.
     """
-    M, bias = arm_terms(q, qd, p)
-    t1 = u[..., 0] - bias[..., 0]
-    t2 = u[..., 1] - bias[..., 1]
-    M11, M12, M22 = M[..., 0, 0], M[..., 0, 1], M[..., 1, 1]
-    det = M11 * M22 - M12 * M12
-    return np.stack([(M22 * t1 - M12 * t2) / det, (M11 * t2 - M12 * t1) / det], -1)
+    a1, a2, a3, b1, b2 = p.coefficients
+    q1, q2 = q[..., 0], q[..., 1]
+    w1, w2 = qd[..., 0], qd[..., 1]
+    c2, s2 = np.cos(q2), np.sin(q2)
+    g12 = b2 * np.cos(q1 + q2)
+    # tau = u - C(q, qd) qd - G(q), then M^-1 tau with M = [[M11, M12], [M12, a2]]
+    t1 = u[..., 0] - (a3 * s2 * (-w2 * w1 - (w1 + w2) * w2) + b1 * np.cos(q1) + g12)
+    t2 = u[..., 1] - (a3 * s2 * w1 * w1 + g12)
+    M11 = a1 + 2.0 * a3 * c2
+    M12 = a2 + a3 * c2
+    det = M11 * a2 - M12 * M12
+    return np.stack([(a2 * t1 - M12 * t2) / det, (M11 * t2 - M12 * t1) / det], -1)
 
 
 def arm_transition(x, u, p: ArmParams, dt: float):
