@@ -18,7 +18,8 @@ import numpy as np
 from ..errors import ConfigError
 from .base import AnalyticPlant, param_field
 
-__all__ = ["PendulumParams", "pendulum_accel", "pendulum_transition", "PendulumPlant"]
+__all__ = ["PendulumParams", "pendulum_accel", "pendulum_transition", "PendulumPlant",
+           "cartpole_terms"]
 
 
 @dataclass(frozen=True)
@@ -84,3 +85,30 @@ class PendulumPlant(AnalyticPlant):
                          bounds=(np.pi / 2, np.inf) if bounds is None else bounds)
 
     transition = staticmethod(pendulum_transition)
+
+
+def cartpole_terms(q, qd, p: PendulumParams):
+    """The full cart-pole (cart position s, pole angle theta) in Lagrangian form.
+
+    ``M(q) qdd + bias(q, qd) = [u, 0]`` with ``M = [[M + m, m l cos], [m l cos, 4/3 m l^2]]``
+    (uniform rod: inertia m (2l)^2/12 about its COM) and
+    ``bias = [-m l sin(theta) theta_dot^2, -m g l sin(theta)]``. Eliminating the cart gives
+    eq. (28) with the corrected sign (``pendulum_accel``).
+
+    Parameters
+    ----------
+    q, qd : array_like, shape (..., 2)
+        ``[s, theta]`` and their rates.
+
+    Returns
+    -------
+    M : numpy.ndarray, shape (..., 2, 2)
+    bias : numpy.ndarray, shape (..., 2)
+    """
+    th, thd = q[..., 1], qd[..., 1]
+    c, s = np.cos(th), np.sin(th)
+    mlc = p.m * p.l * c
+    M = np.stack([np.stack([(p.M + p.m) * np.ones_like(c), mlc], -1),
+                  np.stack([mlc, 4.0 / 3.0 * p.m * p.l**2 * np.ones_like(c)], -1)], -2)
+    bias = np.stack([-p.m * p.l * s * thd * thd, -p.m * p.g * p.l * s], -1)
+    return M, bias

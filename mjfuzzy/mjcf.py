@@ -1,0 +1,179 @@
+"""Loading MJCF models and describing how their joints and actuators form the paper's
+state and input (a "plant spec"), with one-line errors for every bad input."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from .errors import ConfigError, ModelError, UnknownNameError
+
+__all__ = ["JointMap", "PlantSpec", "load_model", "parse_joint_maps", "parse_spec_file"]
+
+
+@dataclass(frozen=True)
+class JointMap:
+    """One joint's contribution to the state: ``sign * (qpos - offset)`` and ``sign * qvel``."""
+
+    name: str
+    offset: float = 0.0
+    sign: float = 1.0
+
+    def __post_init__(self):
+        if self.sign not in (1.0, -1.0):
+            raise ConfigError(f"joint {self.name!r}: sign must be +1 or -1; got {self.sign}")
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """How an MJCF model becomes a sampled plant of the paper's form.
+
+    The state is ``[positions of joints..., velocities of joints...]`` (each joint must have
+    one degree of freedom: hinge or slide); the input u drives ``actuators`` (ctrl units,
+    so a model's gear and ctrlrange apply). Joints not listed evolve freely.
+
+    Parameters
+    ----------
+    xml : str or Path
+        MJCF file.
+    joints : tuple of JointMap
+    actuators : tuple of str
+    dt : float
+        Sampling period Te (s).
+    substeps : int, optional
+        Physics steps per Te; the model's timestep becomes Te / substeps. Default: Te
+        divided by the model's own timestep, which must then be an integer.
+    integrator : str, optional
+        Override the model's integrator ("Euler", "RK4", "implicit", "implicitfast").
+    masses : dict
+        Paper parameter name -> body name, so that scheduled mass changes (e.g. ``m``)
+        act on that body (its inertia scales with the mass).
+    """
+
+    xml: str | Path
+    joints: tuple[JointMap, ...]
+    actuators: tuple[str, ...]
+    dt: float = 0.01
+    substeps: int | None = None
+    integrator: str | None = None
+    masses: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if not self.joints:
+            raise ConfigError("a plant spec needs at least one joint for the state")
+        if not self.actuators:
+            raise ConfigError("a plant spec needs at least one actuator for the input")
+        if not (self.dt > 0):
+            raise ConfigError(f"Te must be > 0 s; got {self.dt}")
+        if self.substeps is not None and (int(self.substeps) != self.substeps
+                                          or self.substeps < 1):
+            raise ConfigError(f"substeps must be a positive integer; got {self.substeps}")
+
+    def describe(self) -> dict:
+        """JSON-ready description."""
+        return {"xml": str(self.xml), "joints": [j.__dict__ for j in self.joints],
+                "actuators": list(self.actuators), "dt": self.dt, "substeps": self.substeps,
+                "integrator": self.integrator, "masses": dict(self.masses)}
+
+
+INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+               "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+               "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
+
+
+def load_model(xml) -> mujoco.MjModel:
+    """Compile an MJCF file, turning MuJoCo's failures into :class:`ModelError`.
+
+    The message keeps MuJoCo's own text (with file and line for malformed XML) on one
+    line.
+    """
+    path = Path(xml)
+    if not path.is_file():
+        raise ModelError(f"MJCF file not found: {path} (give the path of an .xml model)")
+    try:
+        return mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as exc:
+        msg = " ".join(str(exc).split())
+        raise ModelError(f"MuJoCo could not compile {path}: {msg}") from None
+
+
+def joint_indices(model, joints) -> tuple[np.ndarray, np.ndarray]:
+    """qpos and qvel addresses of single-dof joints, with clear errors for bad names."""
+    qadr, vadr = [], []
+    for j in joints:
+        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j.name)
+        if jid < 0:
+            names = [model.joint(i).name for i in range(model.njnt)]
+            raise UnknownNameError(f"no joint named {j.name!r} in the model; joints: {names}")
+        if int(model.jnt_type[jid]) not in (int(mujoco.mjtJoint.mjJNT_HINGE),
+                                            int(mujoco.mjtJoint.mjJNT_SLIDE)):
+            raise ConfigError(f"joint {j.name!r} must be a hinge or slide (one degree of "
+                              "freedom) to be a state variable")
+        qadr.append(model.jnt_qposadr[jid])
+        vadr.append(model.jnt_dofadr[jid])
+    return np.asarray(qadr), np.asarray(vadr)
+
+
+def actuator_indices(model, names) -> np.ndarray:
+    """Actuator ids, with clear errors for bad names."""
+    ids = []
+    for name in names:
+        aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+        if aid < 0:
+            known = [model.actuator(i).name for i in range(model.nu)]
+            raise UnknownNameError(f"no actuator named {name!r} in the model; actuators: {known}")
+        ids.append(aid)
+    return np.asarray(ids)
+
+
+def body_index(model, name) -> int:
+    """Body id, with a clear error for a bad name."""
+    bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+    if bid < 0:
+        known = [model.body(i).name for i in range(model.nbody)]
+        raise UnknownNameError(f"no body named {name!r} in the model; bodies: {known}")
+    return bid
+
+
+def parse_joint_maps(text: str) -> tuple[JointMap, ...]:
+    """``"hinge_1"``, ``"hinge_1:3.14159:-1,slider"`` -> JointMaps (name[:offset[:sign]])."""
+    out = []
+    for item in (t for t in text.split(",") if t.strip()):
+        parts = item.strip().split(":")
+        try:
+            offset = float(parts[1]) if len(parts) > 1 and parts[1] else 0.0
+            sign = float(parts[2]) if len(parts) > 2 else 1.0
+        except ValueError:
+            raise ConfigError(f"joint map must be NAME[:OFFSET[:SIGN]]; got {item!r}") from None
+        if len(parts) > 3:
+            raise ConfigError(f"joint map must be NAME[:OFFSET[:SIGN]]; got {item!r}")
+        out.append(JointMap(parts[0], offset, sign))
+    if not out:
+        raise ConfigError("give at least one joint (NAME[:OFFSET[:SIGN]], comma-separated)")
+    return tuple(out)
+
+
+def parse_spec_file(path) -> PlantSpec:
+    """Read a plant spec from JSON: ``{"xml", "joints": [{"name", "offset", "sign"}] or
+    ["name", ...], "actuators": [...], "dt", "substeps", "integrator", "masses"}``.
+    A relative ``xml`` is taken relative to the spec file."""
+    p = Path(path)
+    try:
+        raw = json.loads(p.read_text())
+    except FileNotFoundError:
+        raise ModelError(f"plant spec file not found: {p}") from None
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"plant spec {p} is not valid JSON: {exc}") from None
+    try:
+        xml = Path(raw["xml"])
+        joints = tuple(JointMap(j) if isinstance(j, str) else JointMap(**j) for j in raw["joints"])
+        return PlantSpec(xml if xml.is_absolute() else p.parent / xml, joints,
+                         tuple(raw["actuators"]), float(raw.get("dt", 0.01)),
+                         raw.get("substeps"), raw.get("integrator"), dict(raw.get("masses", {})))
+    except (KeyError, TypeError) as exc:
+        raise ConfigError(f"plant spec {p} needs 'xml', 'joints' and 'actuators' ({exc})") \
+            from None

@@ -1,0 +1,233 @@
+"""MuJoCo plants: an MJCF model simulated by MuJoCo as the true plant.
+
+Same interface as the analytic plants. The input is held for Te over ``substeps``
+physics steps; the paper's state is read from the listed joints (offset and sign
+applied). Parameter changes are applied to the compiled model through a *binding*
+(``binding(model, params)``) followed by ``mj_setConst`` with the state kept. MuJoCo
+warnings (BADQACC, BADQPOS, BADQVEL: MuJoCo then resets the state by itself) raise
+``FloatingPointError``, which the closed loop records and ends as ``diverged``.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from ..errors import ConfigError, check_array
+from ..linearize import jacobians
+from ..mjcf import (INTEGRATORS, PlantSpec, actuator_indices, body_index, joint_indices,
+                    load_model)
+from .base import Plant, param_field
+
+__all__ = ["MujocoPlant", "mass_params_for", "bind_masses"]
+
+_SIG = mujoco.mjtState.mjSTATE_FULLPHYSICS
+_BAD = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
+        mujoco.mjtWarning.mjWARN_BADQVEL)
+
+
+def mass_params_for(model, masses: dict):
+    """A frozen parameter dataclass with one field per ``{name: body}``, valued at the
+    model's current body masses (for models with no hand-written binding)."""
+    fields = []
+    for name, body in masses.items():
+        bid = body_index(model, body)
+        fields.append((name, float, param_field(float(model.body_mass[bid]), "kg",
+                                                f"mass of body {body!r}")))
+
+    def check(self):
+        for f in dataclasses.fields(self):
+            if not getattr(self, f.name) > 0:
+                raise ConfigError(f"mass {f.name} must be > 0; got {getattr(self, f.name)}")
+
+    cls = dataclasses.make_dataclass("MassParams", fields, frozen=True,
+                                     namespace={"__post_init__": check})
+    return cls()
+
+
+def bind_masses(masses: dict, base_model):
+    """Binding for :func:`mass_params_for`: set each body's mass and scale its inertia by
+    the same ratio (same shape, uniform density)."""
+    ids = {name: body_index(base_model, body) for name, body in masses.items()}
+    m0 = {name: float(base_model.body_mass[i]) for name, i in ids.items()}
+    I0 = {name: base_model.body_inertia[i].copy() for name, i in ids.items()}
+
+    def bind(model, params):
+        for name, bid in ids.items():
+            value = getattr(params, name)
+            model.body_mass[bid] = value
+            model.body_inertia[bid] = I0[name] * (value / m0[name])
+    return bind
+
+
+class MujocoPlant(Plant):
+    """An MJCF model as a sampled plant ``x(k+1) = f(x(k), u(k))``.
+
+    Parameters
+    ----------
+    spec : PlantSpec
+    params : dataclass, optional
+        Physical parameters; applied to the model with ``binding``. Default: a mass
+        dataclass from ``spec.masses`` (possibly empty) with :func:`bind_masses`.
+    binding : callable, optional
+        ``binding(model, params)`` writes ``params`` into a compiled model.
+    bounds : array_like, optional
+        |x_i| beyond which a run is diverged.
+    name : str
+    """
+
+    def __init__(self, spec: PlantSpec, params=None, binding=None, bounds=None,
+                 name: str = "mujoco", state_names=None, input_names=None):
+        model = load_model(spec.xml)
+        if spec.integrator is not None:
+            key = spec.integrator.lower()
+            if key not in INTEGRATORS:
+                raise ConfigError(f"integrator must be one of {sorted(INTEGRATORS)}; got "
+                                  f"{spec.integrator!r}")
+            model.opt.integrator = INTEGRATORS[key]
+        if spec.substeps is None:
+            ratio = spec.dt / model.opt.timestep
+            if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+                raise ConfigError(f"Te = {spec.dt} s is not a whole multiple of the model's "
+                                  f"timestep {model.opt.timestep} s; give substeps")
+            self.substeps = int(round(ratio))
+        else:
+            self.substeps = int(spec.substeps)
+            model.opt.timestep = spec.dt / self.substeps
+        self.spec = spec
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self._qadr, self._vadr = joint_indices(model, spec.joints)
+        self._act = actuator_indices(model, spec.actuators)
+        self._sign = np.array([j.sign for j in spec.joints])
+        self._offset = np.array([j.offset for j in spec.joints])
+        self.n_states = 2 * len(spec.joints)
+        self.n_inputs = len(spec.actuators)
+        self.name = name
+        self.state_names = tuple(state_names or [f"q {j.name}" for j in spec.joints]
+                                 + [f"qd {j.name}" for j in spec.joints])
+        self.input_names = tuple(input_names or [f"u {a}" for a in spec.actuators])
+        if binding is None:
+            binding = bind_masses(spec.masses, model)
+            params = mass_params_for(model, spec.masses) if params is None else params
+        self._binding = binding
+        self._scratch = mujoco.MjData(model)
+        self._state_size = mujoco.mj_stateSize(model, _SIG)
+        super().__init__(params, spec.dt, bounds)
+        self._apply(model, self.data, params)
+        self._models = {params: model}
+        self.reset(np.zeros(self.n_states))
+
+    # ------------------------------------------------------------------ state mapping
+    def _read(self, d) -> np.ndarray:
+        return np.concatenate([self._sign * (d.qpos[self._qadr] - self._offset),
+                               self._sign * d.qvel[self._vadr]])
+
+    def _write(self, d, x) -> None:
+        k = len(self._qadr)
+        d.qpos[self._qadr] = self._offset + self._sign * x[:k]
+        d.qvel[self._vadr] = self._sign * x[k:]
+
+    def _apply(self, model, data, params) -> None:
+        """Write params into model; ``mj_setConst`` with the physics state kept."""
+        self._binding(model, params)
+        state = np.empty(self._state_size)
+        mujoco.mj_getState(model, data, state, _SIG)
+        mujoco.mj_setConst(model, data)
+        mujoco.mj_setState(model, data, state, _SIG)
+        mujoco.mj_forward(model, data)
+
+    # ------------------------------------------------------------------ Plant interface
+    def reset(self, x0) -> np.ndarray:
+        x0 = check_array("x0", x0, (self.n_states,))
+        mujoco.mj_resetData(self.model, self.data)
+        self._write(self.data, x0)
+        mujoco.mj_forward(self.model, self.data)
+        self.state = self._read(self.data)
+        return self.state.copy()
+
+    def set_params(self, **changes) -> None:
+        self.params = dataclasses.replace(self.params, **changes)
+        self._apply(self.model, self.data, self.params)
+        self._models[self.params] = self.model
+
+    def step(self, u) -> np.ndarray:
+        u = np.asarray(u, dtype=float)
+        if u.shape != (self.n_inputs,):
+            u = check_array("u", u, (self.n_inputs,))
+        d = self.data
+        before = [d.warning[w].number for w in _BAD]
+        d.ctrl[self._act] = u
+        mujoco.mj_step(self.model, d, self.substeps)
+        after = [d.warning[w].number for w in _BAD]
+        if after != before:
+            names = [w.name for w, b, a in zip(_BAD, before, after, strict=True) if a != b]
+            raise FloatingPointError(f"MuJoCo warning {', '.join(names)} at t = {d.time:.4f} s "
+                                     "(unstable simulation; MuJoCo reset the state)")
+        self.state = self._read(d)
+        return self.state.copy()
+
+    def model_for(self, params):
+        """A compiled model carrying ``params`` (cached; the live model is not touched)."""
+        if params not in self._models:
+            m = copy.copy(self._models[self.params] if self.params in self._models
+                          else self.model)
+            self._apply(m, mujoco.MjData(m), params)
+            self._models[params] = m
+        return self._models[params]
+
+    def transition(self, x, u, params=None):
+        """The Te-step map f(x, u) for a batch of paper states, from the model's reference
+        configuration for the joints outside the state (velocities zero).
+
+        Parameters
+        ----------
+        x : array_like, shape (..., n)
+        u : array_like, shape (..., m)
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., n)
+        """
+        model = self.model if params is None or params == self.params else self.model_for(params)
+        x = np.asarray(x, float)
+        u = np.asarray(u, float)
+        batch = np.broadcast_shapes(x.shape[:-1], u.shape[:-1])
+        X = np.broadcast_to(x, batch + x.shape[-1:]).reshape(-1, self.n_states)
+        U = np.broadcast_to(u, batch + u.shape[-1:]).reshape(-1, self.n_inputs)
+        d = self._scratch
+        mujoco.mj_resetData(model, d)
+        base = np.empty(self._state_size)
+        mujoco.mj_getState(model, d, base, _SIG)  # [time, qpos, qvel, act, ...]
+        init = np.repeat(base[None], X.shape[0], axis=0)
+        k = len(self._qadr)
+        init[:, 1 + self._qadr] = self._offset + self._sign * X[:, :k]
+        init[:, 1 + model.nq + self._vadr] = self._sign * X[:, k:]
+        ctrl = np.zeros((X.shape[0], 1, model.nu))
+        ctrl[:, 0, self._act] = U
+        state, _ = rollout.rollout(model, d, init, np.repeat(ctrl, self.substeps, axis=1),
+                                   nstep=self.substeps)
+        final = state[:, -1]
+        qpos = final[:, 1:1 + model.nq]
+        qvel = final[:, 1 + model.nq:1 + model.nq + model.nv]
+        out = np.concatenate([self._sign * (qpos[:, self._qadr] - self._offset),
+                              self._sign * qvel[:, self._vadr]], axis=-1)
+        return out.reshape(batch + (self.n_states,))
+
+    def linearize(self, x_ops, u_ops, params=None):
+        """Jacobians of the whole Te step (all substeps, the model's integrator) by centred
+        finite differences at the operating points (eq. 6)."""
+        return jacobians(lambda x, u: self.transition(x, u, params), x_ops, u_ops,
+                         method="central")
+
+    def describe(self) -> dict:
+        d = super().describe()
+        d.update({"spec": self.spec.describe(), "substeps": self.substeps,
+                  "timestep": float(self.model.opt.timestep),
+                  "integrator": mujoco.mjtIntegrator(self.model.opt.integrator).name})
+        return d
+
