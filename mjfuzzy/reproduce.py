@@ -5,7 +5,8 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from .figures import paper_figures
+from .compare import difference_table, markdown_table
+from .figures import overlay, paper_figures
 from .report import write_report
 from .scenarios import PLANT_KINDS, get_scenario, make_plant
 from .simulate import simulate
@@ -45,4 +46,13 @@ def reproduce(out_dir, plants=None, log=print) -> Path:
                 # Diagnosis of the residual motion (NOTES §1): the same run without gravity.
                 ref = sc.replace(params=dataclasses.replace(sc.params, g=0.0))
                 runs[(name, layout, kind, "no-gravity")] = simulate(ref, make_plant(ref, kind))
-    return write_report(out, runs, figures)
+    sections = []
+    if "analytic" in plants and "mujoco" in plants:
+        for name, layout in RUNS:
+            a, b = runs[(name, layout, "analytic")], runs[(name, layout, "mujoco")]
+            md = markdown_table(difference_table(a, b), ("analytic", "mujoco"),
+                                names=a.config["plant"]["states"])
+            fig = overlay({"analytic": a, "mujoco": b}, out / f"compare-{name}-{layout}.png",
+                          f"{name}/{layout}: analytic (Euler) vs MuJoCo")
+            sections.append(f"### {name}/{layout}\n\n{md}\n\n![overlay]({fig.name})\n")
+    return write_report(out, runs, figures, comparison="\n".join(sections) or None)

@@ -19,10 +19,6 @@ from .errors import ConfigError
 
 __all__ = ["Trajectory", "settle_step", "package_versions"]
 
-ARRAYS = ("t", "x", "y", "x_hat", "e", "u", "alpha", "A_hat", "B_hat", "K", "eps", "delta",
-          "placed", "excited", "lam_rho", "lam_norm", "sum_rho", "sum_norm", "V1", "V2", "V3",
-          "V", "A_true", "B_true")
-
 
 def package_versions() -> dict:
     """Versions of mjfuzzy and the libraries that shape its numbers."""
@@ -58,7 +54,8 @@ class Trajectory:
     y         (N+1, n)         measured state (x plus noise) seen by the controller
     x_hat     (N+1, n)         prediction of x(k) made at k-1 (eq. 12); NaN at k=0
     e         (N, n)           prediction error e(k) = x_hat(k+1) - y(k+1) (eq. 12)
-    u         (N, m)           applied input (eq. 8, after saturation)
+    u         (N, m)           commanded input (eq. 8, after --u-max saturation)
+    u_applied (N, m)           what the plant applied (e.g. clipped to an MJCF ctrlrange)
     alpha     (N, r)           normalized rule weights (eq. 5)
     A_hat     (N+1, r, n, n)   estimates (eq. 13); A_hat[k] is used at step k
     B_hat     (N+1, r, n, m)   estimates (eq. 14)
@@ -117,6 +114,8 @@ class Trajectory:
             "settle_tolerance": float(tol),
             "settle_step": settle_step(x[finite], tol) if np.any(finite) else None,
             "max_abs_u": float(np.max(np.abs(u))) if u.size else 0.0,
+            "max_abs_u_applied": (float(np.max(np.abs(self.arrays["u_applied"])))
+                                  if u.size and "u_applied" in self.arrays else None),
             "rms_e": float(np.sqrt(np.mean(self.arrays["e"] ** 2))) if u.size else 0.0,
             "cond22_rho_fraction": float(np.mean(sum_rho < 1.0)) if u.size else None,
             "cond22_norm_fraction": (float(np.mean(self.arrays["sum_norm"] < 1.0))

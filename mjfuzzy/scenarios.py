@@ -21,7 +21,7 @@ from .membership import Complement, Gaussian, SigmoidBand
 from .plants import ArmParams, ArmPlant, ParamSchedule, PendulumParams, PendulumPlant
 
 __all__ = ["Scenario", "SCENARIOS", "get_scenario", "make_plant", "PLANT_KINDS",
-           "register_plant_kind"]
+           "register_plant_kind", "with_init", "INIT_CHOICES"]
 
 
 @dataclass(frozen=True)
@@ -46,9 +46,11 @@ class Scenario:
         Requested closed-loop poles of each rule, shape (r, n).
     A0, B0 : numpy.ndarray or None
         Initial estimates (r, n, n) and (r, n, m); ``None`` = the plant's own
-        linearization at the rule operating points (eq. 6).
+        linearization at the rule operating points (eq. 6), e.g. the MJCF's Te-step
+        Jacobians on a MuJoCo plant.
     init : str
-        Where A0, B0 come from (``"paper"`` or ``"linearization"``).
+        Where A0, B0 come from: ``"paper"`` (printed matrices), ``"analytic"`` (the Euler
+        model's Jacobians) or ``"plant"`` (the plant's own, ``A0 = None``).
     delta : float or dict
         Adaptation gain delta or a schedule ``{k: delta}``.
     x0 : tuple
@@ -61,6 +63,9 @@ class Scenario:
         Standard deviation of additive measurement noise (0 = none).
     seed : int
         Seed of the noise generator.
+    bounds : tuple or None
+        ``|x_i| > bounds[i]`` ends a run as diverged (e.g. the pole past horizontal);
+        applies to every plant, your own MJCF included. None: the plant's own bounds.
     choices : dict
         What this scenario decided where the paper is silent, and why.
     """
@@ -83,6 +88,7 @@ class Scenario:
     u_max: float | tuple | None = None
     noise_std: float = 0.0
     seed: int = 0
+    bounds: tuple | None = None
     choices: dict = field(default_factory=dict)
 
     def replace(self, **changes) -> Scenario:
@@ -126,6 +132,7 @@ def _pendulum(layout: str = "paper") -> Scenario:
         delta=1.0,
         x0=(0.3, 0.0),
         steps=300,
+        bounds=(np.pi / 2, np.inf),
         choices={
             "membership": "Wang-Tanaka pair on x1: 'about 0' = sigmoid band on [-pi/4, pi/4], "
                           "slope 7; 'about ±88°' its complement (the paper gives none)",
@@ -158,6 +165,8 @@ def _arm(layout: str = "pairs") -> Scenario:
     else:
         raise UnknownNameError(f"unknown rule layout {layout!r} for arm; known: "
                                "['pairs', 'grid']")
+    A0, B0 = ArmPlant(ArmParams(), dt=0.01).linearize(rules.operating_points(),
+                                                      np.zeros((rules.n_rules, 2)))
     return Scenario(
         name="arm",
         description="Two-link robot arm (paper §4.2): m1=m2=1 kg, becoming 1.5 kg at k=30",
@@ -168,20 +177,21 @@ def _arm(layout: str = "pairs") -> Scenario:
         rules=rules,
         layout=layout,
         poles=poles,
-        A0=None,
-        B0=None,
-        init="linearization",
+        A0=A0,
+        B0=B0,
+        init="analytic",
         delta=1.0,
         x0=(0.3, 0.3, 0.0, 0.0),
         steps=1000,
+        bounds=(np.pi, np.pi, np.inf, np.inf),
         choices={
             "layout": "'pairs': 2 rules with two premises each (x1 and x2 both about 0 / both "
                       "away); 'grid': all 4 combinations (the paper's wording allows both)",
             "membership": "on each of q1, q2: 'about 0' = Gaussian(0, 0.4 rad), 'away from 0' "
                           "its complement, operating point pi/4",
             "poles": "p1 for the rule at the origin, p2 for the others",
-            "A0, B0": "the Euler model's own Jacobians (eq. 6) at the rule operating points with "
-                      "the initial masses, u0 = 0 (controllable)",
+            "A0, B0": "the Euler model's Jacobians (eq. 6) at the rule operating points with "
+                      "the initial masses, u0 = 0 (controllable); the same on every plant",
             "x0": "q = (0.3, 0.3) rad at rest (the paper prints no initial state)",
             "delta": "1.0 constant (the paper: 'variable between 0 and 2')",
         },
@@ -205,6 +215,42 @@ PLANT_KINDS: dict[str, Callable] = {"analytic": _analytic}
 def register_plant_kind(kind: str, factory: Callable) -> None:
     """Make ``--plant KIND`` build plants with ``factory(scenario)``."""
     PLANT_KINDS[kind] = factory
+
+
+INIT_CHOICES = ("scenario", "paper", "analytic", "plant")
+
+
+def with_init(scenario: Scenario, init: str) -> Scenario:
+    """The scenario with initial estimates from ``init`` (see :data:`INIT_CHOICES`).
+
+    ``"scenario"`` keeps its default; ``"paper"`` the printed matrices (pendulum only);
+    ``"analytic"`` the Euler model's Jacobians at the rule operating points; ``"plant"``
+    whatever plant runs it (its own linearization, eq. 6).
+    """
+    if init == "scenario":
+        return scenario
+    if init == "paper":
+        if scenario.system != "pendulum":
+            raise ConfigError("the paper prints initial A_i, B_i only for the pendulum; use "
+                              "--init analytic or plant for the arm")
+        return scenario.replace(A0=PAPER_PENDULUM_A, B0=PAPER_PENDULUM_B, init="paper")
+    if init == "analytic":
+        A0, B0 = _analytic(scenario).linearize(scenario.rules.operating_points(),
+                                               scenario.u_ops)
+        return scenario.replace(A0=A0, B0=B0, init="analytic")
+    if init == "plant":
+        return scenario.replace(A0=None, B0=None, init="plant")
+    raise ConfigError(f"--init must be one of {list(INIT_CHOICES)}; got {init!r}")
+
+
+def _mujoco(scenario: Scenario):
+    from .plants.mujoco_models import arm_plant, cartpole_plant
+
+    make = {"pendulum": cartpole_plant, "arm": arm_plant}[scenario.system]
+    return make(scenario.params, dt=scenario.dt)
+
+
+PLANT_KINDS["mujoco"] = _mujoco
 
 
 def get_scenario(name: str, layout: str | None = None) -> Scenario:

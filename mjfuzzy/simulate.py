@@ -115,6 +115,7 @@ def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer
     XH = np.full((steps + 1, n), np.nan)
     E = np.full((steps, n), np.nan)
     U = np.full((steps, m), np.nan)
+    UA = np.full((steps, m), np.nan)
     AL = np.full((steps, r), np.nan)
     AH = np.full((steps + 1, r, n, n), np.nan)
     BH = np.full((steps + 1, r, n, m), np.nan)
@@ -130,7 +131,7 @@ def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer
     x = plant.reset(scenario.x0)
     y = measure(x)
     X[0], Y[0], AH[0], BH[0] = x, y, est.A, est.B
-    bounds = plant.bounds
+    bounds = plant.bounds if scenario.bounds is None else np.asarray(scenario.bounds, float)
     taken = 0
     for k in range(steps):
         change = schedule.at(k)
@@ -161,12 +162,13 @@ def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer
             EXC[k] = False
             _record(events, k, "no_excitation", "x'x + u'u = 0: eps undefined, no update (eq. 15)")
         X[k + 1], Y[k + 1], XH[k + 1], E[k], U[k], AL[k] = x_next, y_next, x_hat, e, u, alpha
+        UA[k] = plant.applied_input(u)
         AH[k + 1], BH[k + 1], KK[k], EPS[k] = est.A, est.B, K, eps
         K_prev = K
         taken = k + 1
         if not (np.all(np.isfinite(x_next)) and np.all(np.abs(x_next) <= bounds)):
             status, diverged_step = "diverged", k + 1
-            _record(events, k + 1, "diverged", "state non-finite or beyond the plant bounds "
+            _record(events, k + 1, "diverged", "state non-finite or beyond the bounds "
                     f"{bounds.tolist()}: {x_next.tolist()}")
             break
         y = y_next
@@ -176,7 +178,8 @@ def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer
     N = taken
     arrays = {
         "t": np.arange(N + 1) * plant.dt, "x": X[:N + 1], "y": Y[:N + 1], "x_hat": XH[:N + 1],
-        "e": E[:N], "u": U[:N], "alpha": AL[:N], "A_hat": AH[:N + 1], "B_hat": BH[:N + 1],
+        "e": E[:N], "u": U[:N], "u_applied": UA[:N], "alpha": AL[:N], "A_hat": AH[:N + 1],
+        "B_hat": BH[:N + 1],
         "K": KK[:N], "eps": EPS[:N], "delta": DEL[:N], "placed": PLACED[:N],
         "excited": EXC[:N],
     }

@@ -45,7 +45,7 @@ def test_run_writes_trajectory_summary_and_figures(tmp_path):
     (["run", "pendulum", "--delta", "abc"], "--delta"),
     (["run", "pendulum", "--x0", "0.1,0,0"], "--x0 needs 2"),
     (["run", "pendulum", "--rules", "grid"], "unknown rule layout"),
-    (["run", "pendulum", "--plant", "nosuch"], "unknown plant kind"),
+    (["run", "pendulum", "--plant", "nosuch"], "invalid choice"),
     (["run", "pendulum", "--steps", "0"], "--steps"),
     (["run", "pendulum", "--out", "/proc/forbidden"], "cannot write"),
     (["run"], "required"),
@@ -70,10 +70,70 @@ def test_reproduce_writes_figures_and_a_report(tmp_path):
     report = (tmp_path / "report.md").read_text()
     assert "stabilizes the pendulum" in report and "eq. (22)" in report
     assert "0.17294" in report  # the erratum, computed
-    for d in ("pendulum-paper-analytic", "arm-pairs-analytic", "arm-grid-analytic"):
+    assert "Plants compared" in report and "compare-pendulum-paper.png" in report
+    for d in ("pendulum-paper-analytic", "arm-pairs-analytic", "arm-grid-analytic",
+              "pendulum-paper-mujoco", "arm-pairs-mujoco", "arm-grid-mujoco"):
         assert (tmp_path / d / "summary.json").is_file()
     for fig in ("fig02_u.png", "fig03_x1.png", "fig04_x2.png"):
         assert (tmp_path / "pendulum-paper-analytic" / fig).is_file()
         assert f"pendulum-paper-analytic/{fig}" in report
     for fig in ("fig06_x1.png", "fig07_x2.png", "fig08_x3.png", "fig09_x4.png", "fig10_u.png"):
         assert (tmp_path / "arm-pairs-analytic" / fig).is_file()
+
+
+def test_run_on_mujoco_and_compare(tmp_path):
+    assert main(["run", "arm", "--plant", "mujoco", "--steps", "60", "--no-figures",
+                 "--out", str(tmp_path / "mj")]) == 0
+    s = json.loads((tmp_path / "mj" / "summary.json").read_text())
+    assert s["config"]["plant"]["name"] == "arm-mujoco"
+    assert s["config"]["plant"]["integrator"] == "mjINT_RK4"
+    assert main(["compare", "pendulum", "--steps", "80", "--out", str(tmp_path / "cmp")]) == 0
+    table = json.loads((tmp_path / "cmp" / "comparison.json").read_text())
+    assert table["steps_compared"] == 80
+    dx = table["differences"]["x"][0]
+    assert 0 < dx["rms"] <= dx["max"] < 0.1  # close, but not the same plant
+    for f in ("comparison.md", "overlay.png", "analytic/trajectory.npz", "mujoco/summary.json"):
+        assert (tmp_path / "cmp" / f).is_file()
+
+
+def test_bring_your_own_mjcf_from_the_cli(tmp_path):
+    import os
+
+    import dm_control
+
+    xml = os.path.join(os.path.dirname(dm_control.__file__), "suite", "cartpole.xml")
+    assert main(["run", "pendulum", "--plant", "mjcf", "--mjcf", xml, "--joints", "hinge_1",
+                 "--actuators", "slide", "--mass", "m=pole_1,M=cart", "--x0", "0.02,0",
+                 "--steps", "100", "--no-figures", "--out", str(tmp_path)]) == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["config"]["init"] == "plant" and s["config"]["plant"]["substeps"] == 1
+    assert s["metrics"]["max_abs_u_applied"] <= 1.0
+
+
+@pytest.mark.parametrize("args,msg", [
+    (["run", "pendulum", "--plant", "mjcf"], "--plant-spec"),
+    (["run", "pendulum", "--plant", "mjcf", "--mjcf", "/nonexistent.xml", "--joints", "a",
+      "--actuators", "b"], "not found"),
+    (["run", "pendulum", "--plant", "mjcf", "--mjcf", "models/arm/arm.xml", "--joints",
+      "shoulder,elbow", "--actuators", "shoulder_torque"], "needs 2 states"),
+    (["run", "pendulum", "--plant", "mjcf", "--mjcf", "models/arm/arm.xml", "--joints",
+      "nope", "--actuators", "shoulder_torque"], "no joint named 'nope'"),
+    (["run", "pendulum", "--plant", "mjcf", "--mjcf", "models/arm/arm.xml", "--joints",
+      "shoulder", "--actuators", "shoulder_torque", "--substeps", "-1"], "substeps"),
+    (["run", "arm", "--init", "paper"], "only for the pendulum"),
+    (["run", "pendulum", "--mjcf", "x.xml"], "need --plant mjcf"),
+])
+def test_plant_bad_input_is_one_line_and_exit_2(args, msg):
+    r = _run(*args)
+    assert r.returncode == 2, r.stderr
+    assert msg in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+
+
+def test_malformed_xml_names_file_and_line(tmp_path):
+    bad = tmp_path / "bad.xml"
+    bad.write_text("<mujoco>\n<worldbody>\n<body>\n</worldbody>\n</mujoco>\n")
+    r = _run("run", "pendulum", "--plant", "mjcf", "--mjcf", str(bad), "--joints", "a",
+             "--actuators", "b")
+    assert r.returncode == 2 and "bad.xml" in r.stderr and "Line number" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1

@@ -108,6 +108,11 @@ class Plant(ABC):
     def step(self, u) -> np.ndarray:
         """Hold ``u`` for one period Te; return the new state x(k+1)."""
 
+    def applied_input(self, u) -> np.ndarray:
+        """The input the plant actually applies for a command ``u`` (e.g. after an
+        actuator's ctrlrange); the command itself by default."""
+        return np.asarray(u)
+
     @abstractmethod
     def linearize(self, x_ops, u_ops, params=None):
         """The plant's own local models at operating points (eq. 6).

@@ -4,7 +4,8 @@ Same interface as the analytic plants. The input is held for Te over ``substeps`
 physics steps; the paper's state is read from the listed joints (offset and sign
 applied). Parameter changes are applied to the compiled model through a *binding*
 (``binding(model, params)``) followed by ``mj_setConst`` with the state kept. MuJoCo
-warnings (BADQACC, BADQPOS, BADQVEL: MuJoCo then resets the state by itself) raise
+warnings (BADQACC, BADQPOS, BADQVEL: MuJoCo then resets the state by itself; BADCTRL: it
+zeroes the control) raise
 ``FloatingPointError``, which the closed loop records and ends as ``diverged``.
 """
 
@@ -19,15 +20,14 @@ from mujoco import rollout
 
 from ..errors import ConfigError, check_array
 from ..linearize import jacobians
-from ..mjcf import (INTEGRATORS, PlantSpec, actuator_indices, body_index, joint_indices,
-                    load_model)
+from ..mjcf import INTEGRATORS, PlantSpec, actuator_indices, body_index, joint_indices, load_model
 from .base import Plant, param_field
 
 __all__ = ["MujocoPlant", "mass_params_for", "bind_masses"]
 
 _SIG = mujoco.mjtState.mjSTATE_FULLPHYSICS
 _BAD = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
-        mujoco.mjtWarning.mjWARN_BADQVEL)
+        mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADCTRL)
 
 
 def mass_params_for(model, masses: dict):
@@ -116,6 +116,10 @@ class MujocoPlant(Plant):
             params = mass_params_for(model, spec.masses) if params is None else params
         self._binding = binding
         self._scratch = mujoco.MjData(model)
+        limited = model.actuator_ctrllimited[self._act].astype(bool)
+        rng = model.actuator_ctrlrange[self._act]
+        self._ulo = np.where(limited, rng[:, 0], -np.inf)
+        self._uhi = np.where(limited, rng[:, 1], np.inf)
         self._state_size = mujoco.mj_stateSize(model, _SIG)
         super().__init__(params, spec.dt, bounds)
         self._apply(model, self.data, params)
@@ -167,9 +171,14 @@ class MujocoPlant(Plant):
         if after != before:
             names = [w.name for w, b, a in zip(_BAD, before, after, strict=True) if a != b]
             raise FloatingPointError(f"MuJoCo warning {', '.join(names)} at t = {d.time:.4f} s "
-                                     "(unstable simulation; MuJoCo reset the state)")
+                                     "(non-finite or huge value; MuJoCo reset the state or "
+                                     "zeroed the control)")
         self.state = self._read(d)
         return self.state.copy()
+
+    def applied_input(self, u) -> np.ndarray:
+        """The command clipped to the actuators' ctrlrange (as MuJoCo applies it)."""
+        return np.clip(u, self._ulo, self._uhi)
 
     def model_for(self, params):
         """A compiled model carrying ``params`` (cached; the live model is not touched)."""

@@ -1,0 +1,168 @@
+import json
+import os
+from pathlib import Path
+
+import dm_control
+import numpy as np
+import pytest
+
+from mjfuzzy.assets import model_path, models_dir
+from mjfuzzy.byo import adapt_scenario, mjcf_plant
+from mjfuzzy.errors import ConfigError, ModelError, UnknownNameError
+from mjfuzzy.mjcf import JointMap, PlantSpec, load_model, parse_joint_maps, parse_spec_file
+from mjfuzzy.placement import PolePlacer
+from mjfuzzy.plants import ArmPlant, PendulumParams, PendulumPlant
+from mjfuzzy.plants.mujoco_models import arm_plant, cartpole_plant
+from mjfuzzy.scenarios import get_scenario, make_plant, with_init
+from mjfuzzy.simulate import simulate
+
+DMC_CARTPOLE = Path(os.path.dirname(dm_control.__file__)) / "suite" / "cartpole.xml"
+
+
+def test_models_are_found_and_name_everything():
+    import mujoco
+
+    assert (models_dir() / "arm" / "README.md").is_file()
+    for name in ("cartpole", "arm"):
+        for scene in (False, True):
+            m = load_model(model_path(name, scene=scene))
+            for kind, count in ((mujoco.mjtObj.mjOBJ_JOINT, m.njnt),
+                                (mujoco.mjtObj.mjOBJ_ACTUATOR, m.nu),
+                                (mujoco.mjtObj.mjOBJ_BODY, m.nbody),
+                                (mujoco.mjtObj.mjOBJ_CAMERA, m.ncam)):
+                for i in range(1 if kind == mujoco.mjtObj.mjOBJ_BODY else 0, count):
+                    assert mujoco.mj_id2name(m, kind, i), (name, kind, i)
+            assert m.nkey >= 1 and m.key(0).name == "home"
+            assert m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
+            assert np.all(m.actuator_gear[:, 0] == 1) and not m.actuator_ctrllimited.any()
+        assert load_model(model_path(name, scene=True)).ncam >= 1
+
+
+@pytest.mark.parametrize("make_mj,make_an,x,u", [
+    (cartpole_plant, PendulumPlant, [0.3, 0.1], [5.0]),
+    (arm_plant, ArmPlant, [0.3, -0.2, 0.1, 0.2], [3.0, -1.0]),
+])
+def test_same_interface_and_close_to_the_euler_model(make_mj, make_an, x, u):
+    mj, an = make_mj(), make_an()
+    assert (mj.n_states, mj.n_inputs, mj.dt) == (an.n_states, an.n_inputs, an.dt)
+    assert mj.substeps == 5 and mj.describe()["integrator"] == "mjINT_RK4"
+    np.testing.assert_array_equal(mj.reset(x), x)
+    an.reset(x)
+    xm, xa = mj.step(u), an.step(u)
+    assert 0 < np.max(np.abs(xm - xa)) < 1e-3  # O(Te^2) apart, not equal
+    # the batched transition equals stepping the live plant
+    np.testing.assert_allclose(mj.transition(np.asarray(x), np.asarray(u)), xm, atol=1e-14)
+
+
+def test_signs_offsets_and_parameter_bindings():
+    spec = PlantSpec(model_path("cartpole"), (JointMap("pole_hinge", offset=0.1, sign=-1.0),),
+                     ("cart_force",))
+    plant = mjcf_plant(spec)
+    plant.reset([0.2, 0.5])
+    assert plant.data.qpos[1] == pytest.approx(0.1 - 0.2)
+    assert plant.data.qvel[1] == pytest.approx(-0.5)
+    with pytest.raises(ConfigError, match="input_sign"):
+        cartpole_plant(PendulumParams(input_sign=1.0))
+
+
+def test_linearize_at_new_params_leaves_the_live_model_alone():
+    plant = arm_plant()
+    before = plant.model.body_mass.copy()
+    A1, B1 = plant.linearize(np.zeros(4), np.zeros(2))
+    A2, B2 = plant.linearize(np.zeros(4), np.zeros(2),
+                             params=type(plant.params)(m1=1.5, m2=1.5))
+    np.testing.assert_array_equal(plant.model.body_mass, before)
+    assert not np.allclose(B1, B2)
+
+
+def test_mujoco_warning_ends_the_run_as_diverged():
+    plant = cartpole_plant()
+    plant.reset([0.1, 0.0])
+    with pytest.raises(FloatingPointError, match="BADCTRL"):
+        plant.step([1e14])  # above mjMAXVAL: MuJoCo zeroes the control
+    light = cartpole_plant(PendulumParams(m=1e-9, M=1e-9))
+    light.reset([0.1, 0.0])
+    with pytest.raises(FloatingPointError, match="BADQACC"):
+        light.step([1e9])  # qacc ~ 1e18: MuJoCo resets the state
+
+    class Huge(PolePlacer):
+        def gains(self, A, B):
+            K, ok = super().gains(A, B)
+            return K * 1e12, ok
+
+    sc = get_scenario("pendulum")
+    tr = simulate(sc, make_plant(sc, "mujoco"), placer=Huge(sc.poles, 1))
+    assert tr.status == "diverged" and tr.diverged_step == 1
+    assert [e["kind"] for e in tr.events][-2:] == ["plant_error", "diverged"]
+
+
+@pytest.mark.parametrize("name", ["pendulum", "arm"])
+def test_paper_scenarios_on_mujoco(name):
+    sc = get_scenario(name)
+    tr = simulate(sc, make_plant(sc, "mujoco"))
+    assert tr.status == "ok"
+    assert tr.config["plant"]["name"].endswith("mujoco")
+    if name == "pendulum":
+        assert tr.metrics()["settle_step"] is not None and tr.metrics()["final_norm_x"] < 1e-9
+    else:  # the same gravity residual as on the Euler model
+        assert np.sqrt(np.mean(tr.x[-200:, 2:] ** 2)) > 1e-2
+
+
+def test_estimator_can_start_from_the_mjcf_jacobians():
+    sc = with_init(get_scenario("arm"), "plant")
+    plant = make_plant(sc, "mujoco")
+    tr = simulate(sc, plant, steps=5)
+    A, B = plant.linearize(sc.rules.operating_points(), sc.u_ops, params=sc.params)
+    np.testing.assert_allclose(tr.A_hat[0], A, atol=1e-12)
+    np.testing.assert_allclose(tr.B_hat[0], B, atol=1e-12)
+
+
+def test_bring_your_own_mjcf_dm_control_cartpole():
+    # another package's cart-pole: RK4 at 0.01 s (one substep), gear 10, ctrlrange +-1
+    spec = PlantSpec(DMC_CARTPOLE, (JointMap("hinge_1"),), ("slide",), 0.01,
+                     masses={"m": "pole_1", "M": "cart"})
+    plant = mjcf_plant(spec)
+    assert plant.substeps == 1 and plant.params.m == pytest.approx(0.1)
+    sc = adapt_scenario(get_scenario("pendulum").replace(x0=(0.02, 0.0)), plant)
+    tr = simulate(sc, plant, steps=120)
+    assert tr.status == "ok" and tr.metrics()["settle_step"] is not None
+    assert np.max(np.abs(tr.u_applied)) <= 1.0 < np.max(np.abs(tr.u))  # ctrlrange clips
+    # the scheduled mass change reached the foreign model, with inertia scaled alike
+    assert plant.params.m == 4.0 and plant.model.body_mass[plant.model.body("pole_1").id] == 4.0
+
+
+def test_byo_bad_inputs(tmp_path):
+    with pytest.raises(ModelError, match="not found"):
+        load_model(tmp_path / "missing.xml")
+    bad = tmp_path / "bad.xml"
+    bad.write_text("<mujoco>\n<worldbody>\n<body>\n</worldbody></mujoco>")
+    with pytest.raises(ModelError, match="bad.xml.*[Ll]ine"):
+        load_model(bad)
+    with pytest.raises(UnknownNameError, match="joints: \\['slider', 'hinge_1'\\]"):
+        mjcf_plant(PlantSpec(DMC_CARTPOLE, (JointMap("nope"),), ("slide",)))
+    with pytest.raises(UnknownNameError, match="actuators"):
+        mjcf_plant(PlantSpec(DMC_CARTPOLE, (JointMap("hinge_1"),), ("nope",)))
+    with pytest.raises(ConfigError, match="substeps"):
+        PlantSpec(DMC_CARTPOLE, (JointMap("hinge_1"),), ("slide",), substeps=0)
+    with pytest.raises(ConfigError, match="whole multiple"):
+        mjcf_plant(PlantSpec(DMC_CARTPOLE, (JointMap("hinge_1"),), ("slide",), dt=0.015))
+    plant = mjcf_plant(PlantSpec(DMC_CARTPOLE, (JointMap("hinge_1"),), ("slide",)))
+    with pytest.raises(ConfigError, match="needs 4 states"):
+        adapt_scenario(get_scenario("arm"), plant)
+    with pytest.raises(ConfigError, match="--mass"):
+        adapt_scenario(get_scenario("pendulum"), plant)
+    with pytest.raises(ConfigError, match="NAME"):
+        parse_joint_maps("a:b:c")
+
+
+def test_plant_spec_file(tmp_path):
+    f = tmp_path / "spec.json"
+    f.write_text(json.dumps({"xml": str(DMC_CARTPOLE), "joints": [{"name": "hinge_1"}],
+                             "actuators": ["slide"], "integrator": "Euler", "substeps": 4}))
+    spec = parse_spec_file(f)
+    plant = mjcf_plant(spec)
+    assert plant.substeps == 4 and plant.model.opt.timestep == pytest.approx(0.0025)
+    assert plant.describe()["integrator"] == "mjINT_EULER"
+    (tmp_path / "broken.json").write_text("{")
+    with pytest.raises(ConfigError, match="JSON"):
+        parse_spec_file(tmp_path / "broken.json")
