@@ -56,10 +56,10 @@ class Clock:
         return timed
 
 
-def episode(sc, placer, steps):
+def episode(sc, placer, steps, kind="analytic"):
     """One timed episode; returns (total seconds, {part: seconds}, trajectory)."""
     clock = Clock()
-    plant = make_plant(sc)
+    plant = make_plant(sc, kind)
     plant.step = clock.wrap("plant", plant.step)
     placer.gains = clock.wrap("placement", placer.gains)
 

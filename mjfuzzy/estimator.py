@@ -53,7 +53,7 @@ def adaptation_gain(delta, alpha, x, u):
     denom = (alpha * alpha).sum(axis=-1) * ((x * x).sum(axis=-1) + (u * u).sum(axis=-1))
     # Below the smallest normal float, delta/denom overflows: treat as no excitation.
     excited = denom > _TINY
-    if np.all(excited):
+    if excited.all():
         return np.asarray(delta) / denom, excited
     eps = np.asarray(delta) / np.where(excited, denom, 1.0)
     return np.where(excited, eps, 0.0), excited
@@ -190,7 +190,8 @@ class GradientEstimator:
         """
         x_hat_next = self.predict(alpha, x, u)
         e = prediction_error(x_hat_next, x_next)
-        eps, excited = adaptation_gain(self.delta(self.k), alpha, x, u)
+        self.last_delta = self.delta(self.k)
+        eps, excited = adaptation_gain(self.last_delta, alpha, x, u)
         self.A, self.B = update_consequents(self.A, self.B, eps, alpha, e, x, u)
         self.k += 1
         return x_hat_next, e, eps, excited

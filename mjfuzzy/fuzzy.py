@@ -152,7 +152,9 @@ def rule_weights(rules: RuleBase, x) -> np.ndarray:
     w = None
     for j, p in enumerate(rules.premises):
         z = x[..., p]
-        mu = np.stack([s.mf(z) for s in rules.sets[j]], axis=-1)  # each set evaluated once
+        vals = [s.mf(z) for s in rules.sets[j]]  # each set evaluated once
+        # one episode: np.array on scalars is 4x cheaper than np.stack (per-step hot path)
+        mu = np.array(vals) if z.ndim == 0 else np.stack(vals, axis=-1)
         wj = mu[..., idx[:, j]]
         w = wj if w is None else w * wj
     return w
@@ -179,7 +181,7 @@ def normalized_weights(w):
     w = np.asarray(w, dtype=float)
     s = w.sum(axis=-1, keepdims=True)
     vanished = s[..., 0] <= WEIGHT_FLOOR
-    if np.any(vanished):
+    if vanished.any():
         safe = np.where(s > WEIGHT_FLOOR, s, 1.0)
         alpha = np.where(s > WEIGHT_FLOOR, w / safe, 1.0 / w.shape[-1])
     else:
@@ -202,6 +204,9 @@ def ts_model_step(alpha, A, B, x, u) -> np.ndarray:
     -------
     numpy.ndarray, shape (..., n)
     """
-    Ax = np.matmul(A, np.asarray(x)[..., None, :, None])[..., 0]  # (..., r, n)
-    Bu = np.matmul(B, np.asarray(u)[..., None, :, None])[..., 0]
-    return np.sum(np.asarray(alpha)[..., None] * (Ax + Bu), axis=-2)
+    alpha, x, u = np.asarray(alpha), np.asarray(x), np.asarray(u)
+    if alpha.ndim == 1 and np.ndim(A) == 3:  # one episode: plain matrix-vector products
+        return alpha @ (A @ x + B @ u)
+    Ax = np.matmul(A, x[..., None, :, None])[..., 0]  # (..., r, n)
+    Bu = np.matmul(B, u[..., None, :, None])[..., 0]
+    return np.sum(alpha[..., None] * (Ax + Bu), axis=-2)

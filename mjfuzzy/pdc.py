@@ -20,8 +20,12 @@ def pdc_control(alpha, K, x) -> np.ndarray:
     -------
     numpy.ndarray, shape (..., m)
     """
-    Kbar = np.sum(np.asarray(alpha)[..., :, None, None] * K, axis=-3)  # (..., m, n)
-    return -np.matmul(Kbar, np.asarray(x)[..., :, None])[..., 0]
+    alpha, K, x = np.asarray(alpha), np.asarray(K), np.asarray(x)
+    if alpha.ndim == 1 and K.ndim == 3:  # one episode: a single BLAS call per product
+        r, m, n = K.shape
+        return -((alpha @ K.reshape(r, m * n)).reshape(m, n) @ x)
+    Kbar = np.sum(alpha[..., :, None, None] * K, axis=-3)  # (..., m, n)
+    return -np.matmul(Kbar, x[..., :, None])[..., 0]
 
 
 def saturate(u, u_max):

@@ -202,7 +202,7 @@ class PolePlacer:
         Vinv, cond = self._inverse(V)
         ok = cond < self.cond_max
         K = np.real(np.matmul(self._F, Vinv))  # K = F V^-1
-        if self.refine_cond is not None and not np.all(cond < self.refine_cond):
+        if self.refine_cond is not None and not (cond < self.refine_cond).all():
             bad = ~(cond < self.refine_cond)
             for idx in zip(*np.nonzero(bad), strict=True):
                 K[idx], ok[idx] = self._refined(A[idx], B[idx], lam[idx[-1]])
@@ -269,7 +269,7 @@ class PolePlacer:
 
     @staticmethod
     def _finish(K, ok):
-        if np.all(ok):
+        if ok.all():
             return K, ok
         return np.where(ok[..., None, None], np.nan_to_num(K), 0.0), ok
 

@@ -156,8 +156,8 @@ def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer
             x_next = np.full(n, np.nan)
             _record(events, k, "plant_error", str(exc))
         y_next = measure(x_next)
-        DEL[k] = delta(k)
         x_hat, e, eps, excited = est.update(alpha, y, u, y_next)
+        DEL[k] = est.last_delta
         if not excited:
             EXC[k] = False
             _record(events, k, "no_excitation", "x'x + u'u = 0: eps undefined, no update (eq. 15)")
@@ -166,7 +166,7 @@ def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer
         AH[k + 1], BH[k + 1], KK[k], EPS[k] = est.A, est.B, K, eps
         K_prev = K
         taken = k + 1
-        if not (np.all(np.isfinite(x_next)) and np.all(np.abs(x_next) <= bounds)):
+        if not (np.isfinite(x_next).all() and (np.abs(x_next) <= bounds).all()):
             status, diverged_step = "diverged", k + 1
             _record(events, k + 1, "diverged", "state non-finite or beyond the bounds "
                     f"{bounds.tolist()}: {x_next.tolist()}")

@@ -28,6 +28,7 @@ __all__ = ["MujocoPlant", "mass_params_for", "bind_masses"]
 _SIG = mujoco.mjtState.mjSTATE_FULLPHYSICS
 _BAD = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
         mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADCTRL)
+_BAD_IDX = np.array([int(w) for w in _BAD])
 
 
 def mass_params_for(model, masses: dict):
@@ -164,11 +165,11 @@ class MujocoPlant(Plant):
         if u.shape != (self.n_inputs,):
             u = check_array("u", u, (self.n_inputs,))
         d = self.data
-        before = [d.warning[w].number for w in _BAD]
+        before = d.warning.number[_BAD_IDX]
         d.ctrl[self._act] = u
         mujoco.mj_step(self.model, d, self.substeps)
-        after = [d.warning[w].number for w in _BAD]
-        if after != before:
+        after = d.warning.number[_BAD_IDX]
+        if (after != before).any():
             names = [w.name for w, b, a in zip(_BAD, before, after, strict=True) if a != b]
             raise FloatingPointError(f"MuJoCo warning {', '.join(names)} at t = {d.time:.4f} s "
                                      "(non-finite or huge value; MuJoCo reset the state or "
