@@ -7,6 +7,7 @@ Usage and input errors print one line and exit with status 2.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -146,9 +147,17 @@ def cmd_run(args) -> int:
         raise ConfigError(f"--steps must be >= 1; got {args.steps}")
     out = Path(args.out or f"out/{args.scenario}-{args.plant}")
     _check_writable(out)
+    vpath = None
+    if args.video:
+        vpath = Path(f"videos/{args.scenario}-{args.plant}.mp4")
+        scene = Path(args.mjcf) if args.plant == "mjcf" and args.mjcf else \
+            _default_scene(args.scenario)
+        vopts = _prepare_video(args, vpath, scene)
     sc, plant = _build(args)
     tr = simulate(sc, plant, steps=args.steps)
     tr.save(out)
+    if vpath is not None:
+        _video_of(tr, vpath, vopts)
     if not args.no_figures:
         paper_figures(tr, out)
     m = tr.metrics()
@@ -166,12 +175,82 @@ def cmd_compare(args) -> int:
         raise ConfigError(f"--steps must be >= 1; got {args.steps}")
     out = Path(args.out or f"out/compare-{args.scenario}")
     _check_writable(out)
+    vpath = None
+    if args.video:
+        vpath = Path(f"videos/compare-{args.scenario}.mp4")
+        vopts = _prepare_video(args, vpath, _default_scene(args.scenario))
+        vopts = dataclasses.replace(vopts, ghost=True)
     sc = _scenario_from_args(args)
     if args.no_schedule:
         sc = sc.replace(schedule={})
     result = compare(sc, out, steps=args.steps)
     print(result["markdown"])
+    if vpath is not None:  # the MuJoCo run, with the analytic run as its ghost
+        trajs = result["trajectories"]
+        _video_of(trajs["mujoco"], vpath, vopts, ghost=trajs["analytic"])
     print(f"wrote {out}/ (comparison.md, comparison.json, overlay.png, analytic/, mujoco/)")
+    return 0
+
+
+def _video_options(args):
+    from .video import VideoOptions, parse_size
+
+    return VideoOptions(fps=args.fps, size=parse_size(args.size), camera=args.camera,
+                        ghost=getattr(args, "ghost", False), plot=getattr(args, "plot", False),
+                        quality=args.quality)
+
+
+def _prepare_video(args, path, scene):
+    """Everything that can fail about a video, checked before any simulation."""
+    from .video import Renderer, check_output
+
+    opts = _video_options(args)
+    check_output(path)
+    Renderer(scene, opts.size, opts.quality, opts.camera).close()  # GL, camera, buffer size
+    return opts
+
+
+def _default_scene(scenario_name):
+    from .assets import model_path
+
+    return model_path("cartpole" if scenario_name == "pendulum" else "arm", scene=True)
+
+
+def _video_of(tr, path, opts, ghost=None):
+    from .video import make_video
+
+    out = make_video(tr, path, opts, ghost=ghost, show_progress=True)
+    print(f"video: {out}")
+    return out
+
+
+def cmd_video(args) -> int:
+    from .simulate import simulate
+
+    if args.steps is not None and args.steps < 1:
+        raise ConfigError(f"--steps must be >= 1; got {args.steps}")
+    suffix = ".gif" if args.gif else ".mp4"
+    path = Path(args.out or f"videos/{args.scenario}-{args.plant}{suffix}")
+    scene = Path(args.mjcf) if args.plant == "mjcf" and args.mjcf else \
+        _default_scene(args.scenario)
+    if args.plant == "mjcf" and args.plant_spec:
+        from .mjcf import parse_spec_file
+
+        scene = Path(parse_spec_file(args.plant_spec).xml)
+    opts = _prepare_video(args, path, scene)
+    sc, plant = _build(args)
+    tr = simulate(sc, plant, steps=args.steps)
+    ghost = None
+    if args.ghost:
+        from .scenarios import make_plant
+
+        if args.plant == "analytic":
+            raise ConfigError("--ghost draws the analytic run over another plant's; use it "
+                              "with --plant mujoco or mjcf")
+        ghost = simulate(sc, make_plant(sc, "analytic"), steps=args.steps)
+    m = tr.metrics()
+    print(f"{sc.name}/{sc.layout} on {plant.name}: {m['status']}, settle k={m['settle_step']}")
+    _video_of(tr, path, opts, ghost)
     return 0
 
 
@@ -180,7 +259,13 @@ def cmd_reproduce(args) -> int:
 
     out = Path(args.out)
     _check_writable(out)
-    report = reproduce(out, log=lambda s: print(s, flush=True))
+    vopts = None
+    if args.video:
+        for name in ("pendulum", "arm"):
+            vopts = _prepare_video(args, Path(f"videos/{name}-mujoco.mp4"), _default_scene(name))
+        vopts = dataclasses.replace(vopts, ghost=True)
+    report = reproduce(out, log=lambda s: print(s, flush=True),
+                       video=None if vopts is None else (Path("videos"), vopts))
     print(f"report: {report}")
     return 0
 
@@ -211,36 +296,68 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--no-schedule", action="store_true",
                         help="run without the scenario's parameter changes")
 
+    def video_options(sp, flag=True):
+        g = sp.add_argument_group("video (offscreen, MUJOCO_GL=egl by default)")
+        if flag:
+            g.add_argument("--video", action="store_true", help="also render a video into "
+                           "videos/")
+        g.add_argument("--fps", type=int, default=30, help="frames per second (default 30)")
+        g.add_argument("--size", default="640x480", help="render size WxH (default 640x480)")
+        g.add_argument("--camera", help="a camera of the scene by name (default: one that "
+                       "follows the system)")
+        g.add_argument("--quality", default="auto", choices=("auto", "fast", "full"),
+                       help="fast: no shadows, reflections, skybox or multisampling; auto: "
+                            "fast on a software renderer (default)")
+
+    def plant_options(sp, default="analytic"):
+        sp.add_argument("--plant", default=default, choices=("analytic", "mujoco", "mjcf"),
+                        help="analytic Euler model, the bundled MJCF in MuJoCo, or your own "
+                             f"MJCF (default: {default})")
+        byo = sp.add_argument_group("your own MJCF (--plant mjcf)")
+        byo.add_argument("--plant-spec", help="JSON plant spec: xml, joints, actuators, dt, "
+                         "substeps, integrator, masses")
+        byo.add_argument("--mjcf", help="MJCF file")
+        byo.add_argument("--joints", help="state joints NAME[:OFFSET[:SIGN]], comma-separated")
+        byo.add_argument("--actuators", help="input actuators, comma-separated")
+        byo.add_argument("--te", type=float, help="sampling period Te in s (default 0.01)")
+        byo.add_argument("--substeps", type=int, help="physics steps per Te (default: Te / "
+                         "the model's timestep)")
+        byo.add_argument("--integrator", help="override the model's integrator (Euler, RK4, "
+                         "implicit, implicitfast)")
+        byo.add_argument("--mass", help="map scheduled masses to bodies: NAME=BODY[,...]")
+
     sp = sub.add_parser("run", help="run one scenario and save trajectory, summary and figures")
     controller_options(sp)
-    sp.add_argument("--plant", default="analytic", choices=("analytic", "mujoco", "mjcf"),
-                    help="analytic Euler model, the bundled MJCF in MuJoCo, or your own MJCF "
-                         "(default: analytic)")
-    byo = sp.add_argument_group("your own MJCF (--plant mjcf)")
-    byo.add_argument("--plant-spec", help="JSON plant spec: xml, joints, actuators, dt, "
-                     "substeps, integrator, masses")
-    byo.add_argument("--mjcf", help="MJCF file")
-    byo.add_argument("--joints", help="state joints NAME[:OFFSET[:SIGN]], comma-separated")
-    byo.add_argument("--actuators", help="input actuators, comma-separated")
-    byo.add_argument("--te", type=float, help="sampling period Te in s (default 0.01)")
-    byo.add_argument("--substeps", type=int, help="physics steps per Te (default: Te / the "
-                     "model's timestep)")
-    byo.add_argument("--integrator", help="override the model's integrator (Euler, RK4, "
-                     "implicit, implicitfast)")
-    byo.add_argument("--mass", help="map scheduled masses to bodies: NAME=BODY[,NAME=BODY]")
+    plant_options(sp)
+    video_options(sp)
     sp.add_argument("--out", help="output directory (default: out/SCENARIO-PLANT)")
     sp.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     sp.set_defaults(func=cmd_run)
 
+    sp = sub.add_parser("video", help="simulate a scenario and render it offscreen to "
+                        "videos/ (mp4 or gif)")
+    controller_options(sp)
+    plant_options(sp, default="mujoco")
+    video_options(sp, flag=False)
+    sp.add_argument("--out", help="video file, .mp4 or .gif (default: "
+                    "videos/SCENARIO-PLANT.mp4)")
+    sp.add_argument("--gif", action="store_true", help="write a gif instead of an mp4")
+    sp.add_argument("--ghost", action="store_true", help="draw the analytic plant's run as a "
+                    "translucent second copy")
+    sp.add_argument("--plot", action="store_true", help="add a live plot panel (x, x_hat, u)")
+    sp.set_defaults(func=cmd_video)
+
     sp = sub.add_parser("compare", help="the same controller on the analytic and the MuJoCo "
                         "plant: overlay figures, difference table, both trajectories")
     controller_options(sp)
+    video_options(sp)
     sp.add_argument("--out", help="output directory (default: out/compare-SCENARIO)")
     sp.set_defaults(func=cmd_compare)
 
     sp = sub.add_parser("reproduce", help="both paper examples, all figures and a report")
     sp.add_argument("--out", default="out/reproduce", help="output directory "
                     "(default: out/reproduce)")
+    video_options(sp)
     sp.set_defaults(func=cmd_reproduce)
     return p
 
@@ -249,6 +366,15 @@ def main(argv=None) -> int:
     """Entry point of the ``mjfuzzy`` console script."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command in ("video", "compare", "reproduce") or getattr(args, "plant", "analytic") \
+            != "analytic" or getattr(args, "video", False):
+        from .video import import_mujoco
+
+        try:
+            import_mujoco()  # a broken MUJOCO_GL fails here, in one line
+        except MjfuzzyError as exc:
+            sys.stderr.write(f"mjfuzzy {args.command}: error: {exc}\n")
+            return 2
     try:
         return args.func(args)
     except MjfuzzyError as exc:

@@ -17,6 +17,7 @@ __all__ = [
     "UnknownNameError",
     "PlacementError",
     "ModelError",
+    "RenderError",
     "check_array",
 ]
 
@@ -51,6 +52,10 @@ class UnknownNameError(MjfuzzyError, LookupError):
 
 class ModelError(MjfuzzyError, OSError):
     """A model file is missing or cannot be compiled."""
+
+
+class RenderError(MjfuzzyError, RuntimeError):
+    """Offscreen rendering is not possible (no OpenGL backend, context failure)."""
 
 
 def check_array(name: str, value, trailing: tuple[int, ...], *, dtype=float) -> np.ndarray:

@@ -17,8 +17,11 @@ __all__ = ["reproduce", "RUNS"]
 RUNS = (("pendulum", "paper"), ("arm", "pairs"), ("arm", "grid"))
 
 
-def reproduce(out_dir, plants=None, log=print) -> Path:
+def reproduce(out_dir, plants=None, log=print, video=None) -> Path:
     """Run every paper scenario on each plant kind, save runs and figures, write the report.
+
+    ``video = (folder, VideoOptions)`` also renders each paper example on MuJoCo (the
+    default rule layout) with the analytic run as its ghost.
 
     Returns
     -------
@@ -55,4 +58,13 @@ def reproduce(out_dir, plants=None, log=print) -> Path:
             fig = overlay({"analytic": a, "mujoco": b}, out / f"compare-{name}-{layout}.png",
                           f"{name}/{layout}: analytic (Euler) vs MuJoCo")
             sections.append(f"### {name}/{layout}\n\n{md}\n\n![overlay]({fig.name})\n")
+    if video is not None and "mujoco" in plants:
+        from .video import make_video
+
+        folder, opts = video
+        for name, layout in (("pendulum", "paper"), ("arm", "pairs")):
+            path = make_video(runs[(name, layout, "mujoco")], Path(folder) / f"{name}-mujoco.mp4",
+                              opts, ghost=runs.get((name, layout, "analytic")),
+                              show_progress=True)
+            log(f"video: {path}")
     return write_report(out, runs, figures, comparison="\n".join(sections) or None)

@@ -69,6 +69,7 @@ class Trajectory:
     sum_rho   (N,)             sum_i alpha_i lam_rho_i (eq. 22: < 1)
     sum_norm  (N,)             sum_i alpha_i lam_norm_i
     V1,V2,V3  (N+1,)           Lyapunov terms (eqs. 19-21), V = V1 + V2 + V3 (eq. 18)
+    qpos      (N+1, nq)        MuJoCo plants only: all generalized positions (rendering)
     A_true    (N+1, r, n, n)   the plant's own local models the estimates are measured
     B_true    (N+1, r, n, m)   against (current parameters)
     ========  ===============  ====================================================

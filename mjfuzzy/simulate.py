@@ -129,6 +129,10 @@ def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer
     status, diverged_step = "ok", None
 
     x = plant.reset(scenario.x0)
+    q0 = plant.physics_qpos()
+    QP = None if q0 is None else np.full((steps + 1, q0.size), np.nan)
+    if QP is not None:
+        QP[0] = q0
     y = measure(x)
     X[0], Y[0], AH[0], BH[0] = x, y, est.A, est.B
     bounds = plant.bounds if scenario.bounds is None else np.asarray(scenario.bounds, float)
@@ -163,6 +167,8 @@ def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer
             _record(events, k, "no_excitation", "x'x + u'u = 0: eps undefined, no update (eq. 15)")
         X[k + 1], Y[k + 1], XH[k + 1], E[k], U[k], AL[k] = x_next, y_next, x_hat, e, u, alpha
         UA[k] = plant.applied_input(u)
+        if QP is not None:
+            QP[k + 1] = plant.physics_qpos()
         AH[k + 1], BH[k + 1], KK[k], EPS[k] = est.A, est.B, K, eps
         K_prev = K
         taken = k + 1
@@ -183,6 +189,8 @@ def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer
         "K": KK[:N], "eps": EPS[:N], "delta": DEL[:N], "placed": PLACED[:N],
         "excited": EXC[:N],
     }
+    if QP is not None:
+        arrays["qpos"] = QP[:N + 1]
     arrays.update(_monitor(arrays, plant, params_at, x_ops, u_ops))
     config = scenario_config(scenario, plant)
     config["steps"] = steps

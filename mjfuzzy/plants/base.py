@@ -108,6 +108,10 @@ class Plant(ABC):
     def step(self, u) -> np.ndarray:
         """Hold ``u`` for one period Te; return the new state x(k+1)."""
 
+    def physics_qpos(self):
+        """The simulator's full generalized positions (for rendering), or None."""
+        return None
+
     def applied_input(self, u) -> np.ndarray:
         """The input the plant actually applies for a command ``u`` (e.g. after an
         actuator's ctrlrange); the command itself by default."""

@@ -177,6 +177,10 @@ class MujocoPlant(Plant):
         self.state = self._read(d)
         return self.state.copy()
 
+    def physics_qpos(self) -> np.ndarray:
+        """MuJoCo's qpos (all joints, the ones outside the state included)."""
+        return self.data.qpos.copy()
+
     def applied_input(self, u) -> np.ndarray:
         """The command clipped to the actuators' ctrlrange (as MuJoCo applies it)."""
         return np.clip(u, self._ulo, self._uhi)

@@ -19,7 +19,7 @@ from ..errors import ConfigError
 from .base import AnalyticPlant, param_field
 
 __all__ = ["PendulumParams", "pendulum_accel", "pendulum_transition", "PendulumPlant",
-           "cartpole_terms"]
+           "cartpole_terms", "cart_positions"]
 
 
 @dataclass(frozen=True)
@@ -112,3 +112,36 @@ def cartpole_terms(q, qd, p: PendulumParams):
                   np.stack([mlc, 4.0 / 3.0 * p.m * p.l**2 * np.ones_like(c)], -1)], -2)
     bias = np.stack([-p.m * p.l * s * thd * thd, -p.m * p.g * p.l * s], -1)
     return M, bias
+
+
+def cart_positions(x, u, params_at, dt: float) -> np.ndarray:
+    """Cart position along a pendulum trajectory of the paper's model (for rendering).
+
+    Eq. (28) leaves the cart out of the state; its motion follows from the first row of
+    :func:`cartpole_terms`: ``s'' = (u - m l cos(theta) theta'' + m l sin(theta)
+    theta'^2) / (M + m)``, with ``theta''`` the Euler model's own ``(x2(k+1) - x2(k))/Te``,
+    integrated by explicit Euler like the model.
+
+    Parameters
+    ----------
+    x : array_like, shape (N+1, 2)
+    u : array_like, shape (N, 1)
+    params_at : sequence of PendulumParams, length N
+    dt : float
+
+    Returns
+    -------
+    numpy.ndarray, shape (N+1,)
+    """
+    x, u = np.asarray(x), np.asarray(u)
+    s = np.zeros(x.shape[0])
+    v = 0.0
+    for k in range(u.shape[0]):
+        p = params_at[k]
+        th, thd = x[k, 0], x[k, 1]
+        thdd = (x[k + 1, 1] - thd) / dt
+        acc = (u[k, 0] - p.m * p.l * np.cos(th) * thdd + p.m * p.l * np.sin(th) * thd**2) \
+            / (p.M + p.m)
+        s[k + 1] = s[k] + dt * v
+        v += dt * acc
+    return s

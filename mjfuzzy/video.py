@@ -1,0 +1,486 @@
+"""Offscreen videos of runs, rendered from saved trajectories.
+
+Frames are drawn after simulating, from the trajectory's stored positions, so rendering
+never changes the physics, and the same trajectory always gives the same frames. MuJoCo
+renders offscreen through EGL by default (``MUJOCO_GL=egl``, set in ``mjfuzzy/__init__``
+before MuJoCo is imported): a GPU where there is one, Mesa's llvmpipe where there is not.
+On a software renderer shadows, reflections and multisampling cost most of a frame (NOTES
+§2), so ``quality="auto"`` turns them off there.
+
+A frame holds the model (a camera that follows it), optionally a translucent *ghost* of a
+second trajectory (the analytic plant's run), a text overlay (k, t and the current
+masses) and optionally a plot panel (x, x_hat and u with a moving cursor).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .assets import model_path
+from .errors import ConfigError, RenderError, UnknownNameError
+
+__all__ = ["VideoOptions", "Renderer", "render_frames", "write_video", "make_video",
+           "check_output", "frame_steps"]
+
+GL_HINT = ("set MUJOCO_GL=egl (Debian packages libegl1 libegl-mesa0 libgl1-mesa-dri) or "
+           "MUJOCO_GL=osmesa (Debian package libosmesa6)")
+#: Colour of the ghost (the analytic run): pale and translucent over the MuJoCo model.
+GHOST_RGBA = (0.85, 1.0, 0.85, 0.28)
+SOFTWARE_GL = ("llvmpipe", "softpipe", "swrast", "software")
+
+
+def import_mujoco():
+    """Import MuJoCo, turning an unusable MUJOCO_GL backend into a one-line error."""
+    try:
+        import mujoco
+    except Exception as exc:  # noqa: BLE001 - MuJoCo raises several kinds here
+        msg = " ".join(str(exc).split()) or type(exc).__name__
+        raise RenderError(f"MuJoCo could not load the OpenGL backend MUJOCO_GL="
+                          f"{os.environ.get('MUJOCO_GL')!r} ({msg}); {GL_HINT}") from None
+    return mujoco
+
+
+@dataclass(frozen=True)
+class VideoOptions:
+    """How to render a video.
+
+    Attributes
+    ----------
+    fps : int
+        Frames per second; frames sample the trajectory at real time.
+    size : tuple of int
+        Render width and height in pixels (the plot panel adds to the width).
+    camera : str or None
+        A camera of the scene by name, or None for one that follows the system.
+    ghost : bool
+        Draw the ghost trajectory (if one is given) as a translucent copy.
+    plot : bool
+        Add a plot panel beside the render.
+    overlay : bool
+        Draw the k / t / masses text.
+    quality : {"auto", "fast", "full"}
+        "fast": no shadows, reflections, skybox or multisampling; "full": the model's
+        visuals;
+        "auto": fast on a software OpenGL renderer, full on a GPU.
+    """
+
+    fps: int = 30
+    size: tuple[int, int] = (640, 480)
+    camera: str | None = None
+    ghost: bool = False
+    plot: bool = False
+    overlay: bool = True
+    quality: str = "auto"
+
+    def __post_init__(self):
+        if not (isinstance(self.fps, int) and 1 <= self.fps <= 240):
+            raise ConfigError(f"fps must be an integer in [1, 240]; got {self.fps}")
+        w, h = self.size
+        if w < 16 or h < 16:
+            raise ConfigError(f"video size must be at least 16x16; got {w}x{h}")
+        if self.quality not in ("auto", "fast", "full"):
+            raise ConfigError(f"quality must be auto, fast or full; got {self.quality!r}")
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``"640x480"`` -> ``(640, 480)``."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ConfigError(f"--size must be WIDTHxHEIGHT like 640x480; got {text!r}") from None
+    return w, h
+
+
+def check_output(path) -> Path:
+    """Make sure a video can be written at ``path`` (before any simulation)."""
+    path = Path(path)
+    if path.suffix.lower() not in (".mp4", ".gif"):
+        raise ConfigError(f"video output must end in .mp4 or .gif; got {path}")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        probe = path.parent / f".{path.name}.write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError(f"cannot write the video to {path}: {exc.strerror}; choose another "
+                          "--out") from None
+    return path
+
+
+def frame_steps(n_steps: int, dt: float, fps: int) -> np.ndarray:
+    """The trajectory step shown by each frame, sampling real time at ``fps``."""
+    duration = n_steps * dt
+    n_frames = int(np.floor(duration * fps + 1e-9)) + 1
+    return np.minimum(np.rint(np.arange(n_frames) / fps / dt).astype(int), n_steps)
+
+
+def params_history(traj) -> list[dict]:
+    """Parameter values in force at each step of a saved run (config + schedule)."""
+    base = {k: v["value"] for k, v in traj.config["params"].items()}
+    changes = {int(k): v for k, v in traj.config.get("schedule", {}).items()}
+    out, cur = [], dict(base)
+    for k in range(traj.n_steps + 1):
+        cur.update(changes.get(k, {}))
+        out.append(dict(cur))
+    return out
+
+
+def scene_path(traj) -> Path:
+    """The scene to render a run in: the bundled scene, or a foreign MJCF itself."""
+    spec = traj.config["plant"].get("spec")
+    if spec and traj.config["plant"]["name"].startswith("mjcf:"):
+        return Path(spec["xml"])
+    return model_path("cartpole" if traj.config["scenario"] == "pendulum" else "arm",
+                      scene=True)
+
+
+def trajectory_qpos(traj, nq: int) -> np.ndarray:
+    """Generalized positions along a run: stored by MuJoCo plants, rebuilt for analytic ones
+    (the arm's q directly; the cart-pole's cart from :func:`cart_positions`)."""
+    if "qpos" in traj.arrays:
+        return traj.arrays["qpos"]
+    x = traj.arrays["x"]
+    if traj.config["scenario"] == "pendulum":
+        from .plants.pendulum import PendulumParams, cart_positions
+
+        hist = [PendulumParams(**p) for p in params_history(traj)]
+        s = cart_positions(x, traj.arrays["u"], hist, traj.config["dt"])
+        q = np.stack([s, x[:, 0]], axis=-1)
+    else:
+        q = x[:, : x.shape[1] // 2]
+    if q.shape[1] != nq:
+        raise ConfigError(f"the run has {q.shape[1]} positions but the scene model has {nq}")
+    return q
+
+
+class Renderer:
+    """An offscreen MuJoCo renderer for one scene, with the quality decided once."""
+
+    def __init__(self, scene, size, quality="auto", camera=None):
+        mujoco = import_mujoco()
+        from .mjcf import load_model
+
+        self.mujoco = mujoco
+        self.model = load_model(scene)
+        w, h = size
+        offw, offh = self.model.vis.global_.offwidth, self.model.vis.global_.offheight
+        if w > offw or h > offh:
+            raise ConfigError(f"video size {w}x{h} exceeds the scene's offscreen buffer "
+                              f"{offw}x{offh}; use a smaller --size or raise <visual><global "
+                              "offwidth offheight> in the scene")
+        if camera is not None and mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA,
+                                                    camera) < 0:
+            names = [self.model.camera(i).name for i in range(self.model.ncam)]
+            raise UnknownNameError(f"no camera named {camera!r} in {Path(scene).name}; cameras: "
+                                   f"{names} (or leave --camera out for a following camera)")
+        self.gl_renderer = probe_gl()
+        software = any(s in self.gl_renderer.lower() for s in SOFTWARE_GL)
+        self.fast = quality == "fast" or (quality == "auto" and software)
+        if self.fast:
+            self.model.vis.quality.offsamples = 0
+        # The low-level MuJoCo calls, not mujoco.Renderer: it copies the scene flags and
+        # makes the context current at every frame, 2.5 ms of a 10 ms llvmpipe frame.
+        try:
+            self.ctx = mujoco.GLContext(w, h)
+            self.ctx.make_current()
+            self.con = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_150)
+            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.con)
+        except Exception as exc:  # noqa: BLE001
+            raise RenderError(f"could not create an offscreen OpenGL context "
+                              f"({' '.join(str(exc).split())}); {GL_HINT}") from None
+        self.scene = mujoco.MjvScene(self.model, maxgeom=2 * self.model.ngeom + 100)
+        self.rect = mujoco.MjrRect(0, 0, w, h)
+        self._rgb = np.empty((h, w, 3), dtype=np.uint8)
+        self.camera = camera
+        self._fixed = None
+        if camera is not None:
+            self._fixed = mujoco.MjvCamera()
+            self._fixed.type = mujoco.mjtCamera.mjCAMERA_FIXED
+            self._fixed.fixedcamid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA,
+                                                       camera)
+        self.data = mujoco.MjData(self.model)
+        self.ghost_data = mujoco.MjData(self.model)
+        self.option = mujoco.MjvOption()
+        self.pert = mujoco.MjvPerturb()
+        self.free = mujoco.MjvCamera()
+        mujoco.mjv_defaultFreeCamera(self.model, self.free)
+        self.free.azimuth, self.free.elevation = 90.0, -8.0
+        self._root = 1 if self.model.nbody > 1 else 0
+        self._radius = self._system_radius()
+        self.free.distance = 3.2 * self._radius
+        if self.fast:
+            for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
+                         mujoco.mjtRndFlag.mjRND_SKYBOX):
+                self.scene.flags[flag] = 0
+
+    def _system_radius(self) -> float:
+        """Radius of the moving bodies' geoms around their centre of mass, at qpos0 (the
+        floor and rails of a scene are static, so they do not widen the view)."""
+        mj, d = self.mujoco, self.data
+        mj.mj_forward(self.model, d)
+        moving = self.model.body_weldid[self.model.geom_bodyid] != 0
+        if not moving.any():
+            return max(self.model.stat.extent, 0.5)
+        centre = d.subtree_com[self._root]
+        reach = np.linalg.norm(d.geom_xpos[moving] - centre, axis=-1) \
+            + self.model.geom_rbound[moving]
+        return float(max(np.max(reach), 0.3))
+
+    def frame(self, qpos, ghost_qpos=None) -> np.ndarray:
+        """Render one frame (H, W, 3) uint8."""
+        mj, d = self.mujoco, self.data
+        d.qpos[:] = qpos
+        mj.mj_forward(self.model, d)
+        if self._fixed is None:
+            self.free.lookat[:] = d.subtree_com[self._root]
+            self.free.lookat[2] += 0.25 * self._radius  # frame the pole tip, not its COM
+            cam = self.free
+        else:
+            cam = self._fixed
+        scn = self.scene
+        mj.mjv_updateScene(self.model, d, self.option, self.pert, cam, mj.mjtCatBit.mjCAT_ALL,
+                           scn)
+        if ghost_qpos is not None:
+            g = self.ghost_data
+            g.qpos[:] = ghost_qpos
+            mj.mj_forward(self.model, g)
+            start = scn.ngeom
+            mj.mjv_addGeoms(self.model, g, self.option, self.pert,
+                            mj.mjtCatBit.mjCAT_DYNAMIC, scn)
+            for i in range(start, scn.ngeom):
+                scn.geoms[i].rgba[:] = GHOST_RGBA
+        mj.mjr_render(self.rect, scn, self.con)
+        mj.mjr_readPixels(self._rgb, None, self.rect, self.con)
+        return self._rgb[::-1].copy()  # OpenGL rows run bottom-up
+
+    def close(self):
+        """Free the OpenGL context."""
+        if getattr(self, "con", None) is not None:
+            self.con.free()
+            self.con = None
+        if getattr(self, "ctx", None) is not None:
+            self.ctx.free()
+            self.ctx = None
+
+
+def probe_gl() -> str:
+    """The OpenGL renderer string of a throwaway offscreen context (e.g. 'llvmpipe')."""
+    mujoco = import_mujoco()
+    try:
+        ctx = mujoco.GLContext(16, 16)
+        ctx.make_current()
+        from OpenGL import GL
+
+        name = GL.glGetString(GL.GL_RENDERER)
+        ctx.free()
+    except Exception as exc:  # noqa: BLE001 - EGL/OSMesa raise many kinds
+        raise RenderError(f"no usable OpenGL backend for MUJOCO_GL="
+                          f"{os.environ.get('MUJOCO_GL')!r} ({' '.join(str(exc).split())}); "
+                          f"{GL_HINT}") from None
+    return name.decode() if isinstance(name, bytes) else str(name)
+
+
+class _TextOverlay:
+    """White text with a dark shadow in the top-left corner.
+
+    Each distinct line is rasterized once (PIL) and cached as an alpha mask, so a frame
+    costs one fresh line (k, t) and array blends, not a full text render per line.
+    """
+
+    def __init__(self, height: int):
+        from PIL import ImageFont
+
+        try:
+            self.font = ImageFont.load_default(size=max(12, height // 30))
+        except TypeError:  # Pillow < 10.1
+            self.font = ImageFont.load_default()
+        self.step = int(getattr(self.font, "size", 11) * 1.25)
+        self._cache = {}
+
+    def _mask(self, line):
+        if line not in self._cache:
+            from PIL import Image, ImageDraw
+
+            left, top, right, bottom = self.font.getbbox(line or " ")
+            img = Image.new("L", (right + 2, bottom + 2), 0)
+            ImageDraw.Draw(img).text((0, 0), line, fill=255, font=self.font)
+            self._cache[line] = np.asarray(img, dtype=np.float32)[..., None] / 255.0
+            if len(self._cache) > 256:  # the k/t line changes every frame
+                self._cache.pop(next(iter(self._cache)))
+        return self._cache[line]
+
+    def draw(self, frame, lines):
+        out = frame.copy()
+        y = 6
+        for line in lines:
+            a = self._mask(line)
+            h = min(a.shape[0], out.shape[0] - y - 1)
+            w = min(a.shape[1], out.shape[1] - 9)
+            if h <= 0 or w <= 0:
+                break
+            a = a[:h, :w]
+            shadow = out[y + 1:y + 1 + h, 9:9 + w].astype(np.float32)
+            out[y + 1:y + 1 + h, 9:9 + w] = (shadow * (1 - a)).astype(np.uint8)
+            region = out[y:y + h, 8:8 + w].astype(np.float32)
+            out[y:y + h, 8:8 + w] = (region * (1 - a) + 255.0 * a).astype(np.uint8)
+            y += self.step
+        return out
+
+
+def _overlay_lines(traj, k, hist):
+    t = k * traj.config["dt"]
+    masses = "  ".join(f"{n} = {v:g} kg" for n, v in hist[k].items()
+                       if traj.config["params"][n]["unit"] == "kg")
+    return [f"{traj.config['scenario']} on {traj.config['plant']['name']}",
+            f"k = {k:4d}   t = {t:5.2f} s", masses]
+
+
+class _PlotPanel:
+    """x, x_hat and u drawn once; each frame only moves a cursor (cheap)."""
+
+    def __init__(self, traj, height):
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        n, m = traj.x.shape[1], traj.u.shape[1]
+        width = int(height * 1.1)
+        fig, axes = plt.subplots(n + 1, 1, figsize=(width / 100, height / 100), dpi=100,
+                                 sharex=True)
+        k = np.arange(traj.x.shape[0])
+        for i in range(n):
+            axes[i].plot(k, traj.x[:, i], lw=1.2, label=f"x{i + 1}")
+            axes[i].plot(k, traj.x_hat[:, i], "--", lw=0.9, label=f"x̂{i + 1}")
+            axes[i].set_ylabel(f"x{i + 1}", fontsize=7)
+        for j in range(m):
+            axes[n].plot(np.arange(traj.u.shape[0]), traj.u[:, j], lw=1.0, label=f"u{j + 1}")
+        axes[n].set_yscale("symlog", linthresh=1.0)
+        axes[n].set_ylabel("u", fontsize=7)
+        axes[n].set_xlabel("k", fontsize=7)
+        for ax in axes:
+            ax.tick_params(labelsize=6)
+            ax.grid(alpha=0.3)
+        axes[0].legend(fontsize=6, loc="upper right", ncol=2)
+        fig.tight_layout(pad=0.4)
+        fig.canvas.draw()
+        self.image = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+        self.boxes = []
+        H = self.image.shape[0]
+        for ax in axes:
+            (x0, y0), (x1, y1) = ax.get_window_extent().get_points()
+            self.boxes.append((ax, int(H - y1), int(H - y0)))
+        self.xlim = axes[0].get_xlim()
+        self.x_px = [ax.transData.transform((0, 0))[0] for ax in axes[:1]]
+        self._axes = axes
+        plt.close(fig)
+
+    def at(self, k):
+        img = self.image.copy()
+        for ax, top, bottom in self.boxes:
+            px = int(round(ax.transData.transform((k, 0))[0]))
+            if 0 <= px < img.shape[1]:
+                img[top:bottom, max(px - 1, 0):px + 1] = (220, 40, 40)
+        return img
+
+
+def render_frames(traj, options: VideoOptions = VideoOptions(), ghost=None, progress=None,
+                  renderer: Renderer | None = None):
+    """Frames of a saved run (generator of (H, W, 3) uint8 arrays).
+
+    Parameters
+    ----------
+    traj : Trajectory
+    options : VideoOptions
+    ghost : Trajectory, optional
+        Drawn translucent when ``options.ghost`` (same scene, e.g. the analytic run).
+    progress : callable, optional
+        ``progress(i, n_frames)``.
+    renderer : Renderer, optional
+        Reuse an existing renderer (same scene and size).
+    """
+    own = renderer is None
+    r = renderer or Renderer(scene_path(traj), options.size, options.quality, options.camera)
+    try:
+        qpos = trajectory_qpos(traj, r.model.nq)
+        gq = trajectory_qpos(ghost, r.model.nq) if (ghost is not None and options.ghost) \
+            else None
+        hist = params_history(traj)
+        panel = _PlotPanel(traj, options.size[1]) if options.plot else None
+        text = _TextOverlay(options.size[1]) if options.overlay else None
+        steps = frame_steps(traj.n_steps, traj.config["dt"], options.fps)
+        for i, k in enumerate(steps):
+            g = None if gq is None else gq[min(k, gq.shape[0] - 1)]
+            frame = r.frame(qpos[k], g)
+            if text is not None:
+                frame = text.draw(frame, _overlay_lines(traj, int(k), hist))
+            if panel is not None:
+                side = panel.at(int(k))
+                if side.shape[0] != frame.shape[0]:
+                    side = side[: frame.shape[0]]
+                    pad = frame.shape[0] - side.shape[0]
+                    if pad > 0:
+                        side = np.pad(side, ((0, pad), (0, 0), (0, 0)), constant_values=255)
+                frame = np.concatenate([frame, side], axis=1)
+            if progress is not None:
+                progress(i + 1, len(steps))
+            yield frame
+    finally:
+        if own:
+            r.close()
+
+
+def write_video(frames, path, fps: int) -> Path:
+    """Encode frames as H.264 mp4 or gif (by suffix) with imageio-ffmpeg's ffmpeg.
+
+    Frames are streamed to ffmpeg while they are produced (encoding overlaps rendering).
+    """
+    import imageio_ffmpeg
+    import mediapy
+
+    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+    path = Path(path)
+    gif = path.suffix.lower() == ".gif"
+    it = iter(frames)
+    first = next(it)
+    shape = first.shape[:2]
+    if not gif and (shape[0] % 2 or shape[1] % 2):  # H.264 needs even sizes
+        raise ConfigError(f"mp4 frames need even width and height; got {shape[1]}x{shape[0]}")
+    # x264 "veryfast" halves the encoder's CPU share against "medium" at the same quality
+    # target (crf 20) and a few % more bytes: on 2 cores the encoder competes with llvmpipe.
+    kwargs = {"codec": "gif"} if gif else {"codec": "h264", "crf": 20,
+                                            "ffmpeg_args": ["-preset", "veryfast"]}
+    with mediapy.VideoWriter(path, shape=shape, fps=fps, **kwargs) as w:
+        w.add_image(first)
+        for f in it:
+            w.add_image(f)
+    return path
+
+
+class _Progress:
+    def __init__(self, label, stream=sys.stderr):
+        self.label, self.stream, self.last = label, stream, -1
+
+    def __call__(self, i, n):
+        pct = int(100 * i / n)
+        if pct // 5 != self.last // 5 or i == n:
+            bar = "#" * (pct // 5) + "." * (20 - pct // 5)
+            self.stream.write(f"\r{self.label} [{bar}] {pct:3d}% ({i}/{n} frames)")
+            if i == n:
+                self.stream.write("\n")
+            self.stream.flush()
+            self.last = pct
+
+
+def make_video(traj, path, options: VideoOptions = VideoOptions(), ghost=None,
+               show_progress: bool = False) -> Path:
+    """Render a saved run and encode it to ``path`` (.mp4 or .gif)."""
+    path = check_output(path)
+    prog = _Progress(f"rendering {path.name}") if show_progress else None
+    return write_video(render_frames(traj, options, ghost=ghost, progress=prog), path,
+                       options.fps)

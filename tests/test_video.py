@@ -1,0 +1,134 @@
+"""Offscreen rendering under EGL (Mesa llvmpipe on a CPU-only machine)."""
+
+import subprocess
+import sys
+
+import mediapy
+import numpy as np
+import pytest
+
+from mjfuzzy.errors import ConfigError, UnknownNameError
+from mjfuzzy.scenarios import get_scenario, make_plant
+from mjfuzzy.simulate import simulate
+from mjfuzzy.video import Renderer, VideoOptions, frame_steps, make_video, render_frames, scene_path
+
+pytestmark = pytest.mark.render
+SMALL = VideoOptions(fps=20, size=(160, 120))
+BARE = VideoOptions(fps=20, size=(160, 120), overlay=False)  # no text: pixels = the model
+
+
+@pytest.fixture(scope="module")
+def runs():
+    out = {}
+    for name in ("pendulum", "arm"):
+        sc = get_scenario(name)
+        if name == "pendulum":
+            sc = sc.replace(x0=(0.6, 0.0))
+        out[name] = (simulate(sc, make_plant(sc, "mujoco"), steps=60),
+                     simulate(sc, steps=60))
+    return out
+
+
+def _body_region(frames, top=30):
+    """The frame without the text overlay band."""
+    return np.asarray(frames)[:, top:].astype(float)
+
+
+def test_frames_are_not_blank(runs):
+    frames = np.asarray(list(render_frames(runs["pendulum"][0], SMALL)))
+    assert frames.shape == (len(frame_steps(60, 0.01, 20)), 120, 160, 3)
+    assert frames.std() > 10  # more than a flat colour
+    assert len(np.unique(frames[0].reshape(-1, 3), axis=0)) > 50
+
+
+@pytest.mark.parametrize("name", ["pendulum", "arm"])
+def test_the_model_visibly_moves(runs, name):
+    tr = runs[name][0]
+    frames = np.asarray(list(render_frames(tr, BARE)), float)
+    moved = np.abs(frames[0] - frames[-1]).mean()
+    # a run that stands still renders identical first and last frames
+    still = tr.__class__({**tr.arrays, "qpos": np.repeat(tr.arrays["qpos"][:1],
+                                                          tr.arrays["qpos"].shape[0], 0)},
+                         tr.config)
+    frozen = np.asarray(list(render_frames(still, BARE)), float)
+    assert np.abs(frozen[0] - frozen[-1]).mean() == 0.0
+    assert moved > 1.0, moved
+
+
+def test_video_file_frame_count_size_and_fps(runs, tmp_path):
+    tr = runs["arm"][0]
+    path = make_video(tr, tmp_path / "arm.mp4", VideoOptions(fps=25, size=(320, 240)))
+    video = mediapy.read_video(path)
+    assert video.shape == (len(frame_steps(tr.n_steps, 0.01, 25)), 240, 320, 3)
+    assert video.metadata.fps == pytest.approx(25)
+    gif = make_video(tr, tmp_path / "arm.gif", SMALL)
+    assert mediapy.read_video(gif).shape[1:3] == (120, 160)
+
+
+def test_ghost_appears_only_when_asked(runs):
+    mj, an = runs["pendulum"]
+    plain = _body_region(list(render_frames(mj, SMALL)))
+    not_asked = _body_region(list(render_frames(mj, SMALL, ghost=an)))
+    asked = _body_region(list(render_frames(mj, VideoOptions(fps=20, size=(160, 120),
+                                                             ghost=True), ghost=an)))
+    np.testing.assert_array_equal(plain, not_asked)
+    assert np.abs(asked - plain).mean() > 0.5
+
+
+def test_rendering_is_deterministic(runs):
+    tr = runs["arm"][0]
+    a = np.asarray(list(render_frames(tr, SMALL)))
+    b = np.asarray(list(render_frames(tr, SMALL)))
+    np.testing.assert_array_equal(a, b)
+
+
+def test_plot_panel_and_analytic_runs(runs):
+    mj, an = runs["pendulum"]
+    f = next(iter(render_frames(mj, VideoOptions(fps=20, size=(160, 120), plot=True))))
+    assert f.shape[0] == 120 and f.shape[1] > 160
+    # an analytic run renders too (the cart's position is rebuilt from eq. 28's model)
+    frames = np.asarray(list(render_frames(an, SMALL)))
+    assert frames.std() > 10
+
+
+def test_renderer_bad_inputs():
+    scene = scene_path(simulate(get_scenario("arm"), steps=2))
+    with pytest.raises(UnknownNameError, match="cameras"):
+        Renderer(scene, (160, 120), camera="nope")
+    with pytest.raises(ConfigError, match="offscreen buffer"):
+        Renderer(scene, (4000, 3000))
+    with pytest.raises(ConfigError, match="fps"):
+        VideoOptions(fps=0)
+
+
+def _cli(*args, env=None):
+    import os
+
+    e = dict(os.environ, **(env or {}))
+    return subprocess.run([sys.executable, "-m", "mjfuzzy.cli", *args], capture_output=True,
+                          text=True, timeout=300, env=e)
+
+
+def test_cli_video(tmp_path):
+    out = tmp_path / "p.mp4"
+    r = _cli("video", "pendulum", "--steps", "40", "--size", "160x120", "--ghost", "--plot",
+             "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert mediapy.read_video(out).shape[0] == len(frame_steps(40, 0.01, 30))
+    assert "100%" in r.stderr  # the progress bar
+
+
+@pytest.mark.parametrize("args,env,msg", [
+    (["video", "arm", "--out", "/proc/nope/v.mp4"], None, "cannot write the video"),
+    (["video", "arm", "--camera", "nope"], None, "no camera named 'nope'"),
+    (["video", "arm", "--size", "4000x3000"], None, "offscreen buffer"),
+    (["video", "arm", "--size", "big"], None, "WIDTHxHEIGHT"),
+    (["video", "arm", "--out", "v.avi"], None, ".mp4 or .gif"),
+    (["video", "arm"], {"MUJOCO_GL": "osmesa"}, "libosmesa6"),
+    (["video", "arm"], {"MUJOCO_GL": "bogus"}, "MUJOCO_GL=osmesa"),
+])
+def test_cli_video_bad_input(args, env, msg, tmp_path):
+    r = _cli(*args, env=env)
+    assert r.returncode == 2, r.stderr
+    assert msg in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
