@@ -77,6 +77,23 @@ def _scenario_from_args(args):
     return sc.replace(**changes) if changes else sc
 
 
+def _check_steps(args) -> None:
+    if args.steps is not None and args.steps < 1:
+        raise ConfigError(f"--steps must be >= 1; got {args.steps}")
+
+
+def _scene_for(args) -> Path:
+    """The scene a video of this run is rendered in (your own MJCF, or the bundled one)."""
+    if args.plant == "mjcf":
+        if args.plant_spec:
+            from .mjcf import parse_spec_file
+
+            return Path(parse_spec_file(args.plant_spec).xml)
+        if args.mjcf:
+            return Path(args.mjcf)
+    return _default_scene(args.scenario)
+
+
 def _check_writable(out: Path) -> None:
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -143,16 +160,13 @@ def cmd_run(args) -> int:
     from .figures import paper_figures
     from .simulate import simulate
 
-    if args.steps is not None and args.steps < 1:
-        raise ConfigError(f"--steps must be >= 1; got {args.steps}")
+    _check_steps(args)
     out = Path(args.out or f"out/{args.scenario}-{args.plant}")
     _check_writable(out)
     vpath = None
     if args.video:
         vpath = Path(f"videos/{args.scenario}-{args.plant}.mp4")
-        scene = Path(args.mjcf) if args.plant == "mjcf" and args.mjcf else \
-            _default_scene(args.scenario)
-        vopts = _prepare_video(args, vpath, scene)
+        vopts = _prepare_video(args, vpath, _scene_for(args))
     sc, plant = _build(args)
     tr = simulate(sc, plant, steps=args.steps)
     tr.save(out)
@@ -171,8 +185,7 @@ def cmd_run(args) -> int:
 def cmd_compare(args) -> int:
     from .compare import compare
 
-    if args.steps is not None and args.steps < 1:
-        raise ConfigError(f"--steps must be >= 1; got {args.steps}")
+    _check_steps(args)
     out = Path(args.out or f"out/compare-{args.scenario}")
     _check_writable(out)
     vpath = None
@@ -227,17 +240,10 @@ def _video_of(tr, path, opts, ghost=None):
 def cmd_video(args) -> int:
     from .simulate import simulate
 
-    if args.steps is not None and args.steps < 1:
-        raise ConfigError(f"--steps must be >= 1; got {args.steps}")
+    _check_steps(args)
     suffix = ".gif" if args.gif else ".mp4"
     path = Path(args.out or f"videos/{args.scenario}-{args.plant}{suffix}")
-    scene = Path(args.mjcf) if args.plant == "mjcf" and args.mjcf else \
-        _default_scene(args.scenario)
-    if args.plant == "mjcf" and args.plant_spec:
-        from .mjcf import parse_spec_file
-
-        scene = Path(parse_spec_file(args.plant_spec).xml)
-    opts = _prepare_video(args, path, scene)
+    opts = _prepare_video(args, path, _scene_for(args))
     sc, plant = _build(args)
     tr = simulate(sc, plant, steps=args.steps)
     ghost = None

@@ -21,6 +21,13 @@ FIG_NUMBERS = {"pendulum": {"states": (3, 4), "input": 2},
                "arm": {"states": (6, 7, 8, 9), "input": 10}}
 
 
+def _save(fig, path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
 def _k(tr):
     return np.arange(tr.x.shape[0])
 
@@ -49,10 +56,7 @@ def state_figure(tr, i: int, path, number: int | None = None, name: str | None =
     title = f"Fig. {number}: " if number else ""
     fig.suptitle(f"{title}{tr.config['scenario']} ({tr.config['plant']['name']}): x{i + 1} "
                  "and its estimate (a), error (b)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, path)
 
 
 def input_figure(tr, path, number: int | None = None):
@@ -70,10 +74,7 @@ def input_figure(tr, path, number: int | None = None):
     title = f"Fig. {number}: " if number else ""
     ax.set_title(f"{title}{tr.config['scenario']} ({tr.config['plant']['name']}): control "
                  "signal (symlog)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, path)
 
 
 def stability_figure(tr, path):
@@ -99,10 +100,7 @@ def stability_figure(tr, path):
     b.grid(alpha=0.3, which="both")
     _mark_changes(b, tr)
     fig.suptitle(f"{tr.config['scenario']} ({tr.config['plant']['name']}): stability monitor")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, path)
 
 
 def paper_figures(tr, out_dir) -> list[Path]:
@@ -140,7 +138,4 @@ def overlay(trajs: dict, path, title: str = ""):
     axes[0].legend(loc="best", fontsize=7, ncol=2)
     axes[-1].set_xlabel("k")
     fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, path)

@@ -273,6 +273,4 @@ def make_plant(scenario: Scenario, kind: str = "analytic"):
         raise UnknownNameError(f"unknown plant kind {kind!r}; known: {sorted(PLANT_KINDS)}")
     plant = PLANT_KINDS[kind](scenario)
     ParamSchedule(scenario.schedule).validate(plant.params)
-    if scenario.delta is None:
-        raise ConfigError("delta must be given")
     return plant
