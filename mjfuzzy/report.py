@@ -105,7 +105,8 @@ def errata_checks() -> list[dict]:
     return [{"jacobians": rows, "printed": printed}]
 
 
-def write_report(out_dir, runs: dict, figures: dict, comparison: str | None = None) -> Path:
+def write_report(out_dir, runs: dict, figures: dict, comparison: str | None = None,
+                 ensembles: dict | None = None) -> Path:
     """Write ``report.md``: claims table, errata, metrics and figure links."""
     out = Path(out_dir)
     lines = ["# mjfuzzy reproduction report", "",
@@ -116,6 +117,14 @@ def write_report(out_dir, runs: dict, figures: dict, comparison: str | None = No
     for c in claims(runs):
         ev = c["evidence"].replace("|", "\\|")
         lines.append(f"| {c['claim']} | {c['run']} | **{c['verdict']}** | {ev} |")
+    for (scen, layout, plant), ens in (ensembles or {}).items():
+        lines.append(f"| Sensitivity: {scen} from {ens['runs']} starts within "
+                     f"{ens['scale']:g} rad of x0 | {scen}/{layout} on {plant} | "
+                     f"**{'settled' if ens['settled'] == ens['runs'] else 'did NOT settle'}** | "
+                     f"{ens['settled']} settled, {ens['bounded']} kept moving near the origin, "
+                     f"{len(ens['diverged'])} diverged"
+                     + (f" (at k = {sorted(ens['diverged'])})" if ens["diverged"] else "")
+                     + " |")
     lines += ["", "## Errata (eq. 28, m=2, M=8, l=0.5, g=9.8, Te=0.01)", "",
               "| where | A21 | B2 |", "|---|---|---|"]
     e = errata_checks()[0]

@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import numpy as np
+
 from .compare import difference_table, markdown_table
 from .figures import overlay, paper_figures
 from .report import write_report
@@ -15,6 +17,24 @@ __all__ = ["reproduce", "RUNS"]
 
 #: (scenario, layout) pairs reproduced.
 RUNS = (("pendulum", "paper"), ("arm", "pairs"), ("arm", "grid"))
+#: Perturbed starts per arm run (the arm's loop is very sensitive to its initial state).
+ENSEMBLE = 10
+
+
+def perturbed_outcomes(sc, kind, n=ENSEMBLE, scale=1e-4, seed=0) -> dict:
+    """The arm from ``n`` starts within ``scale`` rad of x0: how many diverge or settle."""
+    rng = np.random.default_rng(seed)
+    out = {"runs": n, "scale": scale, "diverged": [], "settled": 0, "bounded": 0}
+    for d in rng.uniform(-scale, scale, (n, 2)):
+        x0 = (sc.x0[0] + d[0], sc.x0[1] + d[1]) + tuple(sc.x0[2:])
+        m = simulate(sc.replace(x0=x0), make_plant(sc, kind)).metrics()
+        if m["status"] == "diverged":
+            out["diverged"].append(m["diverged_step"])
+        elif m["settle_step"] is not None:
+            out["settled"] += 1
+        else:
+            out["bounded"] += 1
+    return out
 
 
 def reproduce(out_dir, plants=None, log=print, video=None) -> Path:
@@ -30,7 +50,7 @@ def reproduce(out_dir, plants=None, log=print, video=None) -> Path:
     """
     out = Path(out_dir)
     plants = sorted(PLANT_KINDS) if plants is None else plants
-    runs, figures = {}, {}
+    runs, figures, ensembles = {}, {}, {}
     for kind in plants:
         for name, layout in RUNS:
             sc = get_scenario(name, layout)
@@ -45,10 +65,13 @@ def reproduce(out_dir, plants=None, log=print, video=None) -> Path:
             if name == "pendulum":
                 ref = sc.replace(schedule={})
                 runs[(name, layout, kind, "no-change")] = simulate(ref, make_plant(ref, kind))
-            elif layout == "pairs":
-                # Diagnosis of the residual motion (NOTES §1): the same run without gravity.
-                ref = sc.replace(params=dataclasses.replace(sc.params, g=0.0))
-                runs[(name, layout, kind, "no-gravity")] = simulate(ref, make_plant(ref, kind))
+            else:
+                if layout == "pairs":
+                    # Diagnosis of the residual motion (NOTES §1): the run without gravity.
+                    ref = sc.replace(params=dataclasses.replace(sc.params, g=0.0))
+                    runs[(name, layout, kind, "no-gravity")] = simulate(ref,
+                                                                        make_plant(ref, kind))
+                ensembles[(name, layout, kind)] = perturbed_outcomes(sc, kind)
     sections = []
     if "analytic" in plants and "mujoco" in plants:
         for name, layout in RUNS:
@@ -67,4 +90,5 @@ def reproduce(out_dir, plants=None, log=print, video=None) -> Path:
                               opts, ghost=runs.get((name, layout, "analytic")),
                               show_progress=True)
             log(f"video: {path}")
-    return write_report(out, runs, figures, comparison="\n".join(sections) or None)
+    return write_report(out, runs, figures, comparison="\n".join(sections) or None,
+                        ensembles=ensembles)

@@ -35,27 +35,35 @@ def _tail(x, n=200):
     return float(np.sqrt(np.mean(x[-n:] ** 2)))
 
 
+def _perturbed(sc, n=5, scale=1e-4, seed=0):
+    rng = np.random.default_rng(seed)
+    for d in rng.uniform(-scale, scale, (n, 2)):
+        yield sc.replace(x0=(0.3 + d[0], 0.3 + d[1], 0.0, 0.0))
+
+
 @pytest.mark.parametrize("layout", ["pairs", "grid"])
-def test_arm_keeps_a_residual_motion_from_the_gravity_offset(layout):
-    # NOTES §1: q = 0 is not an equilibrium for u = 0 and u = -K x has no offset term,
-    # so the paper's law cannot hold the arm still there: it stays bounded near the origin
-    # but keeps moving, and the prediction error does not vanish.
-    tr = simulate(get_scenario("arm", layout))
-    assert tr.status == "ok"
-    assert np.max(np.abs(tr.x[-200:, :2])) < 0.01  # positions near 0
-    assert _tail(tr.x[:, 2:]) > 1e-2  # but the joints keep moving
-    assert _tail(tr.e) > 1e-3
-    assert tr.metrics()["settle_step"] is None
+def test_arm_never_settles_with_gravity(layout):
+    # NOTES §1: q = 0 is not an equilibrium for u = 0 and u = -K x has no offset term, so
+    # the paper's law cannot hold the arm still there. The loop is also very sensitive to
+    # its initial state (benchmarks/arm_sensitivity.py): over perturbed starts every run
+    # either keeps moving near the origin with a prediction error that does not vanish,
+    # or diverges; none settles.
+    for sc in _perturbed(get_scenario("arm", layout)):
+        tr = simulate(sc)
+        assert tr.metrics()["settle_step"] is None
+        if tr.status == "ok":
+            assert np.max(np.abs(tr.x[-200:, :2])) < 0.05  # positions near 0
+            assert _tail(tr.x[:, 2:]) > 1e-2  # but the joints keep moving
+            assert _tail(tr.e) > 1e-3
 
 
-def test_arm_without_gravity_settles():
-    sc = get_scenario("arm")
-    sc = sc.replace(params=ArmParams(g=0.0))
-    tr = simulate(sc)
-    m = tr.metrics()
-    assert m["status"] == "ok" and m["settle_step"] is not None and m["settle_step"] < 100
-    assert m["final_norm_x"] < 1e-12
-    assert m["event_counts"].get("no_excitation", 0) > 0  # x = u = 0 reached exactly
+@pytest.mark.parametrize("layout", ["pairs", "grid"])
+def test_arm_without_gravity_settles(layout):
+    for sc in _perturbed(get_scenario("arm", layout).replace(params=ArmParams(g=0.0))):
+        m = simulate(sc).metrics()
+        assert m["status"] == "ok" and m["settle_step"] is not None and m["settle_step"] < 100
+        assert m["final_norm_x"] < 1e-12
+        assert m["event_counts"].get("no_excitation", 0) > 0  # x = u = 0 reached exactly
 
 
 def test_divergence_is_detected_and_everything_before_is_kept(tmp_path):

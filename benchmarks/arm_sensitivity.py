@@ -1,0 +1,56 @@
+"""Study: how sensitive is the arm's adaptive loop to its initial state and to the gain?
+
+The paper's arm law, run from x0 = (0.3, 0.3, 0, 0) plus tiny random perturbations of q,
+with mjfuzzy's closed-form multi-input gains and with python-control's ``place`` gains
+(the same poles, other eigenvectors). Prints, per gain, how many runs diverged and the
+spread of the final |x|, the tail RMS joint rate and max |u|.
+
+    python benchmarks/arm_sensitivity.py [--runs 10] [--scale 1e-4]
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from closed_loop import ControlPlacer  # same folder
+from mjfuzzy.placement import PolePlacer
+from mjfuzzy.scenarios import get_scenario
+from mjfuzzy.simulate import simulate
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=10)
+    ap.add_argument("--scale", type=float, default=1e-4, help="perturbation size (rad)")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    rng = np.random.default_rng(args.seed)
+    sc0 = get_scenario("arm")
+    deltas = rng.uniform(-args.scale, args.scale, (args.runs, 2))
+    for label, make in (("mjfuzzy", lambda sc: PolePlacer(sc.poles, 2)),
+                        ("control.place", lambda sc: ControlPlacer(sc.poles))):
+        rows = []
+        for d in deltas:
+            sc = sc0.replace(x0=(0.3 + d[0], 0.3 + d[1], 0.0, 0.0))
+            tr = simulate(sc, placer=make(sc))
+            m = tr.metrics()
+            tail = float(np.sqrt(np.mean(tr.x[-200:, 2:] ** 2)))
+            rows.append((m["status"], m["diverged_step"], m["final_norm_x"], tail,
+                         m["max_abs_u"]))
+        div = [r for r in rows if r[0] == "diverged"]
+        ok = [r for r in rows if r[0] == "ok"]
+        print(f"{label:14s}: {len(div)}/{len(rows)} diverged"
+              + (f" (at k = {sorted(r[1] for r in div)})" if div else ""))
+        if ok:
+            fx = np.array([r[2] for r in ok])
+            tr_ = np.array([r[3] for r in ok])
+            mu = np.array([r[4] for r in ok])
+            print(f"{'':14s}  bounded runs: final |x| {fx.min():.3g}..{fx.max():.3g}, tail RMS "
+                  f"rate {tr_.min():.3g}..{tr_.max():.3g} rad/s, max |u| "
+                  f"{mu.min():.3g}..{mu.max():.3g}")
+
+
+if __name__ == "__main__":
+    main()
