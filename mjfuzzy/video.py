@@ -14,6 +14,7 @@ masses) and optionally a plot panel (x, x_hat and u with a moving cursor).
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 from dataclasses import dataclass
@@ -25,7 +26,7 @@ from .assets import model_path
 from .errors import ConfigError, RenderError, UnknownNameError
 
 __all__ = ["VideoOptions", "Renderer", "render_frames", "write_video", "make_video",
-           "check_output", "frame_steps"]
+           "check_output", "frame_steps", "scene_model"]
 
 GL_HINT = ("set MUJOCO_GL=egl (Debian packages libegl1 libegl-mesa0 libgl1-mesa-dri) or "
            "MUJOCO_GL=osmesa (Debian package libosmesa6)")
@@ -131,12 +132,30 @@ def params_history(traj) -> list[dict]:
 
 
 def scene_path(traj) -> Path:
-    """The scene to render a run in: the bundled scene, or a foreign MJCF itself."""
+    """The scene file of a run: the bundled scene, or a foreign MJCF itself."""
     spec = traj.config["plant"].get("spec")
     if spec and traj.config["plant"]["name"].startswith("mjcf:"):
         return Path(spec["xml"])
     return model_path("cartpole" if traj.config["scenario"] == "pendulum" else "arm",
                       scene=True)
+
+
+def scene_model(traj):
+    """The scene to render a run in, as a compiled model: for the paper's systems the
+    bundled scene built through MjSpec with the run's initial parameters (a pole drawn 2l
+    long, links L1, L2 long); a foreign MJCF as it is."""
+    spec = traj.config["plant"].get("spec")
+    if spec and traj.config["plant"]["name"].startswith("mjcf:"):
+        return scene_path(traj)
+    from .plants import ArmParams, PendulumParams
+    from .plants.mujoco_models import variant_for
+
+    system = "pendulum" if traj.config["scenario"] == "pendulum" else "arm"
+    values = {k: v["value"] for k, v in traj.config["params"].items()}
+    params = (PendulumParams if system == "pendulum" else ArmParams)(**values)
+    if system == "pendulum" and params.input_sign != -1.0:
+        params = dataclasses.replace(params, input_sign=-1.0)  # drawing only
+    return variant_for(system, params, scene=True)
 
 
 def trajectory_qpos(traj, nq: int) -> np.ndarray:
@@ -166,7 +185,8 @@ class Renderer:
         from .mjcf import load_model
 
         self.mujoco = mujoco
-        self.model = load_model(scene)
+        self.model = scene if isinstance(scene, mujoco.MjModel) else load_model(scene)
+        scene = scene if not isinstance(scene, mujoco.MjModel) else "scene.xml"
         w, h = size
         offw, offh = self.model.vis.global_.offwidth, self.model.vis.global_.offheight
         if w > offw or h > offh:
@@ -405,7 +425,7 @@ def render_frames(traj, options: VideoOptions = VideoOptions(), ghost=None, prog
         Reuse an existing renderer (same scene and size).
     """
     own = renderer is None
-    r = renderer or Renderer(scene_path(traj), options.size, options.quality, options.camera)
+    r = renderer or Renderer(scene_model(traj), options.size, options.quality, options.camera)
     try:
         qpos = trajectory_qpos(traj, r.model.nq)
         gq = trajectory_qpos(ghost, r.model.nq) if (ghost is not None and options.ghost) \

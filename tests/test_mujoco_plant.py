@@ -80,10 +80,10 @@ def test_mujoco_warning_ends_the_run_as_diverged():
     plant.reset([0.1, 0.0])
     with pytest.raises(FloatingPointError, match="BADCTRL"):
         plant.step([1e14])  # above mjMAXVAL: MuJoCo zeroes the control
-    light = cartpole_plant(PendulumParams(m=1e-9, M=1e-9))
+    light = cartpole_plant(PendulumParams(m=1e-6, M=1e-6))
     light.reset([0.1, 0.0])
     with pytest.raises(FloatingPointError, match="BADQACC"):
-        light.step([1e9])  # qacc ~ 1e18: MuJoCo resets the state
+        light.step([1e9])  # qacc ~ 1e15: MuJoCo resets the state
 
     class Huge(PolePlacer):
         def gains(self, A, B):
@@ -166,3 +166,26 @@ def test_plant_spec_file(tmp_path):
     (tmp_path / "broken.json").write_text("{")
     with pytest.raises(ConfigError, match="JSON"):
         parse_spec_file(tmp_path / "broken.json")
+
+
+def test_mjspec_variants_follow_the_parameters():
+    from mjfuzzy.plants import ArmParams
+    from mjfuzzy.plants.mujoco_models import arm_variant, cartpole_variant
+
+    m = cartpole_variant(PendulumParams(m=4.0, M=11.0, l=0.8))
+    pole = m.body("pole").id
+    assert m.body_mass[pole] == 4.0 and m.body_mass[m.body("cart").id] == 11.0
+    np.testing.assert_allclose(m.body_ipos[pole], [0, 0, 0.8])
+    np.testing.assert_allclose(m.body_inertia[pole][:2], 4.0 * 1.6**2 / 12)
+    assert m.geom_size[m.geom("pole_rod").id][1] == pytest.approx(0.8)  # half length = l
+    a = arm_variant(ArmParams(L1=1.3, L2=0.7, g=3.0), scene=True)
+    np.testing.assert_allclose(a.body_pos[a.body("link2").id], [1.3, 0, 0])
+    np.testing.assert_allclose(a.site_pos[a.site("tip").id], [0.7, 0, 0])
+    assert a.opt.gravity[2] == -3.0 and a.ncam >= 1
+    # the plant built from a variant has the same dynamics as the analytic model
+    plant = cartpole_plant(PendulumParams(m=4.0, M=11.0, l=0.8))
+    from mjfuzzy.fidelity import mujoco_terms
+    from mjfuzzy.plants.pendulum import pendulum_accel
+
+    _, _, qacc = mujoco_terms(plant.model, [0.0, 0.3], [0.0, -0.5], ctrl=[7.0])
+    assert qacc[1] == pytest.approx(pendulum_accel(0.3, -0.5, 7.0, plant.params), abs=1e-9)

@@ -79,11 +79,14 @@ class MujocoPlant(Plant):
     bounds : array_like, optional
         |x_i| beyond which a run is diverged.
     name : str
+    model : mujoco.MjModel, optional
+        An already compiled model (e.g. a variant built through MjSpec) to use instead of
+        loading ``spec.xml``.
     """
 
     def __init__(self, spec: PlantSpec, params=None, binding=None, bounds=None,
-                 name: str = "mujoco", state_names=None, input_names=None):
-        model = load_model(spec.xml)
+                 name: str = "mujoco", state_names=None, input_names=None, model=None):
+        model = load_model(spec.xml) if model is None else model
         if spec.integrator is not None:
             key = spec.integrator.lower()
             if key not in INTEGRATORS:
