@@ -13,8 +13,8 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-
 from closed_loop import ControlPlacer  # same folder
+
 from mjfuzzy.placement import PolePlacer
 from mjfuzzy.scenarios import get_scenario
 from mjfuzzy.simulate import simulate

@@ -26,7 +26,7 @@ from .assets import model_path
 from .errors import ConfigError, RenderError, UnknownNameError
 
 __all__ = ["VideoOptions", "Renderer", "render_frames", "write_video", "make_video",
-           "check_output", "frame_steps", "scene_model"]
+           "check_output", "frame_steps", "scene_model", "read_video"]
 
 GL_HINT = ("set MUJOCO_GL=egl (Debian packages libegl1 libegl-mesa0 libgl1-mesa-dri) or "
            "MUJOCO_GL=osmesa (Debian package libosmesa6)")
@@ -455,15 +455,25 @@ def render_frames(traj, options: VideoOptions = VideoOptions(), ghost=None, prog
             r.close()
 
 
+def _use_bundled_ffmpeg():
+    import imageio_ffmpeg
+    import mediapy
+
+    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())  # no system ffmpeg needed
+    return mediapy
+
+
+def read_video(path) -> np.ndarray:
+    """Read a video back with mediapy (frames, with ``.metadata``: fps, shape)."""
+    return _use_bundled_ffmpeg().read_video(path)
+
+
 def write_video(frames, path, fps: int) -> Path:
     """Encode frames as H.264 mp4 or gif (by suffix) with imageio-ffmpeg's ffmpeg.
 
     Frames are streamed to ffmpeg while they are produced (encoding overlaps rendering).
     """
-    import imageio_ffmpeg
-    import mediapy
-
-    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+    mediapy = _use_bundled_ffmpeg()
     path = Path(path)
     gif = path.suffix.lower() == ".gif"
     it = iter(frames)

@@ -3,14 +3,21 @@
 import subprocess
 import sys
 
-import mediapy
 import numpy as np
 import pytest
 
 from mjfuzzy.errors import ConfigError, UnknownNameError
 from mjfuzzy.scenarios import get_scenario, make_plant
 from mjfuzzy.simulate import simulate
-from mjfuzzy.video import Renderer, VideoOptions, frame_steps, make_video, render_frames, scene_path
+from mjfuzzy.video import (
+    Renderer,
+    VideoOptions,
+    frame_steps,
+    make_video,
+    read_video,
+    render_frames,
+    scene_path,
+)
 
 pytestmark = pytest.mark.render
 SMALL = VideoOptions(fps=20, size=(160, 120))
@@ -58,11 +65,11 @@ def test_the_model_visibly_moves(runs, name):
 def test_video_file_frame_count_size_and_fps(runs, tmp_path):
     tr = runs["arm"][0]
     path = make_video(tr, tmp_path / "arm.mp4", VideoOptions(fps=25, size=(320, 240)))
-    video = mediapy.read_video(path)
+    video = read_video(path)
     assert video.shape == (len(frame_steps(tr.n_steps, 0.01, 25)), 240, 320, 3)
     assert video.metadata.fps == pytest.approx(25)
     gif = make_video(tr, tmp_path / "arm.gif", SMALL)
-    assert mediapy.read_video(gif).shape[1:3] == (120, 160)
+    assert read_video(gif).shape[1:3] == (120, 160)
 
 
 def test_ghost_appears_only_when_asked(runs):
@@ -114,7 +121,7 @@ def test_cli_video(tmp_path):
     r = _cli("video", "pendulum", "--steps", "40", "--size", "160x120", "--ghost", "--plot",
              "--out", str(out))
     assert r.returncode == 0, r.stderr
-    assert mediapy.read_video(out).shape[0] == len(frame_steps(40, 0.01, 30))
+    assert read_video(out).shape[0] == len(frame_steps(40, 0.01, 30))
     assert "100%" in r.stderr  # the progress bar
 
 
@@ -132,3 +139,18 @@ def test_cli_video_bad_input(args, env, msg, tmp_path):
     assert r.returncode == 2, r.stderr
     assert msg in r.stderr and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_video_flag_on_run_and_compare(tmp_path):
+    import os
+
+    env = dict(os.environ, PYTHONPATH=os.getcwd())
+    for args in (["run", "pendulum", "--plant", "mujoco", "--steps", "30", "--no-figures",
+                  "--video", "--size", "160x120"],
+                 ["compare", "arm", "--steps", "30", "--video", "--size", "160x120"]):
+        r = subprocess.run([sys.executable, "-m", "mjfuzzy.cli", *args], capture_output=True,
+                           text=True, timeout=300, cwd=tmp_path, env=env)
+        assert r.returncode == 0, r.stderr
+    for name in ("pendulum-mujoco.mp4", "compare-arm.mp4"):
+        v = read_video(tmp_path / "videos" / name)
+        assert v.shape[1:3] == (120, 160) and v.shape[0] == len(frame_steps(30, 0.01, 30))
