@@ -395,9 +395,6 @@ class _PlotPanel:
         for ax in axes:
             (x0, y0), (x1, y1) = ax.get_window_extent().get_points()
             self.boxes.append((ax, int(H - y1), int(H - y0)))
-        self.xlim = axes[0].get_xlim()
-        self.x_px = [ax.transData.transform((0, 0))[0] for ax in axes[:1]]
-        self._axes = axes
         plt.close(fig)
 
     def at(self, k):
