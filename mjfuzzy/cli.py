@@ -224,9 +224,9 @@ def _prepare_video(args, path, scene):
 
 
 def _default_scene(scenario_name):
-    from .assets import model_path
+    from .video import bundled_scene
 
-    return model_path("cartpole" if scenario_name == "pendulum" else "arm", scene=True)
+    return bundled_scene(scenario_name)
 
 
 def _video_of(tr, path, opts, ghost=None):

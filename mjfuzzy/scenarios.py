@@ -165,9 +165,7 @@ def _arm(layout: str = "pairs") -> Scenario:
     else:
         raise UnknownNameError(f"unknown rule layout {layout!r} for arm; known: "
                                "['pairs', 'grid']")
-    A0, B0 = ArmPlant(ArmParams(), dt=0.01).linearize(rules.operating_points(),
-                                                      np.zeros((rules.n_rules, 2)))
-    return Scenario(
+    scenario = Scenario(
         name="arm",
         description="Two-link robot arm (paper §4.2): m1=m2=1 kg, becoming 1.5 kg at k=30",
         system="arm",
@@ -177,8 +175,8 @@ def _arm(layout: str = "pairs") -> Scenario:
         rules=rules,
         layout=layout,
         poles=poles,
-        A0=A0,
-        B0=B0,
+        A0=None,  # set just below, from the Euler model
+        B0=None,
         init="analytic",
         delta=1.0,
         x0=(0.3, 0.3, 0.0, 0.0),
@@ -196,6 +194,7 @@ def _arm(layout: str = "pairs") -> Scenario:
             "delta": "1.0 constant (the paper: 'variable between 0 and 2')",
         },
     )
+    return with_init(scenario, "analytic")
 
 
 SCENARIOS: dict[str, Callable[..., Scenario]] = {"pendulum": _pendulum, "arm": _arm}

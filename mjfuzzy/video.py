@@ -26,7 +26,7 @@ from .assets import model_path
 from .errors import ConfigError, RenderError, UnknownNameError
 
 __all__ = ["VideoOptions", "Renderer", "render_frames", "write_video", "make_video",
-           "check_output", "frame_steps", "scene_model", "read_video"]
+           "check_output", "frame_steps", "scene_model", "read_video", "bundled_scene"]
 
 GL_HINT = ("set MUJOCO_GL=egl (Debian packages libegl1 libegl-mesa0 libgl1-mesa-dri) or "
            "MUJOCO_GL=osmesa (Debian package libosmesa6)")
@@ -131,13 +131,17 @@ def params_history(traj) -> list[dict]:
     return out
 
 
+def bundled_scene(scenario: str) -> Path:
+    """The bundled scene file a paper scenario is rendered in."""
+    return model_path("cartpole" if scenario == "pendulum" else "arm", scene=True)
+
+
 def scene_path(traj) -> Path:
     """The scene file of a run: the bundled scene, or a foreign MJCF itself."""
     spec = traj.config["plant"].get("spec")
     if spec and traj.config["plant"]["name"].startswith("mjcf:"):
         return Path(spec["xml"])
-    return model_path("cartpole" if traj.config["scenario"] == "pendulum" else "arm",
-                      scene=True)
+    return bundled_scene(traj.config["scenario"])
 
 
 def scene_model(traj):
