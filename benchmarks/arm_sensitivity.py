@@ -15,9 +15,9 @@ import argparse
 import numpy as np
 from closed_loop import ControlPlacer  # same folder
 
-from mjfuzzy.placement import PolePlacer
-from mjfuzzy.scenarios import get_scenario
-from mjfuzzy.simulate import simulate
+from mjfuzzy.loop.scenarios import get_scenario
+from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.ts.placement import PolePlacer
 
 
 def main():

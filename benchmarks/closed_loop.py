@@ -1,7 +1,7 @@
 """Benchmark: one arm episode (1000 steps, 2 rules), mjfuzzy's placement vs control.place.
 
-Both loops are the same ``mjfuzzy.simulate`` call; only the pole placement differs:
-mjfuzzy's closed-form :class:`~mjfuzzy.placement.PolePlacer` against python-control's
+Both loops are the same ``mjfuzzy.loop.simulate`` call; only the pole placement differs:
+mjfuzzy's closed-form :class:`~mjfuzzy.ts.placement.PolePlacer` against python-control's
 ``place`` called for every rule at every step. Prints medians over repeats, the ratio,
 and a per-step breakdown (placement, estimator, plant, monitor, the rest), all measured
 in this run.
@@ -18,10 +18,10 @@ import time
 import control
 import numpy as np
 
-import mjfuzzy.simulate as sim
-from mjfuzzy.estimator import GradientEstimator
-from mjfuzzy.placement import PolePlacer
-from mjfuzzy.scenarios import get_scenario, make_plant
+import mjfuzzy.loop.simulate as sim
+from mjfuzzy.loop.scenarios import get_scenario, make_plant
+from mjfuzzy.ts.estimator import GradientEstimator
+from mjfuzzy.ts.placement import PolePlacer
 
 
 class ControlPlacer:

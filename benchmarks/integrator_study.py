@@ -16,9 +16,9 @@ import time
 import mujoco
 import numpy as np
 
-from mjfuzzy.assets import model_path
-from mjfuzzy.fidelity import mujoco_trajectory, observed_order, reference_trajectory
-from mjfuzzy.mjcf import INTEGRATORS, load_model
+from mjfuzzy.plants.assets import model_path
+from mjfuzzy.plants.fidelity import mujoco_trajectory, observed_order, reference_trajectory
+from mjfuzzy.plants.mjcf import INTEGRATORS, load_model
 
 STEPS = (0.01, 0.005, 0.002, 0.001, 0.0005)
 

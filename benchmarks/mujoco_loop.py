@@ -2,7 +2,7 @@
 
 * physics only: the 1000 Te steps of the MuJoCo arm (5 RK4 substeps each) replaying the
   inputs the closed loop applied, through the same plant object;
-* closed loop: the whole adaptive T-S loop on that plant (``mjfuzzy.simulate``), with a
+* closed loop: the whole adaptive T-S loop on that plant (``mjfuzzy.loop.simulate``), with a
   per-step breakdown (physics, placement, estimator, monitor, the rest);
 * MJCF local models: the Te-step Jacobians at the rule operating points (eq. 6), per rule.
 
@@ -20,8 +20,8 @@ import time
 import numpy as np
 from closed_loop import episode  # same folder (run from benchmarks/ or with it on sys.path)
 
-from mjfuzzy.placement import PolePlacer
-from mjfuzzy.scenarios import get_scenario, make_plant
+from mjfuzzy.loop.scenarios import get_scenario, make_plant
+from mjfuzzy.ts.placement import PolePlacer
 
 
 def physics_only(sc, u):

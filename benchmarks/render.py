@@ -16,9 +16,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from mjfuzzy.scenarios import get_scenario, make_plant
-from mjfuzzy.simulate import simulate
-from mjfuzzy.video import VideoOptions, frame_steps, make_video, probe_gl
+from mjfuzzy.loop.scenarios import get_scenario, make_plant
+from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.viz.video import VideoOptions, frame_steps, make_video, probe_gl
 
 
 def main():

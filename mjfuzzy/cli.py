@@ -53,7 +53,7 @@ def parse_delta(text: str):
 
 
 def _scenario_from_args(args):
-    from .scenarios import get_scenario, with_init
+    from .loop.scenarios import get_scenario, with_init
 
     sc = with_init(get_scenario(args.scenario, args.rules), args.init)
     changes = {}
@@ -86,7 +86,7 @@ def _scene_for(args) -> Path:
     """The scene a video of this run is rendered in (your own MJCF, or the bundled one)."""
     if args.plant == "mjcf":
         if args.plant_spec:
-            from .mjcf import parse_spec_file
+            from .plants.mjcf import parse_spec_file
 
             return Path(parse_spec_file(args.plant_spec).xml)
         if args.mjcf:
@@ -106,7 +106,7 @@ def _check_writable(out: Path) -> None:
 
 
 def cmd_list(args) -> int:
-    from .scenarios import PLANT_KINDS, SCENARIO_LAYOUTS, get_scenario
+    from .loop.scenarios import PLANT_KINDS, SCENARIO_LAYOUTS, get_scenario
 
     for name, layouts in SCENARIO_LAYOUTS.items():
         sc = get_scenario(name)
@@ -118,7 +118,7 @@ def cmd_list(args) -> int:
 
 
 def _plant_spec(args):
-    from .mjcf import PlantSpec, parse_joint_maps, parse_spec_file
+    from .plants.mjcf import PlantSpec, parse_joint_maps, parse_spec_file
 
     if args.plant_spec:
         return parse_spec_file(args.plant_spec)
@@ -139,11 +139,11 @@ def _plant_spec(args):
 
 def _build(args):
     """Scenario and plant from the run/compare options."""
-    from .scenarios import make_plant
+    from .loop.scenarios import make_plant
 
     sc = _scenario_from_args(args)
     if args.plant == "mjcf":
-        from .byo import adapt_scenario, mjcf_plant
+        from .loop.byo import adapt_scenario, mjcf_plant
 
         plant = mjcf_plant(_plant_spec(args))
         sc = adapt_scenario(sc, plant, keep_schedule=not args.no_schedule)
@@ -157,8 +157,8 @@ def _build(args):
 
 
 def cmd_run(args) -> int:
-    from .figures import paper_figures
-    from .simulate import simulate
+    from .loop.simulate import simulate
+    from .viz.figures import paper_figures
 
     _check_steps(args)
     out = Path(args.out or f"out/{args.scenario}-{args.plant}")
@@ -183,7 +183,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from .compare import compare
+    from .studies.compare import compare
 
     _check_steps(args)
     out = Path(args.out or f"out/compare-{args.scenario}")
@@ -206,7 +206,7 @@ def cmd_compare(args) -> int:
 
 
 def _video_options(args):
-    from .video import VideoOptions, parse_size
+    from .viz.video import VideoOptions, parse_size
 
     return VideoOptions(fps=args.fps, size=parse_size(args.size), camera=args.camera,
                         ghost=getattr(args, "ghost", False), plot=getattr(args, "plot", False),
@@ -215,7 +215,7 @@ def _video_options(args):
 
 def _prepare_video(args, path, scene):
     """Everything that can fail about a video, checked before any simulation."""
-    from .video import Renderer, check_output
+    from .viz.video import Renderer, check_output
 
     opts = _video_options(args)
     check_output(path)
@@ -224,13 +224,13 @@ def _prepare_video(args, path, scene):
 
 
 def _default_scene(scenario_name):
-    from .video import bundled_scene
+    from .viz.video import bundled_scene
 
     return bundled_scene(scenario_name)
 
 
 def _video_of(tr, path, opts, ghost=None):
-    from .video import make_video
+    from .viz.video import make_video
 
     out = make_video(tr, path, opts, ghost=ghost, show_progress=True)
     print(f"video: {out}")
@@ -238,7 +238,7 @@ def _video_of(tr, path, opts, ghost=None):
 
 
 def cmd_video(args) -> int:
-    from .simulate import simulate
+    from .loop.simulate import simulate
 
     _check_steps(args)
     suffix = ".gif" if args.gif else ".mp4"
@@ -248,7 +248,7 @@ def cmd_video(args) -> int:
     tr = simulate(sc, plant, steps=args.steps)
     ghost = None
     if args.ghost:
-        from .scenarios import make_plant
+        from .loop.scenarios import make_plant
 
         if args.plant == "analytic":
             raise ConfigError("--ghost draws the analytic run over another plant's; use it "
@@ -261,7 +261,7 @@ def cmd_video(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    from .reproduce import reproduce
+    from .studies.reproduce import reproduce
 
     out = Path(args.out)
     _check_writable(out)
@@ -277,7 +277,7 @@ def cmd_reproduce(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .scenarios import INIT_CHOICES
+    from .loop.scenarios import INIT_CHOICES
 
     p = _Parser(prog="mjfuzzy", description="Indirect adaptive T-S fuzzy control of the paper's "
                 "examples, on analytic and MuJoCo plants.")
@@ -374,7 +374,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.command in ("video", "compare", "reproduce") or getattr(args, "plant", "analytic") \
             != "analytic" or getattr(args, "video", False):
-        from .video import import_mujoco
+        from .viz.video import import_mujoco
 
         try:
             import_mujoco()  # a broken MUJOCO_GL fails here, in one line

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from mjfuzzy.errors import ConfigError
-from mjfuzzy.estimator import (
+from mjfuzzy.ts.estimator import (
     DeltaSchedule,
     GradientEstimator,
     adaptation_gain,
@@ -10,8 +10,8 @@ from mjfuzzy.estimator import (
     prediction_error,
     update_consequents,
 )
-from mjfuzzy.fuzzy import FuzzySet, RuleBase, ts_model_step
-from mjfuzzy.membership import Complement, Sigmoid
+from mjfuzzy.ts.fuzzy import FuzzySet, RuleBase, ts_model_step
+from mjfuzzy.ts.membership import Complement, Sigmoid
 
 
 def test_one_update_by_hand():

@@ -6,18 +6,18 @@ Every check runs on both models; random states are drawn from a fixed seed.
 import numpy as np
 import pytest
 
-from mjfuzzy.assets import model_path
-from mjfuzzy.fidelity import (
+from mjfuzzy.plants import ArmParams, PendulumParams
+from mjfuzzy.plants.arm import arm_accel, arm_transition
+from mjfuzzy.plants.assets import model_path
+from mjfuzzy.plants.fidelity import (
     analytic_terms,
     mujoco_terms,
     mujoco_trajectory,
     observed_order,
     reference_trajectory,
 )
-from mjfuzzy.linearize import jacobians
-from mjfuzzy.mjcf import load_model
-from mjfuzzy.plants import ArmParams, PendulumParams
-from mjfuzzy.plants.arm import arm_accel, arm_transition
+from mjfuzzy.plants.linearize import jacobians
+from mjfuzzy.plants.mjcf import load_model
 from mjfuzzy.plants.mujoco_models import arm_plant, cartpole_plant
 from mjfuzzy.plants.pendulum import pendulum_accel, pendulum_transition
 

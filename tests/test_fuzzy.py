@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from mjfuzzy.errors import ConfigError, ShapeError
-from mjfuzzy.fuzzy import FuzzySet, RuleBase, normalized_weights, rule_weights, ts_model_step
-from mjfuzzy.membership import Complement, Gaussian, Triangular
+from mjfuzzy.ts.fuzzy import FuzzySet, RuleBase, normalized_weights, rule_weights, ts_model_step
+from mjfuzzy.ts.membership import Complement, Gaussian, Triangular
 
 
 def _arm_like():

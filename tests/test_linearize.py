@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from mjfuzzy.linearize import jacobians
 from mjfuzzy.plants import ArmParams, PendulumParams
 from mjfuzzy.plants.arm import arm_terms, arm_transition
+from mjfuzzy.plants.linearize import jacobians
 from mjfuzzy.plants.pendulum import pendulum_transition
 
 TE = 0.01

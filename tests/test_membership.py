@@ -2,7 +2,14 @@ import numpy as np
 import pytest
 
 from mjfuzzy.errors import ConfigError
-from mjfuzzy.membership import Complement, Gaussian, Sigmoid, SigmoidBand, Trapezoidal, Triangular
+from mjfuzzy.ts.membership import (
+    Complement,
+    Gaussian,
+    Sigmoid,
+    SigmoidBand,
+    Trapezoidal,
+    Triangular,
+)
 
 
 def test_gaussian_values():

@@ -6,15 +6,15 @@ import dm_control
 import numpy as np
 import pytest
 
-from mjfuzzy.assets import model_path, models_dir
-from mjfuzzy.byo import adapt_scenario, mjcf_plant
 from mjfuzzy.errors import ConfigError, ModelError, UnknownNameError
-from mjfuzzy.mjcf import JointMap, PlantSpec, load_model, parse_joint_maps, parse_spec_file
-from mjfuzzy.placement import PolePlacer
+from mjfuzzy.loop.byo import adapt_scenario, mjcf_plant
+from mjfuzzy.loop.scenarios import get_scenario, make_plant, with_init
+from mjfuzzy.loop.simulate import simulate
 from mjfuzzy.plants import ArmPlant, PendulumParams, PendulumPlant
+from mjfuzzy.plants.assets import model_path, models_dir
+from mjfuzzy.plants.mjcf import JointMap, PlantSpec, load_model, parse_joint_maps, parse_spec_file
 from mjfuzzy.plants.mujoco_models import arm_plant, cartpole_plant
-from mjfuzzy.scenarios import get_scenario, make_plant, with_init
-from mjfuzzy.simulate import simulate
+from mjfuzzy.ts.placement import PolePlacer
 
 DMC_CARTPOLE = Path(os.path.dirname(dm_control.__file__)) / "suite" / "cartpole.xml"
 
@@ -184,7 +184,7 @@ def test_mjspec_variants_follow_the_parameters():
     assert a.opt.gravity[2] == -3.0 and a.ncam >= 1
     # the plant built from a variant has the same dynamics as the analytic model
     plant = cartpole_plant(PendulumParams(m=4.0, M=11.0, l=0.8))
-    from mjfuzzy.fidelity import mujoco_terms
+    from mjfuzzy.plants.fidelity import mujoco_terms
     from mjfuzzy.plants.pendulum import pendulum_accel
 
     _, _, qacc = mujoco_terms(plant.model, [0.0, 0.3], [0.0, -0.5], ctrl=[7.0])

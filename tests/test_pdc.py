@@ -1,6 +1,6 @@
 import numpy as np
 
-from mjfuzzy.pdc import pdc_control, saturate
+from mjfuzzy.ts.pdc import pdc_control, saturate
 
 
 def test_pdc_by_hand():

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from mjfuzzy.errors import PlacementError, PoleError, ShapeError
-from mjfuzzy.placement import PolePlacer, place_poles, validate_poles
+from mjfuzzy.ts.placement import PolePlacer, place_poles, validate_poles
 
 
 def _random_poles(rng, n, complex_pairs):

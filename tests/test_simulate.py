@@ -2,12 +2,12 @@ import numpy as np
 import pytest
 
 from mjfuzzy.errors import ConfigError, PlacementError
-from mjfuzzy.placement import PolePlacer
+from mjfuzzy.loop.results import Trajectory
+from mjfuzzy.loop.scenarios import get_scenario
+from mjfuzzy.loop.simulate import simulate
 from mjfuzzy.plants import ArmParams, PendulumParams
-from mjfuzzy.results import Trajectory
-from mjfuzzy.scenarios import get_scenario
-from mjfuzzy.simulate import simulate
-from mjfuzzy.stability import closed_loop_matrices
+from mjfuzzy.ts.placement import PolePlacer
+from mjfuzzy.ts.stability import closed_loop_matrices
 
 
 def test_pendulum_stabilizes_through_the_mass_change():

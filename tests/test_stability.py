@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from mjfuzzy.stability import (
+from mjfuzzy.ts.stability import (
     closed_loop_matrices,
     condition_22,
     condition_23,

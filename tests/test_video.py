@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from mjfuzzy.errors import ConfigError, UnknownNameError
-from mjfuzzy.scenarios import get_scenario, make_plant
-from mjfuzzy.simulate import simulate
-from mjfuzzy.video import (
+from mjfuzzy.loop.scenarios import get_scenario, make_plant
+from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.viz.video import (
     Renderer,
     VideoOptions,
     frame_steps,

@@ -161,7 +161,7 @@ class AnalyticPlant(Plant):
         return self.state.copy()
 
     def linearize(self, x_ops, u_ops, params=None):
-        from ..linearize import jacobians
+        from .linearize import jacobians
 
         p = self.params if params is None else params
         return jacobians(lambda x, u: self.transition(x, u, p, self.dt), x_ops, u_ops,

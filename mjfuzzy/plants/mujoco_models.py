@@ -24,10 +24,10 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from ..assets import model_path
 from ..errors import ConfigError
-from ..mjcf import JointMap, PlantSpec, body_index
 from .arm import ArmParams, ArmPlant
+from .assets import model_path
+from .mjcf import JointMap, PlantSpec, body_index
 from .mujoco_plant import MujocoPlant
 from .pendulum import PendulumParams, PendulumPlant
 

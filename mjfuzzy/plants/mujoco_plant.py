@@ -19,9 +19,9 @@ import numpy as np
 from mujoco import rollout
 
 from ..errors import ConfigError, check_array
-from ..linearize import jacobians
-from ..mjcf import INTEGRATORS, PlantSpec, actuator_indices, body_index, joint_indices, load_model
 from .base import Plant, param_field
+from .linearize import jacobians
+from .mjcf import INTEGRATORS, PlantSpec, actuator_indices, body_index, joint_indices, load_model
 
 __all__ = ["MujocoPlant", "mass_params_for", "bind_masses"]
 

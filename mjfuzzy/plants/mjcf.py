@@ -10,7 +10,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .errors import ConfigError, ModelError, UnknownNameError
+from ..errors import ConfigError, ModelError, UnknownNameError
 
 __all__ = ["JointMap", "PlantSpec", "load_model", "parse_joint_maps", "parse_spec_file"]
 

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import dataclasses
 
-from .errors import ConfigError
-from .mjcf import PlantSpec
-from .plants.mujoco_plant import MujocoPlant
+from ..errors import ConfigError
+from ..plants.mjcf import PlantSpec
+from ..plants.mujoco_plant import MujocoPlant
 from .scenarios import Scenario
 
 __all__ = ["mjcf_plant", "adapt_scenario"]

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import PlacementError, PoleError, check_array
+from ..errors import PlacementError, PoleError, check_array
 
 __all__ = ["validate_poles", "PolePlacer", "place_poles"]
 

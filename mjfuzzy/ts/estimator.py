@@ -10,7 +10,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .errors import ConfigError, check_array
+from ..errors import ConfigError, check_array
 from .fuzzy import ts_model_step
 
 __all__ = [

@@ -19,7 +19,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .errors import ConfigError, check_array
+from ..errors import ConfigError, check_array
 
 __all__ = ["jacobians"]
 

@@ -14,9 +14,9 @@ import mujoco
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from .arm import ArmParams, arm_terms
 from .mjcf import INTEGRATORS
-from .plants.arm import ArmParams, arm_terms
-from .plants.pendulum import PendulumParams, cartpole_terms
+from .pendulum import PendulumParams, cartpole_terms
 
 __all__ = ["analytic_terms", "mujoco_terms", "reference_trajectory", "mujoco_trajectory",
            "observed_order"]

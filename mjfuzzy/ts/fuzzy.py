@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ConfigError, check_array
+from ..errors import ConfigError, check_array
 from .membership import MembershipFunction
 
 __all__ = ["FuzzySet", "RuleBase", "rule_weights", "normalized_weights", "ts_model_step"]

@@ -6,10 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .linearize import jacobians
-from .plants import PendulumParams
-from .plants.pendulum import pendulum_transition
-from .scenarios import PAPER_PENDULUM_A, PAPER_PENDULUM_B
+from ..loop.scenarios import PAPER_PENDULUM_A, PAPER_PENDULUM_B
+from ..plants import PendulumParams
+from ..plants.linearize import jacobians
+from ..plants.pendulum import pendulum_transition
 
 __all__ = ["claims", "errata_checks", "write_report"]
 

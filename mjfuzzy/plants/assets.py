@@ -4,17 +4,17 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .errors import ModelError
+from ..errors import ModelError
 
 __all__ = ["models_dir", "model_path"]
 
-_HERE = Path(__file__).resolve().parent
+_PACKAGE = Path(__file__).resolve().parent.parent  # mjfuzzy/
 
 
 def models_dir() -> Path:
     """The ``models/`` folder: inside the installed package (the wheel ships it as
     ``mjfuzzy/models``) or at the top of a checkout (editable installs, tests)."""
-    for cand in (_HERE / "models", _HERE.parent / "models"):
+    for cand in (_PACKAGE / "models", _PACKAGE.parent / "models"):
         if (cand / "cartpole" / "cartpole.xml").is_file():
             return cand
     raise ModelError("the bundled models/ folder was not found next to the mjfuzzy package; "

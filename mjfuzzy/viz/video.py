@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .assets import model_path
-from .errors import ConfigError, RenderError, UnknownNameError
+from ..errors import ConfigError, RenderError, UnknownNameError
+from ..plants.assets import model_path
 
 __all__ = ["VideoOptions", "Renderer", "render_frames", "write_video", "make_video",
            "check_output", "frame_steps", "scene_model", "read_video", "bundled_scene"]
@@ -151,8 +151,8 @@ def scene_model(traj):
     spec = traj.config["plant"].get("spec")
     if spec and traj.config["plant"]["name"].startswith("mjcf:"):
         return scene_path(traj)
-    from .plants import ArmParams, PendulumParams
-    from .plants.mujoco_models import variant_for
+    from ..plants import ArmParams, PendulumParams
+    from ..plants.mujoco_models import variant_for
 
     system = "pendulum" if traj.config["scenario"] == "pendulum" else "arm"
     values = {k: v["value"] for k, v in traj.config["params"].items()}
@@ -169,7 +169,7 @@ def trajectory_qpos(traj, nq: int) -> np.ndarray:
         return traj.arrays["qpos"]
     x = traj.arrays["x"]
     if traj.config["scenario"] == "pendulum":
-        from .plants.pendulum import PendulumParams, cart_positions
+        from ..plants.pendulum import PendulumParams, cart_positions
 
         hist = [PendulumParams(**p) for p in params_history(traj)]
         s = cart_positions(x, traj.arrays["u"], hist, traj.config["dt"])
@@ -186,7 +186,7 @@ class Renderer:
 
     def __init__(self, scene, size, quality="auto", camera=None):
         mujoco = import_mujoco()
-        from .mjcf import load_model
+        from ..plants.mjcf import load_model
 
         self.mujoco = mujoco
         self.model = scene if isinstance(scene, mujoco.MjModel) else load_model(scene)

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .figures import overlay
-from .scenarios import Scenario, make_plant
-from .simulate import simulate
+from ..loop.scenarios import Scenario, make_plant
+from ..loop.simulate import simulate
+from ..viz.figures import overlay
 
 __all__ = ["compare", "difference_table", "markdown_table"]
 

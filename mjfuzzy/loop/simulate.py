@@ -18,14 +18,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import ConfigError, PlacementError
-from .estimator import DeltaSchedule, GradientEstimator
-from .pdc import pdc_control, saturate
-from .placement import PolePlacer
-from .plants.base import ParamSchedule, param_table
+from ..errors import ConfigError, PlacementError
+from ..plants.base import ParamSchedule, param_table
+from ..ts.estimator import DeltaSchedule, GradientEstimator
+from ..ts.pdc import pdc_control, saturate
+from ..ts.placement import PolePlacer
+from ..ts.stability import closed_loop_matrices, condition_22, lambda_max, lyapunov_terms
 from .results import Trajectory
 from .scenarios import Scenario, make_plant
-from .stability import closed_loop_matrices, condition_22, lambda_max, lyapunov_terms
 
 __all__ = ["simulate", "scenario_config"]
 
@@ -65,7 +65,7 @@ def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer
     steps : int, optional
         Default: ``scenario.steps``.
     placer : object with ``gains(A, B) -> (K, ok)``, optional
-        Default: :class:`~mjfuzzy.placement.PolePlacer` on the scenario's poles
+        Default: :class:`~mjfuzzy.ts.placement.PolePlacer` on the scenario's poles
         (the benchmark swaps in python-control's ``place``).
     progress : callable, optional
         ``progress(k, steps)`` called every 100 steps.

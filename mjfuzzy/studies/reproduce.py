@@ -7,11 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..loop.scenarios import PLANT_KINDS, get_scenario, make_plant
+from ..loop.simulate import simulate
+from ..viz.figures import overlay, paper_figures
 from .compare import difference_table, markdown_table
-from .figures import overlay, paper_figures
 from .report import write_report
-from .scenarios import PLANT_KINDS, get_scenario, make_plant
-from .simulate import simulate
 
 __all__ = ["reproduce", "RUNS"]
 
@@ -82,7 +82,7 @@ def reproduce(out_dir, plants=None, log=print, video=None) -> Path:
                           f"{name}/{layout}: analytic (Euler) vs MuJoCo")
             sections.append(f"### {name}/{layout}\n\n{md}\n\n![overlay]({fig.name})\n")
     if video is not None and "mujoco" in plants:
-        from .video import make_video
+        from ..viz.video import make_video
 
         folder, opts = video
         for name, layout in (("pendulum", "paper"), ("arm", "pairs")):

@@ -15,10 +15,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ConfigError, UnknownNameError
-from .fuzzy import FuzzySet, RuleBase
-from .membership import Complement, Gaussian, SigmoidBand
-from .plants import ArmParams, ArmPlant, ParamSchedule, PendulumParams, PendulumPlant
+from ..errors import ConfigError, UnknownNameError
+from ..plants import ArmParams, ArmPlant, ParamSchedule, PendulumParams, PendulumPlant
+from ..ts.fuzzy import FuzzySet, RuleBase
+from ..ts.membership import Complement, Gaussian, SigmoidBand
 
 __all__ = ["Scenario", "SCENARIOS", "get_scenario", "make_plant", "PLANT_KINDS",
            "register_plant_kind", "with_init", "INIT_CHOICES"]
@@ -243,7 +243,7 @@ def with_init(scenario: Scenario, init: str) -> Scenario:
 
 
 def _mujoco(scenario: Scenario):
-    from .plants.mujoco_models import arm_plant, cartpole_plant
+    from ..plants.mujoco_models import arm_plant, cartpole_plant
 
     make = {"pendulum": cartpole_plant, "arm": arm_plant}[scenario.system]
     return make(scenario.params, dt=scenario.dt)
