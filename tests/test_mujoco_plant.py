@@ -1,3 +1,4 @@
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -73,6 +74,28 @@ def test_linearize_at_new_params_leaves_the_live_model_alone():
                              params=type(plant.params)(m1=1.5, m2=1.5))
     np.testing.assert_array_equal(plant.model.body_mass, before)
     assert not np.allclose(B1, B2)
+
+
+@pytest.mark.parametrize("name", ["pendulum", "arm"])
+def test_monitor_true_models_follow_the_schedule(name):
+    # The monitor's A_true/B_true before a scheduled change are the plant's linearization
+    # with the *initial* parameters (a fresh plant that never saw the change), after it
+    # with the new ones; with --init plant, V2(0) = V3(0) = 0.
+    sc = with_init(get_scenario(name), "plant")
+    (k_sw, change), = sc.schedule.items()
+    tr = simulate(sc, make_plant(sc, "mujoco"), steps=k_sw + 5)
+    ops, u_ops = sc.rules.operating_points(), sc.u_ops
+    A0, B0 = make_plant(sc, "mujoco").linearize(ops, u_ops)
+    after = sc.replace(params=dataclasses.replace(sc.params, **change))
+    A1, B1 = make_plant(after, "mujoco").linearize(ops, u_ops)
+    assert not np.allclose(B0, B1, rtol=1e-3)  # the change is visible in the models
+    for k in (0, k_sw - 1):
+        np.testing.assert_allclose(tr.A_true[k], A0, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(tr.B_true[k], B0, rtol=0, atol=1e-12)
+    for k in (k_sw, k_sw + 4):
+        np.testing.assert_allclose(tr.A_true[k], A1, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(tr.B_true[k], B1, rtol=0, atol=1e-12)
+    assert tr.V2[0] < 1e-20 and tr.V3[0] < 1e-20
 
 
 def test_mujoco_warning_ends_the_run_as_diverged():

@@ -127,7 +127,11 @@ class MujocoPlant(Plant):
         self._state_size = mujoco.mj_stateSize(model, _SIG)
         super().__init__(params, spec.dt, bounds)
         self._apply(model, self.data, params)
-        self._models = {params: model}
+        # Models for other parameter sets (the monitor's true local models). The live model
+        # is never stored here: set_params changes it in place, so a cached reference to it
+        # would silently carry the new parameters under the old key.
+        self._base = copy.copy(model)
+        self._models = {}
         self.reset(np.zeros(self.n_states))
 
     # ------------------------------------------------------------------ state mapping
@@ -161,7 +165,6 @@ class MujocoPlant(Plant):
     def set_params(self, **changes) -> None:
         self.params = dataclasses.replace(self.params, **changes)
         self._apply(self.model, self.data, self.params)
-        self._models[self.params] = self.model
 
     def step(self, u) -> np.ndarray:
         u = np.asarray(u, dtype=float)
@@ -189,10 +192,12 @@ class MujocoPlant(Plant):
         return np.clip(u, self._ulo, self._uhi)
 
     def model_for(self, params):
-        """A compiled model carrying ``params`` (cached; the live model is not touched)."""
+        """A compiled model carrying ``params``: the live model for the current parameters,
+        otherwise a private copy (cached per parameter set; the live model is not touched)."""
+        if params == self.params:
+            return self.model
         if params not in self._models:
-            m = copy.copy(self._models[self.params] if self.params in self._models
-                          else self.model)
+            m = copy.copy(self._base)
             self._apply(m, mujoco.MjData(m), params)
             self._models[params] = m
         return self._models[params]
@@ -210,7 +215,7 @@ class MujocoPlant(Plant):
         -------
         numpy.ndarray, shape (..., n)
         """
-        model = self.model if params is None or params == self.params else self.model_for(params)
+        model = self.model if params is None else self.model_for(params)
         x = np.asarray(x, float)
         u = np.asarray(u, float)
         batch = np.broadcast_shapes(x.shape[:-1], u.shape[:-1])
