@@ -110,7 +110,7 @@ def cmd_list(args) -> int:
 
     for name, layouts in SCENARIO_LAYOUTS.items():
         sc = get_scenario(name)
-        print(f"{name:10s} {sc.description}")
+        print(f"{name:10s} {sc.summary()}")
         print(f"{'':10s} rule layouts: {', '.join(layouts)} (default {sc.layout}); "
               f"{sc.steps} steps; Te = {sc.dt} s")
     print(f"plants: {', '.join(sorted(PLANT_KINDS))}")

@@ -135,3 +135,29 @@ def test_monitor_matches_a_direct_computation():
 def test_bad_steps():
     with pytest.raises(ConfigError, match="steps"):
         simulate(get_scenario("pendulum"), steps=0)
+
+
+@pytest.mark.parametrize("kind", ["analytic", "mujoco"])
+def test_saved_config_holds_the_initial_parameters_and_the_schedule(kind):
+    from mjfuzzy.loop.scenarios import make_plant
+
+    sc = get_scenario("pendulum")
+    tr = simulate(sc, make_plant(sc, kind), steps=25)  # the change at k = 20 happened
+    assert tr.config["plant"]["params"]["m"]["value"] == 2.0
+    assert tr.config["plant"]["params"]["M"]["value"] == 8.0
+    assert tr.config["schedule"] == {"20": {"m": 4.0, "M": 11.0}}
+    assert tr.config["description"].endswith("m=2 kg, M=8 kg; from k=20: m=4 kg, M=11 kg")
+
+
+def test_provenance_follows_what_the_user_changed():
+    sc = get_scenario("pendulum")
+    assert sc.choices["delta"].startswith("1.0 constant")
+    user = sc.replace(delta={0: 1.5, 200: 0.5}, schedule={}, x0=(0.1, 0.0))
+    c = simulate(user, steps=5).config
+    assert c["choices"]["delta"] == "set by the user: {0: 1.5, 200: 0.5}"
+    assert c["choices"]["schedule"] == "set by the user: none"
+    assert c["choices"]["x0"] == "set by the user: (0.1, 0.0)"
+    assert c["description"].endswith("m=2 kg, M=8 kg; no parameter change")
+    assert c["delta"] == {"0": 1.5, "200": 0.5}
+    # an unchanged value keeps the preset's explanation
+    assert sc.replace(delta=1.0).choices["delta"] == sc.choices["delta"]

@@ -12,7 +12,7 @@ import dataclasses
 from ..errors import ConfigError
 from ..plants.mjcf import PlantSpec
 from ..plants.mujoco_plant import MujocoPlant
-from .scenarios import Scenario
+from .scenarios import Scenario, with_init
 
 __all__ = ["mjcf_plant", "adapt_scenario"]
 
@@ -44,5 +44,5 @@ def adapt_scenario(scenario: Scenario, plant: MujocoPlant, keep_schedule: bool =
         raise ConfigError(f"scenario {scenario.name!r} schedules {missing}, which the plant spec "
                           "does not map to bodies: add --mass NAME=BODY (e.g. --mass "
                           "m=pole_1,M=cart) or pass --no-schedule")
-    return scenario.replace(params=plant.params, schedule=schedule, A0=None, B0=None,
-                            init="plant", dt=plant.dt)
+    return with_init(scenario.replace(params=plant.params, schedule=schedule, dt=plant.dt),
+                     "plant")

@@ -30,7 +30,10 @@ class Scenario:
 
     Attributes
     ----------
-    name, description : str
+    name : str
+    description : str
+        What the system is (the parameters and their schedule are described by
+        :meth:`summary`, from the values actually in force).
     system : str
         Model family (``"pendulum"`` or ``"arm"``); selects the plant classes.
     params : dataclass
@@ -90,16 +93,63 @@ class Scenario:
     seed: int = 0
     bounds: tuple | None = None
     choices: dict = field(default_factory=dict)
+    headline: tuple = ()
 
     def replace(self, **changes) -> Scenario:
-        """A copy with fields changed (e.g. ``delta=0.5``)."""
-        return dataclasses.replace(self, **changes)
+        """A copy with fields changed (e.g. ``delta=0.5``).
+
+        A changed field that ``choices`` explains (delta, x0, the schedule, noise, the
+        actuator limit) gets its explanation replaced by "set by the user: VALUE", so the
+        saved provenance never describes a default that was not used.
+        """
+        new = dataclasses.replace(self, **changes)
+        choices = dict(new.choices)
+        for key, what in _USER_SET.items():
+            if key in changes and not _same(changes[key], getattr(self, key)):
+                choices[what] = f"set by the user: {_show(changes[key])}"
+        return dataclasses.replace(new, choices=choices)
+
+    def summary(self) -> str:
+        """One line: the system, its initial parameters and its schedule (or none)."""
+        shown = [f.name for f in dataclasses.fields(self.params)
+                 if f.name in {n for ch in self.schedule.values() for n in ch}
+                 or f.name in self.headline]
+        units = {f.name: f.metadata.get("unit", "") for f in dataclasses.fields(self.params)}
+
+        def show(n, v):
+            return f"{n}={v:g}" + (f" {units[n]}" if units.get(n) else "")
+        text = ", ".join(show(n, getattr(self.params, n)) for n in shown)
+        for k, ch in sorted(self.schedule.items()):
+            text += f"; from k={k}: " + ", ".join(show(n, v) for n, v in ch.items())
+        if not self.schedule:
+            text += "; no parameter change"
+        return f"{self.description}: {text}"
 
     @property
     def u_ops(self) -> np.ndarray:
         """Input operating point of every rule, shape (r, m) (zero: the paper's form)."""
         m = PLANT_CLASSES[self.system].n_inputs
         return np.zeros((self.rules.n_rules, m))
+
+
+#: Scenario fields whose ``choices`` entry (value) explains the preset's default.
+_USER_SET = {"delta": "delta", "x0": "x0", "schedule": "schedule", "noise_std": "noise",
+             "u_max": "u_max", "seed": "seed"}
+
+
+def _same(a, b) -> bool:
+    try:
+        return bool(np.array_equal(np.asarray(a, dtype=object), np.asarray(b, dtype=object))) \
+            if not isinstance(a, dict) else a == b
+    except (TypeError, ValueError):
+        return a == b
+
+
+def _show(value) -> str:
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k}: {v}" for k, v in sorted(value.items())) + "}" \
+            if value else "none"
+    return str(value)
 
 
 # ---------------------------------------------------------------- pendulum (paper §4.1)
@@ -117,8 +167,8 @@ def _pendulum(layout: str = "paper") -> Scenario:
     rules = RuleBase(2, (0,), (sets,), ((0,), (1,)))
     return Scenario(
         name="pendulum",
-        description="Inverted pendulum on a cart (paper §4.1): m=2 kg, M=8 kg, becoming m=4, "
-                    "M=11 at k=20",
+        description="Inverted pendulum on a cart (paper §4.1)",
+        headline=("m", "M"),
         system="pendulum",
         params=PendulumParams(m=2.0, M=8.0, l=0.5, g=9.8),
         schedule={20: {"m": 4.0, "M": 11.0}},
@@ -140,6 +190,7 @@ def _pendulum(layout: str = "paper") -> Scenario:
                                 "local models of V, eqs. 16-21)",
             "x0": "0.3 rad, at rest (the paper prints no initial state)",
             "delta": "1.0 constant (the paper gives none for the pendulum)",
+            "schedule": "the paper's change: m = 4 kg, M = 11 kg from k = 20",
             "sign": "input term - a cos(x1) u (corrected eq. 28, NOTES §1)",
             "A0, B0": "the paper's printed A_i, B_i (A_2, B_2 match no operating point of "
                       "eq. 28; NOTES §1)",
@@ -167,7 +218,8 @@ def _arm(layout: str = "pairs") -> Scenario:
                                "['pairs', 'grid']")
     scenario = Scenario(
         name="arm",
-        description="Two-link robot arm (paper §4.2): m1=m2=1 kg, becoming 1.5 kg at k=30",
+        description="Two-link robot arm (paper §4.2)",
+        headline=("m1", "m2"),
         system="arm",
         params=ArmParams(),
         schedule={30: {"m1": 1.5, "m2": 1.5}},
@@ -192,6 +244,7 @@ def _arm(layout: str = "pairs") -> Scenario:
                       "the initial masses, u0 = 0 (controllable); the same on every plant",
             "x0": "q = (0.3, 0.3) rad at rest (the paper prints no initial state)",
             "delta": "1.0 constant (the paper: 'variable between 0 and 2')",
+            "schedule": "the paper's change: m1 = m2 = 1.5 kg from k = 30",
         },
     )
     return with_init(scenario, "analytic")
@@ -232,14 +285,24 @@ def with_init(scenario: Scenario, init: str) -> Scenario:
         if scenario.system != "pendulum":
             raise ConfigError("the paper prints initial A_i, B_i only for the pendulum; use "
                               "--init analytic or plant for the arm")
-        return scenario.replace(A0=PAPER_PENDULUM_A, B0=PAPER_PENDULUM_B, init="paper")
+        return _init_choice(scenario.replace(A0=PAPER_PENDULUM_A, B0=PAPER_PENDULUM_B,
+                                             init="paper"),
+                            "the paper's printed A_i, B_i (--init paper)")
     if init == "analytic":
         A0, B0 = _analytic(scenario).linearize(scenario.rules.operating_points(),
                                                scenario.u_ops)
-        return scenario.replace(A0=A0, B0=B0, init="analytic")
+        return _init_choice(scenario.replace(A0=A0, B0=B0, init="analytic"),
+                            "the Euler model's Jacobians (eq. 6) at the rule operating points "
+                            "with the initial parameters, u0 = 0 (--init analytic)")
     if init == "plant":
-        return scenario.replace(A0=None, B0=None, init="plant")
+        return _init_choice(scenario.replace(A0=None, B0=None, init="plant"),
+                            "the running plant's own Te-step Jacobians (eq. 6) at the rule "
+                            "operating points with the initial parameters (--init plant)")
     raise ConfigError(f"--init must be one of {list(INIT_CHOICES)}; got {init!r}")
+
+
+def _init_choice(scenario: Scenario, text: str) -> Scenario:
+    return dataclasses.replace(scenario, choices={**scenario.choices, "A0, B0": text})
 
 
 def _mujoco(scenario: Scenario):

@@ -31,10 +31,14 @@ __all__ = ["simulate", "scenario_config"]
 
 
 def scenario_config(scenario: Scenario, plant) -> dict:
-    """JSON-ready description of everything that defines a run."""
+    """JSON-ready description of everything that defines a run.
+
+    Call it before the run: ``plant.describe()`` holds the plant's parameters *now*, and a
+    schedule changes them (the run's changes are in ``schedule`` and in the events).
+    """
     return {
         "scenario": scenario.name,
-        "description": scenario.description,
+        "description": scenario.summary(),
         "layout": scenario.layout,
         "plant": plant.describe(),
         "params": param_table(scenario.params),
@@ -129,6 +133,8 @@ def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer
     status, diverged_step = "ok", None
 
     x = plant.reset(scenario.x0)
+    config = scenario_config(scenario, plant)  # before the loop: the initial parameters
+    config["steps"] = steps
     q0 = plant.physics_qpos()
     QP = None if q0 is None else np.full((steps + 1, q0.size), np.nan)
     if QP is not None:
@@ -192,8 +198,6 @@ def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer
     if QP is not None:
         arrays["qpos"] = QP[:N + 1]
     arrays.update(_monitor(arrays, plant, params_at, x_ops, u_ops))
-    config = scenario_config(scenario, plant)
-    config["steps"] = steps
     return Trajectory(arrays, config, status, diverged_step, events)
 
 
