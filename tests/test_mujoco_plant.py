@@ -119,6 +119,29 @@ def test_mujoco_warning_ends_the_run_as_diverged():
     assert [e["kind"] for e in tr.events][-2:] == ["plant_error", "diverged"]
 
 
+def test_mujoco_warnings_go_to_logging_and_events_not_to_a_log_file(tmp_path, monkeypatch,
+                                                                      caplog):
+    monkeypatch.chdir(tmp_path)
+    plant = cartpole_plant()
+    plant.reset([0.1, 0.0])
+    with caplog.at_level("WARNING", logger="mjfuzzy.mujoco"), \
+            pytest.raises(FloatingPointError, match="huge value in CTRL"):
+        plant.step([1e14])
+    assert any("huge value in CTRL" in r.getMessage() for r in caplog.records)
+    sc = get_scenario("pendulum")
+
+    class Huge(PolePlacer):
+        def gains(self, A, B):
+            K, ok = super().gains(A, B)
+            return K * 1e12, ok
+
+    tr = simulate(sc, make_plant(sc, "mujoco"), placer=Huge(sc.poles, 1))
+    err = [e for e in tr.events if e["kind"] == "plant_error"]
+    assert len(err) == 1 and "MuJoCo warning mjWARN_BADCTRL" in err[0]["detail"] \
+        and "huge value in CTRL" in err[0]["detail"]
+    assert list(tmp_path.iterdir()) == []  # no MUJOCO_LOG.TXT
+
+
 @pytest.mark.parametrize("name", ["pendulum", "arm"])
 def test_paper_scenarios_on_mujoco(name):
     sc = get_scenario(name)

@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 
 from ..errors import ConfigError, ModelError, UnknownNameError
+from . import mjlog  # noqa: F401 - MuJoCo's warnings go to logging, not MUJOCO_LOG.TXT
 
 __all__ = ["JointMap", "PlantSpec", "load_model", "parse_joint_maps", "parse_spec_file"]
 

@@ -22,6 +22,7 @@ from ..errors import ConfigError, check_array
 from .base import Plant, param_field
 from .linearize import jacobians
 from .mjcf import INTEGRATORS, PlantSpec, actuator_indices, body_index, joint_indices, load_model
+from .mjlog import take_messages
 
 __all__ = ["MujocoPlant", "mass_params_for", "bind_masses"]
 
@@ -177,9 +178,10 @@ class MujocoPlant(Plant):
         after = d.warning.number[_BAD_IDX]
         if (after != before).any():
             names = [w.name for w, b, a in zip(_BAD, before, after, strict=True) if a != b]
+            said = " ".join(take_messages())
             raise FloatingPointError(f"MuJoCo warning {', '.join(names)} at t = {d.time:.4f} s "
                                      "(non-finite or huge value; MuJoCo reset the state or "
-                                     "zeroed the control)")
+                                     "zeroed the control)" + (f": {said}" if said else ""))
         self.state = self._read(d)
         return self.state.copy()
 

@@ -43,6 +43,8 @@ def import_mujoco():
         msg = " ".join(str(exc).split()) or type(exc).__name__
         raise RenderError(f"MuJoCo could not load the OpenGL backend MUJOCO_GL="
                           f"{os.environ.get('MUJOCO_GL')!r} ({msg}); {GL_HINT}") from None
+    from ..plants import mjlog  # noqa: F401 - MuJoCo's warnings go to logging
+
     return mujoco
 
 
