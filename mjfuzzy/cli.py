@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import sys
 from pathlib import Path
 
@@ -23,42 +24,60 @@ class _Parser(argparse.ArgumentParser):
 
 
 def parse_floats(text: str, name: str) -> tuple[float, ...]:
-    """``"0.3,0"`` -> ``(0.3, 0.0)``."""
+    """``"0.3,0"`` -> ``(0.3, 0.0)``; NaN and infinities are refused."""
     try:
-        return tuple(float(v) for v in text.replace(" ", "").split(",") if v != "")
+        values = tuple(float(v) for v in text.replace(" ", "").split(",") if v != "")
     except ValueError:
         raise ConfigError(f"{name} must be comma-separated numbers like 0.3,0; got {text!r}") \
             from None
+    if not all(math.isfinite(v) for v in values):
+        raise ConfigError(f"{name} must be finite numbers; got {text!r}")
+    return values
 
 
 def parse_delta(text: str):
-    """``"1.0"`` -> 1.0; ``"1.5,200=0.5"`` -> ``{0: 1.5, 200: 0.5}`` (delta from k=200)."""
+    """``"1.0"`` -> 1.0; ``"1.5,200=0.5"`` -> ``{0: 1.5, 200: 0.5}`` (delta from k=200).
+
+    Steps must be >= 0 and appear once; the values are checked (0 < delta < 2) by the
+    estimator's schedule.
+    """
     parts = [p for p in text.replace(" ", "").split(",") if p]
-    try:
-        if len(parts) == 1 and "=" not in parts[0]:
+    usage = f"--delta must be a number in (0, 2) or a schedule like '1.5,200=0.5'; got {text!r}"
+    if len(parts) == 1 and "=" not in parts[0]:
+        try:
             return float(parts[0])
-        table = {}
-        for i, p in enumerate(parts):
+        except ValueError:
+            raise ConfigError(usage) from None
+    table = {}
+    for i, p in enumerate(parts):
+        try:
             if "=" in p:
                 k, v = p.split("=")
-                table[int(k)] = float(v)
+                k, v = int(k), float(v)
             elif i == 0:
-                table[0] = float(p)
+                k, v = 0, float(p)
             else:
                 raise ValueError
-        return table
-    except ValueError:
-        raise ConfigError(f"--delta must be a number in (0, 2) or a schedule like "
-                          f"'1.5,200=0.5'; got {text!r}") from None
+        except ValueError:
+            raise ConfigError(usage) from None
+        if k < 0:
+            raise ConfigError(f"--delta schedule steps must be >= 0; got {k} in {text!r}")
+        if k in table:
+            raise ConfigError(f"--delta schedule gives step {k} twice in {text!r}; give each "
+                              "step once")
+        table[k] = v
+    return table
 
 
 def _scenario_from_args(args):
     from .loop.scenarios import get_scenario, with_init
+    from .ts.estimator import DeltaSchedule
 
     sc = with_init(get_scenario(args.scenario, args.rules), args.init)
     changes = {}
     if args.delta is not None:
         changes["delta"] = parse_delta(args.delta)
+        DeltaSchedule(changes["delta"])  # 0 < delta < 2, checked now
     if args.x0 is not None:
         x0 = parse_floats(args.x0, "--x0")
         if len(x0) != len(sc.x0):
@@ -67,13 +86,15 @@ def _scenario_from_args(args):
     if args.seed is not None:
         changes["seed"] = args.seed
     if args.noise is not None:
-        if args.noise < 0:
-            raise ConfigError(f"--noise must be >= 0; got {args.noise}")
+        if not (args.noise >= 0 and math.isfinite(args.noise)):
+            raise ConfigError(f"--noise must be a finite number >= 0; got {args.noise}")
         changes["noise_std"] = args.noise
     if args.u_max is not None:
-        if args.u_max <= 0:
+        if not (args.u_max > 0):
             raise ConfigError(f"--u-max must be > 0; got {args.u_max}")
         changes["u_max"] = args.u_max
+    if getattr(args, "no_schedule", False):
+        changes["schedule"] = {}
     return sc.replace(**changes) if changes else sc
 
 
@@ -94,26 +115,26 @@ def _scene_for(args) -> Path:
     return _default_scene(args.scenario)
 
 
-def _check_writable(out: Path) -> None:
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise ConfigError(f"cannot write to output directory {out}: {exc.strerror}; choose "
-                          "another --out") from None
+#: What each ``--plant`` kind is, for ``mjfuzzy list``.
+PLANT_HELP = {
+    "analytic": "the paper's explicit-Euler models (eq. 28, §4.2)",
+    "mujoco": "the bundled MJCF models (models/cartpole, models/arm) simulated by MuJoCo",
+    "mjcf": "your own MJCF model: --mjcf FILE --joints ... --actuators ... or --plant-spec",
+}
 
 
 def cmd_list(args) -> int:
-    from .loop.scenarios import PLANT_KINDS, SCENARIO_LAYOUTS, get_scenario
+    from .loop.scenarios import SCENARIO_LAYOUTS, get_scenario
 
+    print("scenarios:")
     for name, layouts in SCENARIO_LAYOUTS.items():
         sc = get_scenario(name)
-        print(f"{name:10s} {sc.summary()}")
-        print(f"{'':10s} rule layouts: {', '.join(layouts)} (default {sc.layout}); "
+        print(f"  {name:10s} {sc.summary()}")
+        print(f"  {'':10s} rule layouts: {', '.join(layouts)} (default {sc.layout}); "
               f"{sc.steps} steps; Te = {sc.dt} s")
-    print(f"plants: {', '.join(sorted(PLANT_KINDS))}")
+    print("plants (--plant):")
+    for kind, text in PLANT_HELP.items():
+        print(f"  {kind:10s} {text}")
     return 0
 
 
@@ -150,58 +171,73 @@ def _build(args):
     else:
         if args.mjcf or args.plant_spec:
             raise ConfigError("--mjcf/--plant-spec need --plant mjcf")
-        if args.no_schedule:
-            sc = sc.replace(schedule={})
         plant = make_plant(sc, args.plant)
+    from .loop.simulate import check_start
+
+    check_start(sc, plant)
     return sc, plant
 
 
-def cmd_run(args) -> int:
+def _simulate(sc, plant, steps, label):
+    """One run, with a progress bar once it takes more than ~2 s."""
+    from .loop.progress import progress_bar
     from .loop.simulate import simulate
+
+    n = sc.steps if steps is None else steps
+    with progress_bar(n, label) as bar:
+        return simulate(sc, plant, steps=steps, progress=lambda k, _: bar.update(k - bar.n))
+
+
+def _status_line(sc, plant, m) -> str:
+    from .loop.results import describe_outcome
+
+    return f"{sc.name}/{sc.layout} on {plant.name}: {describe_outcome(m)}"
+
+
+def cmd_run(args) -> int:
+    from .loop.outputs import check_dir, staged_dir
     from .viz.figures import paper_figures
 
     _check_steps(args)
-    out = Path(args.out or f"out/{args.scenario}-{args.plant}")
-    _check_writable(out)
-    vpath = None
-    if args.video:
-        vpath = Path(f"videos/{args.scenario}-{args.plant}.mp4")
-        vopts = _prepare_video(args, vpath, _scene_for(args))
     sc, plant = _build(args)
-    tr = simulate(sc, plant, steps=args.steps)
-    tr.save(out)
-    if vpath is not None:
-        _video_of(tr, vpath, vopts)
-    if not args.no_figures:
-        paper_figures(tr, out)
+    out = check_dir(Path(args.out or f"out/{args.scenario}-{args.plant}"))
+    video = None
+    if args.video:
+        video = _prepare_video(args, Path(f"videos/{args.scenario}-{args.plant}.mp4"),
+                               _scene_for(args), option="--video")
+    tr = _simulate(sc, plant, args.steps, f"{sc.name} on {plant.name}")
+    with staged_dir(out) as tmp:
+        tr.save(tmp)
+        if not args.no_figures:
+            paper_figures(tr, tmp)
     m = tr.metrics()
-    print(f"{sc.name}/{sc.layout} on {plant.name}: {m['status']}"
-          + (f" at k={m['diverged_step']}" if m["diverged_step"] is not None else "")
-          + f", settle k={m['settle_step']}, final |x|={m['final_norm_x']:.3g}, "
-            f"max |u|={m['max_abs_u']:.4g}; wrote {out}/")
+    print(f"{_status_line(sc, plant, m)}; wrote {out}/")
+    if video is not None:
+        _video_of(tr, *video)
     return 0
 
 
 def cmd_compare(args) -> int:
+    from .loop.outputs import check_dir, staged_dir
+    from .loop.progress import progress_bar
     from .studies.compare import compare
 
     _check_steps(args)
-    out = Path(args.out or f"out/compare-{args.scenario}")
-    _check_writable(out)
-    vpath = None
-    if args.video:
-        vpath = Path(f"videos/compare-{args.scenario}.mp4")
-        vopts = _prepare_video(args, vpath, _default_scene(args.scenario))
-        vopts = dataclasses.replace(vopts, ghost=True)
     sc = _scenario_from_args(args)
-    if args.no_schedule:
-        sc = sc.replace(schedule={})
-    result = compare(sc, out, steps=args.steps)
+    out = check_dir(Path(args.out or f"out/compare-{args.scenario}"))
+    video = None
+    if args.video:
+        path, opts, option = _prepare_video(args, Path(f"videos/compare-{args.scenario}.mp4"),
+                                            _default_scene(args.scenario), option="--video")
+        video = (path, dataclasses.replace(opts, ghost=True), option)
+    n = 2 * (sc.steps if args.steps is None else args.steps)
+    with progress_bar(n, f"compare {sc.name}") as bar, staged_dir(out) as tmp:
+        result = compare(sc, tmp, steps=args.steps, progress=lambda k: bar.update(k))
     print(result["markdown"])
-    if vpath is not None:  # the MuJoCo run, with the analytic run as its ghost
-        trajs = result["trajectories"]
-        _video_of(trajs["mujoco"], vpath, vopts, ghost=trajs["analytic"])
     print(f"wrote {out}/ (comparison.md, comparison.json, overlay.png, analytic/, mujoco/)")
+    if video is not None:  # the MuJoCo run, with the analytic run as its ghost
+        trajs = result["trajectories"]
+        _video_of(trajs["mujoco"], *video, ghost=trajs["analytic"])
     return 0
 
 
@@ -213,14 +249,14 @@ def _video_options(args):
                         quality=args.quality)
 
 
-def _prepare_video(args, path, scene):
+def _prepare_video(args, path, scene, option="--out", gif=None):
     """Everything that can fail about a video, checked before any simulation."""
     from .viz.video import Renderer, check_output
 
     opts = _video_options(args)
-    check_output(path)
+    path = check_output(path, option, gif=gif)
     Renderer(scene, opts.size, opts.quality, opts.camera).close()  # GL, camera, buffer size
-    return opts
+    return path, opts, option
 
 
 def _default_scene(scenario_name):
@@ -229,50 +265,51 @@ def _default_scene(scenario_name):
     return bundled_scene(scenario_name)
 
 
-def _video_of(tr, path, opts, ghost=None):
+def _video_of(tr, path, opts, option="--out", ghost=None):
     from .viz.video import make_video
 
-    out = make_video(tr, path, opts, ghost=ghost, show_progress=True)
+    out = make_video(tr, path, opts, ghost=ghost, show_progress=True, option=option)
     print(f"video: {out}")
     return out
 
 
 def cmd_video(args) -> int:
-    from .loop.simulate import simulate
-
     _check_steps(args)
+    if args.ghost and args.plant != "mujoco":
+        raise ConfigError("--ghost draws the paper's analytic model beside the bundled MuJoCo "
+                          "model; use it with --plant mujoco (a foreign MJCF has no analytic "
+                          "twin)")
+    sc, plant = _build(args)
     suffix = ".gif" if args.gif else ".mp4"
     path = Path(args.out or f"videos/{args.scenario}-{args.plant}{suffix}")
-    opts = _prepare_video(args, path, _scene_for(args))
-    sc, plant = _build(args)
-    tr = simulate(sc, plant, steps=args.steps)
+    video = _prepare_video(args, path, _scene_for(args), gif=args.gif)
+    tr = _simulate(sc, plant, args.steps, f"{sc.name} on {plant.name}")
     ghost = None
     if args.ghost:
         from .loop.scenarios import make_plant
 
-        if args.plant == "analytic":
-            raise ConfigError("--ghost draws the analytic run over another plant's; use it "
-                              "with --plant mujoco or mjcf")
-        ghost = simulate(sc, make_plant(sc, "analytic"), steps=args.steps)
-    m = tr.metrics()
-    print(f"{sc.name}/{sc.layout} on {plant.name}: {m['status']}, settle k={m['settle_step']}")
-    _video_of(tr, path, opts, ghost)
+        ghost = _simulate(sc, make_plant(sc, "analytic"), args.steps, f"{sc.name} on analytic")
+    print(_status_line(sc, plant, tr.metrics()))
+    _video_of(tr, *video, ghost=ghost)
     return 0
 
 
 def cmd_reproduce(args) -> int:
+    from .loop.outputs import check_dir, staged_dir
     from .studies.reproduce import reproduce
 
-    out = Path(args.out)
-    _check_writable(out)
+    out = check_dir(Path(args.out))
     vopts = None
     if args.video:
         for name in ("pendulum", "arm"):
-            vopts = _prepare_video(args, Path(f"videos/{name}-mujoco.mp4"), _default_scene(name))
+            _, vopts, _ = _prepare_video(args, Path(f"videos/{name}-mujoco.mp4"),
+                                         _default_scene(name), option="--video")
         vopts = dataclasses.replace(vopts, ghost=True)
-    report = reproduce(out, log=lambda s: print(s, flush=True),
-                       video=None if vopts is None else (Path("videos"), vopts))
-    print(f"report: {report}")
+    with staged_dir(out) as tmp:
+        report = reproduce(tmp, log=lambda s: print(s, flush=True),
+                           video=None if vopts is None else (Path("videos"), vopts),
+                           progress=True)
+    print(f"report: {out / report.name}")
     return 0
 
 
@@ -281,6 +318,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = _Parser(prog="mjfuzzy", description="Indirect adaptive T-S fuzzy control of the paper's "
                 "examples, on analytic and MuJoCo plants.")
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"mjfuzzy {__version__}")
     sub = p.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
     sub.required = True
     sp = sub.add_parser("list", help="list scenarios, rule layouts and plant kinds")
@@ -369,23 +409,28 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """Entry point of the ``mjfuzzy`` console script."""
+    """Entry point of the ``mjfuzzy`` console script.
+
+    Exit status: 0 done, 2 bad input (one line on stderr), 130 interrupted (Ctrl-C; no
+    partial file is left under a final name).
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.command in ("video", "compare", "reproduce") or getattr(args, "plant", "analytic") \
-            != "analytic" or getattr(args, "video", False):
-        from .viz.video import import_mujoco
-
-        try:
-            import_mujoco()  # a broken MUJOCO_GL fails here, in one line
-        except MjfuzzyError as exc:
-            sys.stderr.write(f"mjfuzzy {args.command}: error: {exc}\n")
-            return 2
     try:
+        if args.command in ("video", "compare", "reproduce") or getattr(args, "plant",
+                                                                       "analytic") \
+                != "analytic" or getattr(args, "video", False):
+            from .viz.video import import_mujoco
+
+            import_mujoco()  # a broken MUJOCO_GL fails here, in one line
         return args.func(args)
     except MjfuzzyError as exc:
         sys.stderr.write(f"mjfuzzy {args.command}: error: {exc}\n")
         return 2
+    except KeyboardInterrupt:
+        sys.stderr.write(f"mjfuzzy {args.command}: interrupted; nothing was left under a final "
+                         "name\n")
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -122,11 +122,11 @@ def test_cli_video(tmp_path):
              "--out", str(out))
     assert r.returncode == 0, r.stderr
     assert read_video(out).shape[0] == len(frame_steps(40, 0.01, 30))
-    assert "100%" in r.stderr  # the progress bar
+    assert r.stderr == ""  # under 2 s of work: no progress bar (tests/test_progress.py)
 
 
 @pytest.mark.parametrize("args,env,msg", [
-    (["video", "arm", "--out", "/proc/nope/v.mp4"], None, "cannot write the video"),
+    (["video", "arm", "--out", "/proc/nope/v.mp4"], None, "cannot write /proc/nope/v.mp4"),
     (["video", "arm", "--camera", "nope"], None, "no camera named 'nope'"),
     (["video", "arm", "--size", "4000x3000"], None, "offscreen buffer"),
     (["video", "arm", "--size", "big"], None, "WIDTHxHEIGHT"),

@@ -8,6 +8,7 @@ reloaded, re-plotted or compared without re-simulating.
 from __future__ import annotations
 
 import json
+import os
 import platform
 from dataclasses import dataclass, field
 from importlib import metadata
@@ -17,7 +18,7 @@ import numpy as np
 
 from ..errors import ConfigError
 
-__all__ = ["Trajectory", "settle_step", "package_versions"]
+__all__ = ["Trajectory", "settle_step", "package_versions", "outcome", "describe_outcome"]
 
 
 def package_versions() -> dict:
@@ -38,6 +39,28 @@ def settle_step(x, tol) -> int | None:
         return None
     outside = np.nonzero(~inside)[0]
     return 0 if outside.size == 0 else int(outside[-1] + 1)
+
+
+def outcome(status: str, settle: int | None) -> str:
+    """``"diverged"``, ``"settled"`` or ``"not settled"`` (bounded, but never within the
+    settle tolerance for good): what a reader needs, where ``status`` only says whether the
+    run finished."""
+    if status != "ok":
+        return status
+    return "settled" if settle is not None else "not settled"
+
+
+def describe_outcome(m: dict) -> str:
+    """One line for a run's metrics: outcome, when, final |x| and peak input."""
+    what = m["outcome"]
+    if what == "diverged":
+        what += f" at k={m['diverged_step']}"
+    elif what == "settled":
+        what += f" at k={m['settle_step']}"
+    else:
+        what += f" in {m['steps']} steps"
+    return (f"{what} (final |x| = {m['final_norm_x']:.3g}, max |u| = {m['max_abs_u']:.4g}, "
+            f"settle tolerance |x| <= {m['settle_tolerance']:.3g})")
 
 
 @dataclass
@@ -106,14 +129,18 @@ class Trajectory:
         kinds = {}
         for ev in self.events:
             kinds[ev["kind"]] = kinds.get(ev["kind"], 0) + ev.get("count", 1)
+        settle = settle_step(x[finite], tol) if np.any(finite) else None
+        with np.errstate(over="ignore"):  # a diverged run's last state may be ~1e308
+            final_norm = float(np.linalg.norm(last))
         return {
             "status": self.status,
+            "outcome": outcome(self.status, settle),
             "diverged_step": self.diverged_step,
             "steps": self.n_steps,
-            "final_norm_x": float(np.linalg.norm(last)),
+            "final_norm_x": final_norm,
             "final_x": [float(v) for v in last],
             "settle_tolerance": float(tol),
-            "settle_step": settle_step(x[finite], tol) if np.any(finite) else None,
+            "settle_step": settle,
             "max_abs_u": float(np.max(np.abs(u))) if u.size else 0.0,
             "max_abs_u_applied": (float(np.max(np.abs(self.arrays["u_applied"])))
                                   if u.size and "u_applied" in self.arrays else None),
@@ -136,10 +163,12 @@ class Trajectory:
             out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise ConfigError(f"cannot create output directory {out}: {exc.strerror}") from None
-        np.savez_compressed(out / "trajectory.npz", **self.arrays)
         summary = {"config": self.config, "metrics": self.metrics(), "events": self.events,
                    "versions": package_versions()}
-        (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json))
+        text = json.dumps(summary, indent=2, default=_json)  # fails before anything is written
+        # Each file is written under a temporary name and renamed: never a partial file.
+        _atomic(out / "trajectory.npz", lambda f: np.savez_compressed(f, **self.arrays))
+        _atomic(out / "summary.json", lambda f: f.write(text.encode()))
         return out
 
     @classmethod
@@ -154,6 +183,17 @@ class Trajectory:
         s = json.loads((out / "summary.json").read_text())
         m = s["metrics"]
         return cls(arrays, s["config"], m["status"], m["diverged_step"], s["events"])
+
+
+def _atomic(path: Path, write) -> None:
+    tmp = path.with_name(f".{path.name}.partial")
+    try:
+        with open(tmp, "wb") as f:
+            write(f)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
 
 
 def _json(obj):

@@ -27,7 +27,38 @@ from ..ts.stability import closed_loop_matrices, condition_22, lambda_max, lyapu
 from .results import Trajectory
 from .scenarios import Scenario, make_plant
 
-__all__ = ["simulate", "scenario_config"]
+__all__ = ["simulate", "scenario_config", "check_start", "run_bounds"]
+
+
+def run_bounds(scenario: Scenario, plant) -> np.ndarray:
+    """|x_i| beyond which the run is diverged: the scenario's bounds, else the plant's."""
+    return plant.bounds if scenario.bounds is None else np.asarray(scenario.bounds, float)
+
+
+def check_start(scenario: Scenario, plant) -> None:
+    """Everything about a run's start that can be checked without simulating.
+
+    Raises
+    ------
+    ConfigError
+        x0 of the wrong size, not finite or outside the run's bounds; a rule base for
+        another state size; a schedule naming unknown parameters or invalid values.
+    """
+    n = plant.n_states
+    x0 = np.asarray(scenario.x0, float)
+    if x0.shape != (n,):
+        raise ConfigError(f"x0 needs {n} values for plant {plant.name}; got {x0.size}")
+    if not np.isfinite(x0).all():
+        raise ConfigError(f"x0 must be finite; got {x0.tolist()}")
+    bounds = run_bounds(scenario, plant)
+    if (np.abs(x0) > bounds).any():
+        raise ConfigError(f"x0 = {x0.tolist()} lies outside the run's bounds |x_i| <= "
+                          f"{bounds.tolist()} (beyond them a run counts as diverged); start "
+                          "inside them")
+    if scenario.rules.n_states != n:
+        raise ConfigError(f"the rule base is for {scenario.rules.n_states} states, the plant "
+                          f"has {n}")
+    ParamSchedule(scenario.schedule).validate(plant.params)
 
 
 def scenario_config(scenario: Scenario, plant) -> dict:
@@ -84,12 +115,10 @@ def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer
     steps = scenario.steps if steps is None else int(steps)
     if steps < 1:
         raise ConfigError(f"steps must be >= 1; got {steps}")
+    check_start(scenario, plant)
     rules = scenario.rules
     n, m, r = plant.n_states, plant.n_inputs, rules.n_rules
-    if rules.n_states != n:
-        raise ConfigError(f"the rule base is for {rules.n_states} states, the plant has {n}")
     schedule = ParamSchedule(scenario.schedule)
-    schedule.validate(plant.params)
     delta = DeltaSchedule(scenario.delta)
     placer = PolePlacer(scenario.poles, m) if placer is None else placer
     x_ops, u_ops = rules.operating_points(), scenario.u_ops
@@ -141,51 +170,70 @@ def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer
         QP[0] = q0
     y = measure(x)
     X[0], Y[0], AH[0], BH[0] = x, y, est.A, est.B
-    bounds = plant.bounds if scenario.bounds is None else np.asarray(scenario.bounds, float)
+    bounds = run_bounds(scenario, plant)
     taken = 0
-    for k in range(steps):
-        change = schedule.at(k)
-        if change:
-            plant.set_params(**change)
-            _record(events, k, "params_changed", change)
-        params_at.append(plant.params)
-        alpha, vanished = rules.alpha(y)
-        if vanished:
-            _record(events, k, "weights_vanished", "all rule weights ~0; alpha set uniform")
-        K, ok = placer.gains(est.A, est.B)
-        if not ok.all():
-            K = np.where(ok[:, None, None], K, K_prev)
-            PLACED[k] = ok
-            _record(events, k, "placement_failed",
-                    f"rules {np.nonzero(~ok)[0].tolist()} uncontrollable or ill-conditioned; "
-                    "previous gain kept")
-        u = saturate(pdc_control(alpha, K, y), u_max)
-        try:
-            x_next = plant.step(u)
-        except FloatingPointError as exc:  # a plant may flag numerical failure itself
-            x_next = np.full(n, np.nan)
-            _record(events, k, "plant_error", str(exc))
-        y_next = measure(x_next)
-        x_hat, e, eps, excited = est.update(alpha, y, u, y_next)
-        DEL[k] = est.last_delta
-        if not excited:
-            EXC[k] = False
-            _record(events, k, "no_excitation", "x'x + u'u = 0: eps undefined, no update (eq. 15)")
-        X[k + 1], Y[k + 1], XH[k + 1], E[k], U[k], AL[k] = x_next, y_next, x_hat, e, u, alpha
-        UA[k] = plant.applied_input(u)
-        if QP is not None:
-            QP[k + 1] = plant.physics_qpos()
-        AH[k + 1], BH[k + 1], KK[k], EPS[k] = est.A, est.B, K, eps
-        K_prev = K
-        taken = k + 1
-        if not (np.isfinite(x_next).all() and (np.abs(x_next) <= bounds).all()):
-            status, diverged_step = "diverged", k + 1
-            _record(events, k + 1, "diverged", "state non-finite or beyond the bounds "
-                    f"{bounds.tolist()}: {x_next.tolist()}")
-            break
-        y = y_next
-        if progress is not None and (k + 1) % 100 == 0:
-            progress(k + 1, steps)
+    # Numerical overflow anywhere in a step (e.g. from x0 = (0, 1e308)) ends the run as
+    # diverged with an event, instead of spreading inf/NaN through the arrays.
+    with np.errstate(over="raise", invalid="raise", divide="raise"):
+        for k in range(steps):
+            change = schedule.at(k)
+            if change:
+                plant.set_params(**change)
+                _record(events, k, "params_changed", change)
+            params_at.append(plant.params)
+            try:
+                alpha, vanished = rules.alpha(y)
+                K, ok = placer.gains(est.A, est.B)
+                u = saturate(pdc_control(alpha, K if ok.all() else
+                                         np.where(ok[:, None, None], K, K_prev), y), u_max)
+            except FloatingPointError as exc:
+                status, diverged_step = "diverged", k
+                _record(events, k, "overflow", f"controller at k={k}: {exc}")
+                break
+            if vanished:
+                _record(events, k, "weights_vanished", "all rule weights ~0; alpha set uniform")
+            if not ok.all():
+                K = np.where(ok[:, None, None], K, K_prev)
+                PLACED[k] = ok
+                _record(events, k, "placement_failed",
+                        f"rules {np.nonzero(~ok)[0].tolist()} uncontrollable or "
+                        "ill-conditioned; previous gain kept")
+            try:
+                x_next = plant.step(u)
+            except FloatingPointError as exc:  # numpy overflow, or a MuJoCo warning
+                x_next = np.full(n, np.nan)
+                _record(events, k, "plant_error", str(exc))
+            y_next = measure(x_next)
+            overflow = False
+            try:
+                x_hat, e, eps, excited = est.update(alpha, y, u, y_next)
+            except FloatingPointError as exc:
+                x_hat, e, eps, excited, overflow = np.full(n, np.nan), np.full(n, np.nan), \
+                    0.0, True, True
+                _record(events, k, "overflow", f"estimator at k={k}: {exc}")
+            DEL[k] = est.last_delta
+            if not excited:
+                EXC[k] = False
+                _record(events, k, "no_excitation",
+                        "x'x + u'u = 0: eps undefined, no update (eq. 15)")
+            X[k + 1], Y[k + 1], XH[k + 1], E[k], U[k], AL[k] = x_next, y_next, x_hat, e, u, \
+                alpha
+            UA[k] = plant.applied_input(u)
+            if QP is not None:
+                QP[k + 1] = plant.physics_qpos()
+            AH[k + 1], BH[k + 1], KK[k], EPS[k] = est.A, est.B, K, eps
+            K_prev = K
+            taken = k + 1
+            if overflow or not (np.isfinite(x_next).all() and (np.abs(x_next) <= bounds).all()):
+                status, diverged_step = "diverged", k + 1
+                _record(events, k + 1, "diverged", "state non-finite or beyond the bounds "
+                        f"{bounds.tolist()}: {x_next.tolist()}")
+                break
+            y = y_next
+            if progress is not None and (k + 1) % 100 == 0:
+                progress(k + 1, steps)
+    if progress is not None:
+        progress(taken, steps)
 
     N = taken
     arrays = {
@@ -222,7 +270,9 @@ def _monitor(a: dict, plant, params_at: list, x_ops, u_ops) -> dict:
         sum_norm, _ = condition_22(a["alpha"], lam_norm)
     # The plant's own local models with the parameters in force at each k (cached per set).
     cache = {}
-    p_list = params_at + params_at[-1:] if params_at else [plant.params]
+    # Parameters in force at k = 0..N (a run that stopped in the controller at k = N has
+    # params_at up to N already).
+    p_list = (params_at + params_at[-1:])[:N + 1]
     At, Bt = [], []
     for p in p_list:
         if p not in cache:

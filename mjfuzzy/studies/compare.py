@@ -60,8 +60,10 @@ def markdown_table(table: dict, labels=("analytic", "mujoco"), names=None) -> st
 
 
 def compare(scenario: Scenario, out_dir, kinds=("analytic", "mujoco"), steps=None,
-            figures: bool = True) -> dict:
+            figures: bool = True, progress=None) -> dict:
     """Run ``scenario`` on two plant kinds; save both runs, overlay figures and the table.
+
+    ``progress(n)`` is called with the number of steps just simulated (for a bar).
 
     Returns
     -------
@@ -72,7 +74,13 @@ def compare(scenario: Scenario, out_dir, kinds=("analytic", "mujoco"), steps=Non
     out.mkdir(parents=True, exist_ok=True)
     trajs = {}
     for kind in kinds:
-        tr = simulate(scenario, make_plant(scenario, kind), steps=steps)
+        done = [0]
+
+        def step(k, _n, done=done):
+            if progress is not None:
+                progress(k - done[0])
+                done[0] = k
+        tr = simulate(scenario, make_plant(scenario, kind), steps=steps, progress=step)
         tr.save(out / kind)
         trajs[kind] = tr
     a, b = (trajs[k] for k in kinds)

@@ -37,11 +37,12 @@ def perturbed_outcomes(sc, kind, n=ENSEMBLE, scale=1e-4, seed=0) -> dict:
     return out
 
 
-def reproduce(out_dir, plants=None, log=print, video=None) -> Path:
+def reproduce(out_dir, plants=None, log=print, video=None, progress: bool = False) -> Path:
     """Run every paper scenario on each plant kind, save runs and figures, write the report.
 
     ``video = (folder, VideoOptions)`` also renders each paper example on MuJoCo (the
-    default rule layout) with the analytic run as its ghost.
+    default rule layout) with the analytic run as its ghost. ``progress``: a bar over the
+    runs (on stderr, once the work takes more than ~2 s).
 
     Returns
     -------

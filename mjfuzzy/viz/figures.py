@@ -15,7 +15,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["paper_figures", "stability_figure", "state_figure", "input_figure", "overlay"]
+__all__ = ["paper_figures", "stability_figure", "state_figure", "input_figure", "overlay",
+           "run_label"]
 
 FIG_NUMBERS = {"pendulum": {"states": (3, 4), "input": 2},
                "arm": {"states": (6, 7, 8, 9), "input": 10}}
@@ -26,6 +27,33 @@ def _save(fig, path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def run_label(tr) -> str:
+    """``"arm/grid on arm-mujoco"``: scenario, rule layout and plant, from the run's config."""
+    c = tr.config
+    return f"{c['scenario']}/{c['layout']} on {c['plant']['name']}"
+
+
+def _symlog_for(ax, values) -> None:
+    """Symlog y axis whose linear band sits 6 decades below the peak: round-off after the
+    transient (1e-35) draws as zero instead of being autoscaled into view."""
+    finite = np.abs(values[np.isfinite(values)])
+    peak = float(finite.max()) if finite.size else 0.0
+    if peak > 0:
+        ax.set_yscale("symlog", linthresh=max(peak * 1e-6, 1e-300))
+
+
+#: Values beyond this magnitude are left out of a plot: matplotlib cannot place ticks near
+#: the float limit (a run from x0 = (0, 1e308)). They stay in trajectory.npz.
+DRAWABLE = 1e100
+
+
+def _d(values):
+    """``values`` with non-drawable magnitudes (> :data:`DRAWABLE`, inf) set to NaN."""
+    v = np.asarray(values, float)
+    with np.errstate(invalid="ignore"):
+        return np.where(np.abs(v) <= DRAWABLE, v, np.nan)
 
 
 def _k(tr):
@@ -42,20 +70,22 @@ def state_figure(tr, i: int, path, number: int | None = None, name: str | None =
     k = _k(tr)
     label = name or tr.config["plant"]["states"][i]
     fig, (a, b) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    a.plot(k, tr.x[:, i], label=f"x{i + 1}", lw=1.6)
-    a.plot(k, tr.x_hat[:, i], "--", label=f"x̂{i + 1}", lw=1.2)
+    a.plot(k, _d(tr.x[:, i]), label=f"x{i + 1}", lw=1.6)
+    a.plot(k, _d(tr.x_hat[:, i]), "--", label=f"x̂{i + 1}", lw=1.2)
     a.set_ylabel(label)
     a.legend(loc="best")
     a.grid(alpha=0.3)
     _mark_changes(a, tr)
-    b.plot(k, tr.x[:, i] - tr.x_hat[:, i], color="C3", lw=1.0)
-    b.set_ylabel(f"x{i + 1} - x̂{i + 1}")
+    with np.errstate(invalid="ignore", over="ignore"):
+        err = _d(tr.x[:, i] - tr.x_hat[:, i])
+    b.plot(k, err, color="C3", lw=1.0)
+    _symlog_for(b, err)
+    b.set_ylabel(f"x{i + 1} - x̂{i + 1} (symlog)")
     b.set_xlabel("k")
     b.grid(alpha=0.3)
     _mark_changes(b, tr)
     title = f"Fig. {number}: " if number else ""
-    fig.suptitle(f"{title}{tr.config['scenario']} ({tr.config['plant']['name']}): x{i + 1} "
-                 "and its estimate (a), error (b)")
+    fig.suptitle(f"{title}{run_label(tr)}: x{i + 1} and its estimate (a), error (b)")
     return _save(fig, path)
 
 
@@ -64,7 +94,7 @@ def input_figure(tr, path, number: int | None = None):
     k = np.arange(tr.u.shape[0])
     fig, ax = plt.subplots(figsize=(7, 3.5))
     for j in range(tr.u.shape[1]):
-        ax.plot(k, tr.u[:, j], label=tr.config["plant"]["inputs"][j], lw=1.2)
+        ax.plot(k, _d(tr.u[:, j]), label=tr.config["plant"]["inputs"][j], lw=1.2)
     ax.set_xlabel("k")
     ax.set_ylabel("u")
     ax.set_yscale("symlog", linthresh=1.0)
@@ -72,8 +102,7 @@ def input_figure(tr, path, number: int | None = None):
     ax.legend(loc="best")
     _mark_changes(ax, tr)
     title = f"Fig. {number}: " if number else ""
-    ax.set_title(f"{title}{tr.config['scenario']} ({tr.config['plant']['name']}): control "
-                 "signal (symlog)")
+    ax.set_title(f"{title}{run_label(tr)}: control signal (symlog)")
     return _save(fig, path)
 
 
@@ -82,24 +111,25 @@ def stability_figure(tr, path):
     k = np.arange(tr.u.shape[0])
     kk = _k(tr)
     fig, (a, b) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
-    a.semilogy(k, tr.sum_rho, label="Σ αᵢ max_j ρ(G_ij)")
-    a.semilogy(k, tr.sum_norm, label="Σ αᵢ max_j ‖G_ij‖₂")
+    a.semilogy(k, _d(tr.sum_rho), label="Σ αᵢ max_j ρ(G_ij)")
+    a.semilogy(k, _d(tr.sum_norm), label="Σ αᵢ max_j ‖G_ij‖₂")
     a.axhline(1.0, color="k", lw=1, ls="--", label="eq. (22) bound")
     a.set_ylabel("eq. (22) sum")
     a.legend(loc="best", fontsize=8)
     a.grid(alpha=0.3, which="both")
     _mark_changes(a, tr)
     # Floor at 1e-12 of the peak: exact zeros (a perfect initial estimate) stay visible.
-    floor = 1e-12 * max(float(np.nanmax(tr.V)) if tr.V.size else 1.0, 1e-300)
-    b.semilogy(kk, np.maximum(tr.V, floor), label="V = V1 + V2 + V3")
-    b.semilogy(kk, np.maximum(tr.V1, floor), label="V1 = ‖x‖", lw=1)
-    b.semilogy(kk, np.maximum(tr.V2 + tr.V3, floor), label="V2 + V3 (estimate errors)", lw=1)
+    floor = 1e-12 * max(float(np.nanmax(_d(tr.V))) if np.isfinite(_d(tr.V)).any() else 1.0,
+                        1e-300)
+    b.semilogy(kk, _d(np.maximum(tr.V, floor)), label="V = V1 + V2 + V3")
+    b.semilogy(kk, _d(np.maximum(tr.V1, floor)), label="V1 = ‖x‖", lw=1)
+    b.semilogy(kk, _d(np.maximum(tr.V2 + tr.V3, floor)), label="V2 + V3 (estimate errors)", lw=1)
     b.set_xlabel("k")
     b.set_ylabel("Lyapunov terms")
     b.legend(loc="best", fontsize=8)
     b.grid(alpha=0.3, which="both")
     _mark_changes(b, tr)
-    fig.suptitle(f"{tr.config['scenario']} ({tr.config['plant']['name']}): stability monitor")
+    fig.suptitle(f"{run_label(tr)}: stability monitor")
     return _save(fig, path)
 
 
@@ -124,12 +154,12 @@ def overlay(trajs: dict, path, title: str = ""):
     for c, (label, tr) in enumerate(trajs.items()):
         k = _k(tr)
         for i in range(n):
-            axes[i].plot(k, tr.x[:, i], color=f"C{c}", lw=1.4, label=f"{label} x")
-            axes[i].plot(k, tr.x_hat[:, i], color=f"C{c}", lw=0.9, ls="--",
+            axes[i].plot(k, _d(tr.x[:, i]), color=f"C{c}", lw=1.4, label=f"{label} x")
+            axes[i].plot(k, _d(tr.x_hat[:, i]), color=f"C{c}", lw=0.9, ls="--",
                          label=f"{label} x̂")
             axes[i].set_ylabel(first.config["plant"]["states"][i], fontsize=8)
         for j in range(m):
-            axes[n + j].plot(np.arange(tr.u.shape[0]), tr.u[:, j], color=f"C{c}", lw=1.1,
+            axes[n + j].plot(np.arange(tr.u.shape[0]), _d(tr.u[:, j]), color=f"C{c}", lw=1.1,
                              label=label)
             axes[n + j].set_ylabel(first.config["plant"]["inputs"][j], fontsize=8)
             axes[n + j].set_yscale("symlog", linthresh=1.0)

@@ -16,13 +16,14 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import ConfigError, RenderError, UnknownNameError
+from ..loop.outputs import check_file, staged_file
+from ..loop.progress import progress_bar
 from ..plants.assets import model_path
 
 __all__ = ["VideoOptions", "Renderer", "render_frames", "write_video", "make_video",
@@ -99,20 +100,19 @@ def parse_size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def check_output(path) -> Path:
-    """Make sure a video can be written at ``path`` (before any simulation)."""
+def check_output(path, option: str = "--out", gif: bool | None = None) -> Path:
+    """Check that a video can be written at ``path``, before any simulation; create nothing.
+
+    ``gif`` (the ``--gif`` flag): True demands a ``.gif`` path, so the flag is never
+    silently ignored.
+    """
     path = Path(path)
     if path.suffix.lower() not in (".mp4", ".gif"):
-        raise ConfigError(f"video output must end in .mp4 or .gif; got {path}")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        probe = path.parent / f".{path.name}.write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise ConfigError(f"cannot write the video to {path}: {exc.strerror}; choose another "
-                          "--out") from None
-    return path
+        raise ConfigError(f"{option}: a video file must end in .mp4 or .gif; got {path}")
+    if gif and path.suffix.lower() != ".gif":
+        raise ConfigError(f"--gif writes a gif, but {option} is {path}; end it in .gif or "
+                          "drop --gif")
+    return check_file(path, option)
 
 
 def frame_steps(n_steps: int, dt: float, fps: int) -> np.ndarray:
@@ -495,25 +495,18 @@ def write_video(frames, path, fps: int) -> Path:
     return path
 
 
-class _Progress:
-    def __init__(self, label, stream=sys.stderr):
-        self.label, self.stream, self.last = label, stream, -1
-
-    def __call__(self, i, n):
-        pct = int(100 * i / n)
-        if pct // 5 != self.last // 5 or i == n:
-            bar = "#" * (pct // 5) + "." * (20 - pct // 5)
-            self.stream.write(f"\r{self.label} [{bar}] {pct:3d}% ({i}/{n} frames)")
-            if i == n:
-                self.stream.write("\n")
-            self.stream.flush()
-            self.last = pct
-
-
 def make_video(traj, path, options: VideoOptions = VideoOptions(), ghost=None,
-               show_progress: bool = False) -> Path:
-    """Render a saved run and encode it to ``path`` (.mp4 or .gif)."""
-    path = check_output(path)
-    prog = _Progress(f"rendering {path.name}") if show_progress else None
-    return write_video(render_frames(traj, options, ghost=ghost, progress=prog), path,
-                       options.fps)
+               show_progress: bool = False, option: str = "--out") -> Path:
+    """Render a saved run and encode it to ``path`` (.mp4 or .gif).
+
+    The file is encoded under a hidden staging name and renamed to ``path`` when complete:
+    an error or Ctrl-C leaves no partial video under the final name.
+    """
+    path = check_output(path, option)
+    n = len(frame_steps(traj.n_steps, traj.config["dt"], options.fps))
+    with progress_bar(n, f"rendering {path.name}", unit="frame",
+                      enabled=show_progress) as bar, staged_file(path, option) as tmp:
+        frames = render_frames(traj, options, ghost=ghost,
+                               progress=lambda i, _: bar.update(i - bar.n))
+        write_video(frames, tmp, options.fps)
+    return path

@@ -1,0 +1,178 @@
+"""Result folders and files that appear whole or not at all.
+
+A command first checks every target (:func:`check_dir`, :func:`check_file`: nothing is
+created), then writes into a hidden staging folder or file next to the target and moves
+it into place when done (:func:`staged_dir`, :func:`staged_file`). An error or Ctrl-C
+removes the staging copy and any parent folder it had to create, so no partial file ever
+carries a final name, and a rerun into the same folder never mixes old and new files.
+
+A folder is replaced only if mjfuzzy wrote it (it holds the :data:`MARKER` file, or a
+``summary.json``, ``report.md`` or ``comparison.json`` from an earlier version) or if it
+is empty: ``--out ~`` cannot wipe a home folder.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from ..errors import ConfigError
+
+__all__ = ["MARKER", "check_dir", "check_file", "staged_dir", "staged_file"]
+
+#: Written into every result folder; marks it as one mjfuzzy may replace.
+MARKER = ".mjfuzzy-result"
+_OURS = (MARKER, "summary.json", "report.md", "comparison.json")
+
+
+def _existing_ancestor(path: Path) -> Path:
+    p = path.absolute()
+    while not p.exists():
+        p = p.parent
+    return p
+
+
+def _probe(folder: Path, target: Path, option: str) -> None:
+    """Create and delete a file in ``folder`` (os.access is wrong for root on /proc)."""
+    if not folder.is_dir():
+        raise ConfigError(f"cannot write {target}: {folder} is not a folder; choose another "
+                          f"{option}")
+    try:
+        fd, name = tempfile.mkstemp(prefix=".mjfuzzy-probe-", dir=folder)
+        os.close(fd)
+        os.unlink(name)
+    except OSError as exc:
+        raise ConfigError(f"cannot write {target} ({folder}: {exc.strerror}); choose "
+                          f"another {option}") from None
+
+
+def check_dir(out, option: str = "--out") -> Path:
+    """Check that result folder ``out`` can be written (or replaced); create nothing."""
+    out = Path(out)
+    if out.exists():
+        if not out.is_dir():
+            raise ConfigError(f"{option} {out} is a file; give a folder")
+        if any(out.iterdir()) and not any((out / n).exists() for n in _OURS):
+            raise ConfigError(f"{option} {out} exists and holds files mjfuzzy did not write; "
+                              "give a new or empty folder (mjfuzzy replaces its result "
+                              "folders whole)")
+        _probe(out, out, option)
+    _probe(_existing_ancestor(out.parent), out, option)
+    return out
+
+
+def check_file(path, option: str = "--out") -> Path:
+    """Check that file ``path`` can be written (or replaced); create nothing."""
+    path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"{option} {path} is a folder; give a file name")
+    _probe(_existing_ancestor(path.parent), path, option)
+    return path
+
+
+def _make_parents(folder: Path) -> list[Path]:
+    """Create ``folder`` and its missing parents; return the ones created, deepest last."""
+    missing = []
+    p = folder.absolute()
+    while not p.exists():
+        missing.append(p)
+        p = p.parent
+    folder.mkdir(parents=True, exist_ok=True)
+    return missing[::-1]
+
+
+def _remove_empty(created: list[Path]) -> None:
+    for p in reversed(created):
+        with contextlib.suppress(OSError):
+            p.rmdir()
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+@contextlib.contextmanager
+def _writing(target: Path, option: str, cleanup):
+    """OSError from mjfuzzy's own file moves -> one-line ConfigError; cleanup on any exit."""
+    try:
+        yield
+    except OSError as exc:
+        cleanup()
+        raise ConfigError(f"cannot write {target}: {exc.strerror or exc}; choose another "
+                          f"{option}") from None
+    except BaseException:
+        cleanup()
+        raise
+
+
+@contextlib.contextmanager
+def staged_dir(out, option: str = "--out"):
+    """Yield a staging folder; on success it becomes ``out`` (replacing an earlier one).
+
+    Examples
+    --------
+    >>> with staged_dir("out/run") as tmp:          # doctest: +SKIP
+    ...     trajectory.save(tmp)
+    """
+    out = Path(check_dir(out, option))
+    made: list = []
+    tmp: list = []
+
+    def cleanup():
+        for d in tmp:
+            shutil.rmtree(d, ignore_errors=True)
+        _remove_empty(made)
+
+    with _writing(out, option, cleanup):
+        made += _make_parents(out.parent)
+        tmp.append(Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial",
+                                         dir=out.parent)))
+        (tmp[0] / MARKER).write_text("written by mjfuzzy; replaced whole on a rerun\n")
+    try:
+        yield tmp[0]
+    except BaseException:
+        cleanup()
+        raise
+    with _writing(out, option, cleanup):
+        tmp[0].chmod(0o777 & ~_umask())
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
+            os.replace(out, old / out.name)
+            os.replace(tmp[0], out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp[0], out)
+
+
+@contextlib.contextmanager
+def staged_file(path, option: str = "--out"):
+    """Yield a staging file name (same folder, same suffix); on success it becomes ``path``."""
+    path = Path(check_file(path, option))
+    made: list = []
+    names: list = []
+
+    def cleanup():
+        for n in names:
+            with contextlib.suppress(OSError):
+                os.unlink(n)
+        _remove_empty(made)
+
+    with _writing(path, option, cleanup):
+        made += _make_parents(path.parent)
+        fd, name = tempfile.mkstemp(prefix=f".{path.stem}.",
+                                    suffix=f".partial{path.suffix}", dir=path.parent)
+        os.close(fd)
+        names.append(name)
+    try:
+        yield Path(name)
+    except BaseException:
+        cleanup()
+        raise
+    with _writing(path, option, cleanup):
+        os.chmod(name, 0o666 & ~_umask())
+        os.replace(name, path)
