@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import signal
 import sys
 from pathlib import Path
 
@@ -408,6 +409,20 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+class _Interrupt:
+    """SIGINT: remember it, then raise KeyboardInterrupt as Python does.
+
+    A terminal's Ctrl-C also reaches ffmpeg, which may die first; the failure that then
+    surfaces (a broken pipe, a RenderError) is still reported as the interruption.
+    """
+
+    seen = False
+
+    def __call__(self, signum, frame):
+        type(self).seen = True
+        raise KeyboardInterrupt
+
+
 def main(argv=None) -> int:
     """Entry point of the ``mjfuzzy`` console script.
 
@@ -416,6 +431,8 @@ def main(argv=None) -> int:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
+    _Interrupt.seen = False
+    previous = signal.signal(signal.SIGINT, _Interrupt())
     try:
         if args.command in ("video", "compare", "reproduce") or getattr(args, "plant",
                                                                        "analytic") \
@@ -424,13 +441,17 @@ def main(argv=None) -> int:
 
             import_mujoco()  # a broken MUJOCO_GL fails here, in one line
         return args.func(args)
-    except MjfuzzyError as exc:
-        sys.stderr.write(f"mjfuzzy {args.command}: error: {exc}\n")
-        return 2
-    except KeyboardInterrupt:
-        sys.stderr.write(f"mjfuzzy {args.command}: interrupted; nothing was left under a final "
-                         "name\n")
-        return 130
+    except BaseException as exc:
+        if isinstance(exc, KeyboardInterrupt) or _Interrupt.seen:
+            sys.stderr.write(f"mjfuzzy {args.command}: interrupted; nothing was left under a "
+                             "final name\n")
+            return 130
+        if isinstance(exc, MjfuzzyError):
+            sys.stderr.write(f"mjfuzzy {args.command}: error: {exc}\n")
+            return 2
+        raise
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,6 +1,9 @@
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -8,9 +11,9 @@ import pytest
 from mjfuzzy.cli import main, parse_delta
 
 
-def _run(*args):
+def _run(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "mjfuzzy.cli", *args], capture_output=True,
-                          text=True, timeout=300)
+                          text=True, timeout=300, cwd=cwd)
 
 
 def test_list(capsys):
@@ -50,12 +53,86 @@ def test_run_writes_trajectory_summary_and_figures(tmp_path):
     (["run", "pendulum", "--out", "/proc/forbidden"], "cannot write"),
     (["run"], "required"),
     (["frobnicate"], "invalid choice"),
+    (["run", "pendulum", "--x0", "nan,0"], "--x0 must be finite"),
+    (["run", "pendulum", "--x0", "0,inf"], "--x0 must be finite"),
+    (["run", "pendulum", "--x0", "1e308,0"], "outside the run's bounds"),
+    (["run", "pendulum", "--delta", "1,-5=0.5"], "steps must be >= 0"),
+    (["run", "pendulum", "--delta", "1,5=0.5,5=0.4"], "step 5 twice"),
+    (["run", "pendulum", "--delta", "1,5=2.5"], "(0, 2)"),
+    (["run", "pendulum", "--noise", "nan"], "--noise"),
+    (["video", "pendulum", "--gif", "--out", "v.mp4"], "--gif writes a gif"),
+    (["video", "pendulum", "--out", "v.avi"], "must end in .mp4 or .gif"),
+    (["run", "pendulum", "--video", "--size", "8x8"], "video size"),
+    (["run", "pendulum", "--video", "--camera", "nosuch"], "camera"),
 ])
-def test_bad_input_is_one_line_and_exit_2(args, msg):
-    r = _run(*args)
+def test_bad_input_is_one_line_and_exit_2(args, msg, tmp_path):
+    r = _run(*args, cwd=tmp_path)
     assert r.returncode == 2
     assert msg in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+    assert list(tmp_path.iterdir()) == []  # checked before any folder was created
+
+
+def test_run_video_errors_name_the_video_option(tmp_path):
+    (tmp_path / "videos").write_text("a file where the videos folder goes")
+    r = _run("run", "pendulum", "--steps", "5", "--video", cwd=tmp_path)
+    assert r.returncode == 2 and "--video" in r.stderr and "--out" not in r.stderr, r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["videos"]
+
+
+def test_version_and_list(capsys):
+    from mjfuzzy import __version__
+
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out.strip() == f"mjfuzzy {__version__}"
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    for kind in ("analytic", "mujoco", "mjcf"):
+        assert f"  {kind} " in out
+    assert "m=2 kg, M=8 kg; from k=20: m=4 kg, M=11 kg" in out
+
+
+def test_a_rerun_never_mixes_old_and_new_files(tmp_path):
+    out = tmp_path / "run"
+    assert main(["run", "pendulum", "--steps", "5", "--out", str(out)]) == 0
+    assert (out / "fig03_x1.png").exists()
+    assert main(["run", "pendulum", "--steps", "7", "--no-figures", "--out", str(out)]) == 0
+    assert not (out / "fig03_x1.png").exists()  # the old figures went with the old run
+    assert json.loads((out / "summary.json").read_text())["config"]["steps"] == 7
+    assert [p.name for p in tmp_path.iterdir()] == ["run"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("args,out,wait_for", [
+    (["run", "arm", "--steps", "400000", "--out", "o"], "o", None),
+    (["compare", "arm", "--steps", "400000", "--out", "o"], "o", None),
+    (["reproduce", "--out", "o"], "o", None),
+    (["video", "arm", "--steps", "6000", "--size", "160x120", "--out", "v.mp4"], "v.mp4",
+     "rendering v.mp4"),
+])
+def test_ctrl_c_exits_130_and_leaves_no_partial_file(tmp_path, args, out, wait_for):
+    # Ctrl-C from a terminal signals the whole process group (ffmpeg included).
+    err = tmp_path.parent / f"{tmp_path.name}.stderr"
+    with open(err, "w") as f:
+        proc = subprocess.Popen([sys.executable, "-m", "mjfuzzy.cli", *args], cwd=tmp_path,
+                                stdout=subprocess.DEVNULL, stderr=f, text=True,
+                                start_new_session=True)
+    start = time.monotonic()
+    while time.monotonic() - start < 120 and proc.poll() is None:
+        time.sleep(0.2)
+        if wait_for in err.read_text() if wait_for else time.monotonic() - start > 4:
+            break
+    assert proc.poll() is None, "finished before it could be interrupted"
+    os.killpg(proc.pid, signal.SIGINT)
+    assert proc.wait(timeout=60) == 130
+    lines = err.read_text().strip().splitlines()
+    assert lines[-1] == f"mjfuzzy {args[0]}: interrupted; nothing was left under a final name"
+    assert "Traceback" not in err.read_text()
+    assert not (tmp_path / out).exists()
+    left = [p for p in tmp_path.rglob("*") if p.is_file()]
+    assert left == [], left
+
 
 
 def test_parse_delta():

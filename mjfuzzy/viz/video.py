@@ -488,10 +488,21 @@ def write_video(frames, path, fps: int) -> Path:
     # target (crf 20) and a few % more bytes: on 2 cores the encoder competes with llvmpipe.
     kwargs = {"codec": "gif"} if gif else {"codec": "h264", "crf": 20,
                                             "ffmpeg_args": ["-preset", "veryfast"]}
-    with mediapy.VideoWriter(path, shape=shape, fps=fps, **kwargs) as w:
-        w.add_image(first)
-        for f in it:
-            w.add_image(f)
+    try:
+        with mediapy.VideoWriter(path, shape=shape, fps=fps, **kwargs) as w:
+            w.add_image(first)
+            for f in it:
+                w.add_image(f)
+    except (RuntimeError, BrokenPipeError) as exc:
+        # Ctrl-C reaches ffmpeg too; mediapy's close then raises RuntimeError("") over the
+        # KeyboardInterrupt. Give the interrupt back; any other ffmpeg failure is one line.
+        cause = exc
+        while cause is not None:
+            if isinstance(cause, KeyboardInterrupt):
+                raise KeyboardInterrupt from None
+            cause = cause.__context__
+        msg = " ".join(str(exc).split()) or type(exc).__name__
+        raise RenderError(f"ffmpeg could not write {path.name}: {msg}") from None
     return path
 
 
