@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import os
 import signal
 import sys
 from pathlib import Path
@@ -300,6 +301,20 @@ def cmd_reproduce(args) -> int:
     from .studies.reproduce import reproduce
 
     out = check_dir(Path(args.out))
+    if args.update_docs:
+        from .studies.findings import readme_block
+        from .studies.numerics import is_pinned, pinned_env
+
+        if not is_pinned():  # the published figures come from one floating-point path
+            sys.stdout.flush()
+            os.execve(sys.executable, [sys.executable, "-m", "mjfuzzy.cli", *args.argv],
+                      pinned_env())
+
+        readme = Path("README.md")
+        if not readme.is_file() or not Path("docs").is_dir():
+            raise ConfigError("--update-docs rewrites README.md and docs/findings.md: run it "
+                              "from the top of an mjfuzzy checkout")
+        readme_block(readme.read_text())  # the markers are there
     vopts = None
     if args.video:
         for name in ("pendulum", "arm"):
@@ -311,6 +326,15 @@ def cmd_reproduce(args) -> int:
                            video=None if vopts is None else (Path("videos"), vopts),
                            progress=True)
     print(f"report: {out / report.name}")
+    if args.update_docs:
+        from .loop.outputs import staged_file
+        from .studies.findings import findings_body, replace_readme_block
+
+        text = (out / "findings.md").read_text()
+        with staged_file(Path("docs/findings.md")) as tmp:
+            tmp.write_text(text)
+        replace_readme_block("README.md", findings_body(text))
+        print("updated docs/findings.md and the README's findings")
     return 0
 
 
@@ -404,6 +428,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("reproduce", help="both paper examples, all figures and a report")
     sp.add_argument("--out", default="out/reproduce", help="output directory "
                     "(default: out/reproduce)")
+    sp.add_argument("--update-docs", action="store_true", help="also copy findings.md to "
+                    "docs/findings.md and into the README (run from a checkout)")
     video_options(sp)
     sp.set_defaults(func=cmd_reproduce)
     return p
@@ -431,6 +457,7 @@ def main(argv=None) -> int:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     _Interrupt.seen = False
     previous = signal.signal(signal.SIGINT, _Interrupt())
     try:

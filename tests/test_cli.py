@@ -4,11 +4,14 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from mjfuzzy.cli import main, parse_delta
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def _run(*args, cwd=None):
@@ -141,11 +144,34 @@ def test_parse_delta():
 
 
 @pytest.mark.slow
-def test_reproduce_writes_figures_and_a_report(tmp_path):
-    r = _run("reproduce", "--out", str(tmp_path))
+def test_reproduce_writes_figures_a_report_and_the_readme_findings(tmp_path):
+    from mjfuzzy.studies.findings import findings_body
+    from mjfuzzy.studies.numerics import pinned_env
+
+    # On the pinned floating-point path, as docs/findings.md was generated.
+    r = subprocess.run([sys.executable, "-m", "mjfuzzy.cli", "reproduce", "--out",
+                        str(tmp_path)], capture_output=True, text=True, timeout=600,
+                       env=pinned_env())
     assert r.returncode == 0, r.stderr
+    fresh = findings_body((tmp_path / "findings.md").read_text())
+    committed = findings_body((ROOT / "docs" / "findings.md").read_text())
+    assert fresh == committed, ("the findings differ from docs/findings.md: run 'mjfuzzy "
+                                "reproduce --update-docs' and commit both files")
     report = (tmp_path / "report.md").read_text()
-    assert "stabilizes the pendulum" in report and "eq. (22)" in report
+    cells = [[c.strip() for c in line.strip().strip("|").split(" | ")]
+             for line in report.splitlines() if line.startswith("| ")]
+
+    def verdict(claim, run):
+        (row,) = [c for c in cells if c[0].startswith(claim) and c[1] == run]
+        return row[2]
+
+    assert verdict("§4.1: the PDC controller stabilizes the pendulum",
+                   "pendulum/paper on analytic") == "**held**"
+    assert verdict("§4.2: the controller stabilizes the arm", "arm/pairs on mujoco") \
+        == "**did NOT hold**"
+    assert verdict("Diagnosis: the residual motion comes from gravity",
+                   "arm/pairs on analytic, g = 0") == "**held**"
+    assert verdict("Theorem, eq. (22)", "pendulum/paper on analytic") == "**did NOT hold**"
     assert "0.17294" in report  # the erratum, computed
     assert "Plants compared" in report and "compare-pendulum-paper.png" in report
     for d in ("pendulum-paper-analytic", "arm-pairs-analytic", "arm-grid-analytic",

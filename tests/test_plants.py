@@ -43,7 +43,7 @@ def test_arm_terms_by_hand():
 
 
 def test_arm_origin_is_not_an_equilibrium():
-    # NOTES §1: q = 0 is horizontal, gravity G(0) = [b1 + b2, b2] != 0.
+    # q = 0 is horizontal, gravity G(0) = [b1 + b2, b2] != 0.
     plant = ArmPlant()
     plant.reset(np.zeros(4))
     x = plant.step(np.zeros(2))

@@ -43,7 +43,7 @@ def _perturbed(sc, n=5, scale=1e-4, seed=0):
 
 @pytest.mark.parametrize("layout", ["pairs", "grid"])
 def test_arm_never_settles_with_gravity(layout):
-    # NOTES §1: q = 0 is not an equilibrium for u = 0 and u = -K x has no offset term, so
+    # q = 0 is not an equilibrium for u = 0 and u = -K x has no offset term, so
     # the paper's law cannot hold the arm still there. The loop is also very sensitive to
     # its initial state (benchmarks/arm_sensitivity.py): over perturbed starts every run
     # either keeps moving near the origin with a prediction error that does not vanish,

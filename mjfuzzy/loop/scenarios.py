@@ -191,9 +191,9 @@ def _pendulum(layout: str = "paper") -> Scenario:
             "x0": "0.3 rad, at rest (the paper prints no initial state)",
             "delta": "1.0 constant (the paper gives none for the pendulum)",
             "schedule": "the paper's change: m = 4 kg, M = 11 kg from k = 20",
-            "sign": "input term - a cos(x1) u (corrected eq. 28, NOTES §1)",
+            "sign": "input term - a cos(x1) u (corrected eq. 28: the paper's own B_i are negative)",
             "A0, B0": "the paper's printed A_i, B_i (A_2, B_2 match no operating point of "
-                      "eq. 28; NOTES §1)",
+                      "eq. 28)",
         },
     )
 

@@ -3,10 +3,10 @@
 State ``x = [x1, x2]``: pole angle from the vertical (rad) and its rate (rad/s);
 input ``u``: force on the cart (N).
 
-Sign of the input term (NOTES §1): the paper prints ``+ a cos(x1) u``, but its own B_i
-are negative, which matches ``- a cos(x1) u`` (Wang-Tanaka; pushing the cart toward +x
-makes a pole leaning toward +x fall back). The default ``input_sign = -1`` is that
-corrected model; ``input_sign = +1`` is the equation as printed.
+Sign of the input term: the paper prints ``+ a cos(x1) u``, but its own B_i are negative,
+which matches ``- a cos(x1) u`` (Wang-Tanaka; pushing the cart toward +x makes a pole
+leaning toward +x fall back). The default ``input_sign = -1`` is that corrected model;
+``input_sign = +1`` is the equation as printed.
 """
 
 from __future__ import annotations

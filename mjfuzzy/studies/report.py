@@ -18,12 +18,21 @@ def _verdict(ok: bool) -> str:
     return "held" if ok else "did NOT hold"
 
 
+def _when(m) -> str:
+    """``"settles at k = 28"`` / ``"never settles in 1000 steps"`` / ``"diverges at k = 5"``."""
+    if m["outcome"] == "settled":
+        return f"settles at k = {m['settle_step']}"
+    if m["outcome"] == "diverged":
+        return f"diverges at k = {m['diverged_step']}"
+    return f"never settles in {m['steps']} steps"
+
+
 def _tail_rms(x, frac=0.2):
     n = max(1, int(len(x) * frac))
     return float(np.sqrt(np.mean(x[-n:] ** 2)))
 
 
-def claims(runs: dict) -> list[dict]:
+def claims(runs: dict, label=None) -> list[dict]:
     """Evaluate the paper's claims on the runs ``{(scenario, layout, plant): Trajectory}``.
 
     The special key ``("pendulum", "paper", plant, "no-change")`` (a run without the mass
@@ -35,15 +44,15 @@ def claims(runs: dict) -> list[dict]:
             continue
         scen, layout, plant = key
         m = tr.metrics()
-        tag = f"{scen}/{layout} on {plant}"
+        tag = label(key) if label else f"{scen}/{layout} on {plant}"
         x0 = float(np.max(np.abs(tr.x[0])))
         if scen == "pendulum":
             ok = m["status"] == "ok" and m["settle_step"] is not None
             out.append({"claim": "§4.1: the PDC controller stabilizes the pendulum to zero",
                         "run": tag, "verdict": _verdict(ok),
-                        "evidence": f"status {m['status']}, settles (|x| <= 2% of |x0|) at k = "
-                                    f"{m['settle_step']}, final |x| = {m['final_norm_x']:.3g}, "
-                                    f"max |u| = {m['max_abs_u']:.4g} N"})
+                        "evidence": f"{_when(m)} (|x| <= 2% of |x0| from then on), final "
+                                    f"|x| = {m['final_norm_x']:.3g}, max |u| = "
+                                    f"{m['max_abs_u']:.4g} N"})
             ref = runs.get((scen, layout, plant, "no-change"))
             if ref is not None:
                 n = min(len(ref.x), len(tr.x))
@@ -52,16 +61,15 @@ def claims(runs: dict) -> list[dict]:
                 ok2 = ok and rm["settle_step"] is not None and dev <= 0.1 * x0
                 out.append({"claim": "§4.1: the law is insensitive to the mass change at k=20",
                             "run": tag, "verdict": _verdict(ok2),
-                            "evidence": f"max |x1 - x1(no change)| = {dev:.3g} rad; settle "
-                                        f"k = {m['settle_step']} vs {rm['settle_step']} without "
-                                        "the change"})
+                            "evidence": f"max |x1 - x1(no change)| = {dev:.3g} rad; "
+                                        f"{_when(m)}, and without the change {_when(rm)}"})
         else:
             vel = tr.x[:, 2:]
             ok = m["status"] == "ok" and m["settle_step"] is not None
             out.append({"claim": "§4.2: the controller stabilizes the arm at the origin despite "
                                  "the mass change at k=30",
                         "run": tag, "verdict": _verdict(ok),
-                        "evidence": f"status {m['status']}, settle k = {m['settle_step']}, final "
+                        "evidence": f"{_when(m)}, final "
                                     f"|x| = {m['final_norm_x']:.3g}, RMS joint rate over the "
                                     f"last 20% = {_tail_rms(vel):.3g} rad/s, RMS prediction "
                                     f"error = {m['rms_e']:.3g}, max |u| = "
@@ -71,11 +79,10 @@ def claims(runs: dict) -> list[dict]:
                 rm = ref.metrics()
                 out.append({"claim": "Diagnosis: the residual motion comes from gravity (q = 0 "
                                      "is not an equilibrium; u = -Kx has no offset term)",
-                            "run": tag + ", g = 0",
+                            "run": label(key + ("no-gravity",)) if label else tag + ", g = 0",
                             "verdict": _verdict(rm["settle_step"] is not None and not ok),
-                            "evidence": f"with g = 0 the same law settles at k = "
-                                        f"{rm['settle_step']}, final |x| = "
-                                        f"{rm['final_norm_x']:.3g}"})
+                            "evidence": f"with g = 0 the same law {_when(rm)}, final "
+                                        f"|x| = {rm['final_norm_x']:.3g}"})
         out.append({"claim": "Theorem, eq. (22): sum_i alpha_i lambda_i,max < 1 along the run",
                     "run": tag,
                     "verdict": _verdict(m["cond22_rho_fraction"] == 1.0),
@@ -106,20 +113,27 @@ def errata_checks() -> list[dict]:
 
 
 def write_report(out_dir, runs: dict, figures: dict, comparison: str | None = None,
-                 ensembles: dict | None = None) -> Path:
-    """Write ``report.md``: claims table, errata, metrics and figure links."""
+                 ensembles: dict | None = None, label=None) -> Path:
+    """Write ``report.md``: claims table, errata, metrics and figure links.
+
+    ``label(key)`` names a run in the tables (default: the key joined with '/').
+    """
     out = Path(out_dir)
+    label = label or (lambda key: "/".join(key))
     lines = ["# mjfuzzy reproduction report", "",
              "Paper: *Indirect Adaptive Control for Discrete-Time Nonlinear Systems based on "
              "T-S Fuzzy Model*. Every number below was measured by this run "
              "(`mjfuzzy reproduce`).", "", "## Claims", "",
+             "Each claim of the paper is checked on each run: **held** or **did NOT hold** is "
+             "the verdict on the claim; the evidence gives the numbers. A run *settles* when "
+             "max_i |x_i| stays within 2% of max_i |x_i(0)| from some step on.", "",
              "| claim | run | verdict | evidence |", "|---|---|---|---|"]
-    for c in claims(runs):
+    for c in claims(runs, label):
         ev = c["evidence"].replace("|", "\\|")
         lines.append(f"| {c['claim']} | {c['run']} | **{c['verdict']}** | {ev} |")
     for (scen, layout, plant), ens in (ensembles or {}).items():
         lines.append(f"| Sensitivity: {scen} from {ens['runs']} starts within "
-                     f"{ens['scale']:g} rad of x0 | {scen}/{layout} on {plant} | "
+                     f"{ens['scale']:g} rad of x0 | {label((scen, layout, plant))} | "
                      f"**{'settled' if ens['settled'] == ens['runs'] else 'did NOT settle'}** | "
                      f"{ens['settled']} settled, {ens['bounded']} kept moving near the origin, "
                      f"{len(ens['diverged'])} diverged"
@@ -139,13 +153,23 @@ def write_report(out_dir, runs: dict, figures: dict, comparison: str | None = No
               "harness uses '- a cos(x1) u' (option `input_sign=+1` restores the print).", ""]
     if comparison:
         lines += ["## Plants compared", "", comparison, ""]
-    lines += ["## Runs", "", "| run | status | settle k | final abs(x) | max abs(u) | RMS e | "
-              "eq. 22 rho % | events |", "|---|---|---|---|---|---|---|---|"]
+    lines += ["## Runs", "",
+              "Columns: *outcome* (settled, not settled = bounded but never within the 2% "
+              "band for good, diverged = left the bounds or became non-finite); *settle k* "
+              "(first step of the 2% band for good, '-' if never); *final |x|* (2-norm of the "
+              "last state); *max |u|* (largest commanded input); *RMS e* (prediction error "
+              "of eq. 12); *eq. (22) holds* (share of steps with sum_i alpha_i max_j "
+              "rho(G_ij) < 1); *events* (placement failures, parameter changes, ...).", "",
+              "| run | outcome | settle k | final \\|x\\| | max \\|u\\| | RMS e | "
+              "eq. (22) holds | events |", "|---|---|---|---|---|---|---|---|"]
     for key, tr in runs.items():
         m = tr.metrics()
-        lines.append(f"| {'/'.join(key)} | {m['status']} | {m['settle_step']} | "
+        what = m["outcome"] + (f" at k = {m['diverged_step']}" if m["diverged_step"] else "")
+        settle = "-" if m["settle_step"] is None else m["settle_step"]
+        events = ", ".join(f"{k} x{n}" for k, n in m["event_counts"].items()) or "none"
+        lines.append(f"| {label(key)} | {what} | {settle} | "
                      f"{m['final_norm_x']:.3g} | {m['max_abs_u']:.4g} | {m['rms_e']:.3g} | "
-                     f"{100 * m['cond22_rho_fraction']:.1f} | {m['event_counts']} |")
+                     f"{100 * m['cond22_rho_fraction']:.1f}% of steps | {events} |")
     lines += ["", "## Figures", ""]
     for label, paths in figures.items():
         lines.append(f"### {label}")

@@ -7,13 +7,16 @@ from pathlib import Path
 
 import numpy as np
 
+from ..loop.results import describe_outcome
 from ..loop.scenarios import PLANT_KINDS, get_scenario, make_plant
 from ..loop.simulate import simulate
 from ..viz.figures import overlay, paper_figures
 from .compare import difference_table, markdown_table
-from .report import write_report
+from .findings import findings_markdown
+from .numerics import describe_pinning
+from .report import errata_checks, write_report
 
-__all__ = ["reproduce", "RUNS"]
+__all__ = ["reproduce", "RUNS", "run_label", "perturbed_outcomes", "foreign_cartpole"]
 
 #: (scenario, layout) pairs reproduced.
 RUNS = (("pendulum", "paper"), ("arm", "pairs"), ("arm", "grid"))
@@ -21,13 +24,15 @@ RUNS = (("pendulum", "paper"), ("arm", "pairs"), ("arm", "grid"))
 ENSEMBLE = 10
 
 
-def perturbed_outcomes(sc, kind, n=ENSEMBLE, scale=1e-4, seed=0) -> dict:
+def perturbed_outcomes(sc, kind, n=ENSEMBLE, scale=1e-4, seed=0, tick=None) -> dict:
     """The arm from ``n`` starts within ``scale`` rad of x0: how many diverge or settle."""
     rng = np.random.default_rng(seed)
     out = {"runs": n, "scale": scale, "diverged": [], "settled": 0, "bounded": 0}
     for d in rng.uniform(-scale, scale, (n, 2)):
         x0 = (sc.x0[0] + d[0], sc.x0[1] + d[1]) + tuple(sc.x0[2:])
         m = simulate(sc.replace(x0=x0), make_plant(sc, kind)).metrics()
+        if tick is not None:
+            tick()
         if m["status"] == "diverged":
             out["diverged"].append(m["diverged_step"])
         elif m["settle_step"] is not None:
@@ -37,8 +42,55 @@ def perturbed_outcomes(sc, kind, n=ENSEMBLE, scale=1e-4, seed=0) -> dict:
     return out
 
 
+#: Starts of the foreign (dm_control) cart-pole run, rad.
+FOREIGN_X0 = {"small": 0.02, "large": 0.3}
+
+
+def foreign_cartpole(tick=None) -> dict | None:
+    """The pendulum scenario on dm_control's suite cart-pole (no schedule), from a small
+    and a large start; None if dm_control's model is not installed."""
+    try:
+        import dm_control
+    except ImportError:  # pragma: no cover - dm_control is a dependency
+        return None
+    from ..loop.byo import adapt_scenario, mjcf_plant
+    from ..plants.mjcf import JointMap, PlantSpec
+
+    xml = Path(dm_control.__file__).parent / "suite" / "cartpole.xml"
+    out = {}
+    for label, x0 in FOREIGN_X0.items():
+        plant = mjcf_plant(PlantSpec(xml, (JointMap("hinge_1"),), ("slide",), 0.01))
+        sc = adapt_scenario(get_scenario("pendulum").replace(x0=(x0, 0.0)), plant,
+                            keep_schedule=False)
+        tr = simulate(sc, plant)
+        rail = float(plant.model.jnt_range[plant.model.joint("slider").id][1])
+        hit = np.nonzero(np.abs(tr.qpos[:, plant.model.joint("slider").qposadr[0]])
+                         >= 0.99 * rail)[0]
+        out[label] = {"x0": x0, "metrics": tr.metrics(), "rail": rail,
+                      "rail_step": int(hit[0]) if hit.size else None}
+        if tick is not None:
+            tick()
+    return out
+
+
+#: Label of each run of the report, from its key.
+def run_label(key) -> str:
+    """``("arm", "pairs", "mujoco", "no-gravity")`` -> ``"arm/pairs on mujoco, g = 0"``."""
+    extra = {"no-change": ", no mass change", "no-gravity": ", g = 0",
+             "printed-sign": ", eq. (28) as printed (+ a cos(x1) u)"}
+    return f"{key[0]}/{key[1]} on {key[2]}" + (extra[key[3]] if len(key) > 3 else "")
+
+
+def _count_runs(plants) -> int:
+    per_plant = sum(1 + (1 if name == "pendulum" else ENSEMBLE) + (layout == "pairs")
+                    for name, layout in RUNS)
+    return (per_plant * len(plants) + ("mujoco" in plants) * len(FOREIGN_X0)
+            + ("analytic" in plants))
+
+
 def reproduce(out_dir, plants=None, log=print, video=None, progress: bool = False) -> Path:
-    """Run every paper scenario on each plant kind, save runs and figures, write the report.
+    """Run every paper scenario on each plant kind, save runs and figures, write the report
+    and ``findings.md`` (what the README quotes).
 
     ``video = (folder, VideoOptions)`` also renders each paper example on MuJoCo (the
     default rule layout) with the analytic run as its ghost. ``progress``: a bar over the
@@ -49,30 +101,41 @@ def reproduce(out_dir, plants=None, log=print, video=None, progress: bool = Fals
     pathlib.Path
         The report's path.
     """
+    from ..loop.progress import progress_bar
+
     out = Path(out_dir)
     plants = sorted(PLANT_KINDS) if plants is None else plants
     runs, figures, ensembles = {}, {}, {}
-    for kind in plants:
-        for name, layout in RUNS:
-            sc = get_scenario(name, layout)
-            tr = simulate(sc, make_plant(sc, kind))
-            d = out / f"{name}-{layout}-{kind}"
-            tr.save(d)
-            figures[f"{name}/{layout} on {kind}"] = paper_figures(tr, d)
-            runs[(name, layout, kind)] = tr
-            m = tr.metrics()
-            log(f"{name}/{layout} on {kind}: {m['status']}, settle k={m['settle_step']}, final "
-                f"|x|={m['final_norm_x']:.3g}, max |u|={m['max_abs_u']:.4g}")
-            if name == "pendulum":
-                ref = sc.replace(schedule={})
-                runs[(name, layout, kind, "no-change")] = simulate(ref, make_plant(ref, kind))
-            else:
-                if layout == "pairs":
-                    # Diagnosis of the residual motion (NOTES §1): the run without gravity.
-                    ref = sc.replace(params=dataclasses.replace(sc.params, g=0.0))
-                    runs[(name, layout, kind, "no-gravity")] = simulate(ref,
-                                                                        make_plant(ref, kind))
-                ensembles[(name, layout, kind)] = perturbed_outcomes(sc, kind)
+    with progress_bar(_count_runs(plants), "reproduce", unit="run", enabled=progress) as bar:
+        tick = lambda: bar.update(1)  # noqa: E731
+        for kind in plants:
+            for name, layout in RUNS:
+                sc = get_scenario(name, layout)
+                tr = simulate(sc, make_plant(sc, kind))
+                tick()
+                d = out / f"{name}-{layout}-{kind}"
+                tr.save(d)
+                figures[run_label((name, layout, kind))] = paper_figures(tr, d)
+                runs[(name, layout, kind)] = tr
+                log(f"{run_label((name, layout, kind))}: {describe_outcome(tr.metrics())}")
+                if name == "pendulum":
+                    ref = sc.replace(schedule={})
+                    runs[(name, layout, kind, "no-change")] = simulate(ref, make_plant(ref, kind))
+                    tick()
+                    if kind == "analytic":  # eq. (28) as printed: + a cos(x1) u
+                        ref = sc.replace(params=dataclasses.replace(sc.params, input_sign=1.0))
+                        runs[(name, layout, kind, "printed-sign")] = simulate(ref,
+                                                                             make_plant(ref, kind))
+                        tick()
+                else:
+                    if layout == "pairs":
+                        # Diagnosis of the residual motion: the run without gravity.
+                        ref = sc.replace(params=dataclasses.replace(sc.params, g=0.0))
+                        runs[(name, layout, kind, "no-gravity")] = simulate(
+                            ref, make_plant(ref, kind))
+                        tick()
+                    ensembles[(name, layout, kind)] = perturbed_outcomes(sc, kind, tick=tick)
+        foreign = foreign_cartpole(tick) if "mujoco" in plants else None
     sections = []
     if "analytic" in plants and "mujoco" in plants:
         for name, layout in RUNS:
@@ -82,6 +145,10 @@ def reproduce(out_dir, plants=None, log=print, video=None, progress: bool = Fals
             fig = overlay({"analytic": a, "mujoco": b}, out / f"compare-{name}-{layout}.png",
                           f"{name}/{layout}: analytic (Euler) vs MuJoCo")
             sections.append(f"### {name}/{layout}\n\n{md}\n\n![overlay]({fig.name})\n")
+        (out / "findings.md").write_text(
+            "# Findings\n\nGenerated by `mjfuzzy reproduce` (mjfuzzy/studies/findings.py) on "
+            f"{describe_pinning()}; the README quotes this text.\n\n"
+            + findings_markdown(runs, ensembles, foreign, errata_checks()[0]))
     if video is not None and "mujoco" in plants:
         from ..viz.video import make_video
 
@@ -89,7 +156,7 @@ def reproduce(out_dir, plants=None, log=print, video=None, progress: bool = Fals
         for name, layout in (("pendulum", "paper"), ("arm", "pairs")):
             path = make_video(runs[(name, layout, "mujoco")], Path(folder) / f"{name}-mujoco.mp4",
                               opts, ghost=runs.get((name, layout, "analytic")),
-                              show_progress=True)
+                              show_progress=progress, option="--video")
             log(f"video: {path}")
     return write_report(out, runs, figures, comparison="\n".join(sections) or None,
-                        ensembles=ensembles)
+                        ensembles=ensembles, label=run_label)

@@ -1,6 +1,6 @@
 """Membership functions mu(z) of the fuzzy sets M_ij (paper eq. 5, w_i = prod_j mu_ij).
 
-The paper never gives its membership functions (NOTES §1), so mjfuzzy offers the usual
+The paper never gives its membership functions, so mjfuzzy offers the usual
 shapes. Each is a frozen dataclass, callable on an array of any shape (broadcasting), and
 returns degrees in [0, 1].
 """

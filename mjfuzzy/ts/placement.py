@@ -2,9 +2,9 @@
 
 ``K_i`` such that ``A_i - B_i K_i`` has the eigenvalues requested for rule i (paper §3.1,
 eq. 7). python-control's ``place`` (Kautsky-Nichols-Van Dooren / Tits-Yang) costs
-milliseconds per call (NOTES §3), far too slow for a law that re-places every rule at
-every step, and it handles one system per call. The closed forms here take stacks of
-systems (leading batch dimensions) and cost microseconds:
+milliseconds per call (``python benchmarks/closed_loop.py``), far too slow for a law that
+re-places every rule at every step, and it handles one system per call. The closed forms
+here take stacks of systems (leading batch dimensions) and cost microseconds:
 
 * single input (m = 1): Ackermann's formula ``K = e_n^T C^{-1} phi(A)``, with
   ``C = [b, Ab, ..., A^{n-1} b]`` and ``phi`` the desired characteristic polynomial. The

@@ -4,8 +4,8 @@ Frames are drawn after simulating, from the trajectory's stored positions, so re
 never changes the physics, and the same trajectory always gives the same frames. MuJoCo
 renders offscreen through EGL by default (``MUJOCO_GL=egl``, set in ``mjfuzzy/__init__``
 before MuJoCo is imported): a GPU where there is one, Mesa's llvmpipe where there is not.
-On a software renderer shadows, reflections and multisampling cost most of a frame (NOTES
-§2), so ``quality="auto"`` turns them off there.
+On a software renderer shadows, reflections and multisampling cost most of a frame
+(``python benchmarks/render.py``), so ``quality="auto"`` turns them off there.
 
 A frame holds the model (a camera that follows it), optionally a translucent *ghost* of a
 second trajectory (the analytic plant's run), a text overlay (k, t and the current

@@ -1,4 +1,4 @@
-<!-- Cart-pole of the paper's section 4.1 (eq. 28, sign corrected: NOTES 1).
+<!-- Cart-pole of the paper's section 4.1 (eq. 28, sign corrected: - a cos(x1) u).
      Cart of mass M on a frictionless slider along x; a uniform pole of mass m and length 2l
      on a frictionless hinge about y. Angle 0 is upright; a positive angle tilts the pole
      toward +x, and a positive force pushes the cart toward +x (which makes that pole fall
