@@ -240,3 +240,13 @@ def test_malformed_xml_names_file_and_line(tmp_path):
              "--actuators", "b")
     assert r.returncode == 2 and "bad.xml" in r.stderr and "Line number" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_long_run_shows_progress_line_by_line_in_a_log(tmp_path):
+    # stderr is a pipe here, as in CI logs: one line per update, no carriage returns.
+    r = _run("run", "arm", "--steps", "40000", "--no-figures", "--out", str(tmp_path / "o"))
+    assert r.returncode == 0, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.startswith("arm on arm-analytic:")]
+    assert "\r" not in r.stderr and len(lines) >= 2, r.stderr
+    assert "40000/40000" in lines[-1] and "100%" in lines[-1]

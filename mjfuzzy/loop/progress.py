@@ -2,7 +2,7 @@
 
 On a terminal: one redrawn bar, shown only once the work has taken ``delay`` seconds
 (short runs stay silent). Elsewhere (a log file, CI): the same text, one line per update,
-at most every ``line_interval`` seconds, instead of a bar redrawn with carriage returns
+at most every ``line_interval`` seconds and a last line at the end, instead of a bar redrawn with carriage returns
 that a log would keep as one long line.
 """
 
@@ -31,11 +31,11 @@ class _Lines:
 
 
 def progress_bar(total: int, desc: str, unit: str = "step", *, stream=None, delay: float = 2.0,
-                 line_interval: float = 5.0, enabled: bool = True) -> tqdm:
+                 line_interval: float = 2.0, enabled: bool = True) -> tqdm:
     """A tqdm bar for ``total`` units of work (use as a context manager, ``.update(n)``)."""
     stream = sys.stderr if stream is None else stream
     tty = hasattr(stream, "isatty") and stream.isatty()
-    return tqdm(total=total, desc=desc, unit=unit, disable=not enabled, leave=tty,
+    return tqdm(total=total, desc=desc, unit=unit, disable=not enabled, leave=True,
                 file=stream if tty else _Lines(stream), delay=delay,
                 mininterval=0.2 if tty else line_interval, dynamic_ncols=tty,
                 ncols=None if tty else 80, ascii=not tty)

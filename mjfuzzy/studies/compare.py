@@ -34,7 +34,7 @@ def difference_table(a, b) -> dict:
                         "rms": float(np.sqrt(np.mean(col**2))) if col.size else None})
         rows[key] = per
     ma, mb = a.metrics(), b.metrics()
-    summary = {k: [ma[k], mb[k]] for k in ("status", "diverged_step", "settle_step",
+    summary = {k: [ma[k], mb[k]] for k in ("outcome", "diverged_step", "settle_step",
                                             "final_norm_x", "max_abs_u", "rms_e", "max_sum_rho",
                                             "cond22_rho_fraction")}
     return {"steps_compared": n, "differences": rows, "metrics": summary}
@@ -52,10 +52,14 @@ def markdown_table(table: dict, labels=("analytic", "mujoco"), names=None) -> st
             fmt = (lambda v: "n/a" if v is None else f"{v:.3g}")  # noqa: E731
             lines.append(f"| {label} | {fmt(d['max'])} | {fmt(d['rms'])} |")
     lines += ["", f"| metric | {labels[0]} | {labels[1]} |", "|---|---|---|"]
+    missing = {"settle_step": "never", "diverged_step": "-"}  # what None means there
+
+    def show(k, v):
+        if v is None:
+            return missing.get(k, "n/a")
+        return f"{v:.4g}" if isinstance(v, float) else str(v)
     for k, (va, vb) in table["metrics"].items():
-        fa = f"{va:.4g}" if isinstance(va, float) else str(va)
-        fb = f"{vb:.4g}" if isinstance(vb, float) else str(vb)
-        lines.append(f"| {k} | {fa} | {fb} |")
+        lines.append(f"| {k} | {show(k, va)} | {show(k, vb)} |")
     return "\n".join(lines)
 
 
