@@ -30,15 +30,15 @@ class ControlPlacer:
     def __init__(self, poles):
         self.poles = [np.asarray(p) for p in poles]
 
-    def gains(self, A, B):
-        r, n, m = B.shape
-        K = np.zeros((r, m, n))
-        ok = np.ones(r, bool)
-        for i in range(r):
+    def gains(self, A, B):  # A: (..., r, n, n), any leading (episode) dimensions
+        *lead, r, n, m = B.shape
+        K = np.zeros((*lead, r, m, n))
+        ok = np.ones((*lead, r), bool)
+        for idx in np.ndindex(*lead, r):
             try:
-                K[i] = control.place(A[i], B[i], self.poles[i])
+                K[idx] = control.place(A[idx], B[idx], self.poles[idx[-1]])
             except Exception:  # noqa: BLE001 - any failure keeps the previous gain
-                ok[i] = False
+                ok[idx] = False
         return K, ok
 
 

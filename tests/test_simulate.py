@@ -82,13 +82,13 @@ def test_divergence_is_detected_and_everything_before_is_kept(tmp_path):
 
 
 class _FailingPlacer(PolePlacer):
-    def gains(self, A, B):
+    def gains(self, A, B):  # A: (episodes, rules, n, n)
         K, ok = super().gains(A, B)
         if getattr(self, "calls", 0) in (5, 6):
             ok = ok.copy()
-            ok[1] = False
+            ok[..., 1] = False
             K = K.copy()
-            K[1] = 0.0
+            K[..., 1, :, :] = 0.0
         self.calls = getattr(self, "calls", 0) + 1
         return K, ok
 

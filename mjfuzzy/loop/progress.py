@@ -2,8 +2,8 @@
 
 On a terminal: one redrawn bar, shown only once the work has taken ``delay`` seconds
 (short runs stay silent). Elsewhere (a log file, CI): the same text, one line per update,
-at most every ``line_interval`` seconds and a last line at the end, instead of a bar redrawn with carriage returns
-that a log would keep as one long line.
+at most every ``line_interval`` seconds and a last line at the end, instead of a bar
+redrawn with carriage returns that a log would keep as one long line.
 """
 
 from __future__ import annotations

@@ -18,7 +18,12 @@ import numpy as np
 
 from ..errors import ConfigError
 
-__all__ = ["Trajectory", "settle_step", "package_versions", "outcome", "describe_outcome"]
+__all__ = ["Trajectory", "BatchTrajectory", "settle_step", "package_versions", "outcome",
+           "describe_outcome", "monitor_summary", "aggregate"]
+
+#: Metrics that come from the stability monitor (None when it was off).
+MONITOR_METRICS = ("cond22_rho_fraction", "cond22_norm_fraction", "max_sum_rho",
+                   "max_sum_norm", "V_first", "V_last", "V23_increase_steps")
 
 
 def package_versions() -> dict:
@@ -39,6 +44,24 @@ def settle_step(x, tol) -> int | None:
         return None
     outside = np.nonzero(~inside)[0]
     return 0 if outside.size == 0 else int(outside[-1] + 1)
+
+
+def monitor_summary(a: dict) -> dict:
+    """The monitor's numbers in the metrics, from its per-step arrays ``sum_rho``,
+    ``sum_norm`` (N,) and ``V``, ``V2``, ``V3`` (N+1,) of one episode."""
+    sum_rho, sum_norm, V = a["sum_rho"], a["sum_norm"], a["V"]
+    V23 = a["V2"] + a["V3"]
+    dv = np.diff(V23)
+    some = sum_rho.size > 0
+    return {
+        "cond22_rho_fraction": float(np.mean(sum_rho < 1.0)) if some else None,
+        "cond22_norm_fraction": float(np.mean(sum_norm < 1.0)) if some else None,
+        "max_sum_rho": float(np.nanmax(sum_rho)) if some else None,
+        "max_sum_norm": float(np.nanmax(sum_norm)) if some else None,
+        "V_first": float(V[0]) if V.size else None,
+        "V_last": float(V[-1]) if V.size else None,
+        "V23_increase_steps": int(np.sum(dv > 1e-12 * (1 + np.abs(V23[:-1])))),
+    }
 
 
 def outcome(status: str, settle: int | None) -> str:
@@ -103,6 +126,7 @@ class Trajectory:
     status: str = "ok"
     diverged_step: int | None = None
     events: list = field(default_factory=list)
+    monitor_values: dict | None = None
 
     def __getattr__(self, name):
         arrays = self.__dict__.get("arrays", {})
@@ -122,10 +146,6 @@ class Trajectory:
         tol = 0.02 * x0 if x0 > 0 else 1e-3
         finite = np.all(np.isfinite(x), axis=-1)
         last = x[finite][-1] if np.any(finite) else np.full(x.shape[-1], np.nan)
-        sum_rho = self.arrays["sum_rho"]
-        V = self.arrays["V"]
-        V23 = self.arrays["V2"] + self.arrays["V3"]
-        dv = np.diff(V23)
         kinds = {}
         for ev in self.events:
             kinds[ev["kind"]] = kinds.get(ev["kind"], 0) + ev.get("count", 1)
@@ -145,16 +165,16 @@ class Trajectory:
             "max_abs_u_applied": (float(np.max(np.abs(self.arrays["u_applied"])))
                                   if u.size and "u_applied" in self.arrays else None),
             "rms_e": float(np.sqrt(np.mean(self.arrays["e"] ** 2))) if u.size else 0.0,
-            "cond22_rho_fraction": float(np.mean(sum_rho < 1.0)) if u.size else None,
-            "cond22_norm_fraction": (float(np.mean(self.arrays["sum_norm"] < 1.0))
-                                     if u.size else None),
-            "max_sum_rho": float(np.nanmax(sum_rho)) if u.size else None,
-            "max_sum_norm": float(np.nanmax(self.arrays["sum_norm"])) if u.size else None,
-            "V_first": float(V[0]) if V.size else None,
-            "V_last": float(V[-1]) if V.size else None,
-            "V23_increase_steps": int(np.sum(dv > 1e-12 * (1 + np.abs(V23[:-1])))),
+            **self._monitor_metrics(),
             "event_counts": kinds,
         }
+
+    def _monitor_metrics(self) -> dict:
+        if "sum_rho" in self.arrays:
+            return monitor_summary(self.arrays)
+        if self.monitor_values is not None:
+            return dict(self.monitor_values)
+        return dict.fromkeys(MONITOR_METRICS)
 
     def save(self, out_dir) -> Path:
         """Write ``trajectory.npz`` and ``summary.json`` into ``out_dir``."""
@@ -165,6 +185,8 @@ class Trajectory:
             raise ConfigError(f"cannot create output directory {out}: {exc.strerror}") from None
         summary = {"config": self.config, "metrics": self.metrics(), "events": self.events,
                    "versions": package_versions()}
+        if self.monitor_values is not None:
+            summary["monitor_values"] = self.monitor_values
         text = json.dumps(summary, indent=2, default=_json)  # fails before anything is written
         # Each file is written under a temporary name and renamed: never a partial file.
         _atomic(out / "trajectory.npz", lambda f: np.savez_compressed(f, **self.arrays))
@@ -182,7 +204,102 @@ class Trajectory:
             arrays = {k: z[k] for k in z.files}
         s = json.loads((out / "summary.json").read_text())
         m = s["metrics"]
-        return cls(arrays, s["config"], m["status"], m["diverged_step"], s["events"])
+        return cls(arrays, s["config"], m["status"], m["diverged_step"], s["events"],
+                   s.get("monitor_values"))
+
+
+def aggregate(metrics: list[dict]) -> dict:
+    """Numbers over the episodes of a batch: how many settled or diverged, settle steps."""
+    n = len(metrics)
+    settle = [m["settle_step"] for m in metrics if m["settle_step"] is not None]
+    finals = [m["final_norm_x"] for m in metrics]
+    return {
+        "n": n,
+        "settled_fraction": len(settle) / n,
+        "diverged_fraction": sum(m["outcome"] == "diverged" for m in metrics) / n,
+        "not_settled_fraction": sum(m["outcome"] == "not settled" for m in metrics) / n,
+        "median_settle_step": float(np.median(settle)) if settle else None,
+        "p90_settle_step": float(np.percentile(settle, 90)) if settle else None,
+        "worst_final_norm_x": float(np.max(finals)) if finals else None,
+        "max_abs_u": float(max(m["max_abs_u"] for m in metrics)),
+    }
+
+
+class BatchTrajectory:
+    """E closed-loop episodes run in lock-step.
+
+    ``arrays`` hold every :class:`Trajectory` array with a leading episode dimension,
+    over the batch's full length; an episode that diverged stops at its own step and its
+    entries after it are NaN. :meth:`episode` gives episode i as a :class:`Trajectory`
+    (its arrays cut at its own length), equal to a separate ``simulate`` of it.
+    """
+
+    def __init__(self, arrays, configs, status, diverged, events, taken, monitor="full",
+                 monitor_summaries=None):
+        self.arrays = arrays
+        self.configs, self.status, self.diverged = configs, status, diverged
+        self.events, self.taken = events, taken
+        self.monitor = monitor
+        self.monitor_summaries = monitor_summaries
+
+    @property
+    def n_episodes(self) -> int:
+        return len(self.configs)
+
+    def __len__(self) -> int:
+        return self.n_episodes
+
+    def episode(self, i: int) -> Trajectory:
+        """Episode ``i`` as a Trajectory."""
+        N = self.taken[i]
+        T = self.arrays["u"].shape[1]
+        arrays = {"t": np.arange(N + 1) * self.configs[i]["dt"]}
+        for key, v in self.arrays.items():
+            arrays[key] = v[i, :N + 1] if v.shape[1] == T + 1 else v[i, :N]
+        summ = None if self.monitor_summaries is None else self.monitor_summaries[i]
+        return Trajectory(arrays, self.configs[i], self.status[i], self.diverged[i],
+                          self.events[i], summ)
+
+    def episodes(self):
+        """Every episode as a Trajectory."""
+        return [self.episode(i) for i in range(self.n_episodes)]
+
+    def metrics(self) -> list[dict]:
+        """Each episode's metrics."""
+        return [self.episode(i).metrics() for i in range(self.n_episodes)]
+
+    def aggregate(self) -> dict:
+        """Numbers over the episodes (see :func:`aggregate`)."""
+        return aggregate(self.metrics())
+
+    def nbytes(self) -> int:
+        """Memory held by the arrays."""
+        return int(sum(v.nbytes for v in self.arrays.values()))
+
+    def save(self, out_dir) -> Path:
+        """``trajectory.npz`` (arrays with the episode dimension, plus ``taken``) and
+        ``summary.json`` (``episodes``: each one's metrics and status; ``aggregate``;
+        the configuration of episode 0 and what differs per episode)."""
+        out = Path(out_dir)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"cannot create output directory {out}: {exc.strerror}") from None
+        metrics = self.metrics()
+        varying = sorted({k for c in self.configs for k, v in c.items()
+                          if v != self.configs[0].get(k)})
+        summary = {"config": self.configs[0], "varying": {k: [c.get(k) for c in self.configs]
+                                                          for k in varying},
+                   "episodes": [{"episode": i, **m, "events": self.events[i]}
+                                for i, m in enumerate(metrics)],
+                   "aggregate": aggregate(metrics), "monitor": self.monitor,
+                   "versions": package_versions()}
+        text = json.dumps(summary, indent=2, default=_json)
+        arrays = dict(self.arrays)
+        arrays["taken"] = np.asarray(self.taken)
+        _atomic(out / "trajectory.npz", lambda f: np.savez_compressed(f, **arrays))
+        _atomic(out / "summary.json", lambda f: f.write(text.encode()))
+        return out
 
 
 def _atomic(path: Path, write) -> None:

@@ -27,7 +27,7 @@ from .mjlog import take_messages
 __all__ = ["MujocoPlant", "mass_params_for", "bind_masses"]
 
 _SIG = mujoco.mjtState.mjSTATE_FULLPHYSICS
-_BAD = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
+BAD_WARNINGS = _BAD = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
         mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADCTRL)
 _BAD_IDX = np.array([int(w) for w in _BAD])
 

@@ -132,6 +132,15 @@ class DeltaSchedule:
                 value = v
         return value
 
+    def values(self, steps: int) -> np.ndarray:
+        """delta(k) for k = 0..steps-1, shape (steps,)."""
+        if self._fn is not None:
+            return np.array([self(k) for k in range(steps)], dtype=float)
+        out = np.empty(steps)
+        for start, v in self._table:
+            out[min(start, steps):] = v
+        return out
+
     def describe(self):
         """JSON-ready description."""
         if self._fn is not None:

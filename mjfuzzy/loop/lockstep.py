@@ -1,0 +1,364 @@
+"""The closed loop of the paper's Fig. 1 for E episodes in lock-step.
+
+At each step k (Te apart), for every episode still running:
+
+1. scheduled parameter changes take effect on its plant row;
+2. alpha(k) from the measured state (eq. 5);
+3. K_i(k) placed from the current estimates (a failed placement keeps the previous K_i
+   and records an event);
+4. u(k) = -sum alpha_i K_i y(k) (eq. 8), saturated at the episode's actuator limit;
+5. the plant rows advance one period to x(k+1);
+6. the estimator predicts x_hat(k+1), forms e(k) and updates the estimates (eqs. 12-15).
+
+The math is the package's own, called once per step on all running episodes (the core
+functions broadcast over a leading episode dimension), so one episode
+(:func:`~mjfuzzy.loop.simulate.simulate`) and a batch
+(:func:`~mjfuzzy.loop.batch.simulate_batch`) run the same code. An episode that diverges
+(non-finite, beyond its bounds, a numerical overflow, a MuJoCo warning) stops changing;
+the others go on. The stability monitor (eqs. 10, 18-25) runs afterwards over the stored
+trajectories and never changes the loop.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..errors import ConfigError, PlacementError
+from ..plants.base import ParamSchedule
+from ..ts.estimator import (
+    DeltaSchedule,
+    adaptation_gain,
+    predict_next_state,
+    prediction_error,
+    update_consequents,
+)
+from ..ts.pdc import pdc_control, saturate
+from ..ts.placement import PolePlacer
+from ..ts.stability import closed_loop_matrices, condition_22, lambda_max, lyapunov_terms
+from .results import BatchTrajectory, monitor_summary
+from .scenarios import Scenario
+
+__all__ = ["run_lockstep", "MONITORS", "record_event"]
+
+#: ``full``: every per-step monitor array; ``summary``: only what the metrics and the
+#: report use (per-episode numbers, computed exactly, no per-step arrays); ``off``: none.
+MONITORS = ("full", "summary", "off")
+
+#: The loop's arrays, in the order a Trajectory saves them.
+_KEYS = ("x", "y", "x_hat", "e", "u", "u_applied", "alpha", "A_hat", "B_hat", "K", "eps",
+         "delta", "placed", "excited")
+
+
+def record_event(events: list, k: int, kind: str, detail) -> None:
+    """Append an event; a repeat of the previous step's event extends it (``count``)."""
+    last = events[-1] if events else None
+    if last is not None and last["kind"] == kind and last["detail"] == detail \
+            and last["last_k"] == k - 1:
+        last["last_k"] = k
+        last["count"] += 1
+    else:
+        events.append({"k": k, "last_k": k, "count": 1, "kind": kind, "detail": detail})
+
+
+def _same_controller(scenarios) -> None:
+    first = scenarios[0]
+    for i, sc in enumerate(scenarios[1:], 1):
+        if sc.rules.describe() != first.rules.describe() or sc.poles != first.poles \
+                or sc.dt != first.dt or sc.system != first.system:
+            raise ConfigError(f"episode {i} has another rule base, poles, Te or system than "
+                              "episode 0; a batch runs one controller structure (vary x0, "
+                              "seed, parameters, schedule, delta, noise or u_max)")
+
+
+def _rows_guarded(fn, rows, n_rows):
+    """``fn(rows)`` on all rows; if numpy overflows, the rows that overflow on their own
+    and ``fn`` on the others (the results of a row do not depend on the other rows)."""
+    try:
+        return fn(rows), {}
+    except FloatingPointError:
+        pass
+    bad = {}
+    for j in range(n_rows):
+        try:
+            fn(rows[j:j + 1])
+        except FloatingPointError as exc:
+            bad[j] = str(exc)
+    good = np.array([j for j in range(n_rows) if j not in bad], dtype=int)
+    return (fn(rows[good]) if good.size else None), bad
+
+
+def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
+                 progress=None, monitor: str = "full") -> BatchTrajectory:
+    """Run ``len(scenarios)`` episodes on the batch plant ``bplant`` for ``steps`` periods.
+
+    Parameters
+    ----------
+    scenarios : list of Scenario
+        One per episode (same rule base, poles and Te; anything else may differ).
+    bplant : batch plant (see :mod:`mjfuzzy.plants.batch`)
+    steps : int
+    placer : object with ``gains(A, B) -> (K, ok)`` over a leading episode dimension
+    progress : callable, optional
+        ``progress(k, steps)`` every 100 steps and at the end.
+    monitor : {"full", "summary", "off"}
+
+    Returns
+    -------
+    BatchTrajectory
+    """
+    from .simulate import check_start, run_bounds, scenario_config
+
+    if monitor not in MONITORS:
+        raise ConfigError(f"monitor must be one of {list(MONITORS)}; got {monitor!r}")
+    E = len(scenarios)
+    if E < 1:
+        raise ConfigError("a batch needs at least 1 episode; got 0")
+    if bplant.nsim != E:
+        raise ConfigError(f"the batch plant has {bplant.nsim} rows for {E} episodes")
+    if steps < 1:
+        raise ConfigError(f"steps must be >= 1; got {steps}")
+    _same_controller(scenarios)
+    sc0 = scenarios[0]
+    rules = sc0.rules
+    n, m, r = bplant.n_states, bplant.n_inputs, rules.n_rules
+    for i, sc in enumerate(scenarios):
+        try:
+            check_start(sc, bplant, params=bplant.params[i])
+        except ConfigError as exc:
+            raise ConfigError(f"episode {i}: {exc}" if E > 1 else str(exc)) from None
+    placer = PolePlacer(sc0.poles, m) if placer is None else placer
+    x_ops, u_ops = rules.operating_points(), sc0.u_ops
+    schedules = [ParamSchedule(sc.schedule) for sc in scenarios]
+    change_steps = {k for s in schedules for k in s.changes}
+    D = np.stack([DeltaSchedule(sc.delta).values(steps) for sc in scenarios], axis=1)
+    bounds = np.stack([np.broadcast_to(run_bounds(sc, bplant), (n,)) for sc in scenarios])
+    u_max = np.stack([np.broadcast_to(np.inf if sc.u_max is None else
+                                      np.asarray(sc.u_max, float), (m,))
+                      for sc in scenarios])
+    limited = bool(np.isfinite(u_max).any())
+    noise = np.array([float(sc.noise_std) for sc in scenarios])
+    rngs = [np.random.default_rng(sc.seed) for sc in scenarios]
+
+    # Initial estimates: the scenario's, or the plant's own linearization (eq. 6).
+    cache = {}
+
+    def truth(params):
+        if params not in cache:
+            cache[params] = bplant.linearize(x_ops, u_ops, params)
+        return cache[params]
+    A = np.empty((E, r, n, n))
+    B = np.empty((E, r, n, m))
+    for i, sc in enumerate(scenarios):
+        if sc.A0 is None:
+            A[i], B[i] = truth(bplant.params[i])
+        else:
+            A0, B0 = np.asarray(sc.A0, float), np.asarray(sc.B0, float)
+            if A0.shape != (r, n, n) or B0.shape != (r, n, m):
+                raise ConfigError(f"initial estimates must have shapes {(r, n, n)} and "
+                                  f"{(r, n, m)}; got {A0.shape} and {B0.shape}")
+            A[i], B[i] = A0, B0
+    K_prev, ok = placer.gains(A, B)
+    if not np.all(ok):
+        bad = np.nonzero(~np.all(ok, axis=-1))[0]
+        rules_bad = np.nonzero(~ok[bad[0]])[0].tolist()
+        raise PlacementError(f"the initial estimates of rules {rules_bad}"
+                             + (f" (episode {bad[0]})" if E > 1 else "")
+                             + " are uncontrollable; give controllable A0, B0")
+
+    def measure(X, rows):
+        if not noise.any():
+            return X
+        Y = X.copy()
+        for j, i in enumerate(rows):
+            if noise[i] > 0:
+                Y[j] = X[j] + noise[i] * rngs[i].standard_normal(n)
+        return Y
+
+    T = steps
+    S = {"x": np.full((T + 1, E, n), np.nan), "y": np.full((T + 1, E, n), np.nan),
+         "x_hat": np.full((T + 1, E, n), np.nan), "e": np.full((T, E, n), np.nan),
+         "u": np.full((T, E, m), np.nan), "u_applied": np.full((T, E, m), np.nan),
+         "alpha": np.full((T, E, r), np.nan), "A_hat": np.full((T + 1, E, r, n, n), np.nan),
+         "B_hat": np.full((T + 1, E, r, n, m), np.nan), "K": np.full((T, E, r, m, n), np.nan),
+         "eps": np.zeros((T, E)), "delta": np.zeros((T, E)),
+         "placed": np.ones((T, E, r), bool), "excited": np.ones((T, E), bool)}
+    events = [[] for _ in range(E)]
+    configs = []
+    taken = np.zeros(E, int)
+    status = ["ok"] * E
+    diverged = [None] * E
+    version = np.zeros((T + 1, E), np.int32)  # index into param_versions[i]
+    param_versions = [[p] for p in bplant.params]
+
+    all_rows = np.arange(E)
+    X = bplant.reset(np.stack([np.asarray(sc.x0, float) for sc in scenarios]))
+    for i, sc in enumerate(scenarios):
+        configs.append(scenario_config(sc, bplant, params=bplant.params[i]))
+        configs[-1]["steps"] = steps
+    q0 = bplant.physics_qpos(all_rows)
+    QP = None if q0 is None else np.full((T + 1, E, q0.shape[-1]), np.nan)
+    if QP is not None:
+        QP[0] = q0
+    Y = measure(X, all_rows)
+    S["x"][0], S["y"][0], S["A_hat"][0], S["B_hat"][0] = X, Y, A, B
+    active = np.ones(E, bool)
+    rows = all_rows
+
+    def stop(j_rows, k, kind):
+        for j, text in j_rows.items():
+            i = rows[j]
+            status[i], diverged[i] = "diverged", k
+            record_event(events[i], k, kind, text)
+            active[i] = False
+
+    # Numerical overflow anywhere in a step (e.g. from x0 = (0, 1e308)) ends that
+    # episode as diverged, instead of spreading inf/NaN through its arrays.
+    with np.errstate(over="raise", invalid="raise", divide="raise"):
+        for k in range(T):
+            if k in change_steps:
+                for i in rows:
+                    change = schedules[i].at(k)
+                    if change:
+                        p = dataclasses.replace(bplant.params[i], **change)
+                        bplant.set_params(i, p)
+                        param_versions[i].append(p)
+                        record_event(events[i], k, "params_changed", change)
+            version[k] = [len(v) - 1 for v in param_versions]
+            Ya, Aa, Ba = Y[rows], A[rows], B[rows]
+            Kp, ua = K_prev[rows], u_max[rows]
+
+            def controller(j, Ya=Ya, Aa=Aa, Ba=Ba, Kp=Kp, ua=ua):
+                alpha, vanished = rules.alpha(Ya[j])
+                K, ok = placer.gains(Aa[j], Ba[j])
+                K = np.where(ok[..., None, None], K, Kp[j])
+                u = pdc_control(alpha, K, Ya[j])
+                return alpha, vanished, K, ok, (saturate(u, ua[j]) if limited else u)
+            out, bad = _rows_guarded(controller, np.arange(len(rows)), len(rows))
+            if bad:
+                stop({j: f"controller at k={k}: {t}" for j, t in bad.items()}, k, "overflow")
+                keep = np.array([j for j in range(len(rows)) if j not in bad], dtype=int)
+                rows, Ya, Aa, Ba = rows[keep], Ya[keep], Aa[keep], Ba[keep]
+                if not rows.size:
+                    break
+            alpha, vanished, K, ok, U = out
+            for j in np.nonzero(np.atleast_1d(vanished))[0]:
+                record_event(events[rows[j]], k, "weights_vanished",
+                             "all rule weights ~0; alpha set uniform")
+            if not ok.all():
+                S["placed"][k, rows] = ok
+                for j in np.nonzero(~ok.all(axis=-1))[0]:
+                    record_event(events[rows[j]], k, "placement_failed",
+                                 f"rules {np.nonzero(~ok[j])[0].tolist()} uncontrollable or "
+                                 "ill-conditioned; previous gain kept")
+            Xn, errors = bplant.step(U, rows)
+            for i, text in errors.items():
+                record_event(events[i], k, "plant_error", text)
+            Yn = measure(Xn, rows)
+            dk = D[k, rows]
+
+            def estimator(j, Ya=Ya, Aa=Aa, Ba=Ba, U=U, Yn=Yn, dk=dk, alpha=alpha):
+                xh = predict_next_state(alpha[j], Aa[j], Ba[j], Ya[j], U[j])
+                e = prediction_error(xh, Yn[j])
+                eps, exc = adaptation_gain(dk[j], alpha[j], Ya[j], U[j])
+                An, Bn = update_consequents(Aa[j], Ba[j], eps, alpha[j], e, Ya[j], U[j])
+                return xh, e, eps, exc, An, Bn
+            est, bad_est = _rows_guarded(estimator, np.arange(len(rows)), len(rows))
+            if bad_est:
+                keep = np.array([j for j in range(len(rows)) if j not in bad_est], dtype=int)
+                xh, e = np.full((len(rows), n), np.nan), np.full((len(rows), n), np.nan)
+                eps, exc = np.zeros(len(rows)), np.ones(len(rows), bool)
+                An, Bn = Aa.copy(), Ba.copy()
+                if keep.size:
+                    xh[keep], e[keep], eps[keep], exc[keep], An[keep], Bn[keep] = est
+                for j, t in bad_est.items():
+                    record_event(events[rows[j]], k, "overflow", f"estimator at k={k}: {t}")
+            else:
+                xh, e, eps, exc, An, Bn = est
+            for j in np.nonzero(~exc)[0]:
+                record_event(events[rows[j]], k, "no_excitation",
+                             "x'x + u'u = 0: eps undefined, no update (eq. 15)")
+            S["x"][k + 1, rows], S["y"][k + 1, rows], S["x_hat"][k + 1, rows] = Xn, Yn, xh
+            S["e"][k, rows], S["u"][k, rows], S["alpha"][k, rows] = e, U, alpha
+            S["u_applied"][k, rows] = bplant.applied_input(U, rows)
+            S["A_hat"][k + 1, rows], S["B_hat"][k + 1, rows], S["K"][k, rows] = An, Bn, K
+            S["eps"][k, rows], S["delta"][k, rows], S["excited"][k, rows] = eps, dk, exc
+            if QP is not None:
+                QP[k + 1, rows] = bplant.physics_qpos(rows)
+            A[rows], B[rows], K_prev[rows], Y[rows] = An, Bn, K, Yn
+            taken[rows] = k + 1
+            with np.errstate(invalid="ignore"):
+                out_of = ~(np.isfinite(Xn).all(axis=-1)
+                           & (np.abs(Xn) <= bounds[rows]).all(axis=-1))
+            out_of[list(bad_est)] = True
+            if out_of.any():
+                for j in np.nonzero(out_of)[0]:
+                    i = rows[j]
+                    status[i], diverged[i] = "diverged", k + 1
+                    record_event(events[i], k + 1, "diverged",
+                                 "state non-finite or beyond the bounds "
+                                 f"{bounds[i].tolist()}: {Xn[j].tolist()}")
+                    active[i] = False
+                rows = all_rows[active]
+                if not rows.size:
+                    break
+            elif not active[rows].all():
+                rows = all_rows[active]
+            if progress is not None and (k + 1) % 100 == 0:
+                progress(k + 1, steps)
+    if progress is not None:
+        progress(int(taken.max()), steps)
+    version[int(taken.max()):] = [len(v) - 1 for v in param_versions]
+
+    arrays = {key: np.ascontiguousarray(np.moveaxis(S.pop(key), 0, 1)) for key in _KEYS}
+    if QP is not None:
+        arrays["qpos"] = np.moveaxis(QP, 0, 1)
+    params_at = [[param_versions[i][v] for v in version[:, i]] for i in range(E)]
+    summaries = None
+    if monitor == "full":
+        arrays.update(_monitor(arrays, params_at, truth, taken))
+    elif monitor == "summary":
+        summaries = _monitor_summaries(arrays, params_at, truth, taken)
+    return BatchTrajectory(arrays, configs, status, diverged, events, taken.tolist(),
+                           monitor=monitor, monitor_summaries=summaries)
+
+
+def _true_models(params_at, truth, T):
+    """The plant's own local models with the parameters in force at each k (E, T+1, ...)."""
+    At = np.stack([np.stack([truth(p)[0] for p in ps[:T + 1]]) for ps in params_at])
+    Bt = np.stack([np.stack([truth(p)[1] for p in ps[:T + 1]]) for ps in params_at])
+    return At, Bt
+
+
+def _monitor(a: dict, params_at, truth, taken) -> dict:
+    """Stability quantities over the whole trajectories (eqs. 10, 16-22)."""
+    T = a["u"].shape[1]
+    with np.errstate(all="ignore"):
+        G = closed_loop_matrices(a["A_hat"][:, :T], a["B_hat"][:, :T], a["K"])
+        lam_rho, lam_norm = lambda_max(G)
+        sum_rho, _ = condition_22(a["alpha"], lam_rho)
+        sum_norm, _ = condition_22(a["alpha"], lam_norm)
+    A_true, B_true = _true_models(params_at, truth, T)
+    with np.errstate(all="ignore"):
+        V1, V2, V3 = lyapunov_terms(a["x"], a["A_hat"], a["B_hat"], A_true, B_true)
+    return {"lam_rho": lam_rho, "lam_norm": lam_norm, "sum_rho": sum_rho, "sum_norm": sum_norm,
+            "V1": V1, "V2": V2, "V3": V3, "V": V1 + V2 + V3, "A_true": A_true, "B_true": B_true}
+
+
+def _monitor_summaries(a: dict, params_at, truth, taken, chunk: int = 64) -> list[dict]:
+    """What the metrics need of the monitor, per episode, in chunks of episodes (the
+    per-step arrays of one chunk at a time)."""
+    out = []
+    E = a["u"].shape[0]
+    for s in range(0, E, chunk):
+        part = {k: v[s:s + chunk] for k, v in a.items()}
+        mon = _monitor(part, params_at[s:s + chunk], truth, taken[s:s + chunk])
+        for j in range(mon["V"].shape[0]):
+            t = int(taken[s + j])
+            out.append(monitor_summary({k: mon[k][j, :t + 1] if k.startswith("V")
+                                        else mon[k][j, :t] for k in
+                                        ("sum_rho", "sum_norm", "V", "V2", "V3")}))
+    return out
+
+

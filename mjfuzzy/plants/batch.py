@@ -1,0 +1,243 @@
+"""Plants for many episodes in lock-step: the same plant, one row per episode.
+
+A batch plant holds ``nsim`` states and parameter sets and advances the rows it is given
+by one period Te:
+
+* :class:`AnalyticBatch`: the paper's Euler maps evaluated on all rows at once (the
+  transition functions are numpy; the parameters become per-row arrays).
+* :class:`MujocoBatch`: MuJoCo 4's batched simulator ``mujoco.batch.Batch`` (native
+  thread pool, GIL released, bit-identical to one MjData per simulation at any thread
+  count) with one compiled model per episode (``set_models``), so any field a plant
+  binding writes (masses with inertia, COM, gravity, ...) can differ per episode.
+* :class:`SingleBatch`: any :class:`~mjfuzzy.plants.base.Plant` object as a batch of
+  one (what :func:`mjfuzzy.loop.simulate.simulate` runs).
+
+Why ``mujoco.batch`` and not ``mujoco.rollout`` once per Te: both run a native pool, but
+a rollout call copies the initial states in and the whole trajectory out each period,
+while the batch keeps the state rows between calls and exposes them as live arrays
+(``python benchmarks/batch.py`` prints both).
+
+Interface: ``reset(X0)``, ``step(U, ids) -> (X_next, errors)`` (``errors``: ``{row:
+message}`` for rows whose physics failed), ``set_params(row, params)``,
+``applied_input(U)``, ``physics_qpos()``, ``linearize(x_ops, u_ops, params)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..errors import ConfigError
+from .base import AnalyticPlant, Plant
+
+__all__ = ["stack_params", "AnalyticBatch", "MujocoBatch", "SingleBatch"]
+
+
+def stack_params(params: list):
+    """One parameter object whose fields are per-row arrays, shape (N,).
+
+    Built without the dataclass's checks (each row's own object was checked), so the
+    derived properties (e.g. ``ArmParams.coefficients``) evaluate on arrays.
+    """
+    cls = type(params[0])
+    if any(type(p) is not cls for p in params):
+        raise ConfigError("every episode of a batch needs parameters of the same kind; got "
+                          f"{sorted({type(p).__name__ for p in params})}")
+    obj = object.__new__(cls)
+    for f in dataclasses.fields(cls):
+        object.__setattr__(obj, f.name, np.array([getattr(p, f.name) for p in params],
+                                                  dtype=float))
+    return obj
+
+
+class _Rows:
+    """Per-row parameters and what every batch plant shares."""
+
+    def __init__(self, proto: Plant, params: list):
+        self.proto = proto
+        self.name = proto.name
+        self.dt = proto.dt
+        self.n_states, self.n_inputs = proto.n_states, proto.n_inputs
+        self.state_names, self.input_names = proto.state_names, proto.input_names
+        self.bounds = proto.bounds
+        self.params = list(params)
+        self.nsim = len(self.params)
+
+    def linearize(self, x_ops, u_ops, params):
+        """The plant's own local models (eq. 6) with ``params`` (the monitor's truth)."""
+        return self.proto.linearize(x_ops, u_ops, params=params)
+
+    def describe(self) -> dict:
+        return self.proto.describe()
+
+
+class AnalyticBatch(_Rows):
+    """``nsim`` copies of an analytic plant, stepped with one vectorized transition."""
+
+    def __init__(self, proto: AnalyticPlant, params: list):
+        super().__init__(proto, params)
+        self._stack = stack_params(self.params)
+        self.X = np.zeros((self.nsim, self.n_states))
+
+    def reset(self, X0) -> np.ndarray:
+        self.X = np.array(X0, dtype=float).reshape(self.nsim, self.n_states)
+        return self.X.copy()
+
+    def set_params(self, row: int, params) -> None:
+        self.params[row] = params
+        self._stack = stack_params(self.params)
+
+    def step(self, U, ids):
+        p = self._stack if len(ids) == self.nsim else _take(self._stack, ids)
+        try:
+            X = self.proto.transition(self.X[ids], U, p, self.dt)
+        except FloatingPointError:  # find the rows that overflow; advance the others
+            return self._step_rows(U, ids)
+        self.X[ids] = X
+        return X, {}
+
+    def _step_rows(self, U, ids):
+        errors, good = {}, []
+        for j, i in enumerate(ids):
+            try:
+                self.proto.transition(self.X[i:i + 1], U[j:j + 1], _take(self._stack, [i]),
+                                      self.dt)
+                good.append(j)
+            except FloatingPointError as exc:
+                errors[int(i)] = f"plant: {exc}"
+        out = np.full((len(ids), self.n_states), np.nan)
+        if good:
+            g = np.asarray(good)
+            out[g] = self.proto.transition(self.X[ids[g]], U[g], _take(self._stack, ids[g]),
+                                           self.dt)
+            self.X[ids[g]] = out[g]
+        return out, errors
+
+    def applied_input(self, U, ids):
+        return np.asarray(U)
+
+    def physics_qpos(self, ids):
+        return None
+
+
+def _take(stack, ids):
+    obj = object.__new__(type(stack))
+    for f in dataclasses.fields(stack):
+        object.__setattr__(obj, f.name, getattr(stack, f.name)[ids])
+    return obj
+
+
+class SingleBatch(_Rows):
+    """A plant object as a batch of one row (it keeps its own state and parameters)."""
+
+    def __init__(self, plant: Plant):
+        super().__init__(plant, [plant.params])
+
+    def reset(self, X0) -> np.ndarray:
+        return self.proto.reset(np.asarray(X0, float).reshape(-1))[None]
+
+    def set_params(self, row: int, params) -> None:
+        changes = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)
+                   if getattr(params, f.name) != getattr(self.proto.params, f.name)}
+        self.proto.set_params(**changes)
+        self.params[0] = self.proto.params
+
+    def step(self, U, ids):
+        try:
+            return self.proto.step(U[0])[None], {}
+        except FloatingPointError as exc:  # numpy overflow, or a MuJoCo warning
+            return np.full((1, self.n_states), np.nan), {0: str(exc)}
+
+    def applied_input(self, U, ids):
+        return self.proto.applied_input(U[0])[None]
+
+    def physics_qpos(self, ids):
+        q = self.proto.physics_qpos()
+        return None if q is None else q[None]
+
+
+class MujocoBatch(_Rows):
+    """``nsim`` episodes of a :class:`~mjfuzzy.plants.mujoco_plant.MujocoPlant` on
+    ``mujoco.batch.Batch``, one compiled model per parameter set.
+
+    Parameters
+    ----------
+    proto : MujocoPlant
+        The plant whose model, mapping, binding and substeps every row uses.
+    params : list
+        Each row's initial parameters.
+    nthread : int
+        Threads of the batch (0: all CPUs). The results do not depend on it.
+    """
+
+    def __init__(self, proto, params: list, nthread: int = 0):
+        import mujoco.batch
+
+        from .mujoco_plant import BAD_WARNINGS
+
+        super().__init__(proto, params)
+        self._models = [proto.model_for(p) for p in self.params]
+        self.batch = mujoco.batch.Batch(proto.model, self.nsim, nthread=nthread)
+        self.batch.set_models(self._models)
+        self._qpos, self._qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
+        self._ctrl = self.batch.bind("ctrl")
+        self._bad = np.array([int(w) for w in BAD_WARNINGS])
+        self._bad_names = [w.name for w in BAD_WARNINGS]
+        self._qadr, self._vadr, self._act = proto._qadr, proto._vadr, proto._act
+        self._sign, self._offset = proto._sign, proto._offset
+        self.substeps = proto.substeps
+
+    def _read(self, ids) -> np.ndarray:
+        return np.concatenate([self._sign * (self._qpos[ids][:, self._qadr] - self._offset),
+                               self._sign * self._qvel[ids][:, self._vadr]], axis=-1)
+
+    def reset(self, X0) -> np.ndarray:
+        X0 = np.asarray(X0, float).reshape(self.nsim, self.n_states)
+        self.batch.reset()
+        k = len(self._qadr)
+        qpos, qvel = self._qpos.copy(), self._qvel.copy()
+        qpos[:, self._qadr] = self._offset + self._sign * X0[:, :k]
+        qvel[:, self._vadr] = self._sign * X0[:, k:]
+        self._qpos[:], self._qvel[:] = qpos, qvel
+        return self._read(slice(None))
+
+    def set_params(self, row: int, params) -> None:
+        self.params[row] = params
+        self._models[row] = self.proto.model_for(params)
+        self.batch.set_models(self._models)
+
+    def step(self, U, ids):
+        import mujoco.batch
+
+        from .mjlog import take_messages
+
+        ids = np.asarray(ids)
+        ctrl = self._ctrl[ids]
+        ctrl[:, self._act] = U
+        self._ctrl[ids] = ctrl
+        before = self.batch.warning[ids][:, self._bad, 0].copy()
+        errors = {}
+        try:
+            self.batch.step(ids=ids, nstep=self.substeps)
+        except mujoco.batch.SimulationError as exc:  # a MuJoCo error in some rows
+            for i in np.asarray(getattr(exc, "ids", ids)):
+                errors[int(i)] = f"MuJoCo error: {self.batch.error(int(i))}"
+        rose = self.batch.warning[ids][:, self._bad, 0] != before
+        if rose.any():
+            said = " ".join(take_messages())
+            for j in np.nonzero(rose.any(axis=1))[0]:
+                names = [n for n, r in zip(self._bad_names, rose[j], strict=True) if r]
+                errors[int(ids[j])] = (f"MuJoCo warning {', '.join(names)} (non-finite or huge "
+                                       "value; MuJoCo reset the state or zeroed the control)"
+                                       + (f": {said}" if said else ""))
+        X = self._read(ids)
+        for i in errors:
+            X[np.nonzero(ids == i)[0]] = np.nan
+        return X, errors
+
+    def applied_input(self, U, ids):
+        return np.clip(U, self.proto._ulo, self.proto._uhi)
+
+    def physics_qpos(self, ids):
+        return self._qpos[ids].copy()
