@@ -15,8 +15,8 @@ import argparse
 import numpy as np
 from closed_loop import ControlPlacer  # same folder
 
+from mjfuzzy.loop.batch import perturbed, simulate_batch
 from mjfuzzy.loop.scenarios import get_scenario
-from mjfuzzy.loop.simulate import simulate
 from mjfuzzy.ts.placement import PolePlacer
 
 
@@ -26,15 +26,12 @@ def main():
     ap.add_argument("--scale", type=float, default=1e-4, help="perturbation size (rad)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
-    rng = np.random.default_rng(args.seed)
     sc0 = get_scenario("arm")
-    deltas = rng.uniform(-args.scale, args.scale, (args.runs, 2))
-    for label, make in (("mjfuzzy", lambda sc: PolePlacer(sc.poles, 2)),
-                        ("control.place", lambda sc: ControlPlacer(sc.poles))):
+    starts = perturbed(sc0, args.runs, args.scale, args.seed, states=[0, 1])
+    for label, placer in (("mjfuzzy", PolePlacer(sc0.poles, 2)),
+                          ("control.place", ControlPlacer(sc0.poles))):
         rows = []
-        for d in deltas:
-            sc = sc0.replace(x0=(0.3 + d[0], 0.3 + d[1], 0.0, 0.0))
-            tr = simulate(sc, placer=make(sc))
+        for tr in simulate_batch(starts, placer=placer).episodes():
             m = tr.metrics()
             tail = float(np.sqrt(np.mean(tr.x[-200:, 2:] ** 2)))
             rows.append((m["status"], m["diverged_step"], m["final_norm_x"], tail,

@@ -18,9 +18,9 @@ import time
 import control
 import numpy as np
 
+import mjfuzzy.loop.lockstep as ls
 import mjfuzzy.loop.simulate as sim
 from mjfuzzy.loop.scenarios import get_scenario, make_plant
-from mjfuzzy.ts.estimator import GradientEstimator
 from mjfuzzy.ts.placement import PolePlacer
 
 
@@ -56,24 +56,28 @@ class Clock:
         return timed
 
 
+#: Functions of the loop timed as one part each: (module, name) -> part.
+PARTS = {(ls, "predict_next_state"): "estimator", (ls, "prediction_error"): "estimator",
+         (ls, "adaptation_gain"): "estimator", (ls, "update_consequents"): "estimator",
+         (ls, "pdc_control"): "pdc", (ls, "_monitor"): "monitor"}
+
+
 def episode(sc, placer, steps, kind="analytic"):
     """One timed episode; returns (total seconds, {part: seconds}, trajectory)."""
     clock = Clock()
     plant = make_plant(sc, kind)
     plant.step = clock.wrap("plant", plant.step)
     placer.gains = clock.wrap("placement", placer.gains)
-
-    class TimedEstimator(GradientEstimator):
-        update = clock.wrap("estimator", GradientEstimator.update)
-
-    orig_est, orig_mon = sim.GradientEstimator, sim._monitor
-    sim.GradientEstimator, sim._monitor = TimedEstimator, clock.wrap("monitor", sim._monitor)
+    saved = {key: getattr(*key) for key in PARTS}
+    for (mod, name), part in PARTS.items():
+        setattr(mod, name, clock.wrap(part, saved[(mod, name)]))
     try:
         t0 = time.perf_counter()
         tr = sim.simulate(sc, plant, steps=steps, placer=placer)
         total = time.perf_counter() - t0
     finally:
-        sim.GradientEstimator, sim._monitor = orig_est, orig_mon
+        for (mod, name), fn in saved.items():
+            setattr(mod, name, fn)
     parts = dict(clock.t)
     parts["rest"] = total - sum(parts.values())
     return total, parts, tr

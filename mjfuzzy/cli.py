@@ -180,20 +180,67 @@ def _build(args):
     return sc, plant
 
 
-def _simulate(sc, plant, steps, label):
+def _simulate(sc, plant, steps, label, monitor="full"):
     """One run, with a progress bar once it takes more than ~2 s."""
     from .loop.progress import progress_bar
     from .loop.simulate import simulate
 
     n = sc.steps if steps is None else steps
     with progress_bar(n, label) as bar:
-        return simulate(sc, plant, steps=steps, progress=lambda k, _: bar.update(k - bar.n))
+        return simulate(sc, plant, steps=steps, progress=lambda k, _: bar.update(k - bar.n),
+                        monitor=monitor)
 
 
 def _status_line(sc, plant, m) -> str:
     from .loop.results import describe_outcome
 
     return f"{sc.name}/{sc.layout} on {plant.name}: {describe_outcome(m)}"
+
+
+def _episodes(args, sc):
+    """The --episodes starts (x0 perturbed by --x0-spread, seeded by --seed), or None."""
+    if args.episodes is None and args.x0_spread is None:
+        return None
+    from .loop.batch import perturbed
+
+    n = 1 if args.episodes is None else args.episodes
+    spread = parse_floats(args.x0_spread, "--x0-spread") if args.x0_spread else (0.0,)
+    if len(spread) not in (1, len(sc.x0)):
+        raise ConfigError(f"--x0-spread needs 1 or {len(sc.x0)} values for {sc.name}; got "
+                          f"{len(spread)}")
+    return perturbed(sc, n, spread if len(spread) > 1 else spread[0],
+                     seed=args.seed if args.seed is not None else 0)
+
+
+def _run_batch(args, sc, plant, starts, out) -> int:
+    from .loop.batch import make_batch_plant
+    from .loop.lockstep import run_lockstep
+    from .loop.outputs import staged_dir
+    from .loop.progress import progress_bar
+    from .loop.simulate import check_start
+    from .viz.figures import ensemble_figure
+
+    for i, s in enumerate(starts):  # every start inside the bounds, before simulating
+        try:
+            check_start(s, plant)
+        except ConfigError as exc:
+            raise ConfigError(f"episode {i}: {exc}; use a smaller --x0-spread") from None
+    steps = sc.steps if args.steps is None else args.steps
+    bplant = make_batch_plant(starts, plant)
+    with progress_bar(steps, f"{len(starts)} x {sc.name} on {plant.name}") as bar:
+        batch = run_lockstep(starts, bplant, steps=steps, monitor=args.monitor,
+                             progress=lambda k, _: bar.update(k - bar.n))
+    with staged_dir(out) as tmp:
+        batch.save(tmp)
+        if not args.no_figures:
+            ensemble_figure(batch, tmp / "episodes.png")
+    a = batch.aggregate()
+    med = "never" if a["median_settle_step"] is None else f"k={a['median_settle_step']:g}"
+    print(f"{len(starts)} x {sc.name}/{sc.layout} on {plant.name}: "
+          f"{100 * a['settled_fraction']:.0f}% settled, {100 * a['diverged_fraction']:.0f}% "
+          f"diverged, {100 * a['not_settled_fraction']:.0f}% not settled; median settle "
+          f"{med}; worst final |x| = {a['worst_final_norm_x']:.3g}; wrote {out}/")
+    return 0
 
 
 def cmd_run(args) -> int:
@@ -203,11 +250,16 @@ def cmd_run(args) -> int:
     _check_steps(args)
     sc, plant = _build(args)
     out = check_dir(Path(args.out or f"out/{args.scenario}-{args.plant}"))
+    starts = _episodes(args, sc)
+    if starts is not None:
+        if args.video:
+            raise ConfigError("--video renders one run; drop it with --episodes")
+        return _run_batch(args, sc, plant, starts, out)
     video = None
     if args.video:
         video = _prepare_video(args, Path(f"videos/{args.scenario}-{args.plant}.mp4"),
                                _scene_for(args), option="--video")
-    tr = _simulate(sc, plant, args.steps, f"{sc.name} on {plant.name}")
+    tr = _simulate(sc, plant, args.steps, f"{sc.name} on {plant.name}", monitor=args.monitor)
     with staged_dir(out) as tmp:
         tr.save(tmp)
         if not args.no_figures:
@@ -403,6 +455,15 @@ def build_parser() -> argparse.ArgumentParser:
     video_options(sp)
     sp.add_argument("--out", help="output directory (default: out/SCENARIO-PLANT)")
     sp.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    ens = sp.add_argument_group("many episodes in lock-step (one batch)")
+    ens.add_argument("--episodes", type=int, help="run N episodes at once (x0 perturbed "
+                     "by --x0-spread, noise seeds SEED+i); arrays gain a leading episode "
+                     "dimension and summary.json 'episodes' and 'aggregate'")
+    ens.add_argument("--x0-spread", help="perturb x0 uniformly by ±S (one value, or one "
+                     "per state); seeded by --seed (default 0)")
+    sp.add_argument("--monitor", default="full", choices=("full", "summary", "off"),
+                    help="stability monitor: every per-step array, only the numbers in the "
+                         "metrics, or none (default full)")
     sp.set_defaults(func=cmd_run)
 
     sp = sub.add_parser("video", help="simulate a scenario and render it offscreen to "

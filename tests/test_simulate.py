@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from mjfuzzy.errors import ConfigError, PlacementError
+from mjfuzzy.loop.batch import perturbed, simulate_batch
 from mjfuzzy.loop.results import Trajectory
 from mjfuzzy.loop.scenarios import get_scenario
 from mjfuzzy.loop.simulate import simulate
@@ -36,9 +37,8 @@ def _tail(x, n=200):
 
 
 def _perturbed(sc, n=5, scale=1e-4, seed=0):
-    rng = np.random.default_rng(seed)
-    for d in rng.uniform(-scale, scale, (n, 2)):
-        yield sc.replace(x0=(0.3 + d[0], 0.3 + d[1], 0.0, 0.0))
+    """n runs from starts within ``scale`` rad of x0 in q, as one batch."""
+    return simulate_batch(perturbed(sc, n, scale, seed, states=[0, 1])).episodes()
 
 
 @pytest.mark.parametrize("layout", ["pairs", "grid"])
@@ -48,8 +48,7 @@ def test_arm_never_settles_with_gravity(layout):
     # its initial state (benchmarks/arm_sensitivity.py): over perturbed starts every run
     # either keeps moving near the origin with a prediction error that does not vanish,
     # or diverges; none settles.
-    for sc in _perturbed(get_scenario("arm", layout)):
-        tr = simulate(sc)
+    for tr in _perturbed(get_scenario("arm", layout)):
         assert tr.metrics()["settle_step"] is None
         if tr.status == "ok":
             assert np.max(np.abs(tr.x[-200:, :2])) < 0.05  # positions near 0
@@ -59,8 +58,8 @@ def test_arm_never_settles_with_gravity(layout):
 
 @pytest.mark.parametrize("layout", ["pairs", "grid"])
 def test_arm_without_gravity_settles(layout):
-    for sc in _perturbed(get_scenario("arm", layout).replace(params=ArmParams(g=0.0))):
-        m = simulate(sc).metrics()
+    for tr in _perturbed(get_scenario("arm", layout).replace(params=ArmParams(g=0.0))):
+        m = tr.metrics()
         assert m["status"] == "ok" and m["settle_step"] is not None and m["settle_step"] < 100
         assert m["final_norm_x"] < 1e-12
         assert m["event_counts"].get("no_excitation", 0) > 0  # x = u = 0 reached exactly

@@ -205,6 +205,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
     S["x"][0], S["y"][0], S["A_hat"][0], S["B_hat"][0] = X, Y, A, B
     active = np.ones(E, bool)
     rows = all_rows
+    sel = slice(None)  # rows as an index: a view while every episode runs
 
     def stop(j_rows, k, kind):
         for j, text in j_rows.items():
@@ -226,8 +227,8 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                         param_versions[i].append(p)
                         record_event(events[i], k, "params_changed", change)
             version[k] = [len(v) - 1 for v in param_versions]
-            Ya, Aa, Ba = Y[rows], A[rows], B[rows]
-            Kp, ua = K_prev[rows], u_max[rows]
+            Ya, Aa, Ba = Y[sel], A[sel], B[sel]
+            Kp, ua = K_prev[sel], u_max[sel]
 
             def controller(j, Ya=Ya, Aa=Aa, Ba=Ba, Kp=Kp, ua=ua):
                 alpha, vanished = rules.alpha(Ya[j])
@@ -240,6 +241,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                 stop({j: f"controller at k={k}: {t}" for j, t in bad.items()}, k, "overflow")
                 keep = np.array([j for j in range(len(rows)) if j not in bad], dtype=int)
                 rows, Ya, Aa, Ba = rows[keep], Ya[keep], Aa[keep], Ba[keep]
+                sel = rows
                 if not rows.size:
                     break
             alpha, vanished, K, ok, U = out
@@ -247,7 +249,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                 record_event(events[rows[j]], k, "weights_vanished",
                              "all rule weights ~0; alpha set uniform")
             if not ok.all():
-                S["placed"][k, rows] = ok
+                S["placed"][k, sel] = ok
                 for j in np.nonzero(~ok.all(axis=-1))[0]:
                     record_event(events[rows[j]], k, "placement_failed",
                                  f"rules {np.nonzero(~ok[j])[0].tolist()} uncontrollable or "
@@ -256,7 +258,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
             for i, text in errors.items():
                 record_event(events[i], k, "plant_error", text)
             Yn = measure(Xn, rows)
-            dk = D[k, rows]
+            dk = D[k, sel]
 
             def estimator(j, Ya=Ya, Aa=Aa, Ba=Ba, U=U, Yn=Yn, dk=dk, alpha=alpha):
                 xh = predict_next_state(alpha[j], Aa[j], Ba[j], Ya[j], U[j])
@@ -279,18 +281,18 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
             for j in np.nonzero(~exc)[0]:
                 record_event(events[rows[j]], k, "no_excitation",
                              "x'x + u'u = 0: eps undefined, no update (eq. 15)")
-            S["x"][k + 1, rows], S["y"][k + 1, rows], S["x_hat"][k + 1, rows] = Xn, Yn, xh
-            S["e"][k, rows], S["u"][k, rows], S["alpha"][k, rows] = e, U, alpha
-            S["u_applied"][k, rows] = bplant.applied_input(U, rows)
-            S["A_hat"][k + 1, rows], S["B_hat"][k + 1, rows], S["K"][k, rows] = An, Bn, K
-            S["eps"][k, rows], S["delta"][k, rows], S["excited"][k, rows] = eps, dk, exc
+            S["x"][k + 1, sel], S["y"][k + 1, sel], S["x_hat"][k + 1, sel] = Xn, Yn, xh
+            S["e"][k, sel], S["u"][k, sel], S["alpha"][k, sel] = e, U, alpha
+            S["u_applied"][k, sel] = bplant.applied_input(U, rows)
+            S["A_hat"][k + 1, sel], S["B_hat"][k + 1, sel], S["K"][k, sel] = An, Bn, K
+            S["eps"][k, sel], S["delta"][k, sel], S["excited"][k, sel] = eps, dk, exc
             if QP is not None:
-                QP[k + 1, rows] = bplant.physics_qpos(rows)
-            A[rows], B[rows], K_prev[rows], Y[rows] = An, Bn, K, Yn
-            taken[rows] = k + 1
+                QP[k + 1, sel] = bplant.physics_qpos(rows)
+            A[sel], B[sel], K_prev[sel], Y[sel] = An, Bn, K, Yn
+            taken[sel] = k + 1
             with np.errstate(invalid="ignore"):
                 out_of = ~(np.isfinite(Xn).all(axis=-1)
-                           & (np.abs(Xn) <= bounds[rows]).all(axis=-1))
+                           & (np.abs(Xn) <= bounds[sel]).all(axis=-1))
             out_of[list(bad_est)] = True
             if out_of.any():
                 for j in np.nonzero(out_of)[0]:
@@ -300,11 +302,9 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                                  "state non-finite or beyond the bounds "
                                  f"{bounds[i].tolist()}: {Xn[j].tolist()}")
                     active[i] = False
-                rows = all_rows[active]
+                rows = sel = all_rows[active]
                 if not rows.size:
                     break
-            elif not active[rows].all():
-                rows = all_rows[active]
             if progress is not None and (k + 1) % 100 == 0:
                 progress(k + 1, steps)
     if progress is not None:

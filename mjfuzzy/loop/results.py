@@ -295,8 +295,9 @@ class BatchTrajectory:
                    "aggregate": aggregate(metrics), "monitor": self.monitor,
                    "versions": package_versions()}
         text = json.dumps(summary, indent=2, default=_json)
-        arrays = dict(self.arrays)
-        arrays["taken"] = np.asarray(self.taken)
+        T = self.arrays["u"].shape[1]
+        arrays = {"t": np.arange(T + 1) * self.configs[0]["dt"], **self.arrays,
+                  "taken": np.asarray(self.taken)}
         _atomic(out / "trajectory.npz", lambda f: np.savez_compressed(f, **arrays))
         _atomic(out / "summary.json", lambda f: f.write(text.encode()))
         return out

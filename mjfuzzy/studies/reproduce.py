@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..loop.batch import perturbed, simulate_batch
 from ..loop.results import describe_outcome
 from ..loop.scenarios import PLANT_KINDS, get_scenario, make_plant
 from ..loop.simulate import simulate
@@ -25,20 +26,19 @@ ENSEMBLE = 10
 
 
 def perturbed_outcomes(sc, kind, n=ENSEMBLE, scale=1e-4, seed=0, tick=None) -> dict:
-    """The arm from ``n`` starts within ``scale`` rad of x0: how many diverge or settle."""
-    rng = np.random.default_rng(seed)
+    """The arm from ``n`` starts within ``scale`` rad of x0 (in q), run as one batch: how
+    many diverge or settle."""
+    batch = simulate_batch(perturbed(sc, n, scale, seed, states=[0, 1]), kind)
     out = {"runs": n, "scale": scale, "diverged": [], "settled": 0, "bounded": 0}
-    for d in rng.uniform(-scale, scale, (n, 2)):
-        x0 = (sc.x0[0] + d[0], sc.x0[1] + d[1]) + tuple(sc.x0[2:])
-        m = simulate(sc.replace(x0=x0), make_plant(sc, kind)).metrics()
-        if tick is not None:
-            tick()
+    for m in batch.metrics():
         if m["status"] == "diverged":
             out["diverged"].append(m["diverged_step"])
         elif m["settle_step"] is not None:
             out["settled"] += 1
         else:
             out["bounded"] += 1
+    if tick is not None:
+        tick(n)
     return out
 
 
@@ -107,7 +107,7 @@ def reproduce(out_dir, plants=None, log=print, video=None, progress: bool = Fals
     plants = sorted(PLANT_KINDS) if plants is None else plants
     runs, figures, ensembles = {}, {}, {}
     with progress_bar(_count_runs(plants), "reproduce", unit="run", enabled=progress) as bar:
-        tick = lambda: bar.update(1)  # noqa: E731
+        tick = lambda n=1: bar.update(n)  # noqa: E731
         for kind in plants:
             for name, layout in RUNS:
                 sc = get_scenario(name, layout)

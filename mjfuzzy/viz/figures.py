@@ -16,7 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 __all__ = ["paper_figures", "stability_figure", "state_figure", "input_figure", "overlay",
-           "run_label"]
+           "run_label", "ensemble_figure"]
 
 FIG_NUMBERS = {"pendulum": {"states": (3, 4), "input": 2},
                "arm": {"states": (6, 7, 8, 9), "input": 10}}
@@ -168,4 +168,34 @@ def overlay(trajs: dict, path, title: str = ""):
     axes[0].legend(loc="best", fontsize=7, ncol=2)
     axes[-1].set_xlabel("k")
     fig.suptitle(title)
+    return _save(fig, path)
+
+
+def ensemble_figure(batch, path):
+    """Every episode of a batch: each state over k (settled, not settled and diverged
+    episodes in their own colours) and the settle steps."""
+    eps = batch.episodes()
+    ms = [tr.metrics() for tr in eps]
+    n = eps[0].x.shape[1]
+    colour = {"settled": "C2", "not settled": "C0", "diverged": "C3"}
+    fig, axes = plt.subplots(n + 1, 1, figsize=(7, 1.7 * (n + 1) + 0.8))
+    for tr, m in zip(eps, ms, strict=True):
+        k = _k(tr)
+        for i in range(n):
+            axes[i].plot(k, _d(tr.x[:, i]), color=colour[m["outcome"]], lw=0.6, alpha=0.5)
+    for i in range(n):
+        axes[i].set_ylabel(eps[0].config["plant"]["states"][i], fontsize=8)
+        axes[i].grid(alpha=0.3)
+        _mark_changes(axes[i], eps[0])
+    axes[n - 1].set_xlabel("k")
+    settle = [m["settle_step"] for m in ms if m["settle_step"] is not None]
+    counts = {o: sum(m["outcome"] == o for m in ms) for o in colour}
+    ax = axes[n]
+    if settle:
+        ax.hist(settle, bins=min(30, max(5, len(set(settle)))), color="C2")
+    ax.set_xlabel("settle step k")
+    ax.set_ylabel("episodes")
+    ax.set_title(", ".join(f"{v} {o}" for o, v in counts.items()), fontsize=9,
+                 color="0.2")
+    fig.suptitle(f"{len(eps)} episodes of {run_label(eps[0])}")
     return _save(fig, path)

@@ -1,0 +1,186 @@
+"""Batched closed loops: a batch of N equals N separate simulate calls; per-episode
+parameters reach the physics; divergence is per episode; threads and order change
+nothing; bad batches are one-line errors."""
+
+import dataclasses
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mjfuzzy.errors import ConfigError
+from mjfuzzy.loop.batch import make_batch_plant, perturbed, simulate_batch
+from mjfuzzy.loop.results import aggregate
+from mjfuzzy.loop.scenarios import get_scenario, make_plant
+from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.plants import PendulumParams
+from mjfuzzy.plants.fidelity import reference_trajectory
+from mjfuzzy.plants.mujoco_models import cartpole_plant
+
+
+def _max_diff(a, b, upto=None):
+    worst = 0.0
+    for key, va in a.arrays.items():
+        vb = b.arrays[key]
+        assert va.shape == vb.shape, key
+        va, vb = (va, vb) if upto is None else (va[:upto], vb[:upto])
+        if va.dtype == bool:
+            assert np.array_equal(va, vb), key
+            continue
+        assert np.array_equal(np.isnan(va), np.isnan(vb)), key
+        if va.size:
+            worst = max(worst, float(np.nanmax(np.abs(va - vb), initial=0.0)))
+    return worst
+
+
+@pytest.mark.parametrize("kind", ["analytic", "mujoco"])
+@pytest.mark.parametrize("name,layout", [("pendulum", "paper"), ("arm", "pairs"),
+                                         ("arm", "grid")])
+def test_a_batch_equals_separate_runs(name, layout, kind):
+    sc = get_scenario(name, layout)
+    # different starts, a different mass and schedule, delta, actuator limit and noise
+    starts = perturbed(sc, 3, 0.02 if name == "pendulum" else 1e-3, seed=3)
+    heavier = dataclasses.replace(sc.params, **{"m": 3.0} if name == "pendulum" else
+                                  {"m2": 1.2})
+    starts[1] = starts[1].replace(params=heavier, delta=0.7,
+                                  schedule={15: dict(sc.schedule[next(iter(sc.schedule))])})
+    starts[2] = starts[2].replace(u_max=2000.0, noise_std=1e-4, seed=11)
+    steps = 300 if name == "pendulum" else 120
+    batch = simulate_batch(starts, kind, steps=steps)
+    for i, s in enumerate(starts):
+        single = simulate(s, make_plant(s, kind), steps=steps)
+        ep = batch.episode(i)
+        assert (ep.status, ep.diverged_step) == (single.status, single.diverged_step)
+        assert ep.events == single.events and ep.config == single.config
+        if name == "pendulum":
+            assert _max_diff(ep, single) <= 1e-12
+        else:  # the arm's loop amplifies rounding: the issue's bound is 50 steps
+            assert _max_diff(ep, single, upto=51) <= 1e-12
+        assert ep.metrics()["max_abs_u"] <= (2000.0 if i == 2 else np.inf)
+
+
+def test_a_diverging_episode_stops_and_the_others_go_on():
+    sc = get_scenario("pendulum")
+    starts = [sc, sc.replace(x0=(1.2, 0.0), u_max=5.0), sc.replace(x0=(0.1, 0.0))]
+    batch = simulate_batch(starts)
+    assert batch.status == ["ok", "diverged", "ok"]
+    k = batch.diverged[1]
+    alone = simulate(starts[1])
+    assert k == alone.diverged_step and batch.taken == [300, k, 300]
+    assert np.isnan(batch.arrays["x"][1, k + 1:]).all()  # nothing after the divergence
+    assert np.isfinite(batch.arrays["x"][1, :k + 1]).all()
+    for i in (0, 2):
+        assert _max_diff(batch.episode(i), simulate(starts[i])) == 0.0
+
+
+def test_a_heavier_pole_reaches_the_physics():
+    sc = get_scenario("pendulum").replace(schedule={})
+    light, heavy = sc, sc.replace(params=PendulumParams(m=6.0))
+    batch = simulate_batch([light, heavy], "mujoco", steps=5)
+    bp = make_batch_plant([light, heavy], "mujoco")
+    m_heavy = bp.batch.get_model(1)
+    pole = m_heavy.body("pole").id
+    assert m_heavy.body_mass[pole] == 6.0
+    np.testing.assert_allclose(m_heavy.body_inertia[pole][:2], 6.0 * 1.0 ** 2 / 12)
+    x, u = batch.arrays["x"], batch.arrays["u"]
+    for i, p in ((0, light.params), (1, heavy.params)):
+        # One MuJoCo Te step equals a fresh plant with that mass exactly, and the
+        # continuous cart-pole with that mass (DOP853 over Te, the cart starting at rest)
+        # to RK4's error at a 1783 N push (4e-8 measured); with the other mass it is far off.
+        fresh = cartpole_plant(p)
+        fresh.reset(x[i, 0])
+        np.testing.assert_array_equal(fresh.step(u[i, 0]), x[i, 1])
+        ode = {q.m: reference_trajectory("pendulum", q, [0.0, x[i, 0, 0]], [0.0, x[i, 0, 1]],
+                                         [u[i, 0, 0], 0.0], sc.dt)[-1][[1, 3]]
+               for q in (light.params, heavy.params)}
+        other = light.params.m if i == 1 else heavy.params.m
+        assert np.abs(ode[p.m] - x[i, 1]).max() < 1e-6 < 1e-3 < np.abs(ode[other] - x[i, 1]).max()
+
+
+def test_threads_and_order_change_nothing():
+    sc = get_scenario("arm")
+    starts = perturbed(sc, 4, 1e-3, seed=5)
+    runs = [simulate_batch(starts, "mujoco", steps=80, nthread=t) for t in (1, 2, 0)]
+    for other in runs[1:]:
+        for key, v in runs[0].arrays.items():
+            assert np.array_equal(v, other.arrays[key], equal_nan=True), key
+    flipped = simulate_batch(starts[::-1], "mujoco", steps=80, nthread=2)
+    for i in range(4):
+        assert _max_diff(flipped.episode(3 - i), runs[0].episode(i)) == 0.0
+
+
+def test_monitor_summary_and_off():
+    starts = perturbed(get_scenario("arm"), 3, 1e-3)
+    full = simulate_batch(starts, steps=200)
+    summ = simulate_batch(starts, steps=200, monitor="summary")
+    off = simulate_batch(starts, steps=200, monitor="off")
+    assert "sum_rho" in full.arrays and "sum_rho" not in summ.arrays
+    assert "V" not in off.arrays
+    assert summ.metrics() == full.metrics()  # the same numbers, without the arrays
+    for m in off.metrics():
+        assert m["cond22_rho_fraction"] is None and m["V_last"] is None
+    for key, v in off.arrays.items():  # the loop itself is the same
+        assert np.array_equal(v, full.arrays[key], equal_nan=True), key
+
+
+def test_aggregate_from_episode_metrics():
+    ms = [{"settle_step": 10, "outcome": "settled", "final_norm_x": 0.1, "max_abs_u": 3.0},
+          {"settle_step": None, "outcome": "diverged", "final_norm_x": 9.0, "max_abs_u": 5.0},
+          {"settle_step": 30, "outcome": "settled", "final_norm_x": 0.2, "max_abs_u": 1.0},
+          {"settle_step": None, "outcome": "not settled", "final_norm_x": 1.0,
+           "max_abs_u": 2.0}]
+    a = aggregate(ms)
+    assert a["n"] == 4 and a["settled_fraction"] == 0.5 and a["diverged_fraction"] == 0.25
+    assert a["median_settle_step"] == 20.0 and a["p90_settle_step"] == 28.0
+    assert a["worst_final_norm_x"] == 9.0 and a["max_abs_u"] == 5.0
+
+
+def test_bad_batches_are_one_line_errors():
+    sc = get_scenario("pendulum")
+    with pytest.raises(ConfigError, match="at least 1 episode"):
+        simulate_batch([])
+    with pytest.raises(ConfigError, match="episodes must be >= 1"):
+        perturbed(sc, 0, 0.1)
+    with pytest.raises(ConfigError, match="another rule base"):
+        simulate_batch([get_scenario("arm", "pairs"), get_scenario("arm", "grid")])
+    with pytest.raises(ConfigError, match="episode 1: x0 must be finite"):
+        simulate_batch([sc, sc.replace(x0=(np.nan, 0.0))])
+    with pytest.raises(ConfigError, match="--x0-spread needs 1 or 2"):
+        perturbed(sc, 2, [0.1, 0.1, 0.1])
+
+
+def _cli(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "mjfuzzy.cli", *args], capture_output=True,
+                          text=True, timeout=300, cwd=cwd)
+
+
+@pytest.mark.parametrize("args,msg", [
+    (["--episodes", "0"], "--episodes must be >= 1"),
+    (["--episodes", "3", "--x0-spread", "0.1,0.1,0.1"], "--x0-spread needs 1 or 2"),
+    (["--episodes", "3", "--x0-spread", "-1"], "finite and >= 0"),
+    (["--episodes", "3", "--x0-spread", "5"], "episode"),
+    (["--episodes", "2", "--video"], "--video renders one run"),
+])
+def test_cli_bad_batches_exit_2(tmp_path, args, msg):
+    r = _cli("run", "pendulum", *args, cwd=tmp_path)
+    assert r.returncode == 2 and msg in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_episodes_writes_the_episode_dimension_and_aggregate(tmp_path):
+    r = _cli("run", "pendulum", "--plant", "mujoco", "--episodes", "5", "--x0-spread", "0.2",
+             "--seed", "4", "--steps", "120", "--out", "o", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    z = np.load(tmp_path / "o" / "trajectory.npz")
+    assert z["x"].shape == (5, 121, 2) and z["u"].shape == (5, 120, 1)
+    assert len(s["episodes"]) == 5 and s["aggregate"]["n"] == 5
+    # the starts are the seeded perturbation, and each episode's numbers are its own
+    want = perturbed(get_scenario("pendulum"), 5, 0.2, seed=4)
+    np.testing.assert_array_equal(z["x"][:, 0], [w.x0 for w in want])
+    settle = [e["settle_step"] for e in s["episodes"]]
+    assert s["aggregate"]["settled_fraction"] == sum(v is not None for v in settle) / 5
+    assert [e["status"] for e in s["episodes"]] == ["ok"] * 5
+    assert (tmp_path / "o" / "episodes.png").stat().st_size > 10_000
