@@ -72,21 +72,21 @@ def _same_controller(scenarios) -> None:
                               "seed, parameters, schedule, delta, noise or u_max)")
 
 
-def _rows_guarded(fn, rows, n_rows):
+def _rows_guarded(fn, n_rows):
     """``fn(rows)`` on all rows; if numpy overflows, the rows that overflow on their own
     and ``fn`` on the others (the results of a row do not depend on the other rows)."""
     try:
-        return fn(rows), {}
+        return fn(slice(None)), {}
     except FloatingPointError:
         pass
     bad = {}
     for j in range(n_rows):
         try:
-            fn(rows[j:j + 1])
+            fn(np.array([j]))
         except FloatingPointError as exc:
             bad[j] = str(exc)
     good = np.array([j for j in range(n_rows) if j not in bad], dtype=int)
-    return (fn(rows[good]) if good.size else None), bad
+    return (fn(good) if good.size else None), bad
 
 
 def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
@@ -167,8 +167,10 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                              + (f" (episode {bad[0]})" if E > 1 else "")
                              + " are uncontrollable; give controllable A0, B0")
 
+    noisy = bool(noise.any())
+
     def measure(X, rows):
-        if not noise.any():
+        if not noisy:
             return X
         Y = X.copy()
         for j, i in enumerate(rows):
@@ -225,18 +227,19 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                         p = dataclasses.replace(bplant.params[i], **change)
                         bplant.set_params(i, p)
                         param_versions[i].append(p)
+                        version[k:, i] = len(param_versions[i]) - 1
                         record_event(events[i], k, "params_changed", change)
-            version[k] = [len(v) - 1 for v in param_versions]
             Ya, Aa, Ba = Y[sel], A[sel], B[sel]
             Kp, ua = K_prev[sel], u_max[sel]
 
             def controller(j, Ya=Ya, Aa=Aa, Ba=Ba, Kp=Kp, ua=ua):
                 alpha, vanished = rules.alpha(Ya[j])
                 K, ok = placer.gains(Aa[j], Ba[j])
-                K = np.where(ok[..., None, None], K, Kp[j])
+                if not ok.all():
+                    K = np.where(ok[..., None, None], K, Kp[j])
                 u = pdc_control(alpha, K, Ya[j])
                 return alpha, vanished, K, ok, (saturate(u, ua[j]) if limited else u)
-            out, bad = _rows_guarded(controller, np.arange(len(rows)), len(rows))
+            out, bad = _rows_guarded(controller, len(rows))
             if bad:
                 stop({j: f"controller at k={k}: {t}" for j, t in bad.items()}, k, "overflow")
                 keep = np.array([j for j in range(len(rows)) if j not in bad], dtype=int)
@@ -245,9 +248,10 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                 if not rows.size:
                     break
             alpha, vanished, K, ok, U = out
-            for j in np.nonzero(np.atleast_1d(vanished))[0]:
-                record_event(events[rows[j]], k, "weights_vanished",
-                             "all rule weights ~0; alpha set uniform")
+            if vanished.any():
+                for j in np.nonzero(vanished)[0]:
+                    record_event(events[rows[j]], k, "weights_vanished",
+                                 "all rule weights ~0; alpha set uniform")
             if not ok.all():
                 S["placed"][k, sel] = ok
                 for j in np.nonzero(~ok.all(axis=-1))[0]:
@@ -266,7 +270,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                 eps, exc = adaptation_gain(dk[j], alpha[j], Ya[j], U[j])
                 An, Bn = update_consequents(Aa[j], Ba[j], eps, alpha[j], e, Ya[j], U[j])
                 return xh, e, eps, exc, An, Bn
-            est, bad_est = _rows_guarded(estimator, np.arange(len(rows)), len(rows))
+            est, bad_est = _rows_guarded(estimator, len(rows))
             if bad_est:
                 keep = np.array([j for j in range(len(rows)) if j not in bad_est], dtype=int)
                 xh, e = np.full((len(rows), n), np.nan), np.full((len(rows), n), np.nan)
@@ -278,9 +282,10 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                     record_event(events[rows[j]], k, "overflow", f"estimator at k={k}: {t}")
             else:
                 xh, e, eps, exc, An, Bn = est
-            for j in np.nonzero(~exc)[0]:
-                record_event(events[rows[j]], k, "no_excitation",
-                             "x'x + u'u = 0: eps undefined, no update (eq. 15)")
+            if not exc.all():
+                for j in np.nonzero(~exc)[0]:
+                    record_event(events[rows[j]], k, "no_excitation",
+                                 "x'x + u'u = 0: eps undefined, no update (eq. 15)")
             S["x"][k + 1, sel], S["y"][k + 1, sel], S["x_hat"][k + 1, sel] = Xn, Yn, xh
             S["e"][k, sel], S["u"][k, sel], S["alpha"][k, sel] = e, U, alpha
             S["u_applied"][k, sel] = bplant.applied_input(U, rows)
@@ -290,10 +295,10 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                 QP[k + 1, sel] = bplant.physics_qpos(rows)
             A[sel], B[sel], K_prev[sel], Y[sel] = An, Bn, K, Yn
             taken[sel] = k + 1
-            with np.errstate(invalid="ignore"):
-                out_of = ~(np.isfinite(Xn).all(axis=-1)
-                           & (np.abs(Xn) <= bounds[sel]).all(axis=-1))
-            out_of[list(bad_est)] = True
+            # NaN fails the bound test (no floating-point flag); inf needs isfinite.
+            out_of = ~((np.abs(Xn) <= bounds[sel]).all(axis=-1) & np.isfinite(Xn).all(axis=-1))
+            if bad_est:
+                out_of[list(bad_est)] = True
             if out_of.any():
                 for j in np.nonzero(out_of)[0]:
                     i = rows[j]
@@ -309,7 +314,6 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                 progress(k + 1, steps)
     if progress is not None:
         progress(int(taken.max()), steps)
-    version[int(taken.max()):] = [len(v) - 1 for v in param_versions]
 
     arrays = {key: np.ascontiguousarray(np.moveaxis(S.pop(key), 0, 1)) for key in _KEYS}
     if QP is not None:

@@ -237,7 +237,7 @@ class MujocoBatch(_Rows):
         return X, errors
 
     def applied_input(self, U, ids):
-        return np.clip(U, self.proto._ulo, self.proto._uhi)
+        return self.proto.applied_input(U)
 
     def physics_qpos(self, ids):
         return self._qpos[ids].copy()

@@ -125,6 +125,7 @@ class MujocoPlant(Plant):
         rng = model.actuator_ctrlrange[self._act]
         self._ulo = np.where(limited, rng[:, 0], -np.inf)
         self._uhi = np.where(limited, rng[:, 1], np.inf)
+        self._limited = bool(limited.any())
         self._state_size = mujoco.mj_stateSize(model, _SIG)
         super().__init__(params, spec.dt, bounds)
         self._apply(model, self.data, params)
@@ -191,6 +192,8 @@ class MujocoPlant(Plant):
 
     def applied_input(self, u) -> np.ndarray:
         """The command clipped to the actuators' ctrlrange (as MuJoCo applies it)."""
+        if not self._limited:
+            return np.asarray(u)
         return np.clip(u, self._ulo, self._uhi)
 
     def model_for(self, params):

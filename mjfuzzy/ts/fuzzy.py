@@ -132,6 +132,23 @@ class RuleBase:
         }
 
 
+def _degrees(sets, z) -> list:
+    """Each set's membership degree of ``z``; a complement of another set of the same
+    premise reuses that set's degree (``1 - mu``) instead of evaluating it again."""
+    done = {}
+    out = []
+    for s in sets:
+        mf = s.mf
+        of = getattr(mf, "of", None)
+        if of is not None and id(of) in done:
+            v = 1.0 - done[id(of)]
+        else:
+            v = mf(z)
+        done[id(mf)] = v
+        out.append(v)
+    return out
+
+
 def rule_weights(rules: RuleBase, x) -> np.ndarray:
     """Rule weights ``w_i(z) = prod_j mu_ij(z_j)`` (eq. 5, product t-norm).
 
@@ -152,7 +169,7 @@ def rule_weights(rules: RuleBase, x) -> np.ndarray:
     w = None
     for j, p in enumerate(rules.premises):
         z = x[..., p]
-        vals = [s.mf(z) for s in rules.sets[j]]  # each set evaluated once
+        vals = _degrees(rules.sets[j], z)
         # one episode: np.array on scalars is 4x cheaper than np.stack (per-step hot path)
         mu = np.array(vals) if z.ndim == 0 else np.stack(vals, axis=-1)
         wj = mu[..., idx[:, j]]
