@@ -5,18 +5,25 @@ with mjfuzzy's closed-form multi-input gains and with python-control's ``place``
 (the same poles, other eigenvectors). Prints, per gain, how many runs diverged and the
 spread of the final |x|, the tail RMS joint rate and max |u|.
 
-    python benchmarks/arm_sensitivity.py [--runs 10] [--scale 1e-4]
+    python benchmarks/arm_sensitivity.py [--runs 10] [--scale 1e-4] [--pinned]
+
+``--pinned`` reruns it on the floating-point path the README's findings use
+(``mjfuzzy.studies.numerics``): the arm's loop amplifies rounding, so the counts differ
+between numpy's AVX-512 and AVX2 kernels.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 
 import numpy as np
 from closed_loop import ControlPlacer  # same folder
 
 from mjfuzzy.loop.batch import perturbed, simulate_batch
 from mjfuzzy.loop.scenarios import get_scenario
+from mjfuzzy.studies.numerics import describe_pinning, is_pinned, pinned_env
 from mjfuzzy.ts.placement import PolePlacer
 
 
@@ -25,7 +32,12 @@ def main():
     ap.add_argument("--runs", type=int, default=10)
     ap.add_argument("--scale", type=float, default=1e-4, help="perturbation size (rad)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--pinned", action="store_true", help="numpy without AVX-512 dispatch, "
+                    "OpenBLAS Haswell kernels (a fresh process)")
     args = ap.parse_args()
+    if args.pinned and not is_pinned():
+        os.execve(sys.executable, [sys.executable, *sys.argv], pinned_env())
+    print(f"floating-point path: {describe_pinning()}")
     sc0 = get_scenario("arm")
     starts = perturbed(sc0, args.runs, args.scale, args.seed, states=[0, 1])
     for label, placer in (("mjfuzzy", PolePlacer(sc0.poles, 2)),

@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import ConfigError
 
 __all__ = ["Trajectory", "BatchTrajectory", "settle_step", "package_versions", "outcome",
-           "describe_outcome", "monitor_summary", "aggregate"]
+           "describe_outcome", "when", "monitor_summary", "aggregate"]
 
 #: Metrics that come from the stability monitor (None when it was off).
 MONITOR_METRICS = ("cond22_rho_fraction", "cond22_norm_fraction", "max_sum_rho",
@@ -71,6 +71,15 @@ def outcome(status: str, settle: int | None) -> str:
     if status != "ok":
         return status
     return "settled" if settle is not None else "not settled"
+
+
+def when(m: dict) -> str:
+    """``"settles at k = 28"`` / ``"never settles in 1000 steps"`` / ``"diverges at k = 5"``."""
+    if m["outcome"] == "settled":
+        return f"settles at k = {m['settle_step']}"
+    if m["outcome"] == "diverged":
+        return f"diverges at k = {m['diverged_step']}"
+    return f"never settles in {m['steps']} steps"
 
 
 def describe_outcome(m: dict) -> str:

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
+from ..loop.results import when
 from ..ts.stability import closed_loop_matrices
 from .compare import difference_table
 
@@ -55,14 +56,6 @@ def _g(v, digits=2) -> str:
     return f"{v:.{digits}g}"
 
 
-def _settle(m) -> str:
-    if m["outcome"] == "settled":
-        return f"settles at k = {m['settle_step']}"
-    if m["outcome"] == "diverged":
-        return f"diverges at k = {m['diverged_step']}"
-    return f"never settles in {m['steps']} steps"
-
-
 def _rho_12_median(tr) -> float:
     """Median over the run of the spectral radius of G_12 = A_1 - B_1 K_2 (eq. 10)."""
     G = closed_loop_matrices(tr.A_hat[:-1], tr.B_hat[:-1], tr.K)[:, 0, 1]
@@ -86,8 +79,8 @@ def findings_markdown(runs: dict, ensembles: dict, foreign: dict | None, errata:
     dev = float(np.max(np.abs(pa.x[:, 0] - ref.x[: len(pa.x), 0])))
     out = []
     out.append(
-        f"- **Pendulum: reproduces.** The loop {_settle(ma)} on the Euler model and "
-        f"{_settle(mm).replace('settles ', '')} on MuJoCo (|x| within 2% of |x0| for good), "
+        f"- **Pendulum: reproduces.** The loop {when(ma)} on the Euler model and "
+        f"{when(mm).replace('settles ', '')} on MuJoCo (|x| within 2% of |x0| for good), "
         f"and is insensitive to the mass change at k = 20 (max |x1 - x1 without the change| "
         f"= {_g(dev)} rad). The first control move is {pa.u[0, 0]:.0f} N: the printed poles "
         "are very fast for Te = 0.01 s.")
@@ -101,7 +94,7 @@ def findings_markdown(runs: dict, ensembles: dict, foreign: dict | None, errata:
         outcomes = (f"None of the four arm runs (pairs and grid layouts, Euler and MuJoCo) "
                     f"settles in {ms[0]['steps']} steps")
     else:
-        outcomes = "; ".join(f"{lay} on {k} {_settle(tr.metrics())}"
+        outcomes = "; ".join(f"{lay} on {k} {when(tr.metrics())}"
                              for (lay, k), tr in arm.items())
     out.append(
         f"- **Arm: does not reproduce.** {outcomes}. On the Euler model (pairs) the paper's "
@@ -109,8 +102,8 @@ def findings_markdown(runs: dict, ensembles: dict, foreign: dict | None, errata:
         f"last {TAIL} steps |q| <= {_g(t0['max_q'])} rad, joint rates "
         f"{_g(t0['rms_qd'])} rad/s RMS, torques up to {t0['max_u']:.0f} N m. Cause: q = 0 "
         "is horizontal, so gravity G(0) = [b1 + b2, b2] is not zero, and u = -Kx has no "
-        f"offset term. With g = 0 the same law {_settle(g0a)} (Euler) and "
-        f"{_settle(g0m).replace('settles ', '')} (MuJoCo). The peak torque is "
+        f"offset term. With g = 0 the same law {when(g0a)} (Euler) and "
+        f"{when(g0m).replace('settles ', '')} (MuJoCo). The peak torque is "
         f"{arm[('pairs', A)].metrics()['max_abs_u']:.2g} N m.")
     fr = {key: tr.metrics() for key, tr in runs.items() if len(key) == 3}
     cond = "; ".join(f"{s}/{lay} on {k}: {100 * m['cond22_rho_fraction']:.0f}% "
@@ -141,7 +134,7 @@ def findings_markdown(runs: dict, ensembles: dict, foreign: dict | None, errata:
         f"{j0['B2']:.7f} (printed {p1['A21']:.4f}, {p1['B2']:.4f}); the printed A_2 (A21 = "
         f"{p2['A21']:.4f}) matches no operating point (A21 falls to {j88['A21']:.4f} at "
         "88°); the printed `+ a cos(x1) u` contradicts the printed negative B_i. With the "
-        f"printed sign the pendulum (Euler) {_settle(ps)}: the estimator flips the sign of "
+        f"printed sign the pendulum (Euler) {when(ps)}: the estimator flips the sign of "
         f"B (B_1[1] = {ps_b[0]:.2g} at k = 0, {ps_b[1]:.2g} at the end).")
     dp = difference_table(pa, pm)
     dpa = difference_table(arm[("pairs", A)], arm[("pairs", M)])
@@ -168,9 +161,9 @@ def findings_markdown(runs: dict, ensembles: dict, foreign: dict | None, errata:
             "- **A foreign cart-pole** (dm_control's suite model: pole 0.1 kg, cart 1 kg, RK4 "
             "at 0.01 s, gear 10, ctrlrange ±1) through `--plant mjcf --no-schedule` (the "
             "paper's absolute masses would be imposed on its bodies otherwise): from x1 = "
-            f"{lo['x0']} rad the law {_settle(lo['metrics'])} with the applied control "
+            f"{lo['x0']} rad the law {when(lo['metrics'])} with the applied control "
             f"saturated at ±{lo['metrics']['max_abs_u_applied']:g}; from {hi['x0']} rad it "
-            f"{_settle(hi['metrics'])}: the cart, whose position is not in the paper's state, "
+            f"{when(hi['metrics'])}: the cart, whose position is not in the paper's state, "
             f"drifts into the rail limit ({hi['rail']:g} m) at k = {hi['rail_step']} and "
             f"the pole ends at {hi['metrics']['final_x'][0]:.2f} rad. The estimator learns "
             "from the commanded input, which reaches "

@@ -3,8 +3,8 @@
 The arm's adaptive loop amplifies rounding: numpy's AVX-512 and AVX2 kernels (and
 OpenBLAS's per-CPU kernels) differ in the last bit of a few operations, and after a few
 hundred steps the arm runs take different paths (measured on one machine: the two
-diverging perturbed starts of ``mjfuzzy reproduce`` were k = 118 and 122 with AVX-512, k =
-83 and 101 pinned). The
+perturbed starts of ``mjfuzzy reproduce`` that diverge at k = 83 and 101 on the pinned
+path do not diverge with its AVX-512 kernels). The
 README's figures are generated on one path that every x86-64-v3 machine has: numpy's
 AVX-512 dispatch off (``NPY_DISABLE_CPU_FEATURES``) and OpenBLAS's Haswell kernels
 (``OPENBLAS_CORETYPE``). Both are read when numpy loads, so a pinned run is a fresh

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..loop.results import when
 from ..loop.scenarios import PAPER_PENDULUM_A, PAPER_PENDULUM_B
 from ..plants import PendulumParams
 from ..plants.linearize import jacobians
@@ -16,15 +17,6 @@ __all__ = ["claims", "errata_checks", "write_report"]
 
 def _verdict(ok: bool) -> str:
     return "held" if ok else "did NOT hold"
-
-
-def _when(m) -> str:
-    """``"settles at k = 28"`` / ``"never settles in 1000 steps"`` / ``"diverges at k = 5"``."""
-    if m["outcome"] == "settled":
-        return f"settles at k = {m['settle_step']}"
-    if m["outcome"] == "diverged":
-        return f"diverges at k = {m['diverged_step']}"
-    return f"never settles in {m['steps']} steps"
 
 
 def _tail_rms(x, frac=0.2):
@@ -50,7 +42,7 @@ def claims(runs: dict, label=None) -> list[dict]:
             ok = m["status"] == "ok" and m["settle_step"] is not None
             out.append({"claim": "§4.1: the PDC controller stabilizes the pendulum to zero",
                         "run": tag, "verdict": _verdict(ok),
-                        "evidence": f"{_when(m)} (|x| <= 2% of |x0| from then on), final "
+                        "evidence": f"{when(m)} (|x| <= 2% of |x0| from then on), final "
                                     f"|x| = {m['final_norm_x']:.3g}, max |u| = "
                                     f"{m['max_abs_u']:.4g} N"})
             ref = runs.get((scen, layout, plant, "no-change"))
@@ -62,14 +54,14 @@ def claims(runs: dict, label=None) -> list[dict]:
                 out.append({"claim": "§4.1: the law is insensitive to the mass change at k=20",
                             "run": tag, "verdict": _verdict(ok2),
                             "evidence": f"max |x1 - x1(no change)| = {dev:.3g} rad; "
-                                        f"{_when(m)}, and without the change {_when(rm)}"})
+                                        f"{when(m)}, and without the change {when(rm)}"})
         else:
             vel = tr.x[:, 2:]
             ok = m["status"] == "ok" and m["settle_step"] is not None
             out.append({"claim": "§4.2: the controller stabilizes the arm at the origin despite "
                                  "the mass change at k=30",
                         "run": tag, "verdict": _verdict(ok),
-                        "evidence": f"{_when(m)}, final "
+                        "evidence": f"{when(m)}, final "
                                     f"|x| = {m['final_norm_x']:.3g}, RMS joint rate over the "
                                     f"last 20% = {_tail_rms(vel):.3g} rad/s, RMS prediction "
                                     f"error = {m['rms_e']:.3g}, max |u| = "
@@ -81,7 +73,7 @@ def claims(runs: dict, label=None) -> list[dict]:
                                      "is not an equilibrium; u = -Kx has no offset term)",
                             "run": label(key + ("no-gravity",)) if label else tag + ", g = 0",
                             "verdict": _verdict(rm["settle_step"] is not None and not ok),
-                            "evidence": f"with g = 0 the same law {_when(rm)}, final "
+                            "evidence": f"with g = 0 the same law {when(rm)}, final "
                                         f"|x| = {rm['final_norm_x']:.3g}"})
         out.append({"claim": "Theorem, eq. (22): sum_i alpha_i lambda_i,max < 1 along the run",
                     "run": tag,
