@@ -11,7 +11,9 @@ All in one run, on this machine, with the threads printed:
 * E ``episodes_per_s``: batched episodes per second;
 * the choice of engine: the physics alone through ``mujoco.batch`` and through one
   ``mujoco.rollout`` call per Te, same episodes and threads;
-* memory per episode of a batch result, per monitor mode.
+* memory per episode of a batch result, per monitor mode;
+* the same with ``engine="numba"`` (the compiled controller step), and its first-call
+  compile time in a fresh process with an empty cache.
 
 Medians over repeats. The last line is machine-readable.
 
@@ -24,6 +26,9 @@ import argparse
 import os
 import platform
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 
 import mujoco
@@ -109,6 +114,23 @@ def raw_mj_step(sc, U):
     return time.perf_counter() - t0
 
 
+def compile_time() -> float:
+    """Seconds for the first numba-engine runs (pendulum and arm) in a fresh process with an
+    empty cache, minus the same process's runs once compiled."""
+    code = ("import time\nfrom mjfuzzy.loop.scenarios import get_scenario\n"
+            "from mjfuzzy.loop.simulate import simulate\n"
+            "def go():\n    t0 = time.perf_counter()\n"
+            "    for n in ('pendulum', 'arm'):\n"
+            "        simulate(get_scenario(n), steps=20, engine='numba', monitor='off')\n"
+            "    return time.perf_counter() - t0\n"
+            "first = go(); again = go(); print(first - again)")
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                             text=True, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=1024)
@@ -169,8 +191,32 @@ def main():
                            nthread=threads)
         print(f"memory per episode, monitor={mon:7s}: {b.nbytes() / 16 / 1e6:.2f} MB "
               f"({args.steps} steps)")
+
+    print(f"numba engine: first-call compile {compile_time():.1f} s (fresh cache)")
+    for warm in (starts[:1], starts[:2]):  # compiled in this process, both signatures
+        simulate_batch(warm, "mujoco", steps=5, engine="numba")
+    simulate(sc, make_plant(sc, "mujoco"), steps=5, engine="numba")
+    tn_loop, _ = median_time(lambda: simulate_batch(starts, "mujoco", steps=args.steps,
+                                                    monitor="summary", nthread=threads,
+                                                    engine="numba"), args.repeats)
+    tn_off, _ = median_time(lambda: simulate_batch(starts, "mujoco", steps=args.steps,
+                                                   monitor="off", nthread=threads,
+                                                   engine="numba"), args.repeats)
+    tn_single, _ = median_time(lambda: simulate(sc, make_plant(sc, "mujoco"), steps=args.steps,
+                                                monitor="summary", engine="numba"),
+                               args.repeats)
+    tn_single_off, _ = median_time(lambda: simulate(sc, make_plant(sc, "mujoco"),
+                                                    steps=args.steps, monitor="off",
+                                                    engine="numba"), args.repeats)
+    R1n, R2n = tn_loop / t_phys, tn_single / t_raw
+    print(f"numba: batch summary {tn_loop / es * 1e6:.2f}, off {tn_off / es * 1e6:.2f} us per "
+          f"episode-step; R1 = {R1n:.2f}x (off: {tn_off / t_phys:.2f}x); one episode "
+          f"{tn_single / args.steps * 1e6:.1f} us/step (off: "
+          f"{tn_single_off / args.steps * 1e6:.1f}); R2 = {R2n:.2f}x (off: "
+          f"{tn_single_off / t_raw:.2f}x)")
     print(f"batch_vs_physics={R1:.2f} single_vs_physics={R2:.2f} "
-          f"speedup_vs_sequential={R3:.1f} episodes_per_s={E:.1f}")
+          f"speedup_vs_sequential={R3:.1f} episodes_per_s={E:.1f} "
+          f"numba_batch_vs_physics={R1n:.2f} numba_single_vs_physics={R2n:.2f}")
 
 
 if __name__ == "__main__":

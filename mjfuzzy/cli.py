@@ -180,7 +180,7 @@ def _build(args):
     return sc, plant
 
 
-def _simulate(sc, plant, steps, label, monitor="full"):
+def _simulate(sc, plant, steps, label, monitor="full", engine="numpy"):
     """One run, with a progress bar once it takes more than ~2 s."""
     from .loop.progress import progress_bar
     from .loop.simulate import simulate
@@ -188,7 +188,7 @@ def _simulate(sc, plant, steps, label, monitor="full"):
     n = sc.steps if steps is None else steps
     with progress_bar(n, label) as bar:
         return simulate(sc, plant, steps=steps, progress=lambda k, _: bar.update(k - bar.n),
-                        monitor=monitor)
+                        monitor=monitor, engine=engine)
 
 
 def _status_line(sc, plant, m) -> str:
@@ -229,6 +229,7 @@ def _run_batch(args, sc, plant, starts, out) -> int:
     bplant = make_batch_plant(starts, plant)
     with progress_bar(steps, f"{len(starts)} x {sc.name} on {plant.name}") as bar:
         batch = run_lockstep(starts, bplant, steps=steps, monitor=args.monitor,
+                             engine=args.engine,
                              progress=lambda k, _: bar.update(k - bar.n))
     with staged_dir(out) as tmp:
         batch.save(tmp)
@@ -259,7 +260,8 @@ def cmd_run(args) -> int:
     if args.video:
         video = _prepare_video(args, Path(f"videos/{args.scenario}-{args.plant}.mp4"),
                                _scene_for(args), option="--video")
-    tr = _simulate(sc, plant, args.steps, f"{sc.name} on {plant.name}", monitor=args.monitor)
+    tr = _simulate(sc, plant, args.steps, f"{sc.name} on {plant.name}", monitor=args.monitor,
+                   engine=args.engine)
     with staged_dir(out) as tmp:
         tr.save(tmp)
         if not args.no_figures:
@@ -286,7 +288,8 @@ def cmd_compare(args) -> int:
         video = (path, dataclasses.replace(opts, ghost=True), option)
     n = 2 * (sc.steps if args.steps is None else args.steps)
     with progress_bar(n, f"compare {sc.name}") as bar, staged_dir(out) as tmp:
-        result = compare(sc, tmp, steps=args.steps, progress=lambda k: bar.update(k))
+        result = compare(sc, tmp, steps=args.steps, progress=lambda k: bar.update(k),
+                         engine=args.engine)
     print(result["markdown"])
     print(f"wrote {out}/ (comparison.md, comparison.json, overlay.png, analytic/, mujoco/)")
     if video is not None:  # the MuJoCo run, with the analytic run as its ghost
@@ -337,7 +340,7 @@ def cmd_video(args) -> int:
     suffix = ".gif" if args.gif else ".mp4"
     path = Path(args.out or f"videos/{args.scenario}-{args.plant}{suffix}")
     video = _prepare_video(args, path, _scene_for(args), gif=args.gif)
-    tr = _simulate(sc, plant, args.steps, f"{sc.name} on {plant.name}")
+    tr = _simulate(sc, plant, args.steps, f"{sc.name} on {plant.name}", engine=args.engine)
     ghost = None
     if args.ghost:
         from .loop.scenarios import make_plant
@@ -418,6 +421,10 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--u-max", type=float, help="actuator limit |u| <= U (default: none)")
         sp.add_argument("--no-schedule", action="store_true",
                         help="run without the scenario's parameter changes")
+        sp.add_argument("--engine", default="numpy", choices=("numpy", "numba"),
+                        help="the controller's math: numpy calls (the reference, default) or "
+                             "compiled by numba (equal to round-off, about 2x faster for one "
+                             "episode; the first run compiles for ~8 s, later runs use a cache)")
 
     def video_options(sp, flag=True):
         g = sp.add_argument_group("video (offscreen, MUJOCO_GL=egl by default)")

@@ -41,7 +41,7 @@ def make_batch_plant(scenarios: Sequence[Scenario], kind="analytic", nthread: in
 
 def simulate_batch(scenarios: Sequence[Scenario] | Scenario, kind="analytic", *,
                    steps: int | None = None, monitor: str = "full", nthread: int = 0,
-                   placer=None, progress=None) -> BatchTrajectory:
+                   placer=None, progress=None, engine: str = "numpy") -> BatchTrajectory:
     """Run episodes in lock-step.
 
     Parameters
@@ -56,6 +56,8 @@ def simulate_batch(scenarios: Sequence[Scenario] | Scenario, kind="analytic", *,
     monitor : {"full", "summary", "off"}
     nthread : int
         MuJoCo threads (0: all CPUs); the results do not depend on it.
+    engine : {"numpy", "numba"}
+        See :func:`~mjfuzzy.loop.simulate.simulate`.
 
     Returns
     -------
@@ -67,7 +69,7 @@ def simulate_batch(scenarios: Sequence[Scenario] | Scenario, kind="analytic", *,
     steps = scenarios[0].steps if steps is None else int(steps)
     bplant = make_batch_plant(scenarios, kind, nthread)
     return run_lockstep(scenarios, bplant, steps=steps, placer=placer, progress=progress,
-                        monitor=monitor)
+                        monitor=monitor, engine=engine)
 
 
 def perturbed(scenario: Scenario, n: int, spread, seed: int = 0, states=None) -> list:

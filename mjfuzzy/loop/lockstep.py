@@ -89,8 +89,13 @@ def _rows_guarded(fn, n_rows):
     return (fn(good) if good.size else None), bad
 
 
+#: ``numpy``: the package's numpy functions (the reference); ``numba``: the same math
+#: compiled (:mod:`mjfuzzy.ts.kernels`), equal to round-off.
+ENGINES = ("numpy", "numba")
+
+
 def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
-                 progress=None, monitor: str = "full") -> BatchTrajectory:
+                 progress=None, monitor: str = "full", engine: str = "numpy") -> BatchTrajectory:
     """Run ``len(scenarios)`` episodes on the batch plant ``bplant`` for ``steps`` periods.
 
     Parameters
@@ -103,6 +108,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
     progress : callable, optional
         ``progress(k, steps)`` every 100 steps and at the end.
     monitor : {"full", "summary", "off"}
+    engine : {"numpy", "numba"}
 
     Returns
     -------
@@ -112,6 +118,8 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
 
     if monitor not in MONITORS:
         raise ConfigError(f"monitor must be one of {list(MONITORS)}; got {monitor!r}")
+    if engine not in ENGINES:
+        raise ConfigError(f"engine must be one of {list(ENGINES)}; got {engine!r}")
     E = len(scenarios)
     if E < 1:
         raise ConfigError("a batch needs at least 1 episode; got 0")
@@ -129,6 +137,11 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
         except ConfigError as exc:
             raise ConfigError(f"episode {i}: {exc}" if E > 1 else str(exc)) from None
     placer = PolePlacer(sc0.poles, m) if placer is None else placer
+    cc = None
+    if engine == "numba":
+        from ..ts.kernels import CompiledController
+
+        cc = CompiledController(rules, placer)
     x_ops, u_ops = rules.operating_points(), sc0.u_ops
     schedules = [ParamSchedule(sc.schedule) for sc in scenarios]
     change_steps = {k for s in schedules for k in s.changes}
@@ -233,6 +246,11 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
             Kp, ua = K_prev[sel], u_max[sel]
 
             def controller(j, Ya=Ya, Aa=Aa, Ba=Ba, Kp=Kp, ua=ua):
+                if cc is not None:
+                    out = cc.controller(Ya[j], Aa[j], Ba[j], Kp[j], ua[j], limited)
+                    if not np.isfinite(out[4]).all():  # numba does not raise on overflow
+                        raise FloatingPointError("non-finite control (compiled engine)")
+                    return out
                 alpha, vanished = rules.alpha(Ya[j])
                 K, ok = placer.gains(Aa[j], Ba[j])
                 if not ok.all():
@@ -262,9 +280,16 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
             for i, text in errors.items():
                 record_event(events[i], k, "plant_error", text)
             Yn = measure(Xn, rows)
-            dk = D[k, sel]
+            dk = np.broadcast_to(D[k, sel], (len(rows),))
 
             def estimator(j, Ya=Ya, Aa=Aa, Ba=Ba, U=U, Yn=Yn, dk=dk, alpha=alpha):
+                if cc is not None:
+                    out = cc.estimator(alpha[j], Aa[j], Ba[j], Ya[j], U[j], Yn[j], dk[j])
+                    fine = np.isfinite(out[4]).all(axis=(-3, -2, -1)) \
+                        & np.isfinite(out[5]).all(axis=(-3, -2, -1))
+                    if not (fine | ~np.isfinite(Yn[j]).all(axis=-1)).all():
+                        raise FloatingPointError("non-finite estimate (compiled engine)")
+                    return out
                 xh = predict_next_state(alpha[j], Aa[j], Ba[j], Ya[j], U[j])
                 e = prediction_error(xh, Yn[j])
                 eps, exc = adaptation_gain(dk[j], alpha[j], Ya[j], U[j])
@@ -324,6 +349,8 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
         arrays.update(_monitor(arrays, params_at, truth, taken))
     elif monitor == "summary":
         summaries = _monitor_summaries(arrays, params_at, truth, taken)
+    for c in configs:
+        c["engine"] = engine
     return BatchTrajectory(arrays, configs, status, diverged, events, taken.tolist(),
                            monitor=monitor, monitor_summaries=summaries)
 

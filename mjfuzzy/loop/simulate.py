@@ -80,7 +80,7 @@ def scenario_config(scenario: Scenario, plant, params=None) -> dict:
 
 
 def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer=None,
-             progress=None, monitor: str = "full") -> Trajectory:
+             progress=None, monitor: str = "full", engine: str = "numpy") -> Trajectory:
     """Run the adaptive T-S closed loop for ``steps`` periods.
 
     Parameters
@@ -99,6 +99,9 @@ def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer
     monitor : {"full", "summary", "off"}
         The stability monitor's per-step arrays, only its numbers in the metrics, or
         nothing.
+    engine : {"numpy", "numba"}
+        The controller's math as numpy calls (the reference) or compiled by numba
+        (:mod:`mjfuzzy.ts.kernels`; equal to round-off, several times faster).
 
     Returns
     -------
@@ -113,5 +116,5 @@ def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer
     if steps < 1:
         raise ConfigError(f"steps must be >= 1; got {steps}")
     batch = run_lockstep([scenario], SingleBatch(plant), steps=steps, placer=placer,
-                         progress=progress, monitor=monitor)
+                         progress=progress, monitor=monitor, engine=engine)
     return batch.episode(0)

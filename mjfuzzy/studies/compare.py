@@ -64,7 +64,7 @@ def markdown_table(table: dict, labels=("analytic", "mujoco"), names=None) -> st
 
 
 def compare(scenario: Scenario, out_dir, kinds=("analytic", "mujoco"), steps=None,
-            figures: bool = True, progress=None) -> dict:
+            figures: bool = True, progress=None, engine: str = "numpy") -> dict:
     """Run ``scenario`` on two plant kinds; save both runs, overlay figures and the table.
 
     ``progress(n)`` is called with the number of steps just simulated (for a bar).
@@ -84,7 +84,8 @@ def compare(scenario: Scenario, out_dir, kinds=("analytic", "mujoco"), steps=Non
             if progress is not None:
                 progress(k - done[0])
                 done[0] = k
-        tr = simulate(scenario, make_plant(scenario, kind), steps=steps, progress=step)
+        tr = simulate(scenario, make_plant(scenario, kind), steps=steps, progress=step,
+                      engine=engine)
         tr.save(out / kind)
         trajs[kind] = tr
     a, b = (trajs[k] for k in kinds)

@@ -1,0 +1,434 @@
+"""The controller's per-step math compiled with numba: the same equations as the numpy
+functions of this package, for all running episodes in one call.
+
+Why: one episode's step is ~60 small numpy calls (1-2 µs of dispatch each) around a few
+hundred floating-point operations on 2x2 and 4x4 matrices; the physics of a step costs
+less than that dispatch (``python benchmarks/batch.py``). A compiled loop removes it.
+
+What is compiled: the membership degrees and normalized weights (eqs. 4-5; Gaussian,
+sigmoid, sigmoid band, triangular, trapezoidal sets and their complements), per-rule pole
+placement (eq. 7: Ackermann for m = 1, the parametric eigenstructure assignment for
+m > 1, with the same condition-number test), the PDC law with saturation (eq. 8) and the
+estimator step (eqs. 12-15). A system that needs more (the placer's greedy refinement of
+an ill-conditioned eigenvector matrix, an exactly singular A - lambda I) is flagged and
+placed by the numpy :class:`~mjfuzzy.ts.placement.PolePlacer` instead, so the results
+follow the same rules. Small linear systems are solved by Gaussian elimination with
+partial pivoting here (LAPACK's call overhead is larger than the work at n = 4), so the
+results equal the numpy path's to round-off, not bit for bit (``tests/test_kernels.py``).
+numba does not raise on overflow: a non-finite result from finite inputs is reported
+as an overflow by the caller.
+
+Compiled on first use with ``cache=True`` (the compile time is printed by
+``python benchmarks/batch.py``; later processes load the cache).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ConfigError
+from .membership import Complement, Gaussian, Sigmoid, SigmoidBand, Trapezoidal, Triangular
+
+try:  # numba is a dependency, but the numpy path must work without it
+    import numba
+except ImportError:  # pragma: no cover
+    numba = None
+
+__all__ = ["available", "CompiledRules", "CompiledController"]
+
+_CODES = {Gaussian: 0, Sigmoid: 1, SigmoidBand: 2, Triangular: 3, Trapezoidal: 4}
+
+
+def available() -> bool:
+    """Whether numba is installed."""
+    return numba is not None
+
+
+def _encode(mf):
+    """(code, params[4], complements) of a membership function, or None if not compiled."""
+    flips = 0
+    while isinstance(mf, Complement):
+        mf, flips = mf.of, flips + 1
+    code = _CODES.get(type(mf))
+    if code is None:
+        return None
+    if code == 0:
+        p = (mf.center, mf.sigma, 0.0, 0.0)
+    elif code == 1:
+        p = (mf.center, mf.slope, 0.0, 0.0)
+    elif code == 2:
+        p = (mf.low, mf.high, mf.slope, 0.0)
+    elif code == 3:
+        p = (mf.a, mf.b, mf.c, 0.0)
+    else:
+        p = (mf.a, mf.b, mf.c, mf.d)
+    return code, p, flips
+
+
+class CompiledRules:
+    """A :class:`~mjfuzzy.ts.fuzzy.RuleBase` as arrays for the kernels."""
+
+    def __init__(self, rules):
+        P = len(rules.premises)
+        S = max(len(s) for s in rules.sets)
+        self.premises = np.asarray(rules.premises, np.int64)
+        self.code = np.zeros((P, S), np.int64)
+        self.par = np.zeros((P, S, 4))
+        self.flips = np.zeros((P, S), np.int64)
+        self.n_sets = np.asarray([len(s) for s in rules.sets], np.int64)
+        for j, sets in enumerate(rules.sets):
+            for s, fs in enumerate(sets):
+                enc = _encode(fs.mf)
+                if enc is None:
+                    raise ConfigError(f"membership function {type(fs.mf).__name__} has no "
+                                      "compiled version; use engine='numpy'")
+                self.code[j, s], self.par[j, s], self.flips[j, s] = enc[0], enc[1], enc[2]
+        self.index = np.asarray(rules._index, np.int64)
+
+
+if numba is not None:
+    # error_model="numpy": IEEE results (inf, NaN) instead of ZeroDivisionError, as numpy.
+    _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+    @_jit
+    def _sig(s):
+        return 0.5 * (1.0 + np.tanh(0.5 * s))
+
+    @_jit
+    def _mf(code, p, z):
+        if code == 0:
+            d = (z - p[0]) / p[1]
+            return np.exp(-0.5 * d * d)
+        if code == 1:
+            return _sig(p[1] * (z - p[0]))
+        if code == 2:
+            return _sig(p[2] * (z - p[0])) * (1.0 - _sig(p[2] * (z - p[1])))
+        if code == 3:
+            up = (z - p[0]) / (p[1] - p[0]) if p[1] > p[0] else 1.0
+            down = (p[2] - z) / (p[2] - p[1]) if p[2] > p[1] else 1.0
+            return min(max(min(up, down), 0.0), 1.0)
+        up = (z - p[0]) / (p[1] - p[0]) if p[1] > p[0] else 1.0
+        down = (p[3] - z) / (p[3] - p[2]) if p[3] > p[2] else 1.0
+        if not np.isfinite(up):
+            up = 1.0
+        if not np.isfinite(down):
+            down = 1.0
+        return min(max(min(up, down), 0.0), 1.0)
+
+    @_jit
+    def _alpha(Y, premises, code, par, flips, n_sets, index, floor, alpha, vanished):
+        E = Y.shape[0]
+        r, P = index.shape
+        S = code.shape[1]
+        mu = np.empty((P, S))
+        for e in range(E):
+            for j in range(P):
+                z = Y[e, premises[j]]
+                for s in range(n_sets[j]):
+                    v = _mf(code[j, s], par[j, s], z)
+                    for _ in range(flips[j, s]):
+                        v = 1.0 - v
+                    mu[j, s] = v
+            tot = 0.0
+            for i in range(r):
+                w = mu[0, index[i, 0]]
+                for j in range(1, P):
+                    w = w * mu[j, index[i, j]]
+                alpha[e, i] = w
+                tot += w
+            if tot <= floor:
+                vanished[e] = True
+                for i in range(r):
+                    alpha[e, i] = 1.0 / r
+            else:
+                vanished[e] = False
+                for i in range(r):
+                    alpha[e, i] = alpha[e, i] / tot
+
+    @_jit
+    def _inverse(M, out):
+        """Gauss-Jordan inverse with partial pivoting; False if singular or non-finite."""
+        n = M.shape[0]
+        a = M.copy()
+        for i in range(n):
+            for j in range(n):
+                out[i, j] = 1.0 if i == j else 0.0
+        for c in range(n):
+            piv, best = c, abs(a[c, c])
+            for i in range(c + 1, n):
+                if abs(a[i, c]) > best:
+                    piv, best = i, abs(a[i, c])
+            if not (best > 0.0) or not np.isfinite(best):
+                return False
+            if piv != c:
+                for j in range(n):
+                    a[c, j], a[piv, j] = a[piv, j], a[c, j]
+                    out[c, j], out[piv, j] = out[piv, j], out[c, j]
+            d = a[c, c]
+            for j in range(n):
+                a[c, j] = a[c, j] / d
+                out[c, j] = out[c, j] / d
+            for i in range(n):
+                if i != c:
+                    f = a[i, c]
+                    if f != 0:
+                        for j in range(n):
+                            a[i, j] = a[i, j] - f * a[c, j]
+                            out[i, j] = out[i, j] - f * out[c, j]
+        return True
+
+    @_jit
+    def _norm1(M):
+        best = 0.0
+        for j in range(M.shape[1]):
+            s = 0.0
+            for i in range(M.shape[0]):
+                s += abs(M[i, j])
+            if s > best:
+                best = s
+        return best
+
+    @_jit
+    def _ackermann(A, B, coeffs, cond_max, K, ok):
+        E, r, n, _ = A.shape
+        C = np.empty((n, n))
+        Ci = np.empty((n, n))
+        P = np.empty((n, n))
+        T = np.empty((n, n))
+        for e in range(E):
+            for i in range(r):
+                for row in range(n):
+                    C[row, 0] = B[e, i, row, 0]
+                for c in range(1, n):
+                    for row in range(n):
+                        s = 0.0
+                        for q in range(n):
+                            s += A[e, i, row, q] * C[q, c - 1]
+                        C[row, c] = s
+                good = _inverse(C, Ci)
+                cond = _norm1(C) * _norm1(Ci) if good else np.inf
+                ok[e, i] = good and cond < cond_max
+                if not ok[e, i]:
+                    for c in range(n):
+                        K[e, i, 0, c] = 0.0
+                    continue
+                for row in range(n):  # P = A + c1 I, then P = P A + ck I
+                    for c in range(n):
+                        P[row, c] = A[e, i, row, c] + (coeffs[i, 1] if row == c else 0.0)
+                for k in range(2, n + 1):
+                    for row in range(n):
+                        for c in range(n):
+                            s = 0.0
+                            for q in range(n):
+                                s += P[row, q] * A[e, i, q, c]
+                            T[row, c] = s + (coeffs[i, k] if row == c else 0.0)
+                    P[:, :] = T
+                for c in range(n):
+                    s = 0.0
+                    for q in range(n):
+                        s += Ci[n - 1, q] * P[q, c]
+                    K[e, i, 0, c] = s
+
+    @_jit
+    def _solve(M, b, x):
+        """x = M^-1 b by elimination with partial pivoting (complex); False if singular."""
+        n = M.shape[0]
+        a = M.copy()
+        y = b.copy()
+        for c in range(n):
+            piv, best = c, abs(a[c, c])
+            for i in range(c + 1, n):
+                if abs(a[i, c]) > best:
+                    piv, best = i, abs(a[i, c])
+            if not (best > 0.0) or not np.isfinite(best):
+                return False
+            if piv != c:
+                for j in range(n):
+                    a[c, j], a[piv, j] = a[piv, j], a[c, j]
+                y[c], y[piv] = y[piv], y[c]
+            for i in range(c + 1, n):
+                f = a[i, c] / a[c, c]
+                if f != 0:
+                    for j in range(c, n):
+                        a[i, j] = a[i, j] - f * a[c, j]
+                    y[i] = y[i] - f * y[c]
+        for i in range(n - 1, -1, -1):
+            s = y[i]
+            for j in range(i + 1, n):
+                s = s - a[i, j] * x[j]
+            x[i] = s / a[i, i]
+        return True
+
+    @_jit
+    def _parametric(A, B, lam, F, cond_max, refine_cond, K, ok, fallback):
+        E, r, n, _ = A.shape
+        m = B.shape[3]
+        M = np.empty((n, n), np.complex128)
+        rhs = np.empty(n, np.complex128)
+        v = np.empty(n, np.complex128)
+        V = np.empty((n, n), np.complex128)
+        Vi = np.empty((n, n), np.complex128)
+        for e in range(E):
+            for i in range(r):
+                fallback[e, i] = False
+                solved = True
+                for j in range(n):
+                    for row in range(n):
+                        for c in range(n):
+                            M[row, c] = A[e, i, row, c] - (lam[i, j] if row == c else 0.0)
+                        s = 0.0
+                        for q in range(m):
+                            s += B[e, i, row, q] * F[i, q, j]
+                        rhs[row] = s
+                    if not _solve(M, rhs, v):
+                        solved = False
+                        break
+                    for row in range(n):
+                        V[row, j] = v[row]
+                if not solved or not _inverse(V, Vi):
+                    fallback[e, i] = True  # singular: the numpy placer decides
+                    continue
+                cond = _norm1(V) * _norm1(Vi)
+                if refine_cond > 0 and not (cond < refine_cond):
+                    fallback[e, i] = True  # greedy refinement: the numpy placer
+                    continue
+                ok[e, i] = cond < cond_max
+                for q in range(m):
+                    for c in range(n):
+                        s = 0j
+                        for j in range(n):
+                            s += F[i, q, j] * Vi[j, c]
+                        K[e, i, q, c] = s.real if ok[e, i] else 0.0
+
+    @_jit
+    def _pdc(alpha, K, Kprev, ok, Y, umax, limited, Kout, U):
+        E, r, m, n = K.shape
+        for e in range(E):
+            for i in range(r):
+                src = K if ok[e, i] else Kprev
+                for q in range(m):
+                    for c in range(n):
+                        Kout[e, i, q, c] = src[e, i, q, c]
+            for q in range(m):
+                s = 0.0
+                for c in range(n):
+                    kb = 0.0
+                    for i in range(r):
+                        kb += alpha[e, i] * Kout[e, i, q, c]
+                    s += kb * Y[e, c]
+                u = -s
+                if limited:
+                    u = min(max(u, -umax[e, q]), umax[e, q])
+                U[e, q] = u
+
+    @_jit
+    def _estimate(alpha, A, B, Y, U, Yn, delta, tiny, xh, err, eps, exc, An, Bn):
+        E, r, n, _ = A.shape
+        m = B.shape[3]
+        for e in range(E):
+            for row in range(n):  # the association of numpy's alpha @ (A @ x + B @ u)
+                s = 0.0
+                for i in range(r):
+                    ta = 0.0
+                    for c in range(n):
+                        ta += A[e, i, row, c] * Y[e, c]
+                    tb = 0.0
+                    for q in range(m):
+                        tb += B[e, i, row, q] * U[e, q]
+                    s += alpha[e, i] * (ta + tb)
+                xh[e, row] = s
+                err[e, row] = s - Yn[e, row]
+            a2 = 0.0
+            for i in range(r):
+                a2 += alpha[e, i] * alpha[e, i]
+            xx = 0.0
+            for c in range(n):
+                xx += Y[e, c] * Y[e, c]
+            uu = 0.0
+            for q in range(m):
+                uu += U[e, q] * U[e, q]
+            den = a2 * (xx + uu)
+            exc[e] = den > tiny
+            eps[e] = delta[e] / den if exc[e] else 0.0
+            for i in range(r):
+                g = eps[e] * alpha[e, i]
+                for row in range(n):
+                    for c in range(n):
+                        An[e, i, row, c] = A[e, i, row, c] - g * (err[e, row] * Y[e, c])
+                    for q in range(m):
+                        Bn[e, i, row, q] = B[e, i, row, q] - g * (err[e, row] * U[e, q])
+
+
+class CompiledController:
+    """The compiled twin of one controller configuration (rule base + placer).
+
+    Raises
+    ------
+    ConfigError
+        numba is missing, or the rule base or placer has no compiled version.
+    """
+
+    def __init__(self, rules, placer):
+        from .fuzzy import WEIGHT_FLOOR
+        from .placement import PolePlacer
+
+        if numba is None:
+            raise ConfigError("engine='numba' needs numba (pip install numba)")
+        if type(placer) is not PolePlacer:
+            raise ConfigError("engine='numba' compiles mjfuzzy's PolePlacer only; use "
+                              "engine='numpy' with another placer")
+        self.rules = CompiledRules(rules)
+        self.placer = placer
+        self.floor = float(WEIGHT_FLOOR)
+        self.tiny = float(np.finfo(float).tiny)
+
+    def controller(self, Y, A, B, Kprev, umax, limited):
+        """alpha, vanished, K (previous gain where placement failed), ok, U."""
+        # one C-contiguous layout: one compiled signature per kernel
+        Y, A, B, Kprev, umax = (np.ascontiguousarray(a, dtype=float)
+                                for a in (Y, A, B, Kprev, umax))
+        E = Y.shape[0]
+        r, n, m = A.shape[1], A.shape[2], B.shape[3]
+        cr = self.rules
+        alpha = np.empty((E, r))
+        vanished = np.empty(E, np.bool_)
+        _alpha(Y, cr.premises, cr.code, cr.par, cr.flips, cr.n_sets, cr.index, self.floor,
+               alpha, vanished)
+        K = np.empty((E, r, m, n))
+        ok = np.zeros((E, r), np.bool_)
+        pl = self.placer
+        if m == 1:
+            _ackermann(A, B, pl._coeffs, pl.cond_max, K, ok)
+        else:
+            fallback = np.zeros((E, r), np.bool_)
+            _parametric(A, B, pl.poles, pl._F.astype(np.complex128), pl.cond_max,
+                        -1.0 if pl.refine_cond is None else pl.refine_cond, K, ok, fallback)
+            if fallback.any():
+                e, i = np.nonzero(fallback)
+                K[e, i], ok[e, i] = _numpy_rows(pl, A, B, e, i)
+        Kout = np.empty_like(K)
+        U = np.empty((E, m))
+        _pdc(alpha, K, Kprev, ok, Y, umax, limited, Kout, U)
+        return alpha, vanished, Kout, ok, U
+
+    def estimator(self, alpha, A, B, Y, U, Yn, delta):
+        """x_hat, e, eps, excited, A_next, B_next (eqs. 12-15)."""
+        alpha, A, B, Y, U, Yn = (np.ascontiguousarray(a, dtype=float)
+                                 for a in (alpha, A, B, Y, U, Yn))
+        E, n = A.shape[0], A.shape[2]
+        xh, err = np.empty((E, n)), np.empty((E, n))
+        eps, exc = np.empty(E), np.empty(E, np.bool_)
+        An, Bn = np.empty_like(A), np.empty_like(B)
+        _estimate(alpha, A, B, Y, U, Yn, np.array(delta, dtype=float), self.tiny,
+                  xh, err, eps, exc, An, Bn)
+        return xh, err, eps, exc, An, Bn
+
+
+def _numpy_rows(placer, A, B, e, i):
+    """The numpy placer on single systems (episode e, rule i) of the stacks."""
+    Kf = np.empty((len(e), B.shape[3], A.shape[2]))
+    okf = np.empty(len(e), bool)
+    for t, (ee, ii) in enumerate(zip(e, i, strict=True)):
+        K1, ok1 = placer.gains(A[ee][None], B[ee][None])
+        Kf[t], okf[t] = K1[0, ii], ok1[0, ii]
+    return Kf, okf
