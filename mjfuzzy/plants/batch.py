@@ -180,6 +180,7 @@ class MujocoBatch(_Rows):
         self._models = [proto.model_for(p) for p in self.params]
         self.batch = mujoco.batch.Batch(proto.model, self.nsim, nthread=nthread)
         self.batch.set_models(self._models)
+        self._dirty = False
         self._qpos, self._qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
         self._ctrl = self.batch.bind("ctrl")
         self._bad = np.array([int(w) for w in BAD_WARNINGS])
@@ -205,13 +206,16 @@ class MujocoBatch(_Rows):
     def set_params(self, row: int, params) -> None:
         self.params[row] = params
         self._models[row] = self.proto.model_for(params)
-        self.batch.set_models(self._models)
+        self._dirty = True  # handed to the batch once, before the next step
 
     def step(self, U, ids):
         import mujoco.batch
 
         from .mjlog import take_messages
 
+        if self._dirty:
+            self.batch.set_models(self._models)
+            self._dirty = False
         ids = np.asarray(ids)
         ctrl = self._ctrl[ids]
         ctrl[:, self._act] = U
