@@ -23,6 +23,7 @@ Medians over repeats. The last line is machine-readable.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import platform
 import statistics
@@ -63,18 +64,12 @@ def replay_batch(starts, U, threads):
     for k in range(U.shape[1]):
         if k in changes:
             for i in rows:
-                bp.set_params(i, type(bp.params[i])(**{**vars_of(bp.params[i]), **changes[k]}))
+                bp.set_params(i, dataclasses.replace(bp.params[i], **changes[k]))
         c = ctrl.copy()
         c[:, act] = U[:, k]
         ctrl[:] = c
         b.step(nstep=sub)
     return time.perf_counter() - t0
-
-
-def vars_of(p):
-    import dataclasses
-
-    return {f.name: getattr(p, f.name) for f in dataclasses.fields(p)}
 
 
 def replay_rollout(starts, U, threads):
