@@ -146,6 +146,16 @@ if numba is not None:
                     alpha[e, i] = alpha[e, i] / tot
 
     @_jit
+    def _pivot(a, c):
+        """Row of the largest |a[i, c]|, i >= c (partial pivoting); -1 if it is 0 or not
+        finite (singular)."""
+        piv, best = c, abs(a[c, c])
+        for i in range(c + 1, a.shape[0]):
+            if abs(a[i, c]) > best:
+                piv, best = i, abs(a[i, c])
+        return piv if best > 0.0 and np.isfinite(best) else -1
+
+    @_jit
     def _inverse(M, out):
         """Gauss-Jordan inverse with partial pivoting; False if singular or non-finite."""
         n = M.shape[0]
@@ -154,11 +164,8 @@ if numba is not None:
             for j in range(n):
                 out[i, j] = 1.0 if i == j else 0.0
         for c in range(n):
-            piv, best = c, abs(a[c, c])
-            for i in range(c + 1, n):
-                if abs(a[i, c]) > best:
-                    piv, best = i, abs(a[i, c])
-            if not (best > 0.0) or not np.isfinite(best):
+            piv = _pivot(a, c)
+            if piv < 0:
                 return False
             if piv != c:
                 for j in range(n):
@@ -236,11 +243,8 @@ if numba is not None:
         a = M.copy()
         y = b.copy()
         for c in range(n):
-            piv, best = c, abs(a[c, c])
-            for i in range(c + 1, n):
-                if abs(a[i, c]) > best:
-                    piv, best = i, abs(a[i, c])
-            if not (best > 0.0) or not np.isfinite(best):
+            piv = _pivot(a, c)
+            if piv < 0:
                 return False
             if piv != c:
                 for j in range(n):
