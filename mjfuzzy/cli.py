@@ -351,6 +351,11 @@ def cmd_video(args) -> int:
     return 0
 
 
+#: reproduce's figures that ``--update-docs`` copies into docs/ (shown by the README).
+DOC_FIGURES = {"pendulum-paper-analytic/fig03_x1.png": "pendulum_fig03_x1.png",
+               "arm-pairs-analytic/fig08_x3.png": "arm_fig08_x3.png"}
+
+
 def cmd_reproduce(args) -> int:
     from .loop.outputs import check_dir, staged_dir
     from .studies.reproduce import reproduce
@@ -389,7 +394,11 @@ def cmd_reproduce(args) -> int:
         with staged_file(Path("docs/findings.md")) as tmp:
             tmp.write_text(text)
         replace_readme_block("README.md", findings_body(text))
-        print("updated docs/findings.md and the README's findings")
+        for src, dst in DOC_FIGURES.items():  # the figures the README shows
+            with staged_file(Path("docs") / dst) as tmp:
+                tmp.write_bytes((out / src).read_bytes())
+        print("updated docs/findings.md, the README's findings and "
+              + ", ".join(f"docs/{d}" for d in DOC_FIGURES.values()))
     return 0
 
 
