@@ -425,7 +425,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="initial estimates: the scenario's default, the paper's printed "
                              "matrices, the analytic Euler Jacobians, or the plant's own "
                              "(the MJCF's Te-step Jacobians on MuJoCo plants)")
-        sp.add_argument("--seed", type=int, help="seed of the measurement noise")
+        sp.add_argument("--seed", type=int, help="seed of the measurement noise (and, with "
+                        "--episodes, of the perturbed starts)")
         sp.add_argument("--noise", type=float, help="measurement noise standard deviation")
         sp.add_argument("--u-max", type=float, help="actuator limit |u| <= U (default: none)")
         sp.add_argument("--no-schedule", action="store_true",
