@@ -62,6 +62,56 @@ def record_event(events: list, k: int, kind: str, detail) -> None:
         events.append({"k": k, "last_k": k, "count": 1, "kind": kind, "detail": detail})
 
 
+def _allocate(T: int, E: int, n: int, m: int, r: int) -> dict:
+    """The loop's arrays, time first (one step's rows are contiguous): NaN where an
+    episode has not (or no longer) run."""
+    nan = np.nan
+    return {"x": np.full((T + 1, E, n), nan), "y": np.full((T + 1, E, n), nan),
+            "x_hat": np.full((T + 1, E, n), nan), "e": np.full((T, E, n), nan),
+            "u": np.full((T, E, m), nan), "u_applied": np.full((T, E, m), nan),
+            "alpha": np.full((T, E, r), nan), "A_hat": np.full((T + 1, E, r, n, n), nan),
+            "B_hat": np.full((T + 1, E, r, n, m), nan), "K": np.full((T, E, r, m, n), nan),
+            "eps": np.zeros((T, E)), "delta": np.zeros((T, E)),
+            "placed": np.ones((T, E, r), bool), "excited": np.ones((T, E), bool)}
+
+
+def _initial_estimates(scenarios, truth, r, n, m):
+    """A_hat(0), B_hat(0) per episode: the scenario's, or the plant's own local models
+    (eq. 6) where it gives none."""
+    E = len(scenarios)
+    A, B = np.empty((E, r, n, n)), np.empty((E, r, n, m))
+    for i, sc in enumerate(scenarios):
+        if sc.A0 is None:
+            A[i], B[i] = truth(i)
+            continue
+        A0, B0 = np.asarray(sc.A0, float), np.asarray(sc.B0, float)
+        if A0.shape != (r, n, n) or B0.shape != (r, n, m):
+            raise ConfigError(f"initial estimates must have shapes {(r, n, n)} and "
+                              f"{(r, n, m)}; got {A0.shape} and {B0.shape}")
+        A[i], B[i] = A0, B0
+    return A, B
+
+
+class _Noise:
+    """Additive measurement noise per episode, each with its own seeded generator (the
+    draws of episode i are those of a separate run of it)."""
+
+    def __init__(self, scenarios, n: int):
+        self.std = np.array([float(sc.noise_std) for sc in scenarios])
+        self.rngs = [np.random.default_rng(sc.seed) for sc in scenarios]
+        self.n = n
+        self.any = bool(self.std.any())
+
+    def __call__(self, X, rows):
+        if not self.any:
+            return X
+        Y = X.copy()
+        for j, i in enumerate(rows):
+            if self.std[i] > 0:
+                Y[j] = X[j] + self.std[i] * self.rngs[i].standard_normal(self.n)
+        return Y
+
+
 def _same_controller(scenarios) -> None:
     first = scenarios[0]
     for i, sc in enumerate(scenarios[1:], 1):
@@ -151,8 +201,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                                       np.asarray(sc.u_max, float), (m,))
                       for sc in scenarios])
     limited = bool(np.isfinite(u_max).any())
-    noise = np.array([float(sc.noise_std) for sc in scenarios])
-    rngs = [np.random.default_rng(sc.seed) for sc in scenarios]
+    measure = _Noise(scenarios, n)
 
     # Initial estimates: the scenario's, or the plant's own linearization (eq. 6).
     cache = {}
@@ -161,17 +210,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
         if params not in cache:
             cache[params] = bplant.linearize(x_ops, u_ops, params)
         return cache[params]
-    A = np.empty((E, r, n, n))
-    B = np.empty((E, r, n, m))
-    for i, sc in enumerate(scenarios):
-        if sc.A0 is None:
-            A[i], B[i] = truth(bplant.params[i])
-        else:
-            A0, B0 = np.asarray(sc.A0, float), np.asarray(sc.B0, float)
-            if A0.shape != (r, n, n) or B0.shape != (r, n, m):
-                raise ConfigError(f"initial estimates must have shapes {(r, n, n)} and "
-                                  f"{(r, n, m)}; got {A0.shape} and {B0.shape}")
-            A[i], B[i] = A0, B0
+    A, B = _initial_estimates(scenarios, lambda i: truth(bplant.params[i]), r, n, m)
     K_prev, ok = placer.gains(A, B)
     if not np.all(ok):
         bad = np.nonzero(~np.all(ok, axis=-1))[0]
@@ -180,25 +219,8 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                              + (f" (episode {bad[0]})" if E > 1 else "")
                              + " are uncontrollable; give controllable A0, B0")
 
-    noisy = bool(noise.any())
-
-    def measure(X, rows):
-        if not noisy:
-            return X
-        Y = X.copy()
-        for j, i in enumerate(rows):
-            if noise[i] > 0:
-                Y[j] = X[j] + noise[i] * rngs[i].standard_normal(n)
-        return Y
-
     T = steps
-    S = {"x": np.full((T + 1, E, n), np.nan), "y": np.full((T + 1, E, n), np.nan),
-         "x_hat": np.full((T + 1, E, n), np.nan), "e": np.full((T, E, n), np.nan),
-         "u": np.full((T, E, m), np.nan), "u_applied": np.full((T, E, m), np.nan),
-         "alpha": np.full((T, E, r), np.nan), "A_hat": np.full((T + 1, E, r, n, n), np.nan),
-         "B_hat": np.full((T + 1, E, r, n, m), np.nan), "K": np.full((T, E, r, m, n), np.nan),
-         "eps": np.zeros((T, E)), "delta": np.zeros((T, E)),
-         "placed": np.ones((T, E, r), bool), "excited": np.ones((T, E), bool)}
+    S = _allocate(T, E, n, m, r)
     events = [[] for _ in range(E)]
     configs = []
     taken = np.zeros(E, int)
