@@ -106,10 +106,15 @@ class MujocoPlant(Plant):
         self.spec = spec
         self.model = model
         self.data = mujoco.MjData(model)
+        self._warnings = self.data.warning.number
         self._qadr, self._vadr = joint_indices(model, spec.joints)
         self._act = actuator_indices(model, spec.actuators)
         self._sign = np.array([j.sign for j in spec.joints])
         self._offset = np.array([j.offset for j in spec.joints])
+        # the same map over [q; qd] (qd has no offset): sign (x - offset)
+        self._sign2 = np.concatenate([self._sign, self._sign])
+        self._offset2 = np.concatenate([self._offset, np.zeros_like(self._offset)])
+        self._plain = bool((self._sign == 1).all() and (self._offset == 0).all())
         self.n_states = 2 * len(spec.joints)
         self.n_inputs = len(spec.actuators)
         self.name = name
@@ -138,8 +143,13 @@ class MujocoPlant(Plant):
 
     # ------------------------------------------------------------------ state mapping
     def _read(self, d) -> np.ndarray:
-        return np.concatenate([self._sign * (d.qpos[self._qadr] - self._offset),
-                               self._sign * d.qvel[self._vadr]])
+        k = len(self._qadr)
+        x = np.empty(self.n_states)
+        x[:k] = d.qpos[self._qadr]
+        x[k:] = d.qvel[self._vadr]
+        if self._plain:  # sign 1, offset 0: the joints are the state (no arithmetic)
+            return x
+        return self._sign2 * (x - self._offset2)
 
     def _write(self, d, x) -> None:
         k = len(self._qadr)
@@ -173,10 +183,11 @@ class MujocoPlant(Plant):
         if u.shape != (self.n_inputs,):
             u = check_array("u", u, (self.n_inputs,))
         d = self.data
-        before = d.warning.number[_BAD_IDX]
+        warnings = self._warnings  # a live view of d.warning.number
+        before = warnings[_BAD_IDX]
         d.ctrl[self._act] = u
         mujoco.mj_step(self.model, d, self.substeps)
-        after = d.warning.number[_BAD_IDX]
+        after = warnings[_BAD_IDX]
         if (after != before).any():
             names = [w.name for w, b, a in zip(_BAD, before, after, strict=True) if a != b]
             said = " ".join(take_messages())
