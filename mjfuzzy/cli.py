@@ -217,14 +217,9 @@ def _run_batch(args, sc, plant, starts, out) -> int:
     from .loop.lockstep import run_lockstep
     from .loop.outputs import staged_dir
     from .loop.progress import progress_bar
-    from .loop.simulate import check_start
     from .viz.figures import ensemble_figure
 
-    for i, s in enumerate(starts):  # every start inside the bounds, before simulating
-        try:
-            check_start(s, plant)
-        except ConfigError as exc:
-            raise ConfigError(f"episode {i}: {exc}; use a smaller --x0-spread") from None
+    # run_lockstep checks every episode's start ("episode i: ...") before it simulates
     steps = sc.steps if args.steps is None else args.steps
     bplant = make_batch_plant(starts, plant)
     with progress_bar(steps, f"{len(starts)} x {sc.name} on {plant.name}") as bar:

@@ -302,7 +302,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
             for i, text in errors.items():
                 record_event(events[i], k, "plant_error", text)
             Yn = measure(Xn, rows)
-            dk = np.broadcast_to(D[k, sel], (len(rows),))
+            dk = D[k, sel]
 
             def estimator(j, Ya=Ya, Aa=Aa, Ba=Ba, U=U, Yn=Yn, dk=dk, alpha=alpha):
                 if cc is not None:
@@ -368,7 +368,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
     params_at = [[param_versions[i][v] for v in version[:, i]] for i in range(E)]
     summaries = None
     if monitor == "full":
-        arrays.update(_monitor(arrays, params_at, truth, taken))
+        arrays.update(_monitor(arrays, params_at, truth))
     elif monitor == "summary":
         summaries = _monitor_summaries(arrays, params_at, truth, taken)
     for c in configs:
@@ -384,7 +384,7 @@ def _true_models(params_at, truth, T):
     return At, Bt
 
 
-def _monitor(a: dict, params_at, truth, taken) -> dict:
+def _monitor(a: dict, params_at, truth) -> dict:
     """Stability quantities over the whole trajectories (eqs. 10, 16-22)."""
     T = a["u"].shape[1]
     with np.errstate(all="ignore"):
@@ -406,7 +406,7 @@ def _monitor_summaries(a: dict, params_at, truth, taken, chunk: int = 64) -> lis
     E = a["u"].shape[0]
     for s in range(0, E, chunk):
         part = {k: v[s:s + chunk] for k, v in a.items()}
-        mon = _monitor(part, params_at[s:s + chunk], truth, taken[s:s + chunk])
+        mon = _monitor(part, params_at[s:s + chunk], truth)
         for j in range(mon["V"].shape[0]):
             t = int(taken[s + j])
             out.append(monitor_summary({k: mon[k][j, :t + 1] if k.startswith("V")

@@ -187,20 +187,11 @@ class Trajectory:
 
     def save(self, out_dir) -> Path:
         """Write ``trajectory.npz`` and ``summary.json`` into ``out_dir``."""
-        out = Path(out_dir)
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise ConfigError(f"cannot create output directory {out}: {exc.strerror}") from None
         summary = {"config": self.config, "metrics": self.metrics(), "events": self.events,
                    "versions": package_versions()}
         if self.monitor_values is not None:
             summary["monitor_values"] = self.monitor_values
-        text = json.dumps(summary, indent=2, default=_json)  # fails before anything is written
-        # Each file is written under a temporary name and renamed: never a partial file.
-        _atomic(out / "trajectory.npz", lambda f: np.savez_compressed(f, **self.arrays))
-        _atomic(out / "summary.json", lambda f: f.write(text.encode()))
-        return out
+        return _write_run(out_dir, self.arrays, summary)
 
     @classmethod
     def load(cls, out_dir) -> Trajectory:
@@ -289,11 +280,6 @@ class BatchTrajectory:
         """``trajectory.npz`` (arrays with the episode dimension, plus ``taken``) and
         ``summary.json`` (``episodes``: each one's metrics and status; ``aggregate``;
         the configuration of episode 0 and what differs per episode)."""
-        out = Path(out_dir)
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise ConfigError(f"cannot create output directory {out}: {exc.strerror}") from None
         metrics = self.metrics()
         varying = sorted({k for c in self.configs for k, v in c.items()
                           if v != self.configs[0].get(k)})
@@ -303,13 +289,24 @@ class BatchTrajectory:
                                 for i, m in enumerate(metrics)],
                    "aggregate": aggregate(metrics), "monitor": self.monitor,
                    "versions": package_versions()}
-        text = json.dumps(summary, indent=2, default=_json)
         T = self.arrays["u"].shape[1]
         arrays = {"t": np.arange(T + 1) * self.configs[0]["dt"], **self.arrays,
                   "taken": np.asarray(self.taken)}
-        _atomic(out / "trajectory.npz", lambda f: np.savez_compressed(f, **arrays))
-        _atomic(out / "summary.json", lambda f: f.write(text.encode()))
-        return out
+        return _write_run(out_dir, arrays, summary)
+
+
+def _write_run(out_dir, arrays: dict, summary: dict) -> Path:
+    """``trajectory.npz`` and ``summary.json`` into ``out_dir``, each under a temporary
+    name and renamed (never a partial file); the JSON is made before anything is written."""
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"cannot create output directory {out}: {exc.strerror}") from None
+    text = json.dumps(summary, indent=2, default=_json)
+    _atomic(out / "trajectory.npz", lambda f: np.savez_compressed(f, **arrays))
+    _atomic(out / "summary.json", lambda f: f.write(text.encode()))
+    return out
 
 
 def _atomic(path: Path, write) -> None:

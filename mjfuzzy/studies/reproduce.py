@@ -73,7 +73,6 @@ def foreign_cartpole(tick=None) -> dict | None:
     return out
 
 
-#: Label of each run of the report, from its key.
 def run_label(key) -> str:
     """``("arm", "pairs", "mujoco", "no-gravity")`` -> ``"arm/pairs on mujoco, g = 0"``."""
     extra = {"no-change": ", no mass change", "no-gravity": ", g = 0",
