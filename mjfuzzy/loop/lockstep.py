@@ -7,7 +7,8 @@ At each step k (Te apart), for every episode still running:
 3. K_i(k) placed from the current estimates (a failed placement keeps the previous K_i
    and records an event);
 4. u(k) = -sum alpha_i K_i y(k) (eq. 8), saturated at the episode's actuator limit;
-5. the plant rows advance one period to x(k+1);
+5. the plant rows advance one period to x(k+1) under the command of step k - delay
+   (the episode's input delay; zero before the first delayed command arrives);
 6. the estimator predicts x_hat(k+1), forms e(k) and updates the estimates (eqs. 12-15).
 
 The math is the package's own, called once per step on all running episodes (the core
@@ -122,6 +123,17 @@ def _same_controller(scenarios) -> None:
                               "seed, parameters, schedule, delta, noise or u_max)")
 
 
+def _delayed(U, u_past, d, rows, k):
+    """What reaches the plant at step k: the command of step k - d (row by row; zero
+    before the first delayed command arrives). ``u_past`` (T, E, m) holds the commands."""
+    Up = np.zeros_like(U)
+    now = d == 0
+    Up[now] = U[now]
+    late = (d > 0) & (k - d >= 0)
+    Up[late] = u_past[k - d[late], rows[late]]
+    return Up
+
+
 def _rows_guarded(fn, n_rows):
     """``fn(rows)`` on all rows; if numpy overflows, the rows that overflow on their own
     and ``fn`` on the others (the results of a row do not depend on the other rows)."""
@@ -201,6 +213,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                                       np.asarray(sc.u_max, float), (m,))
                       for sc in scenarios])
     limited = bool(np.isfinite(u_max).any())
+    delays = np.array([int(sc.delay) for sc in scenarios])
     measure = _Noise(scenarios, n)
 
     # Initial estimates: the scenario's, or the plant's own linearization (eq. 6).
@@ -298,7 +311,8 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                     record_event(events[rows[j]], k, "placement_failed",
                                  f"rules {np.nonzero(~ok[j])[0].tolist()} uncontrollable or "
                                  "ill-conditioned; previous gain kept")
-            Xn, errors = bplant.step(U, rows)
+            Up = _delayed(U, S["u"], delays[sel], rows, k) if delays.any() else U
+            Xn, errors = bplant.step(Up, rows)
             for i, text in errors.items():
                 record_event(events[i], k, "plant_error", text)
             Yn = measure(Xn, rows)
@@ -335,7 +349,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                                  "x'x + u'u = 0: eps undefined, no update (eq. 15)")
             S["x"][k + 1, sel], S["y"][k + 1, sel], S["x_hat"][k + 1, sel] = Xn, Yn, xh
             S["e"][k, sel], S["u"][k, sel], S["alpha"][k, sel] = e, U, alpha
-            S["u_applied"][k, sel] = bplant.applied_input(U, rows)
+            S["u_applied"][k, sel] = bplant.applied_input(Up, rows)
             S["A_hat"][k + 1, sel], S["B_hat"][k + 1, sel], S["K"][k, sel] = An, Bn, K
             S["eps"][k, sel], S["delta"][k, sel], S["excited"][k, sel] = eps, dk, exc
             if QP is not None:

@@ -31,11 +31,12 @@ class _Lines:
 
 
 def progress_bar(total: int, desc: str, unit: str = "step", *, stream=None, delay: float = 2.0,
-                 line_interval: float = 2.0, enabled: bool = True) -> tqdm:
+                 line_interval: float = 2.0, enabled: bool = True, initial: int = 0) -> tqdm:
     """A tqdm bar for ``total`` units of work (use as a context manager, ``.update(n)``)."""
     stream = sys.stderr if stream is None else stream
     tty = hasattr(stream, "isatty") and stream.isatty()
-    return tqdm(total=total, desc=desc, unit=unit, disable=not enabled, leave=True,
+    return tqdm(total=total, initial=initial, desc=desc, unit=unit, disable=not enabled,
+                leave=True,
                 file=stream if tty else _Lines(stream), delay=delay,
                 mininterval=0.2 if tty else line_interval, dynamic_ncols=tty,
                 ncols=None if tty else 80, ascii=not tty)

@@ -66,6 +66,11 @@ class Scenario:
         Standard deviation of additive measurement noise (0 = none).
     seed : int
         Seed of the noise generator.
+    delay : int
+        Input delay in control periods: the command computed at step k reaches the plant
+        at step k + delay (zero before the first one arrives). The controller does not
+        know it: its estimator is fed the command it computed (a mismatch factor the
+        paper does not model; 0 = the paper's setting).
     bounds : tuple or None
         ``|x_i| > bounds[i]`` ends a run as diverged (e.g. the pole past horizontal);
         applies to every plant, your own MJCF included. None: the plant's own bounds.
@@ -91,6 +96,7 @@ class Scenario:
     u_max: float | tuple | None = None
     noise_std: float = 0.0
     seed: int = 0
+    delay: int = 0
     bounds: tuple | None = None
     choices: dict = field(default_factory=dict)
     headline: tuple = ()
@@ -134,7 +140,7 @@ class Scenario:
 
 #: Scenario fields whose ``choices`` entry (value) explains the preset's default.
 _USER_SET = {"delta": "delta", "x0": "x0", "schedule": "schedule", "noise_std": "noise",
-             "u_max": "u_max", "seed": "seed"}
+             "u_max": "u_max", "seed": "seed", "delay": "delay"}
 
 
 def _same(a, b) -> bool:

@@ -42,6 +42,10 @@ def check_start(scenario: Scenario, plant, params=None) -> None:
         raise ConfigError(f"x0 = {x0.tolist()} lies outside the run's bounds |x_i| <= "
                           f"{bounds.tolist()} (beyond them a run counts as diverged); start "
                           "inside them")
+    if isinstance(scenario.delay, bool) or not isinstance(scenario.delay, (int, np.integer)) \
+            or scenario.delay < 0:
+        raise ConfigError(f"the input delay must be a whole number of control periods >= 0; "
+                          f"got {scenario.delay!r}")
     if scenario.rules.n_states != n:
         raise ConfigError(f"the rule base is for {scenario.rules.n_states} states, the plant "
                           f"has {n}")
@@ -75,6 +79,7 @@ def scenario_config(scenario: Scenario, plant, params=None) -> dict:
         "u_max": scenario.u_max,
         "noise_std": scenario.noise_std,
         "seed": scenario.seed,
+        "delay": int(scenario.delay),
         "choices": scenario.choices,
     }
 

@@ -13,7 +13,8 @@ import numpy as np
 from ..errors import ConfigError, ModelError, UnknownNameError
 from . import mjlog  # noqa: F401 - MuJoCo's warnings go to logging, not MUJOCO_LOG.TXT
 
-__all__ = ["JointMap", "PlantSpec", "load_model", "parse_joint_maps", "parse_spec_file"]
+__all__ = ["JointMap", "PlantSpec", "load_model", "parse_joint_maps", "parse_spec_file",
+           "spec_from_dict"]
 
 
 @dataclass(frozen=True)
@@ -169,12 +170,20 @@ def parse_spec_file(path) -> PlantSpec:
         raise ModelError(f"plant spec file not found: {p}") from None
     except json.JSONDecodeError as exc:
         raise ConfigError(f"plant spec {p} is not valid JSON: {exc}") from None
+    if not isinstance(raw, dict):
+        raise ConfigError(f"plant spec {p} must be a JSON object; got {type(raw).__name__}")
+    return spec_from_dict(raw, p.parent, f"plant spec {p}")
+
+
+def spec_from_dict(raw: dict, folder, where: str = "the plant spec") -> PlantSpec:
+    """A :class:`PlantSpec` from a table (JSON or TOML): ``xml`` (relative to ``folder``),
+    ``joints``, ``actuators`` and optionally ``dt``, ``substeps``, ``integrator``,
+    ``masses``."""
     try:
         xml = Path(raw["xml"])
         joints = tuple(JointMap(j) if isinstance(j, str) else JointMap(**j) for j in raw["joints"])
-        return PlantSpec(xml if xml.is_absolute() else p.parent / xml, joints,
+        return PlantSpec(xml if xml.is_absolute() else Path(folder) / xml, joints,
                          tuple(raw["actuators"]), float(raw.get("dt", 0.01)),
                          raw.get("substeps"), raw.get("integrator"), dict(raw.get("masses", {})))
-    except (KeyError, TypeError) as exc:
-        raise ConfigError(f"plant spec {p} needs 'xml', 'joints' and 'actuators' ({exc})") \
-            from None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(f"{where} needs 'xml', 'joints' and 'actuators' ({exc})") from None

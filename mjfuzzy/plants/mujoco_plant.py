@@ -126,11 +126,7 @@ class MujocoPlant(Plant):
             params = mass_params_for(model, spec.masses) if params is None else params
         self._binding = binding
         self._scratch = mujoco.MjData(model)
-        limited = model.actuator_ctrllimited[self._act].astype(bool)
-        rng = model.actuator_ctrlrange[self._act]
-        self._ulo = np.where(limited, rng[:, 0], -np.inf)
-        self._uhi = np.where(limited, rng[:, 1], np.inf)
-        self._limited = bool(limited.any())
+        self._refresh_limits()
         self._state_size = mujoco.mj_stateSize(model, _SIG)
         super().__init__(params, spec.dt, bounds)
         self._apply(model, self.data, params)
@@ -140,6 +136,15 @@ class MujocoPlant(Plant):
         self._base = copy.copy(model)
         self._models = {}
         self.reset(np.zeros(self.n_states))
+
+    def _refresh_limits(self) -> None:
+        """The actuators' ctrlrange as the input limits :meth:`applied_input` clips to."""
+        model = self.model
+        limited = model.actuator_ctrllimited[self._act].astype(bool)
+        rng = model.actuator_ctrlrange[self._act]
+        self._ulo = np.where(limited, rng[:, 0], -np.inf)
+        self._uhi = np.where(limited, rng[:, 1], np.inf)
+        self._limited = bool(limited.any())
 
     # ------------------------------------------------------------------ state mapping
     def _read(self, d) -> np.ndarray:

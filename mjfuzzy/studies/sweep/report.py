@@ -1,0 +1,184 @@
+"""A sweep's summary: per-cell numbers, the figures and ``report.md``, from the store
+alone (``mjfuzzy sweep-report DIR`` redraws them without simulating)."""
+
+from __future__ import annotations
+
+import json
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ...errors import ConfigError
+from ...loop.outputs import staged_file
+from .cell import CELL_VARS, STATUS_CODES
+from .store import STORE_NAME
+
+__all__ = ["cell_stats", "write_report", "sweep_report", "open_sweep", "worst_cells"]
+
+
+def cell_stats(ds):
+    """``ds`` with the per-cell variables of :data:`~.cell.CELL_VARS` (NaN for cells not
+    stored), reduced over ``seed`` from ``status``, ``settle_step`` and ``final_norm_x``."""
+    status = ds["status"].values
+    settled = status == STATUS_CODES["settled"]
+    run = status >= 0
+    done = run.all(axis=-1)
+    settle = np.where(settled, ds["settle_step"].values.astype(float), np.nan)
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)  # cells with no settled episode
+        out = {"settled_fraction": settled.mean(axis=-1),
+               "diverged_fraction": (status == STATUS_CODES["diverged"]).mean(axis=-1),
+               "median_settle_step": np.nanmedian(settle, axis=-1),
+               "p90_settle_step": np.nanpercentile(settle, 90, axis=-1),
+               "worst_final_norm_x": np.nanmax(ds["final_norm_x"].values, axis=-1)}
+    dims = ds["status"].dims[:-1]
+    ds = ds.copy()
+    for k, v in out.items():
+        ds[k] = (dims, np.where(done, v, np.nan), {"long_name": CELL_VARS[k][2]})
+    return ds
+
+
+def open_sweep(folder):
+    """The Dataset of a sweep folder, with the per-cell numbers."""
+    path = Path(folder) / STORE_NAME
+    if not path.is_dir():
+        raise ConfigError(f"{folder} holds no sweep ({STORE_NAME} not found); run "
+                          "'mjfuzzy sweep SPEC --out DIR' first")
+    import xarray as xr
+
+    try:
+        with xr.open_zarr(str(path), mask_and_scale=False) as ds:
+            ds = ds.load()
+    except Exception as exc:  # noqa: BLE001 - any unreadable store is the same error
+        raise ConfigError(f"cannot read the sweep store {path}: {exc}") from None
+    return cell_stats(ds)
+
+
+def _cell_dims(ds) -> list[str]:
+    return list(ds["status"].dims[:-1])
+
+
+def _axes(ds) -> list[str]:
+    spec = json.loads(ds.attrs["spec"])
+    return [a["name"] for a in spec["axes"]]
+
+
+def _fname(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
+
+
+def worst_cells(ds, n: int = 8) -> list[dict]:
+    """The ``n`` cells with the lowest settled fraction (ties: the largest worst final
+    |x|), each ``{axis: value, ...numbers}``."""
+    dims = _cell_dims(ds)
+    frac = ds["settled_fraction"].values
+    rows = []
+    for index in np.ndindex(frac.shape):
+        if not np.isfinite(frac[index]):
+            continue
+        cell = {a: _scalar(ds[a].values[index[dims.index(a)]] if a in dims else
+                           ds[a].values[index[0]]) for a in _axes(ds)}
+        cell.update({k: _scalar(ds[k].values[index]) for k in CELL_VARS})
+        rows.append(cell)
+    with np.errstate(invalid="ignore"):
+        rows.sort(key=lambda r: (r["settled_fraction"], -np.nan_to_num(r["worst_final_norm_x"],
+                                                                       nan=np.inf)))
+    return rows[:n]
+
+
+def _scalar(v):
+    v = np.asarray(v).item()
+    return float(v) if isinstance(v, float) else v
+
+
+def write_report(ds, out) -> list[Path]:
+    """Figures and ``report.md`` of a sweep into folder ``out``; returns the files."""
+    from ...viz.sweep_figures import heatmap, line_plot, scatter_plot
+
+    out = Path(out)
+    spec = json.loads(ds.attrs["spec"])
+    axes = _axes(ds)
+    grid = spec["design"] == "grid"
+    files = []
+
+    def fig(name, draw):
+        with staged_file(out / name) as tmp:
+            draw(tmp)
+        files.append(out / name)
+    big = [a for a in axes if ds.sizes.get(a, 0) > 1] if grid else axes
+    if len(big) >= 2:
+        x, y = big[0], big[1]
+        facet = big[2] if len(big) > 2 else None
+        for var in ("settled_fraction", "median_settle_step"):
+            if grid:
+                fig(f"heatmap_{var}.png", lambda p, v=var: heatmap(ds, v, x, y, p, facet))
+            else:
+                fig(f"scatter_{var}.png", lambda p, v=var: scatter_plot(ds, v, x, y, p))
+    if grid:
+        for a in big:
+            fig(f"line_{_fname(a)}.png", lambda p, a=a: line_plot(ds, a, p))
+    text = _markdown(ds, spec, [f.name for f in files])
+    with staged_file(out / "report.md") as tmp:
+        tmp.write_text(text)
+    files.append(out / "report.md")
+    return files
+
+
+def _markdown(ds, spec, figures) -> str:
+    base = spec["base"]
+    status = ds["status"].values
+    stored = int((status >= 0).all(axis=-1).sum())
+    n_cells = int(np.prod(status.shape[:-1]))
+    ran = status[status >= 0]
+    axes = _axes(ds)
+    lines = [f"# Sweep {spec['name']!r}", ""]
+    if spec.get("description"):
+        lines += [spec["description"], ""]
+    plant = base["plant"] if isinstance(base["plant"], str) else f"mjcf:{base['plant']['xml']}"
+    lines += [f"Scenario **{base['scenario']}** (layout {base['layout']}) on the **{plant}** "
+              f"plant, {base['steps']} steps, {base['seeds']} seeds per cell (x0 spread "
+              f"±{base['x0_spread']:g}, base seed {base['seed']}); design "
+              f"{spec['design']}.", "",
+              "| axis | kind | values |", "|---|---|---|"]
+    for a in spec["axes"]:
+        vals = a["values"]
+        shown = ", ".join(_ticks(vals[:8])) + (" ..." if len(vals) > 8 else "")
+        kind = a["kind"] + (" (scale of the scenario's value)" if a["scale"] else "")
+        lines.append(f"| `{a['name']}` | {kind} | {shown} |")
+    lines += ["", f"Cells stored: {stored} of {n_cells}; episodes: {ran.size} "
+              f"({np.mean(ran == 0):.1%} settled, {np.mean(ran == 1):.1%} bounded but not "
+              f"settled, {np.mean(ran == 2):.1%} diverged)." if ran.size else
+              f"Cells stored: {stored} of {n_cells}.", ""]
+    worst = worst_cells(ds)
+    if worst:
+        lines += ["## Worst cells", "", "Lowest settled fraction first (ties: largest worst "
+                  "final |x|).", "",
+                  "| " + " | ".join(axes) + " | settled | diverged | median settle | "
+                  "worst final abs(x) |",
+                  "|" + "---|" * (len(axes) + 4)]
+        for r in worst:
+            lines.append("| " + " | ".join(_ticks([r[a]])[0] for a in axes)
+                         + f" | {r['settled_fraction']:.2f} | {r['diverged_fraction']:.2f} | "
+                         f"{_num(r['median_settle_step'])} | {r['worst_final_norm_x']:.3g} |")
+    if figures:
+        lines += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures]
+    lines += ["", "Read the numbers with `xarray.open_zarr('results.zarr')`; redraw this "
+              "report with `mjfuzzy sweep-report DIR`.", ""]
+    return "\n".join(lines)
+
+
+def _num(v) -> str:
+    return "–" if v is None or not np.isfinite(v) else f"{v:.0f}"
+
+
+def _ticks(values) -> list[str]:
+    return [f"{v:g}" if isinstance(v, (float, int)) and not isinstance(v, bool) else str(v)
+            for v in values]
+
+
+def sweep_report(folder) -> list[Path]:
+    """Redraw a sweep folder's figures and report from its store."""
+    ds = open_sweep(folder)
+    return write_report(ds, folder)

@@ -1,0 +1,155 @@
+"""Running a sweep: the cells not yet stored, in-process or on Dask, written as they finish.
+
+* in-process (the default): one cell after another, each a lock-step batch of its seeds
+  (MuJoCo's batch uses every core);
+* ``workers=N``: a local Dask cluster (``dask.distributed.LocalCluster``, N processes of
+  one thread each);
+* ``scheduler=ADDRESS``: an existing Dask cluster (e.g. deployed with dask-jobqueue or
+  dask-kubernetes; its workers need mjfuzzy installed, not the results folder).
+
+Cells are independent and each is computed the same way whatever runs it, so the results
+do not depend on the executor (the tests check it bit for bit). Only this process writes
+the store.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+from ...errors import ConfigError, MjfuzzyError
+from ...loop.outputs import MARKER, check_dir
+from ...loop.progress import progress_bar
+from .cell import run_cell
+from .spec import SweepSpec, resolve
+from .store import STORE_NAME, SweepStore
+
+__all__ = ["run_sweep", "prepare_out", "axes_meta"]
+
+log = logging.getLogger("mjfuzzy.sweep")
+
+
+def axes_meta(spec: SweepSpec) -> dict:
+    """``{axis: {"kind", "scale"}}``: what a worker needs to apply each axis."""
+    return {a.name: {"kind": a.kind, "scale": a.scale} for a in spec.axes}
+
+
+def prepare_out(out) -> Path:
+    """Check the sweep folder (a new one, an empty one, or one mjfuzzy wrote); create
+    nothing."""
+    out = check_dir(Path(out))
+    if out.exists() and any(out.iterdir()) and not (out / STORE_NAME).exists() \
+            and not (out / MARKER).exists():
+        raise ConfigError(f"--out {out} holds no sweep; give a new or empty folder")
+    return out
+
+
+def run_sweep(spec, out, *, workers: int | None = None, scheduler: str | None = None,
+              force: bool = False, progress: bool = True, report: bool = True,
+              nthread: int = 0):
+    """Run (or resume) a sweep and return its Dataset.
+
+    Parameters
+    ----------
+    spec : str, Path, dict or SweepSpec
+        A sweep file, its table, or a resolved spec.
+    out : str or Path
+        The sweep's folder: ``results.zarr``, then ``report.md`` and the figures.
+        Cells already stored there for this spec are not run again.
+    workers : int, optional
+        Run on a local Dask cluster of this many worker processes.
+    scheduler : str, optional
+        Address of a running Dask scheduler to run on (``tcp://host:8786``).
+    force : bool
+        Discard a store that holds another sweep instead of refusing.
+    progress : bool
+        A progress bar of cells done / total with an ETA.
+    report : bool
+        Write the report and the figures once every cell is stored.
+    nthread : int
+        MuJoCo threads per cell in-process (0: all CPUs).
+
+    Returns
+    -------
+    xarray.Dataset
+        The store's variables plus the per-cell numbers (:func:`~.report.cell_stats`).
+
+    Raises
+    ------
+    ConfigError
+        A bad spec, folder or option, before anything is written.
+    """
+    spec = spec if isinstance(spec, SweepSpec) else resolve(spec)
+    if workers is not None and scheduler is not None:
+        raise ConfigError("give --workers or --scheduler, not both")
+    if workers is not None and workers < 1:
+        raise ConfigError(f"--workers must be >= 1; got {workers}")
+    out = prepare_out(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / MARKER).write_text("written by mjfuzzy: a sweep folder; rerun to resume\n")
+    store = SweepStore.open(out / STORE_NAME, spec, force=force)
+    try:
+        done = store.done()
+        todo = [(index, values) for index, values in spec.cells() if index not in done]
+        with progress_bar(spec.n_cells, "sweep", unit="cell", enabled=progress,
+                          initial=len(done)) as bar:
+            for index, result in _execute(spec, todo, workers, scheduler, nthread):
+                store.write_cell(index, result)
+                bar.update(1)
+        ds = store.dataset()
+    finally:
+        store.close()
+    from .report import cell_stats, write_report
+
+    ds = cell_stats(ds)
+    if report:
+        write_report(ds, out)
+    return ds
+
+
+def _execute(spec, todo, workers, scheduler, nthread):
+    """Yield ``(index, result)`` for every cell in ``todo`` as each finishes."""
+    if not todo:
+        return
+    meta = axes_meta(spec)
+    if workers is None and scheduler is None:
+        for index, values in todo:
+            yield index, _cell(spec.base, meta, values, nthread, index)
+        return
+    yield from _on_dask(spec, meta, todo, workers, scheduler)
+
+
+def _cell(base, meta, values, nthread, index):
+    try:
+        return run_cell(base, meta, values, nthread)
+    except MjfuzzyError as exc:
+        raise type(exc)(f"cell {values}: {exc}") from None
+
+
+def _on_dask(spec, meta, todo, workers, scheduler):
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:  # pragma: no cover - a dependency
+        raise ConfigError("--workers/--scheduler need dask[distributed]: pip install "
+                          "'dask[distributed]'") from None
+    cluster = None
+    try:
+        if scheduler is not None:
+            try:
+                client = Client(scheduler, timeout="10s")
+            except (OSError, TimeoutError) as exc:
+                raise ConfigError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") \
+                    from None
+        else:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR)
+            client = Client(cluster)
+        with client:
+            futures = {client.submit(_cell, spec.base, meta, values, 1, index,
+                                     key=f"mjfuzzy-cell-{index}-{id(spec)}", pure=False):
+                       index for index, values in todo}
+            for fut in as_completed(futures):
+                yield futures[fut], fut.result()
+    finally:
+        if cluster is not None:
+            cluster.close()

@@ -1,0 +1,478 @@
+"""A sweep file: read (TOML, ``tomllib``, no eval), checked whole, resolved to cells.
+
+::
+
+    scenario = "pendulum"            # a named scenario (see `mjfuzzy list`)
+    plant = "mujoco"                 # analytic | mujoco | { xml = ..., joints = [...], ... }
+    steps = 300
+    seeds = 4                        # episodes per cell: x0 perturbed, noise seeded
+    x0_spread = 0.05
+    [axes]
+    m = [1.0, 2.0, 4.0, 8.0]         # a parameter of the scenario, absolute values
+    M = { scale = [0.5, 1.0, 2.0] }  # or scales of the scenario's values
+    delay = [0, 1, 2]                # input delay in control periods
+    "body_mass:pole" = { linspace = [1.0, 3.0, 5] }
+    [design]                         # optional: kind = "grid" (default), "lhs" or "sobol"
+
+Everything is checked by :func:`resolve` before anything runs or is written; each bad
+entry is one :class:`~mjfuzzy.errors.ConfigError` line naming the key, what it needs and
+what it got.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ...errors import ConfigError, MjfuzzyError, UnknownNameError
+
+__all__ = ["SweepSpec", "Axis", "resolve", "load_spec", "AXIS_KINDS", "cell_key"]
+
+_TOP_KEYS = {"name", "description", "scenario", "layout", "plant", "steps", "seeds",
+             "x0_spread", "seed", "axes", "design"}
+_PLANT_KEYS = {"xml", "joints", "actuators", "dt", "substeps", "integrator", "masses", "bounds"}
+
+#: Axes that are not physical parameters or model fields: name -> what a value means.
+AXIS_KINDS = {
+    "u_max": "actuator limit |u| <= u_max on every input (the controller's saturation)",
+    "noise": "standard deviation of additive measurement noise",
+    "delay": "input delay in control periods (the command reaches the plant d periods late)",
+    "plant_dt": "the plant's sampling period in s, while the controller keeps the scenario's Te",
+    "change_step": "the step k at which the scenario's parameter change takes effect",
+    "delta": "the adaptation gain delta (0 < delta < 2, eq. 15)",
+    "layout": "the rule layout (names: see `mjfuzzy list`)",
+    "init": "where the initial estimates come from: paper, analytic or plant",
+}
+_INTEGER = {"delay", "change_step"}
+_TEXT = {"layout", "init"}
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept quantity.
+
+    Attributes
+    ----------
+    name : str
+        As written in the file (a parameter, a model field ``ATTR:NAME`` or one of
+        :data:`AXIS_KINDS`); the Dataset's dimension or coordinate of that name.
+    kind : str
+        ``"param"``, ``"field"`` or the name itself for the others.
+    values : tuple
+        Grid: the axis's values. Random designs: one per sample.
+    scale : bool
+        Values multiply the scenario's (or the model's) value.
+    """
+
+    name: str
+    kind: str
+    values: tuple
+    scale: bool = False
+
+    def describe(self) -> dict:
+        return {"name": self.name, "kind": self.kind, "scale": self.scale,
+                "values": list(self.values)}
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A resolved sweep: the base every cell shares and the axes.
+
+    ``base`` is JSON-ready (scenario, layout, plant, steps, seeds, x0_spread, seed, design);
+    ``cells()`` yields ``(index, values)`` with ``index`` the cell's position in
+    :attr:`dims` (without ``seed``).
+    """
+
+    base: dict
+    axes: tuple
+    design: str = "grid"
+    name: str = "sweep"
+    description: str = ""
+
+    @property
+    def dims(self) -> tuple:
+        """The Dataset's cell dimensions: the axis names (grid) or ``("sample",)``."""
+        return tuple(a.name for a in self.axes) if self.design == "grid" else ("sample",)
+
+    @property
+    def shape(self) -> tuple:
+        if self.design == "grid":
+            return tuple(len(a.values) for a in self.axes)
+        return (len(self.axes[0].values),)
+
+    @property
+    def n_cells(self) -> int:
+        return math.prod(self.shape)
+
+    @property
+    def seeds(self) -> int:
+        return int(self.base["seeds"])
+
+    def cells(self):
+        """``(index, {axis: value})`` for every cell, in store order."""
+        if self.design == "grid":
+            for index in itertools.product(*(range(len(a.values)) for a in self.axes)):
+                yield index, {a.name: a.values[i] for a, i in zip(self.axes, index, strict=True)}
+        else:
+            for s in range(self.shape[0]):
+                yield (s,), {a.name: a.values[s] for a in self.axes}
+
+    def describe(self) -> dict:
+        """JSON-ready: everything that defines the sweep's results."""
+        return {"name": self.name, "description": self.description, "base": self.base,
+                "design": self.design, "axes": [a.describe() for a in self.axes]}
+
+
+def cell_key(base: dict, values: dict) -> int:
+    """A cell's identity: 63 bits of the SHA-256 of its canonical configuration (never 0,
+    which marks a cell not done in the store)."""
+    text = json.dumps({"base": _keyed(base), "cell": values}, sort_keys=True, default=str)
+    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "big") >> 1 | 1
+
+
+def _keyed(base: dict) -> dict:
+    """The base without what does not change results (the design's description)."""
+    return {k: v for k, v in base.items() if k not in ("name", "description")}
+
+
+# ---------------------------------------------------------------- reading
+
+
+def load_spec(source) -> tuple[dict, Path | None]:
+    """The raw table of a sweep file (path) or a dict, and the folder relative paths use."""
+    if isinstance(source, dict):
+        return dict(source), None
+    path = Path(source)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ConfigError(f"sweep file not found: {path}") from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read sweep file {path}: {exc.strerror}") from None
+    try:
+        return tomllib.loads(text), path.parent
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"sweep file {path} is not valid TOML: {exc}") from None
+
+
+def resolve(source) -> SweepSpec:
+    """Read and check a sweep (a TOML path or a dict) without running anything.
+
+    Raises
+    ------
+    ConfigError
+        The first problem found, in one line.
+    """
+    raw, folder = load_spec(source)
+    unknown = sorted(set(raw) - _TOP_KEYS)
+    if unknown:
+        raise ConfigError(f"unknown key(s) {unknown} in the sweep; known: {sorted(_TOP_KEYS)}")
+    from ...loop.scenarios import SCENARIO_LAYOUTS, get_scenario
+
+    name = raw.get("scenario")
+    if not isinstance(name, str):
+        raise ConfigError(f"scenario must be a scenario name; known: {sorted(SCENARIO_LAYOUTS)}")
+    layout = raw.get("layout")
+    try:
+        scenario = get_scenario(name, layout)
+    except UnknownNameError as exc:
+        raise ConfigError(str(exc)) from None
+    steps = _int(raw, "steps", scenario.steps, 1)
+    seeds = _int(raw, "seeds", 1, 1)
+    seed = _int(raw, "seed", 0, 0)
+    spread = raw.get("x0_spread", 0.0)
+    if isinstance(spread, bool) or not isinstance(spread, (int, float)) \
+            or not (math.isfinite(spread) and spread >= 0):
+        raise ConfigError(f"x0_spread must be a number >= 0; got {spread!r}")
+    plant = _plant(raw.get("plant", "analytic"), folder)
+    base = {"scenario": name, "layout": scenario.layout, "plant": plant, "steps": steps,
+            "seeds": seeds, "seed": seed, "x0_spread": float(spread)}
+    axes_raw = raw.get("axes")
+    if not isinstance(axes_raw, dict) or not axes_raw:
+        raise ConfigError("the sweep needs an [axes] table with at least one axis, e.g. "
+                          "[axes] m = [1.0, 2.0]")
+    design = raw.get("design", {"kind": "grid"})
+    if not isinstance(design, dict):
+        raise ConfigError("design must be a table: [design] kind = 'grid' | 'lhs' | 'sobol'")
+    kind, n, dseed = _design(design)
+    base["design"] = {"kind": kind} if kind == "grid" else {"kind": kind, "n": n, "seed": dseed}
+    probe = _Probe(scenario, plant, base)
+    axes = []
+    for axis_name, value in axes_raw.items():
+        axes.append(_axis(axis_name, value, kind, probe))
+    if kind != "grid":
+        axes = _sample(axes, kind, n, dseed)
+    return SweepSpec(base, tuple(axes), kind, str(raw.get("name", "sweep")),
+                     str(raw.get("description", "")))
+
+
+def _int(raw, key, default, low):
+    v = raw.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, int) or v < low:
+        raise ConfigError(f"{key} must be a whole number >= {low}; got {v!r}")
+    return v
+
+
+def _plant(value, folder):
+    if value in ("analytic", "mujoco"):
+        return value
+    if isinstance(value, str):
+        raise ConfigError(f"plant must be 'analytic', 'mujoco' or a table for your own MJCF "
+                          f"(xml, joints, actuators, ...); got {value!r}")
+    if not isinstance(value, dict):
+        raise ConfigError(f"plant must be a name or a table; got {value!r}")
+    unknown = sorted(set(value) - _PLANT_KEYS)
+    if unknown:
+        raise ConfigError(f"unknown key(s) {unknown} in [plant]; known: {sorted(_PLANT_KEYS)}")
+    from ...plants.mjcf import spec_from_dict
+
+    spec = spec_from_dict(value, folder or Path.cwd(), "[plant]")
+    xml = Path(spec.xml).resolve()
+    digest = hashlib.sha256(xml.read_bytes()).hexdigest()[:16] if xml.is_file() else None
+    if digest is None:
+        raise ConfigError(f"[plant] xml file not found: {xml}")
+    out = dict(value)
+    out["xml"] = str(xml)
+    out["xml_sha256"] = digest
+    return out
+
+
+def _design(design):
+    unknown = sorted(set(design) - {"kind", "n", "seed"})
+    if unknown:
+        raise ConfigError(f"unknown key(s) {unknown} in [design]; known: ['kind', 'n', 'seed']")
+    kind = design.get("kind", "grid")
+    if kind not in ("grid", "lhs", "sobol"):
+        raise ConfigError(f"design kind must be 'grid', 'lhs' or 'sobol'; got {kind!r}")
+    if kind == "grid":
+        if "n" in design:
+            raise ConfigError("a grid design takes no n (the axes give the cells); use kind = "
+                              "'lhs' or 'sobol' for n random cells")
+        return kind, None, None
+    n = design.get("n")
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ConfigError(f"[design] n must be a whole number >= 1; got {n!r}")
+    if kind == "sobol" and n & (n - 1):
+        raise ConfigError(f"a Sobol design needs n a power of 2 (its balance); got {n}")
+    seed = design.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"[design] seed must be a whole number >= 0; got {seed!r}")
+    return kind, n, seed
+
+
+class _Probe:
+    """What the axis checks need: the scenario and, for model fields, one compiled plant."""
+
+    def __init__(self, scenario, plant, base):
+        self.scenario, self.plant, self.base = scenario, plant, base
+        self._model = None
+
+    def model(self):
+        if self.plant == "analytic":
+            raise ConfigError("model fields need a MuJoCo plant: set plant = 'mujoco' or "
+                              "your own MJCF table")
+        if self._model is None:
+            from .cell import proto_plant
+
+            self._model = proto_plant(self.base, self.scenario).model
+        return self._model
+
+
+def _axis(name, value, design, probe) -> Axis:
+    """One [axes] entry, its values checked one by one."""
+    sc = probe.scenario
+    params = {f.name for f in dataclasses.fields(sc.params)}
+    if ":" in name:
+        kind = "field"
+    elif name in params:
+        kind = "param"
+    elif name in AXIS_KINDS:
+        kind = name
+    else:
+        raise ConfigError(f"unknown axis {name!r}: give a parameter of scenario {sc.name!r} "
+                          f"{sorted(params)}, a model field ATTR:NAME (e.g. body_mass:pole) or "
+                          f"one of {sorted(AXIS_KINDS)}")
+    scale = isinstance(value, dict) and "scale" in value
+    if scale:
+        if kind not in ("param", "field"):
+            raise ConfigError(f"axis {name!r}: 'scale' applies to parameters and model fields "
+                              "only; give the values")
+        if set(value) != {"scale"}:
+            raise ConfigError(f"axis {name!r}: a scale table holds only 'scale'; got "
+                              f"{sorted(value)}")
+        value = value["scale"]
+    values = _values(name, value, design, text=kind in _TEXT)
+    ref = None
+    if kind == "field":
+        from ...plants.fields import resolve_field
+
+        try:
+            ref = resolve_field(probe.model(), name)
+        except MjfuzzyError as exc:
+            raise ConfigError(f"axis {name!r}: {exc}") from None
+    for v in values:
+        _check_value(name, kind, v, scale, probe, ref)
+    return Axis(name, kind, tuple(values), scale)
+
+
+def _values(name, value, design, text: bool):
+    """A list, ``{linspace = [lo, hi, n]}``, ``{logspace = [lo, hi, n]}`` (grids) or
+    ``{range = [lo, hi]}`` / ``{logrange = [lo, hi]}`` (random designs: the bounds)."""
+    grid = design == "grid"
+    if isinstance(value, list):
+        if not value:
+            raise ConfigError(f"axis {name!r} is empty; give at least one value")
+        if not grid and not text:
+            raise ConfigError(f"axis {name!r}: a {design} design samples ranges; give "
+                              "{ range = [lo, hi] } or { logrange = [lo, hi] }")
+        kinds = {type(v) for v in value}
+        if text and kinds != {str}:
+            raise ConfigError(f"axis {name!r} takes names (strings); got {value!r}")
+        if not text and not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                for v in value):
+            raise ConfigError(f"axis {name!r} takes numbers; got {value!r}")
+        if len(set(value)) != len(value):
+            raise ConfigError(f"axis {name!r} repeats a value: {value!r}; give each once")
+        return list(value)
+    if isinstance(value, dict) and len(value) == 1 and not text:
+        (form, args), = value.items()
+        if form in ("linspace", "logspace"):
+            if not grid:
+                raise ConfigError(f"axis {name!r}: a {design} design samples ranges; give "
+                                  "{ range = [lo, hi] } instead of " + form)
+            lo, hi, n = _bounds(name, form, args, 3)
+            if not (isinstance(n, int) and not isinstance(n, bool)) or n < 1:
+                raise ConfigError(f"axis {name!r}: {form} needs n >= 1 points; got {n!r}")
+            if n > 1 and hi == lo:
+                raise ConfigError(f"axis {name!r}: {form} from {lo} to {hi} repeats one value")
+            out = np.linspace(lo, hi, n) if form == "linspace" else np.geomspace(lo, hi, n)
+            return [float(v) for v in out]
+        if form in ("range", "logrange"):
+            if grid:
+                raise ConfigError(f"axis {name!r}: a range is for lhs/sobol designs; on a grid "
+                                  "give a list, { linspace = [lo, hi, n] } or { logspace = ... }")
+            lo, hi = _bounds(name, form, args, 2)
+            if hi == lo:
+                raise ConfigError(f"axis {name!r}: {form} [{lo}, {hi}] is empty")
+            return [form, lo, hi]
+    raise ConfigError(f"axis {name!r} needs a list of values, {{ linspace = [lo, hi, n] }}, "
+                      f"{{ logspace = [lo, hi, n] }} or (lhs/sobol) {{ range = [lo, hi] }}; "
+                      f"got {value!r}")
+
+
+def _bounds(name, form, args, size):
+    if not isinstance(args, list) or len(args) != size or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in args):
+        what = "[lo, hi, n]" if size == 3 else "[lo, hi]"
+        raise ConfigError(f"axis {name!r}: {form} needs {what}; got {args!r}")
+    lo, hi = float(args[0]), float(args[1])
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise ConfigError(f"axis {name!r}: {form} bounds must be finite; got {args!r}")
+    if hi < lo:
+        raise ConfigError(f"axis {name!r}: {form} is reversed ({lo} > {hi}); give [lo, hi] "
+                          "with lo <= hi")
+    if form.startswith("log") and lo <= 0:
+        raise ConfigError(f"axis {name!r}: {form} needs lo > 0; got {lo}")
+    return (lo, hi, args[2]) if size == 3 else (lo, hi)
+
+
+def _check_value(name, kind, v, scale, probe, ref):
+    """One value of an axis (random designs: both bounds), without simulating."""
+    sc = probe.scenario
+    if isinstance(v, str) and kind not in _TEXT:
+        return  # the "range"/"logrange" tag of a random design
+    try:
+        if kind == "param":
+            _scaled_params(sc, name, v, scale)
+        elif kind == "field":
+            from ...plants.fields import check_field_value
+
+            base_value = ref.read(probe.model())
+            check_field_value(ref, v * base_value if scale else v)
+        elif kind in _INTEGER:
+            if float(v) != int(v) or v < 0:
+                raise ConfigError(f"needs whole numbers >= 0; got {v!r}")
+            if kind == "change_step":
+                if len(sc.schedule) != 1:
+                    raise ConfigError(f"scenario {sc.name!r} has {len(sc.schedule)} change "
+                                      "steps; change_step moves exactly one")
+                if v >= probe.base["steps"]:
+                    raise ConfigError(f"{v} is past the run's {probe.base['steps']} steps")
+        elif kind in ("u_max", "plant_dt"):
+            if not (v > 0):
+                raise ConfigError(f"needs values > 0; got {v!r}")
+            if kind == "plant_dt":
+                from .cell import proto_plant
+
+                proto_plant(probe.base, sc, plant_dt=float(v))
+        elif kind == "noise":
+            if v < 0:
+                raise ConfigError(f"needs values >= 0; got {v!r}")
+        elif kind == "delta":
+            if not (0 < v < 2):
+                raise ConfigError(f"needs 0 < delta < 2 (eq. 15); got {v!r}")
+        elif kind == "layout":
+            from ...loop.scenarios import get_scenario
+
+            get_scenario(sc.name, v)
+        elif kind == "init":
+            from ...loop.scenarios import with_init
+
+            if v == "scenario":
+                return
+            if probe.plant not in ("analytic", "mujoco") and v != "plant":
+                raise ConfigError("your own MJCF starts from its own local models; only "
+                                  "'plant' applies")
+            with_init(sc, v)
+    except MjfuzzyError as exc:
+        raise ConfigError(f"axis {name!r}, value {v!r}: {exc}") from None
+
+
+def _scaled_params(sc, name, v, scale):
+    """The scenario's parameters and schedule with parameter ``name`` set to ``v`` (or
+    scaled by it) everywhere: initially and in every scheduled change."""
+    if scale and not v > 0:
+        raise ConfigError(f"a scale must be > 0; got {v!r}")
+    base = getattr(sc.params, name)
+    params = dataclasses.replace(sc.params, **{name: base * v if scale else float(v)})
+    schedule = {}
+    for k, ch in sc.schedule.items():
+        ch = dict(ch)
+        if name in ch:
+            ch[name] = ch[name] * v if scale else float(v)
+            dataclasses.replace(params, **{name: ch[name]})  # checks the value
+        schedule[k] = ch
+    return params, schedule
+
+
+def _sample(axes, kind, n, seed):
+    """A random design's n cells: one point per cell from ``scipy.stats.qmc``."""
+    from scipy.stats import qmc
+
+    d = len(axes)
+    sampler = qmc.LatinHypercube(d, seed=seed) if kind == "lhs" else qmc.Sobol(d, seed=seed)
+    U = sampler.random(n)
+    out = []
+    for j, a in enumerate(axes):
+        u = U[:, j]
+        if a.kind in _TEXT:
+            vals = [a.values[min(int(x * len(a.values)), len(a.values) - 1)] for x in u]
+        else:
+            form, lo, hi = a.values
+            if a.kind in _INTEGER:
+                vals = [int(min(math.floor(lo + x * (hi - lo + 1)), hi)) for x in u]
+            elif form == "logrange":
+                vals = [float(math.exp(math.log(lo) + x * (math.log(hi) - math.log(lo))))
+                        for x in u]
+            else:
+                vals = [float(lo + x * (hi - lo)) for x in u]
+        out.append(dataclasses.replace(a, values=tuple(vals)))
+    return out

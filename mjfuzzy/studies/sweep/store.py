@@ -1,0 +1,230 @@
+"""A sweep's results on disk: one xarray Dataset in Zarr, written a cell at a time.
+
+Layout (``DIR/results.zarr``, read with ``xarray.open_zarr``):
+
+* dimensions: the axis names (a grid) or ``sample`` (a random design), then ``seed``;
+* per-episode variables (:data:`~mjfuzzy.studies.sweep.cell.EPISODE_VARS`) over all of
+  them, one chunk per cell; ``cell_key`` over the cells: the 63-bit hash of the cell's
+  resolved configuration once the cell is stored, 0 before;
+* ``attrs``: the resolved spec (``spec``, JSON), package versions and the machine.
+
+The store is made once with every variable's metadata and no data (xarray, from lazy
+Dask arrays). A finished cell is written with zarr's asynchronous API, all its variables
+at once, and its ``cell_key`` after them: a cell whose key is set is complete, and a kill
+loses at most the cells not yet written. Only the process that runs the sweep writes, so
+workers need no access to the folder. Zarr format 2: a stable specification for every
+dtype used here (format 3 has none yet for fixed-length strings, the text axes).
+
+Why not ``Dataset.to_zarr(region=...)`` per cell: it opens and checks the store on every
+call (~21 ms per cell measured here with 13 variables, against ~8 ms for the concurrent
+writes; a pendulum cell of 8 episodes simulates in ~0.2 s).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import platform
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from ...errors import ConfigError
+from ...loop.results import package_versions
+from .cell import EPISODE_VARS
+from .spec import SweepSpec, _keyed, cell_key
+
+__all__ = ["SweepStore", "STORE_NAME"]
+
+STORE_NAME = "results.zarr"
+
+
+def _coords(spec: SweepSpec) -> dict:
+    coords = {"seed": np.arange(spec.seeds)}
+    if spec.design == "grid":
+        for a in spec.axes:
+            coords[a.name] = np.asarray(a.values)
+    else:
+        coords["sample"] = np.arange(spec.shape[0])
+        for a in spec.axes:
+            coords[a.name] = ("sample", np.asarray(a.values))
+    return coords
+
+
+def _template(spec: SweepSpec):
+    import dask.array as da
+    import xarray as xr
+
+    dims, shape, S = spec.dims, spec.shape, spec.seeds
+    cell_chunks = (1,) * len(shape)
+    data = {}
+    for name, (dtype, fill, meaning) in EPISODE_VARS.items():
+        data[name] = xr.Variable(dims + ("seed",), da.full(shape + (S,), fill, dtype=dtype,
+                                                           chunks=cell_chunks + (S,)),
+                                 attrs={"long_name": meaning})
+    data["cell_key"] = xr.Variable(dims, da.zeros(shape, dtype="uint64", chunks=cell_chunks),
+                                   attrs={"long_name": "hash of the cell's resolved config; "
+                                                       "0 while the cell is not stored"})
+    ds = xr.Dataset(data, coords=_coords(spec))
+    ds["status"].attrs.update(flag_values=[0, 1, 2],
+                              flag_meanings="settled not_settled diverged")
+    ds.attrs.update(spec=json.dumps(spec.describe()), versions=json.dumps(package_versions()),
+                    machine=json.dumps({"node": platform.node(), "system": platform.system(),
+                                        "machine": platform.machine(),
+                                        "processor": platform.processor()}))
+    # Cells not yet stored read as the fill value: -1 / NaN here, masked to NaN by a plain
+    # xarray.open_zarr; the key has none (0 unmasked, a uint64 must not become a float).
+    encoding = {k: {"compressors": None, "_FillValue": fill}
+                for k, (_, fill, _) in EPISODE_VARS.items()}
+    encoding["cell_key"] = {"compressors": None, "_FillValue": None}
+    return ds, encoding
+
+
+class SweepStore:
+    """The Zarr store of one sweep.
+
+    Use :meth:`open` (create, reuse or rebuild), then :meth:`write_cell` per finished cell.
+    """
+
+    def __init__(self, path: Path, spec: SweepSpec):
+        self.path = Path(path)
+        self.spec = spec
+        self.keys = {index: cell_key(spec.base, values) for index, values in spec.cells()}
+        self._loop = asyncio.new_event_loop()
+        self._arrays = None
+
+    # ------------------------------------------------------------------ opening
+    @classmethod
+    def open(cls, path, spec: SweepSpec, force: bool = False) -> SweepStore:
+        """The store at ``path`` for ``spec``: made if absent; reused if it holds this
+        sweep (cells already stored are kept); rebuilt keeping the matching cells if only
+        axis values changed.
+
+        Raises
+        ------
+        ConfigError
+            The store holds another sweep (other scenario, plant, steps, seeds, design or
+            axes) and ``force`` is False.
+        """
+        store = cls(path, spec)
+        path = store.path
+        if path.exists() and force:
+            shutil.rmtree(path)
+        if not path.exists():
+            store._create(path)
+            return store
+        old = store._read_spec(path)
+        mine = spec.describe()
+        if _keyed(old["base"]) != _keyed(mine["base"]) or \
+                [a["name"] for a in old["axes"]] != [a["name"] for a in mine["axes"]] or \
+                [(a["kind"], a["scale"]) for a in old["axes"]] != \
+                [(a["kind"], a["scale"]) for a in mine["axes"]]:
+            raise ConfigError(f"{path} holds another sweep ({_differs(old, mine)}); give "
+                              "another --out, or --force to discard its results")
+        if [a["values"] for a in old["axes"]] != [a["values"] for a in mine["axes"]]:
+            store._rebuild(path)
+        return store
+
+    def _read_spec(self, path: Path) -> dict:
+        import zarr
+
+        try:
+            attrs = zarr.open_group(str(path), mode="r").attrs
+            return json.loads(attrs["spec"])
+        except Exception as exc:  # noqa: BLE001 - any unreadable store is the same error
+            raise ConfigError(f"{path} is not a sweep store mjfuzzy can read ({exc}); give "
+                              "another --out, or --force to replace it") from None
+
+    def _create(self, path: Path) -> None:
+        ds, encoding = _template(self.spec)
+        tmp = path.with_name(f".{path.name}.partial")
+        shutil.rmtree(tmp, ignore_errors=True)
+        ds.to_zarr(str(tmp), compute=False, mode="w-", zarr_format=2, consolidated=True,
+                   encoding=encoding)
+        tmp.rename(path)
+
+    def _rebuild(self, path: Path) -> None:
+        """A store for the new axis values holding the old store's cells that still
+        belong (same key), in place of the old one."""
+        import xarray as xr
+
+        with xr.open_zarr(str(path), mask_and_scale=False) as ds:
+            old = ds.load()
+        old_index = {int(k): idx for idx, k in np.ndenumerate(old["cell_key"].values) if k}
+        new = path.with_name(f".{path.name}.new")
+        shutil.rmtree(new, ignore_errors=True)
+        fresh = SweepStore(new, self.spec)
+        fresh._create(new)
+        arrays = fresh._open_arrays()
+        keys = np.zeros(self.spec.shape, np.uint64)
+        data = {k: np.full(self.spec.shape + (self.spec.seeds,), fill, dtype)
+                for k, (dtype, fill, _) in EPISODE_VARS.items()}
+        for index, key in self.keys.items():
+            if key in old_index:
+                src = old_index[key]
+                for k in data:
+                    data[k][index] = old[k].values[src]
+                keys[index] = key
+        for k, v in data.items():
+            arrays[k][...] = v
+        arrays["cell_key"][...] = keys
+        fresh.close()
+        gone = path.with_name(f".{path.name}.old")
+        shutil.rmtree(gone, ignore_errors=True)
+        path.rename(gone)
+        new.rename(path)
+        shutil.rmtree(gone, ignore_errors=True)
+
+    # ------------------------------------------------------------------ cells
+    def done(self) -> set:
+        """Indices of the cells stored with this spec's key."""
+        import zarr
+
+        stored = zarr.open_array(str(self.path / "cell_key"), mode="r")[...]
+        return {index for index, key in self.keys.items() if int(stored[index]) == key}
+
+    def _open_arrays(self) -> dict:
+        import zarr
+
+        g = zarr.open_group(str(self.path), mode="r+")
+        return {k: g[k] for k in (*EPISODE_VARS, "cell_key")}
+
+    def write_cell(self, index: tuple, result: dict) -> None:
+        """Store one finished cell: its variables, then its key."""
+        self._loop.run_until_complete(self._write(index, result))
+
+    async def _write(self, index, result):
+        from zarr.api.asynchronous import open_group
+
+        if self._arrays is None:
+            g = await open_group(str(self.path), mode="r+", zarr_format=2)
+            self._arrays = {k: await g.getitem(k) for k in (*EPISODE_VARS, "cell_key")}
+        A = self._arrays
+        await asyncio.gather(*(A[k].setitem(index + (slice(None),),
+                                            np.asarray(result[k], dtype=EPISODE_VARS[k][0]))
+                               for k in EPISODE_VARS))
+        await A["cell_key"].setitem(index, np.uint64(self.keys[index]))
+
+    def close(self) -> None:
+        self._arrays = None
+        if not self._loop.is_closed():
+            self._loop.close()
+
+    def dataset(self):
+        """The store as an xarray Dataset (loaded), integer variables as stored (-1: none
+        or not run; a plain ``xarray.open_zarr`` masks them to NaN instead)."""
+        import xarray as xr
+
+        with xr.open_zarr(str(self.path), mask_and_scale=False) as ds:
+            return ds.load()
+
+
+def _differs(old: dict, new: dict) -> str:
+    """What differs between two sweeps' descriptions, in a few words."""
+    ob, nb = _keyed(old["base"]), _keyed(new["base"])
+    keys = [k for k in sorted(set(ob) | set(nb)) if ob.get(k) != nb.get(k)]
+    if keys:
+        return "; ".join(f"{k}: {ob.get(k)!r} there, {nb.get(k)!r} here" for k in keys[:3])
+    return (f"axes {[a['name'] for a in old['axes']]} there, "
+            f"{[a['name'] for a in new['axes']]} here")

@@ -1,0 +1,133 @@
+"""Figures of a sweep's Dataset (matplotlib, PNG): heatmaps over two axes, one panel per
+value of a third, and line plots with quantile bands over one axis.
+
+The Dataset is the one :func:`mjfuzzy.studies.sweep.run_sweep` returns: per-episode
+variables over ``(axes..., seed)`` and per-cell ones (``settled_fraction``,
+``median_settle_step``, ...) over the axes; a random design has one ``sample`` dimension
+with the axes as coordinates along it (drawn as a scatter).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = ["heatmap", "line_plot", "scatter_plot", "LABELS"]
+
+LABELS = {"settled_fraction": "settled fraction", "median_settle_step": "median settle step",
+          "diverged_fraction": "diverged fraction", "worst_final_norm_x": "worst final |x|",
+          "settle_step": "settle step", "final_norm_x": "final |x|"}
+
+
+def _ticks(values) -> list[str]:
+    return [f"{v:g}" if isinstance(v, (float, int, np.floating, np.integer)) else str(v)
+            for v in values]
+
+
+def heatmap(ds, var: str, x: str, y: str, path, facet: str | None = None,
+            title: str = "") -> Path:
+    """``var`` over axes ``x`` (columns) and ``y`` (rows), one panel per value of
+    ``facet``; any other axis is averaged over (named in the title)."""
+    da = ds[var]
+    others = [d for d in da.dims if d not in (x, y, facet)]
+    if others:
+        da = da.mean(others)
+    facets = [None] if facet is None else list(ds[facet].values)
+    fig, axes = plt.subplots(1, len(facets), figsize=(3.4 * len(facets) + 1.2, 3.4),
+                             squeeze=False)
+    fraction = var.endswith("fraction")
+    vals = da.values.astype(float)
+    vmin, vmax = (0.0, 1.0) if fraction else (np.nanmin(vals) if np.isfinite(vals).any()
+                                              else 0.0,
+                                              np.nanmax(vals) if np.isfinite(vals).any()
+                                              else 1.0)
+    cmap = plt.get_cmap("viridis" if fraction else "magma_r").copy()
+    cmap.set_bad("0.85")
+    im = None
+    for ax, f in zip(axes[0], facets, strict=True):
+        part = da if f is None else da.sel({facet: f})
+        Z = part.transpose(y, x).values.astype(float)
+        im = ax.imshow(Z, origin="lower", aspect="auto", cmap=cmap, vmin=vmin, vmax=vmax)
+        ax.set_xticks(range(Z.shape[1]), _ticks(ds[x].values), rotation=45)
+        ax.set_yticks(range(Z.shape[0]), _ticks(ds[y].values))
+        ax.set_xlabel(x)
+        ax.set_ylabel(y)
+        for (i, j), v in np.ndenumerate(Z):
+            if np.isfinite(v):
+                ax.text(j, i, f"{v:.2g}" if fraction else f"{v:.0f}", ha="center",
+                        va="center", fontsize=7,
+                        color="white" if (v - vmin) < 0.5 * (vmax - vmin) else "black")
+            else:
+                ax.text(j, i, "–", ha="center", va="center", fontsize=7, color="0.4")
+        if f is not None:
+            ax.set_title(f"{facet} = {_ticks([f])[0]}", fontsize=9)
+    fig.colorbar(im, ax=axes[0].tolist(), label=LABELS.get(var, var), shrink=0.9)
+    head = title or LABELS.get(var, var)
+    if others:
+        head += f" (mean over {', '.join(others)})"
+    fig.suptitle(head, fontsize=10)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return Path(path)
+
+
+def line_plot(ds, axis: str, path, title: str = "") -> Path:
+    """Over one axis: the settle step's median and 10-90% band over every settled
+    episode of the other axes and seeds, and the settled fraction."""
+    settle = ds["settle_step"].where(ds["status"] == 0).astype(float)
+    settle = settle.stack(rest=[d for d in settle.dims if d != axis]).transpose(axis, "rest")
+    vals = ds[axis].values
+    xs = np.arange(len(vals)) if vals.dtype.kind in "OUS" else vals.astype(float)
+    S = settle.values
+    with np.errstate(all="ignore"):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows: no settled run
+            med = np.nanmedian(S, axis=1)
+            lo, hi = np.nanpercentile(S, 10, axis=1), np.nanpercentile(S, 90, axis=1)
+    frac = (ds["status"] == 0).mean([d for d in ds["status"].dims if d != axis]).values
+    fig, ax = plt.subplots(figsize=(5.6, 3.4))
+    ax.fill_between(xs, lo, hi, alpha=0.3, color="C0", label="10-90% of settled episodes")
+    ax.plot(xs, med, "o-", color="C0", label="median settle step")
+    ax.set_xlabel(axis)
+    ax.set_ylabel("settle step k")
+    if vals.dtype.kind in "OUS":
+        ax.set_xticks(xs, _ticks(vals))
+    elif np.all(vals > 0) and vals.max() / vals.min() > 20:
+        ax.set_xscale("log")
+    ax2 = ax.twinx()
+    ax2.plot(xs, frac, "s--", color="C3", label="settled fraction")
+    ax2.set_ylim(-0.05, 1.05)
+    ax2.set_ylabel("settled fraction", color="C3")
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="best")
+    ax.set_title(title or f"settling over {axis}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def scatter_plot(ds, var: str, x: str, y: str, path, title: str = "") -> Path:
+    """A random design's cells at their (x, y) values, coloured by ``var``."""
+    fig, ax = plt.subplots(figsize=(4.8, 3.8))
+    v = ds[var].values.astype(float)
+    fraction = var.endswith("fraction")
+    sc = ax.scatter(ds[x].values, ds[y].values, c=v, cmap="viridis" if fraction else "magma_r",
+                    vmin=0 if fraction else None, vmax=1 if fraction else None, s=28,
+                    edgecolors="k", linewidths=0.3, plotnonfinite=True)
+    fig.colorbar(sc, ax=ax, label=LABELS.get(var, var))
+    ax.set_xlabel(x)
+    ax.set_ylabel(y)
+    ax.set_title(title or LABELS.get(var, var), fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
