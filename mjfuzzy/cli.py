@@ -397,6 +397,35 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    from .studies.sweep import resolve, run_sweep
+    from .studies.sweep.run import prepare_out
+
+    spec = resolve(args.spec)
+    out = Path(args.out) if args.out else Path("out") / f"sweep-{Path(args.spec).stem}"
+    prepare_out(out)
+    print(f"sweep {spec.name!r}: {spec.n_cells} cells x {spec.seeds} seeds over "
+          f"{', '.join(spec.dims)} -> {out}", flush=True)
+    ds = run_sweep(spec, out, workers=args.workers, scheduler=args.scheduler,
+                   force=args.force, report=not args.no_report)
+    status = ds["status"].values
+    print(f"{int((status >= 0).all(axis=-1).sum())} of {spec.n_cells} cells stored; "
+          f"{(status == 0).mean():.1%} of {status.size} episodes settled, "
+          f"{(status == 2).mean():.1%} diverged")
+    print(f"store: {out / 'results.zarr'}")
+    if not args.no_report:
+        print(f"report: {out / 'report.md'}")
+    return 0
+
+
+def cmd_sweep_report(args) -> int:
+    from .studies.sweep import sweep_report
+
+    files = sweep_report(args.dir)
+    print("wrote " + ", ".join(str(f) for f in files))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .loop.scenarios import INIT_CHOICES
 
@@ -505,6 +534,25 @@ def build_parser() -> argparse.ArgumentParser:
                     "docs/findings.md and into the README (run from a checkout)")
     video_options(sp)
     sp.set_defaults(func=cmd_reproduce)
+
+    sp = sub.add_parser("sweep", help="run (or resume) a model-mismatch sweep from a TOML file")
+    sp.add_argument("spec", help="sweep file (TOML; see sweeps/*.toml)")
+    sp.add_argument("--out", help="sweep folder (default: out/sweep-SPECNAME); rerun the same "
+                    "command to resume it")
+    where = sp.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, help="run on a local Dask cluster of N worker "
+                       "processes (default: in this process)")
+    where.add_argument("--scheduler", help="run on an existing Dask cluster: its scheduler "
+                       "address, e.g. tcp://10.0.0.5:8786")
+    sp.add_argument("--force", action="store_true", help="discard a store that holds another "
+                    "sweep")
+    sp.add_argument("--no-report", action="store_true", help="skip the figures and report.md")
+    sp.set_defaults(func=cmd_sweep)
+
+    sp = sub.add_parser("sweep-report", help="redraw a sweep's figures and report.md from its "
+                        "store")
+    sp.add_argument("dir", help="sweep folder (holding results.zarr)")
+    sp.set_defaults(func=cmd_sweep_report)
     return p
 
 
@@ -543,8 +591,9 @@ def main(argv=None) -> int:
         return args.func(args)
     except BaseException as exc:
         if isinstance(exc, KeyboardInterrupt) or _Interrupt.seen:
-            sys.stderr.write(f"mjfuzzy {args.command}: interrupted; nothing was left under a "
-                             "final name\n")
+            kept = ("the cells stored so far are kept; rerun the same command to resume"
+                    if args.command == "sweep" else "nothing was left under a final name")
+            sys.stderr.write(f"mjfuzzy {args.command}: interrupted; {kept}\n")
             return 130
         if isinstance(exc, MjfuzzyError):
             sys.stderr.write(f"mjfuzzy {args.command}: error: {exc}\n")

@@ -21,11 +21,12 @@ __all__ = ["heatmap", "line_plot", "scatter_plot", "LABELS"]
 
 LABELS = {"settled_fraction": "settled fraction", "median_settle_step": "median settle step",
           "diverged_fraction": "diverged fraction", "worst_final_norm_x": "worst final |x|",
-          "settle_step": "settle step", "final_norm_x": "final |x|"}
+          "settle_step": "settle step", "final_norm_x": "final |x|",
+          "median_rms_x": "median RMS |x|"}
 
 
 def _ticks(values) -> list[str]:
-    return [f"{v:g}" if isinstance(v, (float, int, np.floating, np.integer)) else str(v)
+    return [f"{v:.3g}" if isinstance(v, (float, int, np.floating, np.integer)) else str(v)
             for v in values]
 
 
@@ -56,10 +57,12 @@ def heatmap(ds, var: str, x: str, y: str, path, facet: str | None = None,
         ax.set_xticks(range(Z.shape[1]), _ticks(ds[x].values), rotation=45)
         ax.set_yticks(range(Z.shape[0]), _ticks(ds[y].values))
         ax.set_xlabel(x)
-        ax.set_ylabel(y)
+        if ax is axes[0][0]:
+            ax.set_ylabel(y)
         for (i, j), v in np.ndenumerate(Z):
             if np.isfinite(v):
-                ax.text(j, i, f"{v:.2g}" if fraction else f"{v:.0f}", ha="center",
+                ax.text(j, i, f"{v:.2g}" if fraction or abs(v) < 10 else f"{v:.0f}",
+                        ha="center",
                         va="center", fontsize=7,
                         color="white" if (v - vmin) < 0.5 * (vmax - vmin) else "black")
             else:

@@ -44,6 +44,7 @@ CELL_VARS = {
     "median_settle_step": ("float64", np.nan, "median settle step of the settled episodes"),
     "p90_settle_step": ("float64", np.nan, "90th percentile settle step of the settled ones"),
     "worst_final_norm_x": ("float64", np.nan, "largest final |x| over the cell's episodes"),
+    "median_rms_x": ("float64", np.nan, "median over the cell's episodes of rms_x"),
 }
 
 
@@ -182,15 +183,18 @@ def run_cell(base: dict, axes: dict, values: dict, nthread: int = 0) -> dict:
     rows = [episode_metrics(bt.episode(i)) for i in range(bt.n_episodes)]
     out = {k: np.array([r[k] for r in rows], dtype=dt)
            for k, (dt, _, _) in EPISODE_VARS.items()}
-    out.update(cell_summary(out["status"], out["settle_step"], out["final_norm_x"]))
+    out.update(cell_summary(out["status"], out["settle_step"], out["final_norm_x"],
+                            out["rms_x"]))
     return out
 
 
-def cell_summary(status, settle, final) -> dict:
-    """:data:`CELL_VARS` from a cell's per-episode status, settle steps and final |x|."""
+def cell_summary(status, settle, final, rms_x) -> dict:
+    """:data:`CELL_VARS` from a cell's per-episode status, settle steps, final |x| and
+    RMS |x|."""
     settled = settle[status == STATUS_CODES["settled"]]
     return {"settled_fraction": float(np.mean(status == STATUS_CODES["settled"])),
             "diverged_fraction": float(np.mean(status == STATUS_CODES["diverged"])),
             "median_settle_step": float(np.median(settled)) if settled.size else np.nan,
             "p90_settle_step": float(np.percentile(settled, 90)) if settled.size else np.nan,
-            "worst_final_norm_x": float(np.max(final))}
+            "worst_final_norm_x": float(np.max(final)),
+            "median_rms_x": float(np.median(rms_x))}

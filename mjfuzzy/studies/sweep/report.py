@@ -18,6 +18,11 @@ from .store import STORE_NAME
 __all__ = ["cell_stats", "write_report", "sweep_report", "open_sweep", "worst_cells"]
 
 
+#: The per-cell numbers drawn as heatmaps (the arm never settles: its story is in the
+#: diverged fraction and the RMS state).
+HEATMAPS = ("settled_fraction", "median_settle_step", "diverged_fraction", "median_rms_x")
+
+
 def cell_stats(ds):
     """``ds`` with the per-cell variables of :data:`~.cell.CELL_VARS` (NaN for cells not
     stored), reduced over ``seed`` from ``status``, ``settle_step`` and ``final_norm_x``."""
@@ -32,7 +37,8 @@ def cell_stats(ds):
                "diverged_fraction": (status == STATUS_CODES["diverged"]).mean(axis=-1),
                "median_settle_step": np.nanmedian(settle, axis=-1),
                "p90_settle_step": np.nanpercentile(settle, 90, axis=-1),
-               "worst_final_norm_x": np.nanmax(ds["final_norm_x"].values, axis=-1)}
+               "worst_final_norm_x": np.nanmax(ds["final_norm_x"].values, axis=-1),
+               "median_rms_x": np.nanmedian(ds["rms_x"].values, axis=-1)}
     dims = ds["status"].dims[:-1]
     ds = ds.copy()
     for k, v in out.items():
@@ -111,7 +117,7 @@ def write_report(ds, out) -> list[Path]:
     if len(big) >= 2:
         x, y = big[0], big[1]
         facet = big[2] if len(big) > 2 else None
-        for var in ("settled_fraction", "median_settle_step"):
+        for var in HEATMAPS:
             if grid:
                 fig(f"heatmap_{var}.png", lambda p, v=var: heatmap(ds, v, x, y, p, facet))
             else:
@@ -174,7 +180,7 @@ def _num(v) -> str:
 
 
 def _ticks(values) -> list[str]:
-    return [f"{v:g}" if isinstance(v, (float, int)) and not isinstance(v, bool) else str(v)
+    return [f"{v:.4g}" if isinstance(v, (float, int)) and not isinstance(v, bool) else str(v)
             for v in values]
 
 

@@ -120,10 +120,18 @@ def _execute(spec, todo, workers, scheduler, nthread):
 
 
 def _cell(base, meta, values, nthread, index):
+    """One cell; MuJoCo's warnings of diverging episodes are not printed (each one ends its
+    episode as diverged, which the store records)."""
+    from ...plants.mjlog import LOGGER
+
+    level = LOGGER.level
+    LOGGER.setLevel(logging.ERROR)
     try:
         return run_cell(base, meta, values, nthread)
     except MjfuzzyError as exc:
         raise type(exc)(f"cell {values}: {exc}") from None
+    finally:
+        LOGGER.setLevel(level)
 
 
 def _on_dask(spec, meta, todo, workers, scheduler):

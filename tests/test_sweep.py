@@ -1,0 +1,349 @@
+"""Sweeps: the spec's checks, what each axis does to a cell, the metrics against the
+loop's own results, the store, resume after kills, and Dask against in-process."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mjfuzzy.cli import main
+from mjfuzzy.errors import ConfigError
+from mjfuzzy.loop.results import aggregate
+from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.studies.sweep import resolve, run_sweep
+from mjfuzzy.studies.sweep import run as sweep_run
+from mjfuzzy.studies.sweep.cell import build_cell, run_cell
+from mjfuzzy.studies.sweep.run import axes_meta
+
+BASE = """
+scenario = "pendulum"
+plant = "analytic"
+steps = 120
+seeds = 2
+x0_spread = 0.05
+"""
+
+
+def spec_file(tmp_path, axes: str, base: str = BASE, name="s.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(base + "\n[axes]\n" + axes + "\n")
+    return p
+
+
+def variables(ds) -> dict:
+    return {k: ds[k].values for k in ds.data_vars}
+
+
+def assert_same(a, b):
+    va, vb = variables(a), variables(b)
+    assert sorted(va) == sorted(vb)
+    for k in va:
+        assert np.array_equal(va[k], vb[k], equal_nan=va[k].dtype.kind == "f"), k
+
+
+# ---------------------------------------------------------------- bad specs
+
+BAD = {
+    "unknown axis": ("mass = [1.0]", "unknown axis 'mass'"),
+    "unknown model field": ('"body_massx:pole" = [1.0]', "unknown model field"),
+    "unknown body": ('"body_mass:nope" = [1.0]', "no body named 'nope'"),
+    "empty list": ("m = []", "is empty"),
+    "reversed range": ("m = { linspace = [4.0, 1.0, 3] }", "reversed"),
+    "no points": ("m = { linspace = [1.0, 4.0, 0] }", "n >= 1"),
+    "non-positive mass": ("m = [1.0, 0.0]", "must be > 0"),
+    "negative scale": ("M = { scale = [-1.0] }", "scale must be > 0"),
+    "negative delay": ("delay = [0, -1]", "whole numbers >= 0"),
+    "fractional delay": ("delay = [0.5]", "whole numbers >= 0"),
+    "delta out of range": ("delta = [1.0, 2.5]", "0 < delta < 2"),
+    "repeated value": ("m = [1.0, 1.0]", "repeats a value"),
+    "range on a grid": ("m = { range = [1.0, 2.0] }", "lhs/sobol"),
+    "change past the run": ("change_step = [500]", "past the run"),
+    "unknown layout": ('layout = ["grid"]', "unknown rule layout"),
+    "bad TOML": ("m = [1.0,", "not valid TOML"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_spec_is_one_line_exit_2_and_writes_nothing(case, tmp_path, monkeypatch, capsys):
+    axes, expect = BAD[case]
+    base = BASE.replace('"analytic"', '"mujoco"') if "field" in case or "body" in case \
+        else BASE
+    spec = spec_file(tmp_path, axes, base)
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    rc = main(["sweep", str(spec), "--out", "sw"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert len(err.strip().splitlines()) == 1 and expect in err, err
+    assert list(work.iterdir()) == []
+
+
+@pytest.mark.parametrize("text, expect", [
+    (BASE + "colour = 'red'\n[axes]\nm = [1.0]\n", "unknown key(s) ['colour']"),
+    (BASE + "[axes]\nm = [1.0]\n[design]\nkind = 'sobol'\nn = 6\n", "power of 2"),
+    (BASE + "[axes]\nm = [1.0]\n[design]\nkind = 'lhs'\nn = 4\nsize = 3\n", "in [design]"),
+    (BASE + "[axes]\n'body_mass:pole' = [1.0]\n", "need a MuJoCo plant"),
+    (BASE.replace("seeds = 2", "seeds = 0") + "[axes]\nm = [1.0]\n", "seeds must be"),
+    (BASE, "needs an [axes] table"),
+])
+def test_bad_top_level_entries(text, expect, tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    with pytest.raises(ConfigError, match=expect.replace("[", r"\[").replace("(", r"\(")
+                       .replace(")", r"\)").replace("]", r"\]")):
+        resolve(p)
+
+
+# ---------------------------------------------------------------- what the axes do
+
+
+def cell(spec, **values):
+    s = resolve(spec)
+    return build_cell(s.base, axes_meta(s), values)
+
+
+def test_parameter_axes_set_or_scale_the_initial_and_the_scheduled_values():
+    spec = {"scenario": "pendulum", "plant": "analytic", "seeds": 1,
+            "axes": {"m": [3.0], "M": {"scale": [2.0]}}}
+    (ep,), _ = cell(spec, m=3.0, M=2.0)
+    assert (ep.params.m, ep.params.M) == (3.0, 16.0)  # paper: m = 2, M = 8
+    assert ep.schedule == {20: {"m": 3.0, "M": 22.0}}  # paper: m = 4, M = 11 from k = 20
+    # the controller's initial estimates stay the paper's (the mismatch being swept)
+    from mjfuzzy.loop.scenarios import PAPER_PENDULUM_A
+
+    assert np.array_equal(ep.A0, PAPER_PENDULUM_A)
+
+
+def test_change_step_delay_noise_u_max_delta_and_plant_te():
+    spec = {"scenario": "pendulum", "plant": "mujoco", "seeds": 1,
+            "axes": {"change_step": [5], "delay": [1], "noise": [0.01], "u_max": [30.0],
+                     "delta": [0.5], "plant_dt": [0.02]}}
+    (ep,), proto = cell(spec, change_step=5, delay=1, noise=0.01, u_max=30.0, delta=0.5,
+                        plant_dt=0.02)
+    assert ep.schedule == {5: {"m": 4.0, "M": 11.0}}
+    assert (ep.delay, ep.noise_std, ep.u_max, ep.delta) == (1, 0.01, 30.0, 0.5)
+    assert ep.dt == 0.01 and proto.dt == 0.02 and proto.substeps == 10
+
+
+def test_model_field_axis_holds_on_every_compiled_model():
+    spec = {"scenario": "pendulum", "plant": "mujoco", "seeds": 2,
+            "axes": {"body_mass:pole": [3.0], "dof_damping:pole_hinge": {"scale": [1.0]}}}
+    eps, proto = cell(spec, **{"body_mass:pole": 3.0})
+    pole = proto.model.body("pole").id
+    assert proto.model.body_mass[pole] == 3.0
+    # through the scheduled change (m -> 4 kg) the field still holds
+    later = proto.model_for(dataclasses.replace(proto.params, m=4.0))
+    assert later.body_mass[pole] == 3.0
+    from mjfuzzy.loop.batch import make_batch_plant
+
+    rows = make_batch_plant(eps, proto)
+    assert all(m.body_mass[pole] == 3.0 for m in rows._models)
+
+
+def test_input_delay_feeds_the_plant_the_command_of_d_steps_before():
+    from mjfuzzy.loop.scenarios import get_scenario
+    from mjfuzzy.plants import PendulumPlant
+
+    sc = get_scenario("pendulum").replace(delay=3)
+    tr = simulate(sc, steps=80)
+    assert np.array_equal(tr.u_applied[:3], np.zeros((3, 1)))
+    assert np.array_equal(tr.u_applied[3:], tr.u[:-3])
+    # independent check: the plant driven open loop by the delayed sequence gives x
+    plant = PendulumPlant(sc.params, dt=sc.dt)
+    x = [plant.reset(np.array(sc.x0))]
+    for k, u in enumerate(tr.u_applied):
+        if k == 20:
+            plant.set_params(m=4.0, M=11.0)
+        x.append(plant.step(u))
+    assert np.array_equal(np.array(x), tr.x)
+
+
+# ---------------------------------------------------------------- metrics
+
+
+def test_cell_metrics_equal_separate_runs_of_its_episodes():
+    spec = resolve({"scenario": "pendulum", "plant": "analytic", "seeds": 3, "steps": 150,
+                    "x0_spread": 0.4, "axes": {"delay": [1]}})
+    values = {"delay": 1}
+    out = run_cell(spec.base, axes_meta(spec), values)
+    eps, proto = build_cell(spec.base, axes_meta(spec), values)
+    metrics = []
+    for i, ep in enumerate(eps):
+        tr = simulate(ep, steps=150)
+        m = tr.metrics()
+        metrics.append(m)
+        assert out["settle_step"][i] == (-1 if m["settle_step"] is None else m["settle_step"])
+        assert out["final_norm_x"][i] == m["final_norm_x"]
+        assert out["max_abs_u"][i] == m["max_abs_u"]
+        x = tr.x[np.isfinite(tr.x).all(axis=1)]
+        assert out["rms_x"][i] == pytest.approx(np.sqrt(np.mean(np.sum(x**2, axis=1))),
+                                                rel=1e-12)
+        assert out["iae"][i] == pytest.approx(0.01 * np.abs(x).sum(), rel=1e-12)
+        assert out["effort"][i] == pytest.approx(0.01 * np.sum(tr.u**2), rel=1e-12)
+        assert out["placement_failures"][i] == np.sum(~tr.placed.all(axis=1))
+    agg = aggregate(metrics)
+    assert out["settled_fraction"] == agg["settled_fraction"]
+    assert out["diverged_fraction"] == agg["diverged_fraction"]
+    assert out["worst_final_norm_x"] == agg["worst_final_norm_x"]
+    if agg["median_settle_step"] is not None:
+        assert out["median_settle_step"] == agg["median_settle_step"]
+
+
+def test_latin_hypercube_cells_follow_scipy():
+    from scipy.stats import qmc
+
+    s = resolve({"scenario": "pendulum", "seeds": 1, "design": {"kind": "lhs", "n": 6,
+                                                                "seed": 3},
+                 "axes": {"m": {"range": [1.0, 3.0]}, "delay": {"range": [0, 2]}}})
+    U = qmc.LatinHypercube(2, seed=3).random(6)
+    assert s.dims == ("sample",) and s.n_cells == 6
+    m = [v["m"] for _, v in s.cells()]
+    d = [v["delay"] for _, v in s.cells()]
+    assert np.allclose(m, 1.0 + 2.0 * U[:, 0])
+    assert d == [min(int(np.floor(3 * u)), 2) for u in U[:, 1]]
+
+
+# ---------------------------------------------------------------- store, resume, executors
+
+
+def test_store_opens_with_xarray_and_holds_the_spec(tmp_path):
+    import xarray as xr
+
+    spec = spec_file(tmp_path, "m = [1.0, 2.0]\ndelay = [0, 1]")
+    run_sweep(spec, tmp_path / "out", progress=False, report=False)
+    with xr.open_zarr(tmp_path / "out" / "results.zarr") as ds:
+        assert dict(ds.sizes) == {"m": 2, "delay": 2, "seed": 2}
+        for v in ("status", "settle_step", "final_norm_x", "max_abs_u", "cell_key"):
+            assert v in ds
+        assert json.loads(ds.attrs["spec"])["base"]["scenario"] == "pendulum"
+        assert "numpy" in json.loads(ds.attrs["versions"])
+        assert "machine" in json.loads(ds.attrs["machine"])
+
+
+def test_rerun_skips_stored_cells_and_new_axis_values_recompute_only_theirs(tmp_path,
+                                                                            monkeypatch):
+    calls = []
+    real = sweep_run.run_cell
+
+    def counting(base, meta, values, nthread):
+        calls.append(dict(values))
+        return real(base, meta, values, nthread)
+    monkeypatch.setattr(sweep_run, "run_cell", counting)
+    out = tmp_path / "out"
+    run_sweep(spec_file(tmp_path, "m = [1.0, 2.0]\ndelay = [0, 1]"), out, progress=False,
+              report=False)
+    assert len(calls) == 4
+    calls.clear()
+    run_sweep(spec_file(tmp_path, "m = [1.0, 2.0]\ndelay = [0, 1]"), out, progress=False,
+              report=False)
+    assert calls == []
+    ds = run_sweep(spec_file(tmp_path, "m = [1.0, 3.0]\ndelay = [0, 1]"), out,
+                   progress=False, report=False)
+    assert sorted(c["m"] for c in calls) == [3.0, 3.0]
+    fresh = run_sweep(spec_file(tmp_path, "m = [1.0, 3.0]\ndelay = [0, 1]"),
+                      tmp_path / "fresh", progress=False, report=False)
+    assert_same(ds, fresh)
+
+
+def test_another_sweep_in_the_folder_is_an_error_unless_forced(tmp_path):
+    out = tmp_path / "out"
+    run_sweep(spec_file(tmp_path, "m = [1.0]"), out, progress=False, report=False)
+    longer = BASE.replace("steps = 120", "steps = 130")
+    with pytest.raises(ConfigError, match="holds another sweep.*steps"):
+        run_sweep(spec_file(tmp_path, "m = [1.0]", longer), out, progress=False, report=False)
+    ds = run_sweep(spec_file(tmp_path, "m = [1.0]", longer), out, progress=False,
+                   report=False, force=True)
+    assert int(ds["steps_taken"].max()) <= 130 and json.loads(ds.attrs["spec"])["base"][
+        "steps"] == 130
+
+
+KILL_SPEC = BASE.replace("steps = 120", "steps = 400").replace("seeds = 2", "seeds = 3")
+KILL_AXES = "m = [1.0, 2.0, 3.0, 4.0]\nM = { scale = [0.5, 1.0, 2.0] }\ndelay = [0, 1, 2]"
+
+
+def _stored(store: Path) -> int:
+    import zarr
+
+    try:
+        return int((zarr.open_array(str(store / "cell_key"), mode="r")[...] != 0).sum())
+    except Exception:  # noqa: BLE001 - not created yet, or being created
+        return -1
+
+
+@pytest.mark.slow
+def test_sigkill_at_random_points_then_resume_equals_an_uninterrupted_sweep(tmp_path):
+    spec = spec_file(tmp_path, KILL_AXES, KILL_SPEC)
+    reference = run_sweep(spec, tmp_path / "ref", progress=False, report=False)
+    out = tmp_path / "killed"
+    store = out / "results.zarr"
+    cmd = [sys.executable, "-m", "mjfuzzy.cli", "sweep", str(spec), "--out", str(out),
+           "--no-report"]
+    rng = random.Random(7)
+    import xarray as xr
+
+    kills, seen = 0, []
+    for _ in range(4):
+        before = max(_stored(store), 0)
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        # kill once this run has stored a new cell, at a random moment after it
+        # (usually while the next cell simulates, sometimes while it is being written)
+        while proc.poll() is None and _stored(store) <= before:
+            time.sleep(0.005)
+        time.sleep(rng.uniform(0.0, 0.15))
+        if proc.poll() is not None:
+            break
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        kills += 1
+        with xr.open_zarr(store, mask_and_scale=False) as ds:
+            ds = ds.load()
+        stored = ds["cell_key"].values != 0
+        seen.append(int(stored.sum()))
+        for v in ("status", "settle_step", "final_norm_x", "rms_e"):  # stored = complete
+            assert np.array_equal(ds[v].values[stored], reference[v].values[stored],
+                                  equal_nan=True), v
+    assert kills >= 3 and seen == sorted(seen) and seen[-1] < 36, seen
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    ds = run_sweep(spec, out, progress=False, report=False)  # nothing left to run
+    assert_same(ds, reference)
+
+
+@pytest.mark.slow
+def test_local_dask_cluster_gives_the_in_process_result(tmp_path):
+    base = BASE.replace('"analytic"', '"mujoco"').replace("steps = 120", "steps = 80")
+    spec = spec_file(tmp_path, "m = { scale = [0.5, 2.0] }\ndelay = [0, 1]\n"
+                     '"dof_damping:pole_hinge" = [0.0, 0.05]', base)
+    here = run_sweep(spec, tmp_path / "here", progress=False, report=False)
+    dask = run_sweep(spec, tmp_path / "dask", workers=2, progress=False, report=False)
+    assert_same(here, dask)
+    assert int((here["status"] >= 0).sum()) == 8 * 2
+
+
+def test_sweep_report_redraws_from_the_store(tmp_path, capsys):
+    out = tmp_path / "out"
+    ds = run_sweep(spec_file(tmp_path, "m = [1.0, 2.0]\ndelay = [0, 1, 2]"), out,
+                   progress=False)
+    for f in out.glob("*.png"):
+        f.unlink()
+    (out / "report.md").unlink()
+    assert main(["sweep-report", str(out)]) == 0
+    names = sorted(f.name for f in out.iterdir())
+    assert "heatmap_settled_fraction.png" in names and "line_delay.png" in names
+    text = (out / "report.md").read_text()
+    # the first worst cell has the lowest settled fraction in the Dataset
+    row = text.split("## Worst cells")[1].splitlines()[6]
+    assert float(row.split("|")[3]) == pytest.approx(float(ds["settled_fraction"].min()),
+                                                     abs=0.005)
+    assert main(["sweep-report", str(tmp_path / "nothing")]) == 2
