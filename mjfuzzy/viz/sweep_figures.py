@@ -47,8 +47,7 @@ def heatmap(ds, var: str, x: str, y: str, path, facet: str | None = None,
                                               else 0.0,
                                               np.nanmax(vals) if np.isfinite(vals).any()
                                               else 1.0)
-    cmap = plt.get_cmap("viridis" if fraction else "magma_r").copy()
-    cmap.set_bad("0.85")
+    cmap = plt.get_cmap("viridis" if fraction else "magma_r").with_extremes(bad="0.85")
     im = None
     for ax, f in zip(axes[0], facets, strict=True):
         part = da if f is None else da.sel({facet: f})

@@ -8,8 +8,7 @@ Layout (``DIR/results.zarr``, read with ``xarray.open_zarr``):
   resolved configuration once the cell is stored, 0 before;
 * ``attrs``: the resolved spec (``spec``, JSON), package versions and the machine.
 
-The store is made once with every variable's metadata and no data (xarray, from lazy
-Dask arrays). A finished cell is written with zarr's asynchronous API, all its variables
+The store is made once with every variable's metadata and no data. A finished cell is written with zarr's asynchronous API, all its variables
 at once, and its ``cell_key`` after them: a cell whose key is set is complete, and a kill
 loses at most the cells not yet written. Only the process that runs the sweep writes, so
 workers need no access to the folder. Zarr format 2: a stable specification for every
@@ -40,45 +39,56 @@ __all__ = ["SweepStore", "STORE_NAME"]
 STORE_NAME = "results.zarr"
 
 
-def _coords(spec: SweepSpec) -> dict:
-    coords = {"seed": np.arange(spec.seeds)}
-    if spec.design == "grid":
-        for a in spec.axes:
-            coords[a.name] = np.asarray(a.values)
-    else:
-        coords["sample"] = np.arange(spec.shape[0])
-        for a in spec.axes:
-            coords[a.name] = ("sample", np.asarray(a.values))
-    return coords
+def _attrs(spec: SweepSpec) -> dict:
+    return {"spec": json.dumps(spec.describe()), "versions": json.dumps(package_versions()),
+            "machine": json.dumps({"node": platform.node(), "system": platform.system(),
+                                   "machine": platform.machine(),
+                                   "processor": platform.processor()})}
 
 
-def _template(spec: SweepSpec):
-    import dask.array as da
-    import xarray as xr
+def _create_store(path: Path, spec: SweepSpec) -> None:
+    """Write the store's metadata and coordinates; no data chunk (a cell not stored reads
+    as its variables' fill values).
+
+    Written with zarr directly in the layout xarray reads (``_ARRAY_DIMENSIONS``,
+    ``coordinates``, consolidated metadata): the same store through ``Dataset.to_zarr``
+    of a lazy template takes ~0.13 s against ~0.04 s here, a fixed cost of every sweep.
+    """
+    import zarr
 
     dims, shape, S = spec.dims, spec.shape, spec.seeds
+    g = zarr.open_group(str(path), mode="w-", zarr_format=2)
+    g.attrs.update(_attrs(spec))
+
+    def put(name, values, dim_names, attrs=None):
+        values = np.asarray(values)
+        a = g.create_array(name, shape=values.shape, dtype=values.dtype, compressors=None,
+                           fill_value=None, attributes={"_ARRAY_DIMENSIONS": list(dim_names),
+                                                        **(attrs or {})})
+        a[...] = values
+    put("seed", np.arange(S), ["seed"])
+    coordinates = {}
+    if spec.design == "grid":
+        for a in spec.axes:
+            put(a.name, np.asarray(a.values), [a.name])
+    else:
+        put("sample", np.arange(shape[0]), ["sample"])
+        for a in spec.axes:
+            put(a.name, np.asarray(a.values), ["sample"])
+        coordinates = {"coordinates": " ".join(a.name for a in spec.axes)}
     cell_chunks = (1,) * len(shape)
-    data = {}
     for name, (dtype, fill, meaning) in EPISODE_VARS.items():
-        data[name] = xr.Variable(dims + ("seed",), da.full(shape + (S,), fill, dtype=dtype,
-                                                           chunks=cell_chunks + (S,)),
-                                 attrs={"long_name": meaning})
-    data["cell_key"] = xr.Variable(dims, da.zeros(shape, dtype="uint64", chunks=cell_chunks),
-                                   attrs={"long_name": "hash of the cell's resolved config; "
-                                                       "0 while the cell is not stored"})
-    ds = xr.Dataset(data, coords=_coords(spec))
-    ds["status"].attrs.update(flag_values=[0, 1, 2],
-                              flag_meanings="settled not_settled diverged")
-    ds.attrs.update(spec=json.dumps(spec.describe()), versions=json.dumps(package_versions()),
-                    machine=json.dumps({"node": platform.node(), "system": platform.system(),
-                                        "machine": platform.machine(),
-                                        "processor": platform.processor()}))
-    # Cells not yet stored read as the fill value: -1 / NaN here, masked to NaN by a plain
-    # xarray.open_zarr; the key has none (0 unmasked, a uint64 must not become a float).
-    encoding = {k: {"compressors": None, "_FillValue": fill}
-                for k, (_, fill, _) in EPISODE_VARS.items()}
-    encoding["cell_key"] = {"compressors": None, "_FillValue": None}
-    return ds, encoding
+        attrs = {"_ARRAY_DIMENSIONS": [*dims, "seed"], "long_name": meaning, **coordinates}
+        if name == "status":
+            attrs.update(flag_values=[0, 1, 2], flag_meanings="settled not_settled diverged")
+        g.create_array(name, shape=shape + (S,), chunks=cell_chunks + (S,), dtype=dtype,
+                       fill_value=fill, compressors=None, attributes=attrs)
+    g.create_array("cell_key", shape=shape, chunks=cell_chunks, dtype="uint64",
+                   fill_value=None, compressors=None,  # unmasked: 0 = not stored
+                   attributes={"_ARRAY_DIMENSIONS": list(dims), **coordinates,
+                               "long_name": "hash of the cell's resolved config; 0 while the "
+                                            "cell is not stored"})
+    zarr.consolidate_metadata(str(path))
 
 
 class SweepStore:
@@ -137,11 +147,9 @@ class SweepStore:
                               "another --out, or --force to replace it") from None
 
     def _create(self, path: Path) -> None:
-        ds, encoding = _template(self.spec)
         tmp = path.with_name(f".{path.name}.partial")
         shutil.rmtree(tmp, ignore_errors=True)
-        ds.to_zarr(str(tmp), compute=False, mode="w-", zarr_format=2, consolidated=True,
-                   encoding=encoding)
+        _create_store(tmp, self.spec)
         tmp.rename(path)
 
     def _rebuild(self, path: Path) -> None:
@@ -149,7 +157,7 @@ class SweepStore:
         belong (same key), in place of the old one."""
         import xarray as xr
 
-        with xr.open_zarr(str(path), mask_and_scale=False) as ds:
+        with xr.open_zarr(str(path), mask_and_scale=False, chunks=None) as ds:
             old = ds.load()
         old_index = {int(k): idx for idx, k in np.ndenumerate(old["cell_key"].values) if k}
         new = path.with_name(f".{path.name}.new")
@@ -216,7 +224,7 @@ class SweepStore:
         or not run; a plain ``xarray.open_zarr`` masks them to NaN instead)."""
         import xarray as xr
 
-        with xr.open_zarr(str(self.path), mask_and_scale=False) as ds:
+        with xr.open_zarr(str(self.path), mask_and_scale=False, chunks=None) as ds:
             return ds.load()
 
 
