@@ -347,3 +347,26 @@ def test_sweep_report_redraws_from_the_store(tmp_path, capsys):
     assert float(row.split("|")[3]) == pytest.approx(float(ds["settled_fraction"].min()),
                                                      abs=0.005)
     assert main(["sweep-report", str(tmp_path / "nothing")]) == 2
+
+
+def test_stored_cells_read_back_through_zarr_and_xarray_as_computed(tmp_path):
+    """The store's hand-written chunk files against the cell results in memory."""
+    import xarray as xr
+    import zarr
+
+    spec = resolve(spec_file(tmp_path, "m = [1.0, 2.5]\ndelay = [0, 2]"))
+    out = tmp_path / "out"
+    run_sweep(spec, out, progress=False, report=False)
+    meta = axes_meta(spec)
+    with xr.open_zarr(out / "results.zarr", mask_and_scale=False) as ds:
+        ds = ds.load()
+    for index, values in spec.cells():
+        mine = run_cell(spec.base, meta, values)
+        sel = ds.sel(m=values["m"], delay=values["delay"])
+        for k in ("status", "settle_step", "final_norm_x", "rms_x", "iae", "effort", "rms_e",
+                  "cond22_fraction", "placement_failures", "max_abs_u", "diverged_step"):
+            assert sel[k].dtype == mine[k].dtype
+            assert np.array_equal(sel[k].values, mine[k], equal_nan=mine[k].dtype.kind == "f")
+            assert np.array_equal(zarr.open_array(str(out / "results.zarr" / k))[index],
+                                  mine[k], equal_nan=mine[k].dtype.kind == "f")
+    assert not list((out / "results.zarr").glob("*/.*.partial"))  # no temporary chunk left

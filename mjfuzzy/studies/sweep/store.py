@@ -8,23 +8,25 @@ Layout (``DIR/results.zarr``, read with ``xarray.open_zarr``):
   resolved configuration once the cell is stored, 0 before;
 * ``attrs``: the resolved spec (``spec``, JSON), package versions and the machine.
 
-The store is made once with every variable's metadata and no data. A finished cell is written with zarr's asynchronous API, all its variables
-at once, and its ``cell_key`` after them: a cell whose key is set is complete, and a kill
-loses at most the cells not yet written. Only the process that runs the sweep writes, so
-workers need no access to the folder. Zarr format 2: a stable specification for every
+The store is made once with every variable's metadata and no data. A finished cell is
+written chunk by chunk (see :meth:`SweepStore.write_cell`), its ``cell_key`` last: a cell
+whose key is set is complete, and a kill loses at most the cells not yet written. Only
+the process that runs the sweep writes, so workers need no access to the folder. Zarr format 2: a stable specification for every
 dtype used here (format 3 has none yet for fixed-length strings, the text axes).
 
 Why not ``Dataset.to_zarr(region=...)`` per cell: it opens and checks the store on every
-call (~21 ms per cell measured here with 13 variables, against ~8 ms for the concurrent
-writes; a pendulum cell of 8 episodes simulates in ~0.2 s).
+call (~21 ms per cell measured here with 13 variables; the chunk files written directly
+take ~1 ms, and a pendulum cell of 8 episodes simulates in ~0.15 s).
 """
 
 from __future__ import annotations
 
-import asyncio
+import contextlib
 import json
+import os
 import platform
 import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +39,8 @@ from .spec import SweepSpec, _keyed, cell_key
 __all__ = ["SweepStore", "STORE_NAME"]
 
 STORE_NAME = "results.zarr"
+_UMASK = os.umask(0)
+os.umask(_UMASK)
 
 
 def _attrs(spec: SweepSpec) -> dict:
@@ -101,8 +105,6 @@ class SweepStore:
         self.path = Path(path)
         self.spec = spec
         self.keys = {index: cell_key(spec.base, values) for index, values in spec.cells()}
-        self._loop = asyncio.new_event_loop()
-        self._arrays = None
 
     # ------------------------------------------------------------------ opening
     @classmethod
@@ -199,25 +201,30 @@ class SweepStore:
         return {k: g[k] for k in (*EPISODE_VARS, "cell_key")}
 
     def write_cell(self, index: tuple, result: dict) -> None:
-        """Store one finished cell: its variables, then its key."""
-        self._loop.run_until_complete(self._write(index, result))
+        """Store one finished cell: its variables, then its key.
 
-    async def _write(self, index, result):
-        from zarr.api.asynchronous import open_group
-
-        if self._arrays is None:
-            g = await open_group(str(self.path), mode="r+", zarr_format=2)
-            self._arrays = {k: await g.getitem(k) for k in (*EPISODE_VARS, "cell_key")}
-        A = self._arrays
-        await asyncio.gather(*(A[k].setitem(index + (slice(None),),
-                                            np.asarray(result[k], dtype=EPISODE_VARS[k][0]))
-                               for k in EPISODE_VARS))
-        await A["cell_key"].setitem(index, np.uint64(self.keys[index]))
+        Each variable of a cell is one chunk (the whole ``seed`` dimension) of an
+        uncompressed, unfiltered Zarr v2 array, whose chunk file is by the format's
+        specification the C-order little-endian bytes under the name ``i.j.0``; so they
+        are written here directly, each to a temporary file renamed into place (a reader
+        sees a chunk whole or not at all). Through zarr's asynchronous API the same cell
+        took ~8-10 ms (13 arrays), ~9% of a pendulum sweep (``python
+        benchmarks/sweep.py``); this way ~1 ms. The tests read every stored cell back
+        through zarr and xarray and compare it with the cell's results.
+        """
+        name = ".".join(str(i) for i in index)
+        for k, (dtype, _, _) in EPISODE_VARS.items():
+            data = np.asarray(result[k], dtype=np.dtype(dtype).newbyteorder("<"))
+            if data.shape != (self.spec.seeds,):
+                raise ValueError(f"cell {index}: {k} has shape {data.shape}, expected "
+                                 f"({self.spec.seeds},)")
+            _put(self.path / k / f"{name}.0", data.tobytes())
+        _put(self.path / "cell_key" / name,
+             np.asarray(self.keys[index], dtype="<u8").tobytes())
 
     def close(self) -> None:
-        self._arrays = None
-        if not self._loop.is_closed():
-            self._loop.close()
+        for stale in self.path.glob("*/.*.partial"):  # from a kill in the middle of a write
+            stale.unlink(missing_ok=True)
 
     def dataset(self):
         """The store as an xarray Dataset (loaded), integer variables as stored (-1: none
@@ -226,6 +233,20 @@ class SweepStore:
 
         with xr.open_zarr(str(self.path), mask_and_scale=False, chunks=None) as ds:
             return ds.load()
+
+
+def _put(path: Path, data: bytes) -> None:
+    """``data`` into ``path`` via a temporary file in the same folder and a rename."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
+    try:
+        os.fchmod(fd, 0o666 & ~_UMASK)  # as an ordinary file (mkstemp makes it 0600)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
 
 
 def _differs(old: dict, new: dict) -> str:
