@@ -10,6 +10,7 @@ import argparse
 import dataclasses
 import math
 import os
+import re
 import signal
 import sys
 from pathlib import Path
@@ -404,6 +405,18 @@ def cmd_sweep(args) -> int:
     spec = resolve(args.spec)
     out = Path(args.out) if args.out else Path("out") / f"sweep-{Path(args.spec).stem}"
     prepare_out(out)
+    if args.update_docs:
+        from .studies.numerics import is_pinned, pinned_env
+
+        if not Path("docs").is_dir() or not Path("README.md").is_file():
+            raise ConfigError("--update-docs writes into docs/: run it from the top of an "
+                              "mjfuzzy checkout")
+        if args.no_report:
+            raise ConfigError("--update-docs copies the report: drop --no-report")
+        if not is_pinned():  # the published figures come from one floating-point path
+            sys.stdout.flush()
+            os.execve(sys.executable, [sys.executable, "-m", "mjfuzzy.cli", *args.argv],
+                      pinned_env())
     print(f"sweep {spec.name!r}: {spec.n_cells} cells x {spec.seeds} seeds over "
           f"{', '.join(spec.dims)} -> {out}", flush=True)
     ds = run_sweep(spec, out, workers=args.workers, scheduler=args.scheduler,
@@ -415,6 +428,21 @@ def cmd_sweep(args) -> int:
     print(f"store: {out / 'results.zarr'}")
     if not args.no_report:
         print(f"report: {out / 'report.md'}")
+    if args.update_docs:
+        from .loop.outputs import staged_file
+
+        copied = []
+        for src in sorted(out.glob("*.png")) + [out / "report.md"]:
+            dst = Path("docs") / f"sweep-{spec.name}-{src.name}"
+            text = src.read_bytes()
+            if src.suffix == ".md":  # its figures under their docs/ names
+                text = re.sub(rb"\]\((\w[^)]*\.png)\)",
+                              lambda m: b"](sweep-" + spec.name.encode() + b"-" + m[1] + b")",
+                              text)
+            with staged_file(dst) as tmp:
+                tmp.write_bytes(text)
+            copied.append(str(dst))
+        print("updated " + ", ".join(copied))
     return 0
 
 
@@ -547,6 +575,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--force", action="store_true", help="discard a store that holds another "
                     "sweep")
     sp.add_argument("--no-report", action="store_true", help="skip the figures and report.md")
+    sp.add_argument("--update-docs", action="store_true", help="also copy the report and "
+                    "figures to docs/sweep-NAME-* (run from a checkout; pinned numerics)")
     sp.set_defaults(func=cmd_sweep)
 
     sp = sub.add_parser("sweep-report", help="redraw a sweep's figures and report.md from its "
