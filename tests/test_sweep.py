@@ -97,12 +97,19 @@ def test_bad_spec_is_one_line_exit_2_and_writes_nothing(case, tmp_path, monkeypa
     (BASE.replace("seeds = 2", "seeds = 0") + "[axes]\nm = [1.0]\n", "seeds must be"),
     (BASE, "needs an [axes] table"),
 ])
-def test_bad_top_level_entries(text, expect, tmp_path):
+def test_bad_top_level_entries(text, expect, tmp_path, monkeypatch, capsys):
     p = tmp_path / "s.toml"
     p.write_text(text)
-    with pytest.raises(ConfigError, match=expect.replace("[", r"\[").replace("(", r"\(")
-                       .replace(")", r"\)").replace("]", r"\]")):
+    with pytest.raises(ConfigError) as err:
         resolve(p)
+    assert expect in str(err.value)
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    assert main(["sweep", str(p), "--out", "sw"]) == 2
+    msg = capsys.readouterr().err
+    assert len(msg.strip().splitlines()) == 1 and expect in msg
+    assert list(work.iterdir()) == []
 
 
 # ---------------------------------------------------------------- what the axes do
@@ -134,6 +141,21 @@ def test_change_step_delay_noise_u_max_delta_and_plant_te():
     assert ep.schedule == {5: {"m": 4.0, "M": 11.0}}
     assert (ep.delay, ep.noise_std, ep.u_max, ep.delta) == (1, 0.01, 30.0, 0.5)
     assert ep.dt == 0.01 and proto.dt == 0.02 and proto.substeps == 10
+
+
+def test_layout_and_init_axes_change_the_rule_base_and_the_initial_estimates():
+    from mjfuzzy.loop.scenarios import get_scenario, with_init
+
+    spec = {"scenario": "arm", "plant": "analytic", "seeds": 1, "steps": 20,
+            "axes": {"layout": ["pairs", "grid"], "init": ["analytic", "plant"]}}
+    (ep,), _ = cell(spec, layout="grid", init="plant")
+    assert ep.rules.n_rules == 4 and ep.A0 is None
+    (ep,), _ = cell(spec, layout="pairs", init="analytic")
+    ref = with_init(get_scenario("arm", "pairs"), "analytic")
+    assert ep.rules.n_rules == 2 and np.array_equal(ep.A0, ref.A0)
+    s = resolve(spec)
+    out = run_cell(s.base, axes_meta(s), {"layout": "grid", "init": "plant"})
+    assert out["steps_taken"].tolist() == [20]
 
 
 def test_model_field_axis_holds_on_every_compiled_model():

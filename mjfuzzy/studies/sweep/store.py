@@ -11,8 +11,9 @@ Layout (``DIR/results.zarr``, read with ``xarray.open_zarr``):
 The store is made once with every variable's metadata and no data. A finished cell is
 written chunk by chunk (see :meth:`SweepStore.write_cell`), its ``cell_key`` last: a cell
 whose key is set is complete, and a kill loses at most the cells not yet written. Only
-the process that runs the sweep writes, so workers need no access to the folder. Zarr format 2: a stable specification for every
-dtype used here (format 3 has none yet for fixed-length strings, the text axes).
+the process that runs the sweep writes, so workers need no access to the folder. Zarr
+format 2: a stable specification for every dtype used here (format 3 has none yet for
+fixed-length strings, the text axes).
 
 Why not ``Dataset.to_zarr(region=...)`` per cell: it opens and checks the store on every
 call (~21 ms per cell measured here with 13 variables; the chunk files written directly
