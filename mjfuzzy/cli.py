@@ -432,6 +432,8 @@ def cmd_sweep(args) -> int:
         from .loop.outputs import staged_file
 
         copied = []
+        for old in Path("docs").glob(f"sweep-{spec.name}-*"):  # an earlier report's
+            old.unlink()
         for src in sorted(out.glob("*.png")) + [out / "report.md"]:
             dst = Path("docs") / f"sweep-{spec.name}-{src.name}"
             text = src.read_bytes()

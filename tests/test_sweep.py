@@ -392,3 +392,27 @@ def test_stored_cells_read_back_through_zarr_and_xarray_as_computed(tmp_path):
             assert np.array_equal(zarr.open_array(str(out / "results.zarr" / k))[index],
                                   mine[k], equal_nan=mine[k].dtype.kind == "f")
     assert not list((out / "results.zarr").glob("*/.*.partial"))  # no temporary chunk left
+
+
+def test_your_own_mjcf_as_the_swept_plant(tmp_path):
+    """dm_control's cart-pole through a [plant] table: its masses are the parameters."""
+    import dm_control
+
+    xml = Path(dm_control.__file__).parent / "suite" / "cartpole.xml"
+    text = (f'scenario = "pendulum"\nsteps = 40\nseeds = 1\nx0_spread = 0.0\n'
+            f'[plant]\nxml = "{xml}"\njoints = ["hinge_1"]\nactuators = ["slide"]\n'
+            '[plant.masses]\nm = "pole_1"\nM = "cart"\n'
+            '[axes]\nm = { scale = [1.0, 2.0] }\n"actuator_ctrlrange:slide" = [0.5]\n')
+    (tmp_path / "s.toml").write_text(text)
+    s = resolve(tmp_path / "s.toml")
+    (ep,), proto = build_cell(s.base, axes_meta(s), {"m": 2.0,
+                                                      "actuator_ctrlrange:slide": 0.5})
+    assert ep.params.m == pytest.approx(0.2) and ep.init == "plant"  # dm_control: 0.1 kg
+    assert proto.model.body_mass[proto.model.body("pole_1").id] == pytest.approx(0.2)
+    assert proto.applied_input(np.array([3.0])) == 0.5
+    ds = run_sweep(s, tmp_path / "out", progress=False, report=False)
+    assert (ds["max_abs_u"].values >= 0).all() and (ds["status"].values >= 0).all()
+    bad = text.replace('M = "cart"', 'M = "cartx"')
+    (tmp_path / "b.toml").write_text(bad)
+    with pytest.raises(ConfigError, match=r"\[plant\].*cartx"):
+        resolve(tmp_path / "b.toml")

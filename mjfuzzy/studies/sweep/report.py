@@ -125,6 +125,9 @@ def write_report(ds, out) -> list[Path]:
     if grid:
         for a in big:
             fig(f"line_{_fname(a)}.png", lambda p, a=a: line_plot(ds, a, p))
+    for stale in out.glob("*.png"):  # figures of an earlier report (other axes)
+        if stale not in files and re.match(r"(heatmap|line|scatter)_", stale.name):
+            stale.unlink()
     text = _markdown(ds, spec, [f.name for f in files])
     with staged_file(out / "report.md") as tmp:
         tmp.write_text(text)

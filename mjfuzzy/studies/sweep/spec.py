@@ -204,6 +204,13 @@ def resolve(source) -> SweepSpec:
         raise ConfigError("design must be a table: [design] kind = 'grid' | 'lhs' | 'sobol'")
     kind, n, dseed = _design(design)
     base["design"] = {"kind": kind} if kind == "grid" else {"kind": kind, "n": n, "seed": dseed}
+    if isinstance(plant, dict):  # the axes apply to the scenario adapted to that model
+        from .cell import base_scenario
+
+        try:
+            scenario = base_scenario(base)
+        except MjfuzzyError as exc:
+            raise ConfigError(f"[plant]: {exc}") from None
     probe = _Probe(scenario, plant, base)
     axes = []
     for axis_name, value in axes_raw.items():
