@@ -80,13 +80,31 @@ def test_uncontrollable_gives_flag_not_nan():
         place_poles(np.eye(2), np.array([[1.0], [1.0]]), [0.5, 0.6])
 
 
-def test_pole_equal_to_open_loop_eigenvalue_still_exact_or_flagged():
+def test_pole_equal_to_open_loop_eigenvalue_is_placed():
+    # A - lambda I is singular for lambda = 0.5, so (A - lambda I)^-1 B f does not exist;
+    # the pole is still placeable (the system is controllable): it must be placed.
     A = np.diag([0.5, 0.2, 0.9, -0.3])
     B = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, -1.0]])
     K, ok = PolePlacer([[0.5, 0.1, 0.3, 0.7]], 2).gains(A[None], B[None])
-    assert np.all(np.isfinite(K))
-    if ok[0]:
-        assert _rel_err(A, B, K[0], [0.5, 0.1, 0.3, 0.7]) < 1e-8
+    assert ok[0]
+    assert _rel_err(A, B, K[0], [0.5, 0.1, 0.3, 0.7]) < 1e-8
+
+
+@pytest.mark.parametrize("noise", [0.0, 1e-9, 1e-3])
+@pytest.mark.parametrize("which", ["single", "double", "with a pair"])
+def test_requested_pole_at_an_open_loop_eigenvalue_of_a_4x2_system(rng, noise, which):
+    # The defect found in review: diag(0.9, 0.8, 1.1, 1.2) + noise, one requested pole
+    # equal to the (computed) eigenvalue near 0.9; ok was False and K zero.
+    A = np.diag([0.9, 0.8, 1.1, 1.2]) + noise * rng.standard_normal((4, 4))
+    B = rng.standard_normal((4, 2))
+    lam = np.linalg.eigvals(A)
+    l0 = float(lam[np.argmin(np.abs(lam - 0.9))].real)
+    poles = {"single": [l0, 0.5, 0.3, 0.2], "double": [l0, l0, 0.3, 0.2],
+             "with a pair": [0.5 + 0.1j, 0.5 - 0.1j, l0, 0.2]}[which]
+    K, ok = PolePlacer([poles], 2).gains(A[None], B[None])
+    assert ok[0] and np.isrealobj(K)
+    assert _rel_err(A, B, K[0], poles) < 1e-7
+    assert np.linalg.matrix_rank(control.ctrb(A, B)) == 4  # controllable: a valid request
 
 
 @pytest.mark.parametrize("poles,msg", [([1.0, 0.5], "inside the unit circle"),

@@ -209,40 +209,52 @@ class PolePlacer:
         return self._finish(K, ok)
 
     def _refined(self, A, B, lam):
-        """Parametric placement with a greedy choice of the parameters f_j.
+        """Parametric placement with a greedy choice of each eigenvector in its whole
+        admissible set.
 
         Taken only when the unit-vector choice gives an eigenvector matrix V with
-        condition number above ``refine_cond``: each f_j maximizes the part of
-        ``v_j = (A - lambda_j I)^-1 B f_j`` orthogonal to the eigenvectors chosen so far
-        (a one-pass cousin of Kautsky-Nichols-Van Dooren). Real poles get real f_j, a
-        conjugate pair gets (f, conj f), so K stays real.
+        condition number above ``refine_cond``, or none at all: when a requested pole
+        equals an eigenvalue of A, ``A - lambda_j I`` is singular and
+        ``(A - lambda_j I)^-1 B f_j`` does not exist, yet the pole can be placed. Every
+        pair (v_j, f_j) with ``(A - lambda_j I) v_j = B f_j`` spans the kernel of
+        ``[A - lambda_j I, -B]``, of dimension m wherever (A, B) passes the PBH test at
+        lambda_j (an SVD gives it, singular or not). Each v_j is the vector of that set
+        with the largest part orthogonal to the eigenvectors chosen so far (a one-pass
+        cousin of Kautsky-Nichols-Van Dooren). Real poles get real pairs, a conjugate
+        pair gets (v, conj v), so K stays real.
         """
-        n = self.n_states
+        n, m = self.n_states, self.n_inputs
         cols_v, cols_f = [], []
         j = 0
         try:
             while j < n:
-                W = np.linalg.solve(A - lam[j] * self._eye, B.astype(complex))
+                S = np.concatenate([A - lam[j] * self._eye, -B], axis=1)
+                complex_pole = abs(lam[j].imag) > 1e-10
+                _, sv, Vh = np.linalg.svd(S if complex_pole else S.real)
+                if sv[-1] <= 1e-12 * max(sv[0], 1e-300):  # PBH rank test fails at lambda_j
+                    return np.zeros((m, n)), False
+                N = Vh[n:].conj().T  # kernel basis, (n + m, m)
+                Nv, Nf = N[:n], N[n:]
                 if cols_v:
                     Q, _ = np.linalg.qr(np.stack(cols_v, axis=-1))
-                    PW = W - Q @ (Q.conj().T @ W)
+                    PW = Nv - Q @ (Q.conj().T @ Nv)
                 else:
-                    PW = W
-                if abs(lam[j].imag) > 1e-10:
-                    f = np.linalg.svd(PW)[2][0].conj()
-                    v = W @ f
+                    PW = Nv
+                if complex_pole:
+                    z = np.linalg.svd(PW)[2][0].conj()
+                    v, f = Nv @ z, Nf @ z
                     cols_v += [v, v.conj()]
                     cols_f += [f, f.conj()]
                     j += 2
                 else:
-                    f = np.linalg.svd(np.vstack([PW.real, PW.imag]))[2][0]
-                    cols_v.append(W @ f)
-                    cols_f.append(f.astype(complex))
+                    z = np.linalg.svd(np.vstack([PW.real, PW.imag]))[2][0]
+                    cols_v.append((Nv @ z).astype(complex))
+                    cols_f.append((Nf @ z).astype(complex))
                     j += 1
             Vinv, cond = self._inverse(np.stack(cols_v, axis=-1))
             K = np.real(np.stack(cols_f, axis=-1) @ Vinv)
         except np.linalg.LinAlgError:
-            return np.zeros((self.n_inputs, n)), False
+            return np.zeros((m, n)), False
         return K, bool(cond < self.cond_max)
 
     @staticmethod
