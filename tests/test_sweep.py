@@ -416,3 +416,18 @@ def test_your_own_mjcf_as_the_swept_plant(tmp_path):
     (tmp_path / "b.toml").write_text(bad)
     with pytest.raises(ConfigError, match=r"\[plant\].*cartx"):
         resolve(tmp_path / "b.toml")
+
+
+def test_cells_stored_by_other_versions_are_kept_with_a_warning(tmp_path, caplog):
+    import zarr
+
+    out = tmp_path / "out"
+    spec = spec_file(tmp_path, "m = [1.0, 2.0]")
+    first = run_sweep(spec, out, progress=False, report=False)
+    g = zarr.open_group(str(out / "results.zarr"), mode="r+")
+    v = json.loads(g.attrs["versions"])
+    g.attrs["versions"] = json.dumps({**v, "numpy": "0.0"})
+    with caplog.at_level("WARNING", logger="mjfuzzy.sweep"):
+        again = run_sweep(spec, out, progress=False, report=False)
+    assert "2 cells" in caplog.text and "--force" in caplog.text
+    assert_same(first, again)

@@ -20,6 +20,7 @@ from pathlib import Path
 from ...errors import ConfigError, MjfuzzyError
 from ...loop.outputs import MARKER, check_dir
 from ...loop.progress import progress_bar
+from ...loop.results import package_versions
 from .cell import run_cell
 from .spec import SweepSpec, resolve
 from .store import STORE_NAME, SweepStore
@@ -90,6 +91,10 @@ def run_sweep(spec, out, *, workers: int | None = None, scheduler: str | None = 
     store = SweepStore.open(out / STORE_NAME, spec, force=force)
     try:
         done = store.done()
+        if done and store.versions() != package_versions():
+            log.warning("mjfuzzy sweep: %d cells in %s were stored by other package versions "
+                        "(%s); they are kept, --force recomputes them", len(done), store.path,
+                        store.versions())
         todo = [(index, values) for index, values in spec.cells() if index not in done]
         with progress_bar(spec.n_cells, "sweep", unit="cell", enabled=progress,
                           initial=len(done)) as bar:

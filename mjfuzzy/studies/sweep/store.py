@@ -187,6 +187,12 @@ class SweepStore:
         new.rename(path)
         shutil.rmtree(gone, ignore_errors=True)
 
+    def versions(self) -> dict:
+        """The package versions the store was made with."""
+        import zarr
+
+        return json.loads(zarr.open_group(str(self.path), mode="r").attrs["versions"])
+
     # ------------------------------------------------------------------ cells
     def done(self) -> set:
         """Indices of the cells stored with this spec's key."""
