@@ -184,3 +184,25 @@ def test_cli_episodes_writes_the_episode_dimension_and_aggregate(tmp_path):
     assert s["aggregate"]["settled_fraction"] == sum(v is not None for v in settle) / 5
     assert [e["status"] for e in s["episodes"]] == ["ok"] * 5
     assert (tmp_path / "o" / "episodes.png").stat().st_size > 10_000
+
+
+def test_a_batch_reads_mapped_joints_like_the_single_plant():
+    """A joint map with an offset and a sign (x1 = -(q - 0.1)): the batch's state read
+    and write must be the single plant's (MujocoBatch keeps its own copy of the map)."""
+    from mjfuzzy.plants.assets import model_path
+    from mjfuzzy.plants.mjcf import JointMap, PlantSpec
+    from mjfuzzy.plants.mujoco_models import bind_cartpole
+    from mjfuzzy.plants.mujoco_plant import MujocoPlant
+
+    def plant():
+        spec = PlantSpec(model_path("cartpole"), (JointMap("pole_hinge", offset=0.1,
+                                                           sign=-1.0),), ("cart_force",))
+        return MujocoPlant(spec, PendulumParams(), binding=bind_cartpole)
+    sc = get_scenario("pendulum").replace(x0=(-0.2, 0.0))
+    starts = perturbed(sc, 2, 0.02, seed=5)
+    batch = simulate_batch(starts, plant(), steps=60)
+    for i, s in enumerate(starts):
+        single = simulate(s, plant(), steps=60)
+        assert _max_diff(batch.episode(i), single) <= 1e-12
+        # and the state is the mapped one: the hinge angle q = 0.1 - x1
+        np.testing.assert_allclose(single.qpos[0, 1], 0.1 - s.x0[0], atol=1e-15)

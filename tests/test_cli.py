@@ -33,7 +33,8 @@ def test_run_writes_trajectory_summary_and_figures(tmp_path):
     assert s["config"]["layout"] == "grid" and s["config"]["steps"] == 80
     assert s["config"]["delta"] == {"0": 1.5, "40": 0.5}
     assert s["config"]["x0"] == [0.2, 0.1, 0.0, 0.0]
-    assert s["metrics"]["status"] in ("ok", "diverged")
+    # the arm with the paper's law: bounded, but it never settles (gravity, see Findings)
+    assert (s["metrics"]["status"], s["metrics"]["outcome"]) == ("ok", "not settled")
     assert s["versions"]["numpy"] == np.__version__
     z = np.load(out / "trajectory.npz")
     for key in ("t", "x", "x_hat", "e", "u", "alpha", "A_hat", "B_hat", "K", "sum_rho", "V"):
@@ -41,8 +42,14 @@ def test_run_writes_trajectory_summary_and_figures(tmp_path):
     assert z["alpha"].shape == (80, 4)
     np.testing.assert_array_equal(z["delta"][:40], 1.5)
     np.testing.assert_array_equal(z["delta"][40:], 0.5)
+    # the saved summary's numbers are the saved arrays' (re-derived here)
+    assert s["metrics"]["max_abs_u"] == float(np.abs(z["u"]).max())
+    assert s["metrics"]["final_norm_x"] == pytest.approx(float(np.linalg.norm(z["x"][-1])))
+    import matplotlib.image
+
     for name in ("fig06_x1.png", "fig09_x4.png", "fig10_u.png", "stability.png"):
-        assert (out / name).stat().st_size > 10_000
+        img = matplotlib.image.imread(out / name)  # a real picture, not an empty file
+        assert img.shape[0] > 200 and img.shape[1] > 300 and img[..., :3].std() > 0.05
 
 
 @pytest.mark.parametrize("args,msg", [
@@ -194,7 +201,12 @@ def test_run_on_mujoco_and_compare(tmp_path):
     table = json.loads((tmp_path / "cmp" / "comparison.json").read_text())
     assert table["steps_compared"] == 80
     dx = table["differences"]["x"][0]
-    assert 0 < dx["rms"] <= dx["max"] < 0.1  # close, but not the same plant
+    # re-derived from the two saved trajectories
+    xa = np.load(tmp_path / "cmp" / "analytic" / "trajectory.npz")["x"][:, 0]
+    xm = np.load(tmp_path / "cmp" / "mujoco" / "trajectory.npz")["x"][:, 0]
+    assert dx["max"] == pytest.approx(np.abs(xm - xa).max(), rel=1e-12)
+    assert dx["rms"] == pytest.approx(np.sqrt(np.mean((xm - xa) ** 2)), rel=1e-12)
+    assert 0.005 < dx["max"] < 0.04  # close (0.02 rad measured), but not the same plant
     for f in ("comparison.md", "overlay.png", "analytic/trajectory.npz", "mujoco/summary.json"):
         assert (tmp_path / "cmp" / f).is_file()
 

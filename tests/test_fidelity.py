@@ -139,8 +139,10 @@ def test_mass_change_alters_the_dynamics_as_the_analytic_model_predicts(system):
         got = qacc if system == "arm" else qacc[1]
         worst = max(worst, np.max(np.abs(got - want)))
     assert worst <= 1e-9, worst
-    assert not np.allclose(accel(q, qd, u, plant.params),
-                           accel(q, qd, u, type(plant.params)()))  # it did change
+    # and the MuJoCo physics did change: a fresh plant (paper's initial masses) differs
+    fresh = arm_plant() if system == "arm" else cartpole_plant()
+    _, _, before = mujoco_terms(fresh.model, q, qd, ctrl=u)
+    assert np.max(np.abs(before - qacc)) > 1e-2
 
 
 @pytest.mark.parametrize("name", ["cartpole", "arm"])

@@ -4,6 +4,7 @@ import os
 from pathlib import Path
 
 import dm_control
+import mujoco
 import numpy as np
 import pytest
 
@@ -150,17 +151,36 @@ def test_paper_scenarios_on_mujoco(name):
     assert tr.config["plant"]["name"].endswith("mujoco")
     if name == "pendulum":
         assert tr.metrics()["settle_step"] is not None and tr.metrics()["final_norm_x"] < 1e-9
-    else:  # the same gravity residual as on the Euler model
-        assert np.sqrt(np.mean(tr.x[-200:, 2:] ** 2)) > 1e-2
+    else:  # the same gravity residual as on the Euler model: a small bounded motion
+        assert np.max(np.abs(tr.x[-200:, :2])) < 0.01  # near q = 0 (0.001 rad measured)
+        assert 0.03 < np.sqrt(np.mean(tr.x[-200:, 2:] ** 2)) < 0.3  # 0.089 rad/s measured
 
 
 def test_estimator_can_start_from_the_mjcf_jacobians():
-    sc = with_init(get_scenario("arm"), "plant")
+    """--init plant: A_hat(0), B_hat(0) are the MJCF's Te-step Jacobians. Checked against
+    central differences taken here by stepping MuJoCo directly (``mj_step`` on a fresh
+    MjData, the substeps of one Te; neither the plant's rollout nor its state map), at
+    the upright equilibrium (rule 1's operating point)."""
+    sc = with_init(get_scenario("pendulum"), "plant")
     plant = make_plant(sc, "mujoco")
     tr = simulate(sc, plant, steps=5)
-    A, B = plant.linearize(sc.rules.operating_points(), sc.u_ops, params=sc.params)
-    np.testing.assert_allclose(tr.A_hat[0], A, atol=1e-12)
-    np.testing.assert_allclose(tr.B_hat[0], B, atol=1e-12)
+    m = plant.model_for(sc.params)
+    d = mujoco.MjData(m)
+    hinge = m.joint("pole_hinge")
+
+    def te_step(x, u):  # x = (hinge angle, hinge rate), cart at rest at 0
+        mujoco.mj_resetData(m, d)
+        d.qpos[hinge.qposadr[0]], d.qvel[hinge.dofadr[0]] = x
+        d.ctrl[0] = u
+        mujoco.mj_step(m, d, plant.substeps)
+        return np.array([d.qpos[hinge.qposadr[0]], d.qvel[hinge.dofadr[0]]])
+    h = 1e-6
+    A = np.stack([(te_step(h * e, 0.0) - te_step(-h * e, 0.0)) / (2 * h)
+                  for e in np.eye(2)], axis=1)
+    B = ((te_step(np.zeros(2), h) - te_step(np.zeros(2), -h)) / (2 * h))[:, None]
+    np.testing.assert_allclose(tr.A_hat[0, 0], A, rtol=1e-7, atol=1e-10)
+    np.testing.assert_allclose(tr.B_hat[0, 0], B, rtol=1e-6, atol=1e-12)
+    assert not np.allclose(tr.A_hat[0, 0], [[1.0, 0.01], [0.1709, 1.0]])  # not the printed A_1
 
 
 def test_bring_your_own_mjcf_dm_control_cartpole():
@@ -235,3 +255,16 @@ def test_mjspec_variants_follow_the_parameters():
 
     _, _, qacc = mujoco_terms(plant.model, [0.0, 0.3], [0.0, -0.5], ctrl=[7.0])
     assert qacc[1] == pytest.approx(pendulum_accel(0.3, -0.5, 7.0, plant.params), abs=1e-9)
+
+
+def test_set_params_scales_the_pole_inertia_with_its_mass():
+    """A uniform rod of mass m and length 2l: m (2l)^2 / 12 about its centre, by hand."""
+    plant = cartpole_plant()
+    pole = plant.model.body("pole").id
+    np.testing.assert_allclose(plant.model.body_inertia[pole][:2], 2.0 * 1.0**2 / 12)
+    plant.set_params(m=4.0, l=0.8)
+    np.testing.assert_allclose(plant.model.body_inertia[pole][:2], 4.0 * 1.6**2 / 12)
+    np.testing.assert_allclose(plant.model.body_ipos[pole], [0.0, 0.0, 0.8])
+    # and the copy the monitor linearizes for other parameters carries its own
+    other = plant.model_for(dataclasses.replace(plant.params, m=1.0, l=0.5))
+    np.testing.assert_allclose(other.body_inertia[pole][:2], 1.0 * 1.0**2 / 12)

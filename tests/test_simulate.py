@@ -15,7 +15,7 @@ def test_pendulum_stabilizes_through_the_mass_change():
     tr = simulate(get_scenario("pendulum"))
     m = tr.metrics()
     assert m["status"] == "ok" and m["steps"] == 300
-    assert m["settle_step"] is not None and m["settle_step"] < 100
+    assert m["settle_step"] is not None and 20 <= m["settle_step"] <= 35  # 28 measured
     assert m["final_norm_x"] < 1e-9
     assert [e["k"] for e in tr.events if e["kind"] == "params_changed"] == [20]
     # the monitor's reference models switch with the masses
@@ -48,19 +48,25 @@ def test_arm_never_settles_with_gravity(layout):
     # its initial state (benchmarks/arm_sensitivity.py): over perturbed starts every run
     # either keeps moving near the origin with a prediction error that does not vanish,
     # or diverges; none settles.
-    for tr in _perturbed(get_scenario("arm", layout)):
+    runs = _perturbed(get_scenario("arm", layout))
+    bounded = [tr for tr in runs if tr.status == "ok"]
+    assert len(bounded) >= 3, [tr.status for tr in runs]  # the check below is not vacuous
+    for tr in runs:
         assert tr.metrics()["settle_step"] is None
-        if tr.status == "ok":
-            assert np.max(np.abs(tr.x[-200:, :2])) < 0.05  # positions near 0
-            assert _tail(tr.x[:, 2:]) > 1e-2  # but the joints keep moving
-            assert _tail(tr.e) > 1e-3
+        if tr.status != "ok":
+            assert tr.status == "diverged" and tr.diverged_step is not None
+    for tr in bounded:
+        assert np.max(np.abs(tr.x[-200:, :2])) < 0.01  # positions near 0 (0.0016 measured)
+        assert 0.03 < _tail(tr.x[:, 2:]) < 0.3  # the joints keep moving (0.089 rad/s), boundedly
+        assert _tail(tr.e) > 1e-3
 
 
 @pytest.mark.parametrize("layout", ["pairs", "grid"])
 def test_arm_without_gravity_settles(layout):
     for tr in _perturbed(get_scenario("arm", layout).replace(params=ArmParams(g=0.0))):
         m = tr.metrics()
-        assert m["status"] == "ok" and m["settle_step"] is not None and m["settle_step"] < 100
+        assert m["status"] == "ok" and m["settle_step"] is not None
+        assert 8 <= m["settle_step"] <= 20  # 12 (pairs) and 14 (grid) measured
         assert m["final_norm_x"] < 1e-12
         assert m["event_counts"].get("no_excitation", 0) > 0  # x = u = 0 reached exactly
 
@@ -160,3 +166,16 @@ def test_provenance_follows_what_the_user_changed():
     assert c["delta"] == {"0": 1.5, "200": 0.5}
     # an unchanged value keeps the preset's explanation
     assert sc.replace(delta=1.0).choices["delta"] == sc.choices["delta"]
+
+
+@pytest.mark.parametrize("x, tol, expect", [
+    ([[1.0], [0.5], [0.01], [0.001], [0.0]], 0.02, 2),   # inside from k = 2 on
+    ([[1.0], [0.01], [0.5], [0.01], [0.0]], 0.02, 3),    # a late excursion resets it
+    ([[0.01], [0.0], [0.001]], 0.02, 0),                  # inside from the start
+    ([[1.0], [0.01], [0.5]], 0.02, None),                 # outside at the end: never
+    ([[1.0, 0.0], [0.0, 0.03], [0.0, 0.01]], 0.02, 2),    # max over the states
+])
+def test_settle_step_on_hand_made_trajectories(x, tol, expect):
+    from mjfuzzy.loop.results import settle_step
+
+    assert settle_step(np.asarray(x), tol) == expect

@@ -194,16 +194,22 @@ def test_input_delay_feeds_the_plant_the_command_of_d_steps_before():
 # ---------------------------------------------------------------- metrics
 
 
-def test_cell_metrics_equal_separate_runs_of_its_episodes():
-    spec = resolve({"scenario": "pendulum", "plant": "analytic", "seeds": 3, "steps": 150,
-                    "x0_spread": 0.4, "axes": {"delay": [1]}})
-    values = {"delay": 1}
+@pytest.mark.parametrize("name, values, outcomes", [
+    ("pendulum", {"delay": 0}, {"settled"}),
+    ("pendulum", {"delay": 1}, {"diverged"}),  # one period of delay: every episode diverges
+    ("arm", {"delay": 0}, {"not settled"}),  # the arm's limit cycle: bounded, never settles
+])
+def test_cell_metrics_equal_separate_runs_of_its_episodes(name, values, outcomes):
+    spec = resolve({"scenario": name, "plant": "analytic", "seeds": 3, "steps": 150,
+                    "x0_spread": 0.4 if name == "pendulum" else 1e-3,
+                    "axes": {"delay": [values["delay"]]}})
     out = run_cell(spec.base, axes_meta(spec), values)
     eps, proto = build_cell(spec.base, axes_meta(spec), values)
     metrics = []
     for i, ep in enumerate(eps):
         tr = simulate(ep, steps=150)
         m = tr.metrics()
+        assert out["status"][i] == {"settled": 0, "not settled": 1, "diverged": 2}[m["outcome"]]
         metrics.append(m)
         assert out["settle_step"][i] == (-1 if m["settle_step"] is None else m["settle_step"])
         assert out["final_norm_x"][i] == m["final_norm_x"]
@@ -214,6 +220,7 @@ def test_cell_metrics_equal_separate_runs_of_its_episodes():
         assert out["iae"][i] == pytest.approx(0.01 * np.abs(x).sum(), rel=1e-12)
         assert out["effort"][i] == pytest.approx(0.01 * np.sum(tr.u**2), rel=1e-12)
         assert out["placement_failures"][i] == np.sum(~tr.placed.all(axis=1))
+    assert outcomes <= {m["outcome"] for m in metrics}  # the case holds what it is for
     agg = aggregate(metrics)
     assert out["settled_fraction"] == agg["settled_fraction"]
     assert out["diverged_fraction"] == agg["diverged_fraction"]

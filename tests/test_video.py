@@ -43,7 +43,8 @@ def _body_region(frames, top=30):
 
 def test_frames_are_not_blank(runs):
     frames = np.asarray(list(render_frames(runs["pendulum"][0], SMALL)))
-    assert frames.shape == (len(frame_steps(60, 0.01, 20)), 120, 160, 3)
+    # 60 steps of 10 ms = 0.6 s at 20 fps: frames at 0, 0.05, ..., 0.6 s -> 13
+    assert frames.shape == (13, 120, 160, 3)
     assert frames.std() > 10  # more than a flat colour
     assert len(np.unique(frames[0].reshape(-1, 3), axis=0)) > 50
 
@@ -66,7 +67,8 @@ def test_video_file_frame_count_size_and_fps(runs, tmp_path):
     tr = runs["arm"][0]
     path = make_video(tr, tmp_path / "arm.mp4", VideoOptions(fps=25, size=(320, 240)))
     video = read_video(path)
-    assert video.shape == (len(frame_steps(tr.n_steps, 0.01, 25)), 240, 320, 3)
+    # the whole run at 25 fps, both ends shown: floor(N Te 25) + 1 frames
+    assert video.shape == (int(tr.n_steps * 0.01 * 25 + 1e-9) + 1, 240, 320, 3)
     assert video.metadata.fps == pytest.approx(25)
     gif = make_video(tr, tmp_path / "arm.gif", SMALL)
     assert read_video(gif).shape[1:3] == (120, 160)
@@ -121,7 +123,7 @@ def test_cli_video(tmp_path):
     r = _cli("video", "pendulum", "--steps", "40", "--size", "160x120", "--ghost", "--plot",
              "--out", str(out))
     assert r.returncode == 0, r.stderr
-    assert read_video(out).shape[0] == len(frame_steps(40, 0.01, 30))
+    assert read_video(out).shape[0] == 13  # 0.4 s at 30 fps: 0, 1/30, ..., 12/30 s
     assert r.stderr == ""  # under 2 s of work: no progress bar (tests/test_progress.py)
 
 
@@ -153,4 +155,28 @@ def test_video_flag_on_run_and_compare(tmp_path):
         assert r.returncode == 0, r.stderr
     for name in ("pendulum-mujoco.mp4", "compare-arm.mp4"):
         v = read_video(tmp_path / "videos" / name)
-        assert v.shape[1:3] == (120, 160) and v.shape[0] == len(frame_steps(30, 0.01, 30))
+        assert v.shape[1:3] == (120, 160) and v.shape[0] == 10  # 0.3 s at 30 fps
+
+
+def test_frame_steps_sample_real_time():
+    # 1 s of 10 ms steps at 25 fps: a frame every 40 ms = every 4 steps, both ends shown
+    np.testing.assert_array_equal(frame_steps(100, 0.01, 25), np.arange(0, 101, 4))
+    # 0.35 s at 10 fps: frames at 0, 0.1, 0.2, 0.3 s (the last 50 ms has no frame)
+    np.testing.assert_array_equal(frame_steps(35, 0.01, 10), [0, 10, 20, 30])
+
+
+@pytest.mark.render
+def test_video_is_the_same_from_two_processes_and_as_a_gif(tmp_path):
+    outs = []
+    for name in ("a.mp4", "b.mp4", "c.gif"):
+        out = tmp_path / name
+        args = ["video", "arm", "--steps", "30", "--size", "160x120", "--out", str(out)]
+        r = _cli(*args, *(["--gif"] if name.endswith(".gif") else []))
+        assert r.returncode == 0, r.stderr
+        outs.append(read_video(out))
+    a, b, gif = outs
+    assert a.shape == b.shape == (10, 120, 160, 3)
+    np.testing.assert_array_equal(a, b)  # two processes, the same frames
+    assert gif.shape == (10, 120, 160, 3)
+    # the gif carries the same picture (a 256-colour palette: close, not equal)
+    assert np.abs(gif.astype(float) - a.astype(float)).mean() < 8.0

@@ -1,0 +1,223 @@
+"""Mutation run: plausible one-line bugs, each applied to a temporary copy of the package,
+and the tests that should catch it run against that copy. Prints which survive.
+
+Each mutation is a small, believable mistake (a sign flip, an off-by-one step, the
+commanded instead of the applied input, x instead of y, a dropped inertia scaling, a
+transpose, the wrong axis of a reduction); a mutation that survives names a test that
+is missing. Not part of CI (it runs the relevant tests once per mutation: a few minutes).
+
+    python benchmarks/mutation.py [--only NAME ...] [--list]
+
+Exit status 1 if any mutation survives (or a baseline run fails).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@dataclass(frozen=True)
+class Mutation:
+    name: str
+    path: str
+    old: str
+    new: str
+    tests: tuple
+
+
+M = Mutation
+LOCK = "mjfuzzy/loop/lockstep.py"
+MUTATIONS = [
+    # ---- the loop (Fig. 1)
+    M("PDC on the true state x instead of the measurement y", LOCK,
+      "u = pdc_control(alpha, K, Ya[j])", "u = pdc_control(alpha, K, S['x'][k, sel][j])",
+      ("tests/test_rederived.py",)),
+    M("parameter change applied one step late", LOCK,
+      "            if k in change_steps:\n                for i in rows:\n"
+      "                    change = schedules[i].at(k)",
+      "            if k - 1 in change_steps:\n                for i in rows:\n"
+      "                    change = schedules[i].at(k - 1)",
+      ("tests/test_rederived.py",)),
+    M("estimator fed the applied (delayed) input instead of the commanded one", LOCK,
+      "xh = predict_next_state(alpha[j], Aa[j], Ba[j], Ya[j], U[j])",
+      "xh = predict_next_state(alpha[j], Aa[j], Ba[j], Ya[j], Up[j])",
+      ("tests/test_rederived.py",)),
+    M("estimator regressor on the new measurement y(k+1) instead of y(k)", LOCK,
+      "An, Bn = update_consequents(Aa[j], Ba[j], eps, alpha[j], e, Ya[j], U[j])",
+      "An, Bn = update_consequents(Aa[j], Ba[j], eps, alpha[j], e, Yn[j], U[j])",
+      ("tests/test_rederived.py",)),
+    M("input delay one period short", LOCK,
+      "late = (d > 0) & (k - d >= 0)\n    Up[late] = u_past[k - d[late], rows[late]]",
+      "late = (d > 0) & (k - d + 1 >= 0)\n    Up[late] = u_past[k - d[late] + 1, rows[late]]",
+      ("tests/test_sweep.py",)),
+    M("saturation applied only on the upper side", "mjfuzzy/ts/pdc.py",
+      "return np.clip(u, -np.asarray(u_max), np.asarray(u_max))",
+      "return np.clip(u, -np.inf, np.asarray(u_max))",
+      ("tests/test_simulate.py", "tests/test_pdc.py")),
+    # ---- the controller's math
+    M("PDC sign: u = +sum alpha_i K_i x (batched form)", "mjfuzzy/ts/pdc.py",
+      "return -np.matmul(Kbar, x[..., :, None])[..., 0]",
+      "return np.matmul(Kbar, x[..., :, None])[..., 0]",
+      ("tests/test_simulate.py", "tests/test_pdc.py")),
+    M("PDC sign on the one-episode path", "mjfuzzy/ts/pdc.py",
+      "return -((alpha @ K.reshape(r, m * n)).reshape(m, n) @ x)",
+      "return ((alpha @ K.reshape(r, m * n)).reshape(m, n) @ x)",
+      ("tests/test_pdc.py",)),
+    M("prediction error sign flipped (e = y - x_hat)", "mjfuzzy/ts/estimator.py",
+      "return np.asarray(x_hat_next) - np.asarray(x_next)",
+      "return np.asarray(x_next) - np.asarray(x_hat_next)",
+      ("tests/test_estimator.py",)),
+    M("eps without alpha_i^2 in the normalization (eq. 15)", "mjfuzzy/ts/estimator.py",
+      "denom = (alpha * alpha).sum(axis=-1) * ((x * x).sum(axis=-1) + (u * u).sum(axis=-1))",
+      "denom = alpha.sum(axis=-1) * ((x * x).sum(axis=-1) + (u * u).sum(axis=-1))",
+      ("tests/test_estimator.py",)),
+    M("B not updated (eq. 14 forgotten)", "mjfuzzy/ts/estimator.py",
+      "B_next = B_hat - g * (e * np.asarray(u)[..., None, None, :])",
+      "B_next = B_hat - 0.0 * g * (e * np.asarray(u)[..., None, None, :])",
+      ("tests/test_estimator.py",)),
+    M("weights normalized over the wrong axis", "mjfuzzy/ts/fuzzy.py",
+      "s = w.sum(axis=-1, keepdims=True)",
+      "s = w.sum(axis=0, keepdims=True)",
+      ("tests/test_fuzzy.py",)),
+    M("complement membership not complemented", "mjfuzzy/ts/membership.py",
+      "return 1.0 - self.of(z)", "return self.of(z)", ("tests/test_membership.py",)),
+    M("Ackermann: first row of C^-1 instead of the last", "mjfuzzy/ts/placement.py",
+      "K = np.matmul(Cinv[..., -1:, :], P)", "K = np.matmul(Cinv[..., :1, :], P)",
+      ("tests/test_placement.py",)),
+    M("parametric placement: B f_j not transposed into columns", "mjfuzzy/ts/placement.py",
+      "rhs = np.swapaxes(np.matmul(B, self._F), -1, -2)", "rhs = np.matmul(B, self._F)",
+      ("tests/test_placement.py",)),
+    M("eq. (22): max over rules instead of the alpha-weighted sum", "mjfuzzy/ts/stability.py",
+      "total = np.sum(np.asarray(alpha) * np.asarray(lam), axis=-1)",
+      "total = np.max(np.asarray(lam), axis=-1)",
+      ("tests/test_stability.py",)),
+    M("lambda_max as the smallest eigenvalue modulus", "mjfuzzy/ts/stability.py",
+      "rho = np.abs(np.linalg.eigvals(Gs)).max(axis=-1)",
+      "rho = np.abs(np.linalg.eigvals(Gs)).min(axis=-1)",
+      ("tests/test_stability.py",)),
+    # ---- plants
+    M("pendulum: input term with the printed + sign", "mjfuzzy/plants/pendulum.py",
+      "+ p.input_sign * a * np.cos(x1) * u)", "- p.input_sign * a * np.cos(x1) * u)",
+      ("tests/test_plants.py", "tests/test_fidelity.py")),
+    M("arm: gravity of link 2 with sin instead of cos", "mjfuzzy/plants/arm.py",
+      "    g12 = b2 * np.cos(q1 + q2)\n    bias", "    g12 = b2 * np.sin(q1 + q2)\n    bias",
+      ("tests/test_plants.py", "tests/test_fidelity.py")),
+    M("MuJoCo cart-pole: pole mass changed without its inertia", "mjfuzzy/plants/mujoco_models.py",
+      "    model.body_inertia[pole] = _pole_inertia(p)\n",
+      "    model.body_inertia[pole] = _pole_inertia(PendulumParams())\n",
+      ("tests/test_mujoco_plant.py",)),
+    M("MuJoCo batch: joint offset added instead of subtracted", "mjfuzzy/plants/batch.py",
+      "self._sign * (self._qpos[ids][:, self._qadr] - self._offset)",
+      "self._sign * (self._qpos[ids][:, self._qadr] + self._offset)",
+      ("tests/test_batch.py",)),
+    M("central differences divided by one step instead of two", "mjfuzzy/plants/linearize.py",
+      "J = (fp - fm) / (2.0 * np.sum(dz, axis=-1, keepdims=True))",
+      "J = (fp - fm) / (np.sum(dz, axis=-1, keepdims=True))",
+      ("tests/test_linearize.py",)),
+    # ---- results, video, sweeps
+    M("settle step one early", "mjfuzzy/loop/results.py",
+      "return 0 if outside.size == 0 else int(outside[-1] + 1)",
+      "return 0 if outside.size == 0 else int(outside[-1])",
+      ("tests/test_simulate.py",)),
+    M("video one frame short", "mjfuzzy/viz/video.py",
+      "n_frames = int(np.floor(duration * fps + 1e-9)) + 1",
+      "n_frames = int(np.floor(duration * fps + 1e-9))",
+      ("tests/test_video.py",)),
+    M("sweep: a scale applied to the initial value only", "mjfuzzy/studies/sweep/spec.py",
+      "ch[name] = ch[name] * v if scale else float(v)",
+      "ch[name] = ch[name] if scale else float(v)",
+      ("tests/test_sweep.py",)),
+    M("sweep: settled fraction counts the diverged", "mjfuzzy/studies/sweep/cell.py",
+      'return {"settled_fraction": float(np.mean(status == STATUS_CODES["settled"])),',
+      'return {"settled_fraction": float(np.mean(status != STATUS_CODES["diverged"])),',
+      ("tests/test_sweep.py",)),
+]
+
+
+def copy_tree(dst: Path) -> None:
+    """The package, models and tests (not .git, the venv or outputs)."""
+    for name in ("mjfuzzy", "models", "tests", "docs", "README.md", "pyproject.toml",
+                 "sweeps"):
+        src = ROOT / name
+        if src.is_dir():
+            shutil.copytree(src, dst / name, ignore=shutil.ignore_patterns("__pycache__"))
+        elif src.is_file():
+            shutil.copy2(src, dst / name)
+
+
+def run_tests(where: Path, tests, timeout: int = 900) -> tuple[bool, float]:
+    env = dict(os.environ, PYTHONPATH=str(where), PYTHONDONTWRITEBYTECODE="1")
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
+                        "-rfE", *tests], cwd=where, env=env, capture_output=True, text=True,
+                       timeout=timeout)
+    why = [line for line in r.stdout.splitlines() if line.startswith(("FAILED", "ERROR"))]
+    if r.returncode not in (0, 1):  # 2-5: interrupted, internal error, usage, no tests
+        raise RuntimeError(f"pytest could not run {tests} (exit {r.returncode}): "
+                           f"{r.stdout[-300:]}{r.stderr[-300:]}")
+    if r.returncode == 1 and not any(line.startswith("FAILED") for line in why):
+        raise RuntimeError(f"the tests errored instead of failing: {why[:1]}")
+    return r.returncode == 0, time.perf_counter() - t0, (why[0][:150] if why else "")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", nargs="*", help="run the mutations whose name contains these")
+    ap.add_argument("--list", action="store_true")
+    args = ap.parse_args()
+    todo = [m for m in MUTATIONS if not args.only or any(s in m.name for s in args.only)]
+    if args.list:
+        for m in todo:
+            print(f"{m.name}  ({m.path})")
+        return 0
+    with tempfile.TemporaryDirectory(prefix="mjfuzzy-mutation-") as d:
+        where = Path(d)
+        copy_tree(where)
+        check = subprocess.run([sys.executable, "-c", "import mjfuzzy; print(mjfuzzy.__file__)"],
+                               env=dict(os.environ, PYTHONPATH=str(where)), capture_output=True,
+                               text=True, cwd=where)
+        if not check.stdout.strip().startswith(str(where)):
+            print(f"the copy is not what Python imports: {check.stdout.strip()}")
+            return 1
+        tests = sorted({t for m in todo for t in m.tests})
+        ok, t, why = run_tests(where, tests)
+        print(f"baseline (no mutation): {'passes' if ok else 'FAILS'} in {t:.0f} s")
+        if not ok:
+            print(f"  {why}")
+            return 1
+        survivors = []
+        for m in todo:
+            path = where / m.path
+            original = path.read_text()
+            count = original.count(m.old)
+            if count != 1:
+                print(f"  ?? {m.name}: the text to mutate occurs {count} times in {m.path}")
+                survivors.append(m)
+                continue
+            path.write_text(original.replace(m.old, m.new))
+            try:
+                passed, t, why = run_tests(where, m.tests)
+            finally:
+                path.write_text(original)
+            print(f"  {'SURVIVED' if passed else 'killed  '} {m.name}  ({t:.0f} s)"
+                  + (f"\n             by {why}" if why else ""), flush=True)
+            if passed:
+                survivors.append(m)
+        print(f"{len(todo) - len(survivors)} of {len(todo)} mutations killed; "
+              f"{len(survivors)} survived" + (": " + "; ".join(m.name for m in survivors)
+                                              if survivors else ""))
+        return 1 if survivors else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
