@@ -55,9 +55,9 @@ def test_no_schedule_keeps_the_initial_masses(tmp_path):
 def test_init_analytic_is_the_jacobian_of_eq_28_by_hand(tmp_path):
     z, s = run(tmp_path, "a", "pendulum", "--steps", "5", "--init", "analytic")
     # at x = 0, u = 0: x2' = (g x1 - a u) / (l (4/3 - a m)), a = 1 / (m + M), Euler at Te
-    m, M, l, g, te = 2.0, 8.0, 0.5, 9.8, 0.01
+    m, M, half, g, te = 2.0, 8.0, 0.5, 9.8, 0.01  # half = l, the half length
     a = 1.0 / (m + M)
-    den = l * (4.0 / 3.0 - a * m)
+    den = half * (4.0 / 3.0 - a * m)
     np.testing.assert_allclose(z["A_hat"][0, 0], [[1.0, te], [te * g / den, 1.0]], rtol=1e-9)
     np.testing.assert_allclose(z["B_hat"][0, 0], [[0.0], [-te * a / den]], rtol=1e-9)
     assert s["config"]["init"] == "analytic"
@@ -68,9 +68,9 @@ def test_init_analytic_is_the_jacobian_of_eq_28_by_hand(tmp_path):
 def test_init_plant_starts_from_the_mujoco_models_own_jacobians(tmp_path):
     z, s = run(tmp_path, "a", "pendulum", "--plant", "mujoco", "--steps", "5", "--init",
                "plant")
-    m, M, l, g, te = 2.0, 8.0, 0.5, 9.8, 0.01
+    m, M, half, g, te = 2.0, 8.0, 0.5, 9.8, 0.01  # half = l, the half length
     a = 1.0 / (m + M)
-    den = l * (4.0 / 3.0 - a * m)
+    den = half * (4.0 / 3.0 - a * m)
     # the RK4 Te-step of the same ODE: Euler's A21 = Te g/den plus O(Te^2) terms
     A21 = z["A_hat"][0, 0, 1, 0]
     assert A21 == pytest.approx(te * g / den, rel=0.02) and A21 != te * g / den

@@ -13,9 +13,9 @@ def test_pendulum_jacobian_at_origin_matches_notes():
     p = PendulumParams()
     A, B = jacobians(lambda x, u: pendulum_transition(x, u, p, TE), np.zeros(2), np.zeros(1))
     # eq. (28) at x = 0, u = 0: x2' = (g x1 - a u) / (l (4/3 - a m)), a = 1 / (m + M)
-    m, M, l, g = 2.0, 8.0, 0.5, 9.8
+    m, M, half, g = 2.0, 8.0, 0.5, 9.8  # half = l, the half length
     a = 1.0 / (m + M)
-    den = l * (4.0 / 3.0 - a * m)
+    den = half * (4.0 / 3.0 - a * m)
     np.testing.assert_allclose(A, [[1, TE], [TE * g / den, 1]], rtol=1e-14)
     np.testing.assert_allclose(B, [[0], [-TE * a / den]], rtol=1e-14)
 
