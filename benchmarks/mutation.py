@@ -124,7 +124,18 @@ MUTATIONS = [
       "J = (fp - fm) / (2.0 * np.sum(dz, axis=-1, keepdims=True))",
       "J = (fp - fm) / (np.sum(dz, axis=-1, keepdims=True))",
       ("tests/test_linearize.py",)),
+    M("pendulum Euler step: x1 advanced with the new velocity", "mjfuzzy/plants/pendulum.py",
+      "return np.stack([x1 + dt * x2, x2 + dt * pendulum_accel(x1, x2, u[..., 0], p)], axis=-1)",
+      "v = x2 + dt * pendulum_accel(x1, x2, u[..., 0], p)\n    "
+      "return np.stack([x1 + dt * v, v], axis=-1)",
+      ("tests/test_plants.py", "tests/test_linearize.py")),
+    M("MuJoCo plant one physics substep short per Te", "mjfuzzy/plants/mujoco_plant.py",
+      "mujoco.mj_step(self.model, d, self.substeps)",
+      "mujoco.mj_step(self.model, d, self.substeps - 1)",
+      ("tests/test_mujoco_plant.py", "tests/test_fidelity.py")),
     # ---- results, video, sweeps
+    M("sweep: the delay axis not applied", "mjfuzzy/studies/sweep/cell.py",
+      "sc = sc.replace(delay=int(v))", "sc = sc.replace(delay=0)", ("tests/test_sweep.py",)),
     M("settle step one early", "mjfuzzy/loop/results.py",
       "return 0 if outside.size == 0 else int(outside[-1] + 1)",
       "return 0 if outside.size == 0 else int(outside[-1])",
