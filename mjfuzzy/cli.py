@@ -15,6 +15,8 @@ import signal
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from .errors import ConfigError, MjfuzzyError
 
 __all__ = ["main", "parse_delta", "parse_floats"]
@@ -181,7 +183,7 @@ def _build(args):
     return sc, plant
 
 
-def _simulate(sc, plant, steps, label, monitor="full", engine="numpy"):
+def _simulate(sc, plant, steps, label, monitor="full", engine="numpy", placer=None):
     """One run, with a progress bar once it takes more than ~2 s."""
     from .loop.progress import progress_bar
     from .loop.simulate import simulate
@@ -189,7 +191,44 @@ def _simulate(sc, plant, steps, label, monitor="full", engine="numpy"):
     n = sc.steps if steps is None else steps
     with progress_bar(n, label) as bar:
         return simulate(sc, plant, steps=steps, progress=lambda k, _: bar.update(k - bar.n),
-                        monitor=monitor, engine=engine)
+                        monitor=monitor, engine=engine, placer=placer)
+
+
+def _placer(args, sc, plant):
+    """The gain design of --design: None (the scenario's pole placement) or an LMI one."""
+    if args.design == "place":
+        for opt in ("lmi_rate",):
+            if getattr(args, opt) is not None:
+                raise ConfigError("--lmi-rate applies to --design lmi")
+        return None
+    if args.engine == "numba":
+        raise ConfigError("--design lmi runs on the numpy engine; drop --engine numba")
+    from .ts.lmi import LmiDesigner
+
+    rate = args.lmi_rate
+    if rate is None:
+        rate = float(np.max(np.abs(np.asarray(sc.poles, complex))))
+    return LmiDesigner(sc.rules.n_rules, plant.n_inputs, every=args.lmi_every, rate=rate)
+
+
+def _certify(tr, every):
+    """--certify: the LMI certificates along the run, into its arrays and events."""
+    from .loop.certificates import certify_run, lmi_summary
+    from .loop.progress import progress_bar
+
+    with progress_bar(1, "LMI certificates", unit="run"):
+        tr.arrays.update(certify_run(tr, every, events=tr.events))
+    s = lmi_summary(tr.arrays)
+    n = len(s["steps"])
+    line = (f"LMI certificate (estimates and gains at {n} steps): {s['certified']} certified"
+            + (f" (rate {s['best_rate']:.3g}-{s['worst_rate']:.3g})" if s["certified"] else "")
+            + f", {s['infeasible']} infeasible, {s['no_answer']} without an answer")
+    if "certified_but_eq22_fails" in s:
+        line += (f"; eq. (22) disagrees at {len(s['certified_but_eq22_fails'])} certified "
+                 f"and {len(s['eq22_holds_but_not_certified'])} uncertified steps")
+    if "true_models_certified" in s:
+        line += f"; the plant's own models certified at {s['true_models_certified']} of {n}"
+    print(line)
 
 
 def _status_line(sc, plant, m) -> str:
@@ -256,8 +295,11 @@ def cmd_run(args) -> int:
     if args.video:
         video = _prepare_video(args, Path(f"videos/{args.scenario}-{args.plant}.mp4"),
                                _scene_for(args), option="--video")
+    placer = _placer(args, sc, plant)
     tr = _simulate(sc, plant, args.steps, f"{sc.name} on {plant.name}", monitor=args.monitor,
-                   engine=args.engine)
+                   engine=args.engine, placer=placer)
+    if args.certify is not None:
+        _certify(tr, args.certify)
     with staged_dir(out) as tmp:
         tr.save(tmp)
         if not args.no_figures:
@@ -535,6 +577,19 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--monitor", default="full", choices=("full", "summary", "off"),
                     help="stability monitor: every per-step array, only the numbers in the "
                          "metrics, or none (default full)")
+    lmi = sp.add_argument_group("beyond the paper: LMIs (cvxpy + Clarabel)")
+    lmi.add_argument("--certify", type=int, metavar="N", help="LMI stability certificate of "
+                     "the frozen estimates and gains (and of the plant's own local models) "
+                     "at k = 0, every N steps and at each parameter change")
+    lmi.add_argument("--design", default="place", choices=("place", "lmi"),
+                     help="gains by the paper's per-step pole placement (default) or by the "
+                          "PDC LMI synthesis, recomputed every --lmi-every steps and at "
+                          "each parameter change")
+    lmi.add_argument("--lmi-every", type=int, default=50, metavar="N",
+                     help="--design lmi: steps between designs (default 50)")
+    lmi.add_argument("--lmi-rate", type=float, metavar="RHO",
+                     help="--design lmi: decay rate V(k+1) <= RHO^2 V(k), in (0, 1] "
+                          "(default: the largest requested pole modulus of the scenario)")
     sp.set_defaults(func=cmd_run)
 
     sp = sub.add_parser("video", help="simulate a scenario and render it offscreen to "

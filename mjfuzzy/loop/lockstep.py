@@ -277,6 +277,8 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                         param_versions[i].append(p)
                         version[k:, i] = len(param_versions[i]) - 1
                         record_event(events[i], k, "params_changed", change)
+                if hasattr(placer, "invalidate"):  # e.g. an LMI design: redesign now
+                    placer.invalidate()
             Ya, Aa, Ba = Y[sel], A[sel], B[sel]
             Kp, ua = K_prev[sel], u_max[sel]
 
@@ -385,8 +387,10 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
         arrays.update(_monitor(arrays, params_at, truth))
     elif monitor == "summary":
         summaries = _monitor_summaries(arrays, params_at, truth, taken)
+    design = placer.describe() if hasattr(placer, "describe") else {"kind": "custom"}
     for c in configs:
         c["engine"] = engine
+        c["design"] = design
     return BatchTrajectory(arrays, configs, status, diverged, events, taken.tolist(),
                            monitor=monitor, monitor_summaries=summaries)
 

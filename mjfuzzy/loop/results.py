@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
+from .certificates import lmi_summary
 
 __all__ = ["Trajectory", "BatchTrajectory", "settle_step", "package_versions", "outcome",
            "describe_outcome", "when", "monitor_summary", "aggregate"]
@@ -175,6 +176,7 @@ class Trajectory:
                                   if u.size and "u_applied" in self.arrays else None),
             "rms_e": float(np.sqrt(np.mean(self.arrays["e"] ** 2))) if u.size else 0.0,
             **self._monitor_metrics(),
+            "lmi": lmi_summary(self.arrays),
             "event_counts": kinds,
         }
 

@@ -134,6 +134,11 @@ class PolePlacer:
             self._lamI = self.poles[:, :, None, None] * np.eye(n)  # lambda_j I, (r, n, n, n)
         self._eye = np.eye(n)
 
+    def describe(self) -> dict:
+        """JSON-ready: how the gains are made."""
+        return {"kind": "place", "method": "Ackermann" if self.n_inputs == 1 else
+                "parametric eigenstructure assignment"}
+
     def gains(self, A, B):
         """Gains of every rule.
 

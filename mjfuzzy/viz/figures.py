@@ -114,6 +114,17 @@ def stability_figure(tr, path):
     a.semilogy(k, _d(tr.sum_rho), label="Σ αᵢ max_j ρ(G_ij)")
     a.semilogy(k, _d(tr.sum_norm), label="Σ αᵢ max_j ‖G_ij‖₂")
     a.axhline(1.0, color="k", lw=1, ls="--", label="eq. (22) bound")
+    if "lmi_k" in tr.arrays:  # --certify: the LMI certificate's rate beside eq. (22)
+        ks, feas, rate = tr.lmi_k, tr.lmi_feasible, tr.lmi_rate
+        a.plot(ks[feas == 1], rate[feas == 1], "o", color="C2", ms=4,
+               label="LMI certificate: rate ρ (estimates)")
+        if (feas != 1).any():
+            a.plot(ks[feas != 1], np.ones((feas != 1).sum()), "x", color="C3", ms=6,
+                   label="LMI: not certified (estimates)")
+        if "lmi_true_feasible" in tr.arrays:
+            tf = tr.lmi_true_feasible
+            a.plot(ks[tf == 1], tr.lmi_true_rate[tf == 1], "^", color="C4", ms=4, mfc="none",
+                   label="LMI: plant's own models certified")
     a.set_ylabel("eq. (22) sum")
     a.legend(loc="best", fontsize=8)
     a.grid(alpha=0.3, which="both")
