@@ -100,6 +100,8 @@ def _scenario_from_args(args):
         changes["u_max"] = args.u_max
     if getattr(args, "no_schedule", False):
         changes["schedule"] = {}
+    if getattr(args, "model", "linear") != "linear":
+        changes["model"] = args.model
     return sc.replace(**changes) if changes else sc
 
 
@@ -527,6 +529,10 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--u-max", type=float, help="actuator limit |u| <= U (default: none)")
         sp.add_argument("--no-schedule", action="store_true",
                         help="run without the scenario's parameter changes")
+        sp.add_argument("--model", default="linear", choices=("linear", "affine"),
+                        help="T-S local models: the paper's x+ = A_i x + B_i u (default), or "
+                             "affine x+ = A_i x + B_i u + d_i with d_i estimated too and the "
+                             "PDC offset that holds the origin (beyond the paper)")
         sp.add_argument("--engine", default="numpy", choices=("numpy", "numba"),
                         help="the controller's math: numpy calls (the reference, default) or "
                              "compiled by numba (equal to round-off, about 2x faster for one "

@@ -28,6 +28,13 @@ import numpy as np
 
 from ..errors import ConfigError, PlacementError
 from ..plants.base import ParamSchedule
+from ..ts.affine import (
+    affine_gain,
+    local_offsets,
+    offset_inputs,
+    predict_offsets,
+    update_offsets,
+)
 from ..ts.estimator import (
     DeltaSchedule,
     adaptation_gain,
@@ -93,6 +100,26 @@ def _initial_estimates(scenarios, truth, r, n, m):
     return A, B
 
 
+def _initial_offsets(scenarios, bplant, A, B, x_ops, u_ops):
+    """d_hat(0) of the affine model per episode: the scenario's D0; zeros where it gives
+    A0, B0 but no D0 (the paper prints none); the plant's own (f(x_i, u_i) - A_i x_i -
+    B_i u_i at the operating points) where it gives no A0 either."""
+    r, n = A.shape[1], A.shape[2]
+    D = np.zeros((len(scenarios), r, n))
+    for i, sc in enumerate(scenarios):
+        if sc.D0 is not None:
+            D0 = np.asarray(sc.D0, float)
+            if D0.shape != (r, n):
+                raise ConfigError(f"initial offsets D0 must have shape {(r, n)}; got "
+                                  f"{D0.shape}")
+            D[i] = D0
+        elif sc.A0 is None:
+            p = bplant.params[i]
+            D[i] = local_offsets(lambda x, u, p=p: bplant.step_map(x, u, p), A[i], B[i],
+                                 x_ops, u_ops)
+    return D
+
+
 class _Noise:
     """Additive measurement noise per episode, each with its own seeded generator (the
     draws of episode i are those of a separate run of it)."""
@@ -117,8 +144,9 @@ def _same_controller(scenarios) -> None:
     first = scenarios[0]
     for i, sc in enumerate(scenarios[1:], 1):
         if sc.rules.describe() != first.rules.describe() or sc.poles != first.poles \
-                or sc.dt != first.dt or sc.system != first.system:
-            raise ConfigError(f"episode {i} has another rule base, poles, Te or system than "
+                or sc.dt != first.dt or sc.system != first.system or sc.model != first.model:
+            raise ConfigError(f"episode {i} has another rule base, poles, Te, model or system "
+                              "than "
                               "episode 0; a batch runs one controller structure (vary x0, "
                               "seed, parameters, schedule, delta, noise or u_max)")
 
@@ -199,6 +227,9 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
         except ConfigError as exc:
             raise ConfigError(f"episode {i}: {exc}" if E > 1 else str(exc)) from None
     placer = PolePlacer(sc0.poles, m) if placer is None else placer
+    affine = sc0.model == "affine"
+    if affine and engine == "numba":
+        raise ConfigError("--model affine runs on the numpy engine; drop --engine numba")
     cc = None
     if engine == "numba":
         from ..ts.kernels import CompiledController
@@ -224,6 +255,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
             cache[params] = bplant.linearize(x_ops, u_ops, params)
         return cache[params]
     A, B = _initial_estimates(scenarios, lambda i: truth(bplant.params[i]), r, n, m)
+    Doff = _initial_offsets(scenarios, bplant, A, B, x_ops, u_ops) if affine else None
     K_prev, ok = placer.gains(A, B)
     if not np.all(ok):
         bad = np.nonzero(~np.all(ok, axis=-1))[0]
@@ -234,6 +266,9 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
 
     T = steps
     S = _allocate(T, E, n, m, r)
+    if affine:
+        S["d_hat"] = np.full((T + 1, E, r, n), np.nan)
+        S["d_hat"][0] = Doff
     events = [[] for _ in range(E)]
     configs = []
     taken = np.zeros(E, int)
@@ -280,9 +315,10 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                 if hasattr(placer, "invalidate"):  # e.g. an LMI design: redesign now
                     placer.invalidate()
             Ya, Aa, Ba = Y[sel], A[sel], B[sel]
+            Da = Doff[sel] if affine else None
             Kp, ua = K_prev[sel], u_max[sel]
 
-            def controller(j, Ya=Ya, Aa=Aa, Ba=Ba, Kp=Kp, ua=ua):
+            def controller(j, Ya=Ya, Aa=Aa, Ba=Ba, Kp=Kp, ua=ua, Da=Da):
                 if cc is not None:
                     out = cc.controller(Ya[j], Aa[j], Ba[j], Kp[j], ua[j], limited)
                     if not np.isfinite(out[4]).all():  # numba does not raise on overflow
@@ -293,12 +329,15 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                 if not ok.all():
                     K = np.where(ok[..., None, None], K, Kp[j])
                 u = pdc_control(alpha, K, Ya[j])
+                if affine:  # the input that makes each rule's model hold the origin
+                    u = u + np.einsum("...i,...im->...m", alpha, offset_inputs(Ba[j], Da[j])[0])
                 return alpha, vanished, K, ok, (saturate(u, ua[j]) if limited else u)
             out, bad = _rows_guarded(controller, len(rows))
             if bad:
                 stop({j: f"controller at k={k}: {t}" for j, t in bad.items()}, k, "overflow")
                 keep = np.array([j for j in range(len(rows)) if j not in bad], dtype=int)
                 rows, Ya, Aa, Ba = rows[keep], Ya[keep], Aa[keep], Ba[keep]
+                Da = Da[keep] if affine else None
                 sel = rows
                 if not rows.size:
                     break
@@ -320,31 +359,38 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
             Yn = measure(Xn, rows)
             dk = D[k, sel]
 
-            def estimator(j, Ya=Ya, Aa=Aa, Ba=Ba, U=U, Yn=Yn, dk=dk, alpha=alpha):
+            def estimator(j, Ya=Ya, Aa=Aa, Ba=Ba, U=U, Yn=Yn, dk=dk, alpha=alpha, Da=Da):
                 if cc is not None:
                     out = cc.estimator(alpha[j], Aa[j], Ba[j], Ya[j], U[j], Yn[j], dk[j])
                     fine = np.isfinite(out[4]).all(axis=(-3, -2, -1)) \
                         & np.isfinite(out[5]).all(axis=(-3, -2, -1))
                     if not (fine | ~np.isfinite(Yn[j]).all(axis=-1)).all():
                         raise FloatingPointError("non-finite estimate (compiled engine)")
-                    return out
+                    return (*out, None)
                 xh = predict_next_state(alpha[j], Aa[j], Ba[j], Ya[j], U[j])
+                if affine:
+                    xh = xh + predict_offsets(alpha[j], Da[j])
                 e = prediction_error(xh, Yn[j])
-                eps, exc = adaptation_gain(dk[j], alpha[j], Ya[j], U[j])
+                gain = affine_gain if affine else adaptation_gain
+                eps, exc = gain(dk[j], alpha[j], Ya[j], U[j])
                 An, Bn = update_consequents(Aa[j], Ba[j], eps, alpha[j], e, Ya[j], U[j])
-                return xh, e, eps, exc, An, Bn
+                Dn = update_offsets(Da[j], eps, alpha[j], e) if affine else None
+                return xh, e, eps, exc, An, Bn, Dn
             est, bad_est = _rows_guarded(estimator, len(rows))
             if bad_est:
                 keep = np.array([j for j in range(len(rows)) if j not in bad_est], dtype=int)
                 xh, e = np.full((len(rows), n), np.nan), np.full((len(rows), n), np.nan)
                 eps, exc = np.zeros(len(rows)), np.ones(len(rows), bool)
                 An, Bn = Aa.copy(), Ba.copy()
+                Dn = Da.copy() if affine else None
                 if keep.size:
-                    xh[keep], e[keep], eps[keep], exc[keep], An[keep], Bn[keep] = est
+                    xh[keep], e[keep], eps[keep], exc[keep], An[keep], Bn[keep] = est[:6]
+                    if affine:
+                        Dn[keep] = est[6]
                 for j, t in bad_est.items():
                     record_event(events[rows[j]], k, "overflow", f"estimator at k={k}: {t}")
             else:
-                xh, e, eps, exc, An, Bn = est
+                xh, e, eps, exc, An, Bn, Dn = est
             if not exc.all():
                 for j in np.nonzero(~exc)[0]:
                     record_event(events[rows[j]], k, "no_excitation",
@@ -357,6 +403,9 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
             if QP is not None:
                 QP[k + 1, sel] = bplant.physics_qpos(rows)
             A[sel], B[sel], K_prev[sel], Y[sel] = An, Bn, K, Yn
+            if affine:
+                S["d_hat"][k + 1, sel] = Dn
+                Doff[sel] = Dn
             taken[sel] = k + 1
             # NaN fails the bound test (no floating-point flag); inf needs isfinite.
             out_of = ~((np.abs(Xn) <= bounds[sel]).all(axis=-1) & np.isfinite(Xn).all(axis=-1))
@@ -378,7 +427,8 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
     if progress is not None:
         progress(int(taken.max()), steps)
 
-    arrays = {key: np.ascontiguousarray(np.moveaxis(S.pop(key), 0, 1)) for key in _KEYS}
+    arrays = {key: np.ascontiguousarray(np.moveaxis(S.pop(key), 0, 1))
+              for key in _KEYS + (("d_hat",) if affine else ())}
     if QP is not None:
         arrays["qpos"] = np.moveaxis(QP, 0, 1)
     params_at = [[param_versions[i][v] for v in version[:, i]] for i in range(E)]

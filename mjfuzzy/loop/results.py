@@ -120,6 +120,8 @@ class Trajectory:
     delta     (N,)             adaptation gain delta(k)
     placed    (N, r)           True where K was placed at k (False: previous gain kept)
     excited   (N,)             False where x'x + u'u = 0 (no update)
+    d_hat     (N+1, r, n)      --model affine only: the offsets' estimates
+    lmi_*     (certified,)     --certify only: see :mod:`mjfuzzy.loop.certificates`
     lam_rho   (N, r)           max_j spectral radius of G_ij (eqs. 10, 22)
     lam_norm  (N, r)           max_j 2-norm of G_ij (the proof's bound)
     sum_rho   (N,)             sum_i alpha_i lam_rho_i (eq. 22: < 1)

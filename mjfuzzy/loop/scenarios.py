@@ -66,6 +66,14 @@ class Scenario:
         Standard deviation of additive measurement noise (0 = none).
     seed : int
         Seed of the noise generator.
+    model : str
+        ``"linear"`` (the paper's T-S model) or ``"affine"`` (local models with offsets
+        d_i, estimated too, and the PDC offset that holds the origin; see
+        :mod:`mjfuzzy.ts.affine`).
+    D0 : numpy.ndarray or None
+        Initial offsets (r, n) of the affine model: the local models' own with
+        ``init="analytic"``; None: zeros where A0, B0 are given (the paper prints none),
+        the plant's own where they are not.
     delay : int
         Input delay in control periods: the command computed at step k reaches the plant
         at step k + delay (zero before the first one arrives). The controller does not
@@ -97,6 +105,8 @@ class Scenario:
     noise_std: float = 0.0
     seed: int = 0
     delay: int = 0
+    model: str = "linear"
+    D0: np.ndarray | None = None
     bounds: tuple | None = None
     choices: dict = field(default_factory=dict)
     headline: tuple = ()
@@ -140,7 +150,8 @@ class Scenario:
 
 #: Scenario fields whose ``choices`` entry (value) explains the preset's default.
 _USER_SET = {"delta": "delta", "x0": "x0", "schedule": "schedule", "noise_std": "noise",
-             "u_max": "u_max", "seed": "seed", "delay": "delay"}
+             "u_max": "u_max", "seed": "seed", "delay": "delay",
+             "model": "model"}
 
 
 def _same(a, b) -> bool:
@@ -292,16 +303,21 @@ def with_init(scenario: Scenario, init: str) -> Scenario:
             raise ConfigError("the paper prints initial A_i, B_i only for the pendulum; use "
                               "--init analytic or plant for the arm")
         return _init_choice(scenario.replace(A0=PAPER_PENDULUM_A, B0=PAPER_PENDULUM_B,
-                                             init="paper"),
+                                             D0=None, init="paper"),
                             "the paper's printed A_i, B_i (--init paper)")
     if init == "analytic":
-        A0, B0 = _analytic(scenario).linearize(scenario.rules.operating_points(),
-                                               scenario.u_ops)
-        return _init_choice(scenario.replace(A0=A0, B0=B0, init="analytic"),
+        from ..ts.affine import local_offsets
+
+        plant = _analytic(scenario)
+        x_ops, u_ops = scenario.rules.operating_points(), scenario.u_ops
+        A0, B0 = plant.linearize(x_ops, u_ops)
+        D0 = local_offsets(lambda x, u: plant.transition(x, u, plant.params, plant.dt), A0, B0,
+                           x_ops, u_ops)
+        return _init_choice(scenario.replace(A0=A0, B0=B0, D0=D0, init="analytic"),
                             "the Euler model's Jacobians (eq. 6) at the rule operating points "
                             "with the initial parameters, u0 = 0 (--init analytic)")
     if init == "plant":
-        return _init_choice(scenario.replace(A0=None, B0=None, init="plant"),
+        return _init_choice(scenario.replace(A0=None, B0=None, D0=None, init="plant"),
                             "the running plant's own Te-step Jacobians (eq. 6) at the rule "
                             "operating points with the initial parameters (--init plant)")
     raise ConfigError(f"--init must be one of {list(INIT_CHOICES)}; got {init!r}")

@@ -46,6 +46,10 @@ def check_start(scenario: Scenario, plant, params=None) -> None:
             or scenario.delay < 0:
         raise ConfigError(f"the input delay must be a whole number of control periods >= 0; "
                           f"got {scenario.delay!r}")
+    from ..ts.affine import MODELS
+
+    if scenario.model not in MODELS:
+        raise ConfigError(f"--model must be one of {list(MODELS)}; got {scenario.model!r}")
     if scenario.rules.n_states != n:
         raise ConfigError(f"the rule base is for {scenario.rules.n_states} states, the plant "
                           f"has {n}")
@@ -80,6 +84,7 @@ def scenario_config(scenario: Scenario, plant, params=None) -> dict:
         "noise_std": scenario.noise_std,
         "seed": scenario.seed,
         "delay": int(scenario.delay),
+        "model": scenario.model,
         "choices": scenario.choices,
     }
 

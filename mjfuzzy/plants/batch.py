@@ -68,6 +68,12 @@ class _Rows:
         """The plant's own local models (eq. 6) with ``params`` (the monitor's truth)."""
         return self.proto.linearize(x_ops, u_ops, params=params)
 
+    def step_map(self, x, u, params):
+        """The plant's one-period map f(x, u) with ``params`` (batched over x, u)."""
+        if isinstance(self.proto, AnalyticPlant):
+            return self.proto.transition(x, u, params, self.dt)
+        return self.proto.transition(x, u, params)
+
     def describe(self) -> dict:
         return self.proto.describe()
 
