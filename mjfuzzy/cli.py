@@ -442,6 +442,35 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
+def cmd_beyond(args) -> int:
+    from .loop.outputs import check_dir, staged_dir, staged_file
+    from .loop.progress import progress_bar
+    from .studies.beyond import beyond_markdown, beyond_runs
+
+    out = check_dir(Path(args.out))
+    if args.update_docs:
+        from .studies.numerics import is_pinned, pinned_env
+
+        if not Path("docs").is_dir() or not Path("README.md").is_file():
+            raise ConfigError("--update-docs writes docs/beyond.md: run it from the top of an "
+                              "mjfuzzy checkout")
+        if not is_pinned():  # the published numbers come from one floating-point path
+            sys.stdout.flush()
+            os.execve(sys.executable, [sys.executable, "-m", "mjfuzzy.cli", *args.argv],
+                      pinned_env())
+    with progress_bar(12, "beyond", unit="run") as bar:
+        runs = beyond_runs(progress=lambda: bar.update(1))
+    text = beyond_markdown(runs)
+    with staged_dir(out) as tmp:
+        (tmp / "beyond.md").write_text(text)
+    print(f"wrote {out / 'beyond.md'}")
+    if args.update_docs:
+        with staged_file(Path("docs/beyond.md")) as tmp:
+            tmp.write_text(text)
+        print("updated docs/beyond.md")
+    return 0
+
+
 def cmd_sweep(args) -> int:
     from .studies.sweep import resolve, run_sweep
     from .studies.sweep.run import prepare_out
@@ -625,6 +654,14 @@ def build_parser() -> argparse.ArgumentParser:
                     "docs/findings.md and into the README (run from a checkout)")
     video_options(sp)
     sp.set_defaults(func=cmd_reproduce)
+
+    sp = sub.add_parser("beyond", help="beyond the paper on its examples: LMI certificates vs "
+                        "eq. (22), LMI gain design vs placement, affine vs linear T-S")
+    sp.add_argument("--out", default="out/beyond", help="output directory (default: "
+                    "out/beyond)")
+    sp.add_argument("--update-docs", action="store_true", help="also write docs/beyond.md "
+                    "(run from a checkout; pinned numerics)")
+    sp.set_defaults(func=cmd_beyond)
 
     sp = sub.add_parser("sweep", help="run (or resume) a model-mismatch sweep from a TOML file")
     sp.add_argument("spec", help="sweep file (TOML; see sweeps/*.toml)")

@@ -169,3 +169,22 @@ def test_the_arm_settles_with_the_affine_model(kind):
     u0, res = offset_inputs(affine.B_hat[-1], affine.d_hat[-1])
     np.testing.assert_allclose(u0[0], bias, rtol=0.05)
     assert res[0] < 1e-6
+
+
+@pytest.mark.slow
+def test_beyond_regenerates_docs_beyond_md(tmp_path):
+    """docs/beyond.md (which the README quotes) is what `mjfuzzy beyond` prints now, on the
+    pinned floating-point path it was generated on."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from mjfuzzy.studies.numerics import pinned_env
+
+    r = subprocess.run([sys.executable, "-m", "mjfuzzy.cli", "beyond", "--out",
+                        str(tmp_path / "b")], capture_output=True, text=True, timeout=600,
+                       env=pinned_env())
+    assert r.returncode == 0, r.stderr
+    fresh = (tmp_path / "b" / "beyond.md").read_text()
+    committed = (Path(__file__).resolve().parent.parent / "docs" / "beyond.md").read_text()
+    assert fresh == committed, "docs/beyond.md is stale: run 'mjfuzzy beyond --update-docs'"
