@@ -54,7 +54,8 @@ class Certificate:
         Smallest rho found with ``V(k+1) <= rho^2 V(k)`` (to ``tol``); None if infeasible.
     margin : float
         Eigenvalue re-check at rho = 1: the smallest eigenvalue of P and of every
-        ``P - G' P G`` relative to ``||P||`` (> 0 for a certificate).
+        ``P - G' P G`` relative to ``||P||`` (> 0 for a certificate), in the balanced
+        coordinates the LMIs are solved in.
     solver : str
     seconds : float
     status : str
@@ -156,6 +157,13 @@ def certify(A, B, K, active=None, *, tol: float = 1e-3, solvers=SOLVERS) -> Cert
     if not all(np.isfinite(G).all() for G in Gs):
         return Certificate(None, None, np.nan, "", time.perf_counter() - t0,
                            "non-finite models or gains")
+    # Solved in balanced coordinates x = T z (T diagonal, powers of 2, so T^-1 G T is
+    # exact): the arm's G have entries from 1e-3 to 5e2, and unbalanced the interior-point
+    # iterations took up to 7 s and stopped short of the best rate (0.62 instead of
+    # 0.448 at k = 100 of the arm run, python benchmarks/lmi.py). Feasibility and the
+    # re-check are unchanged by the congruence P = T^-T P_z T^-1.
+    T = _balance(Gs)
+    Gs = [G * T[None, :] / T[:, None] for G in Gs]
     ok, solver, P = _feasible_at(Gs, 1.0, solvers)
     if ok is None:
         return Certificate(None, None, np.nan, "", time.perf_counter() - t0,
@@ -175,7 +183,19 @@ def certify(A, B, K, active=None, *, tol: float = 1e-3, solvers=SOLVERS) -> Cert
             lo = mid
     # the re-check at rho = 1 with the fastest P: P - G'PG >= (1 - rho^2) P > 0
     margin = _recheck(best, Gs, 1.0)
-    return Certificate(True, hi, margin, solver, time.perf_counter() - t0, "certified", best)
+    P = best / T[:, None] / T[None, :]  # back to the original coordinates
+    return Certificate(True, hi, margin, solver, time.perf_counter() - t0, "certified", P)
+
+
+def _balance(Gs) -> np.ndarray:
+    """Diagonal scaling (powers of 2) that balances the rows and columns of sum |G|."""
+    from scipy.linalg import matrix_balance
+
+    S = sum(np.abs(G) for G in Gs)
+    if not S.any():
+        return np.ones(S.shape[0])
+    _, (scale, _) = matrix_balance(S, permute=False, separate=True)
+    return np.asarray(scale, float)
 
 
 def design_gains(A, B, *, rate: float | None = None, disk: tuple | None = None,
