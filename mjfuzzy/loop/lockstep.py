@@ -146,9 +146,8 @@ def _same_controller(scenarios) -> None:
         if sc.rules.describe() != first.rules.describe() or sc.poles != first.poles \
                 or sc.dt != first.dt or sc.system != first.system or sc.model != first.model:
             raise ConfigError(f"episode {i} has another rule base, poles, Te, model or system "
-                              "than "
-                              "episode 0; a batch runs one controller structure (vary x0, "
-                              "seed, parameters, schedule, delta, noise or u_max)")
+                              "than episode 0; a batch runs one controller structure (vary "
+                              "x0, seed, parameters, schedule, delta, noise, u_max or delay)")
 
 
 def _delayed(U, u_past, d, rows, k):
