@@ -396,6 +396,21 @@ DOC_FIGURES = {"pendulum-paper-analytic/fig03_x1.png": "pendulum_fig03_x1.png",
                "arm-pairs-analytic/fig08_x3.png": "arm_fig08_x3.png"}
 
 
+def _docs_run(args, writes: str) -> None:
+    """``--update-docs``: check this is a checkout, then go on in a fresh process on the
+    pinned floating-point path (the published numbers come from one path; numpy reads
+    its dispatch settings only when it loads)."""
+    from .studies.numerics import is_pinned, pinned_env
+
+    if not Path("docs").is_dir() or not Path("README.md").is_file():
+        raise ConfigError(f"--update-docs writes {writes}: run it from the top of an "
+                          "mjfuzzy checkout")
+    if not is_pinned():
+        sys.stdout.flush()
+        os.execve(sys.executable, [sys.executable, "-m", "mjfuzzy.cli", *args.argv],
+                  pinned_env())
+
+
 def cmd_reproduce(args) -> int:
     from .loop.outputs import check_dir, staged_dir
     from .studies.reproduce import reproduce
@@ -403,18 +418,9 @@ def cmd_reproduce(args) -> int:
     out = check_dir(Path(args.out))
     if args.update_docs:
         from .studies.findings import readme_block
-        from .studies.numerics import is_pinned, pinned_env
 
-        if not is_pinned():  # the published figures come from one floating-point path
-            sys.stdout.flush()
-            os.execve(sys.executable, [sys.executable, "-m", "mjfuzzy.cli", *args.argv],
-                      pinned_env())
-
-        readme = Path("README.md")
-        if not readme.is_file() or not Path("docs").is_dir():
-            raise ConfigError("--update-docs rewrites README.md and docs/findings.md: run it "
-                              "from the top of an mjfuzzy checkout")
-        readme_block(readme.read_text())  # the markers are there
+        _docs_run(args, "README.md and docs/findings.md")
+        readme_block(Path("README.md").read_text())  # the markers are there
     vopts = None
     if args.video:
         for name in ("pendulum", "arm"):
@@ -449,15 +455,7 @@ def cmd_beyond(args) -> int:
 
     out = check_dir(Path(args.out))
     if args.update_docs:
-        from .studies.numerics import is_pinned, pinned_env
-
-        if not Path("docs").is_dir() or not Path("README.md").is_file():
-            raise ConfigError("--update-docs writes docs/beyond.md: run it from the top of an "
-                              "mjfuzzy checkout")
-        if not is_pinned():  # the published numbers come from one floating-point path
-            sys.stdout.flush()
-            os.execve(sys.executable, [sys.executable, "-m", "mjfuzzy.cli", *args.argv],
-                      pinned_env())
+        _docs_run(args, "docs/beyond.md")
     with progress_bar(12, "beyond", unit="run") as bar:
         runs = beyond_runs(progress=lambda: bar.update(1))
     text = beyond_markdown(runs)
@@ -479,17 +477,9 @@ def cmd_sweep(args) -> int:
     out = Path(args.out) if args.out else Path("out") / f"sweep-{Path(args.spec).stem}"
     prepare_out(out)
     if args.update_docs:
-        from .studies.numerics import is_pinned, pinned_env
-
-        if not Path("docs").is_dir() or not Path("README.md").is_file():
-            raise ConfigError("--update-docs writes into docs/: run it from the top of an "
-                              "mjfuzzy checkout")
         if args.no_report:
             raise ConfigError("--update-docs copies the report: drop --no-report")
-        if not is_pinned():  # the published figures come from one floating-point path
-            sys.stdout.flush()
-            os.execve(sys.executable, [sys.executable, "-m", "mjfuzzy.cli", *args.argv],
-                      pinned_env())
+        _docs_run(args, f"docs/sweep-{spec.name}-*")
     print(f"sweep {spec.name!r}: {spec.n_cells} cells x {spec.seeds} seeds over "
           f"{', '.join(spec.dims)} -> {out}", flush=True)
     ds = run_sweep(spec, out, workers=args.workers, scheduler=args.scheduler,

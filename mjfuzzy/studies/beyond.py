@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..loop.certificates import certify_run, lmi_summary
+from ..loop.results import when
 from ..loop.scenarios import get_scenario, make_plant
 from ..loop.simulate import simulate
 from ..ts.affine import offset_inputs
@@ -55,14 +56,6 @@ def _small(v: float) -> str:
     return "< 1e-12" if abs(v) < 1e-12 else f"{v:.3g}"
 
 
-def _settle(m) -> str:
-    if m["outcome"] == "settled":
-        return f"settles at k = {m['settle_step']}"
-    if m["outcome"] == "diverged":
-        return f"diverges at k = {m['diverged_step']}"
-    return f"never settles ({m['steps']} steps)"
-
-
 def beyond_markdown(runs: dict) -> str:
     """The study as markdown, every number from ``runs``."""
     out = ["# Beyond the paper: LMI certificates, LMI gain design, the affine T-S model", "",
@@ -98,8 +91,8 @@ def beyond_markdown(runs: dict) -> str:
             p = runs[(name, kind, "linear", "place")].metrics()
             lm = runs[(name, kind, "linear", "lmi")]
             q = lm.metrics()
-            out.append(f"| {name} | {kind} | {_settle(p)} | {p['max_abs_u']:.4g} | "
-                       f"{_settle(q)} | {q['max_abs_u']:.4g} | "
+            out.append(f"| {name} | {kind} | {when(p)} | {p['max_abs_u']:.4g} | "
+                       f"{when(q)} | {q['max_abs_u']:.4g} | "
                        f"{lm.config['design']['designs']} |")
     out += ["", "## The affine T-S model against the linear one", "",
             "`--model affine`: local models with offsets d_i, estimated by the same law on "
@@ -114,7 +107,7 @@ def beyond_markdown(runs: dict) -> str:
             m = af.metrics()
             u0, res = offset_inputs(af.B_hat[-1], af.d_hat[-1])
             u0s = ", ".join(_small(v) for v in u0[0])
-            out.append(f"| {name} | {kind} | {_settle(lin)} | {_small(lin['final_norm_x'])} | "
-                       f"{_settle(m)} | {_small(m['final_norm_x'])} | {u0s} | "
+            out.append(f"| {name} | {kind} | {when(lin)} | {_small(lin['final_norm_x'])} | "
+                       f"{when(m)} | {_small(m['final_norm_x'])} | {u0s} | "
                        f"{_small(float(res.max()))} |")
     return "\n".join(out) + "\n"
