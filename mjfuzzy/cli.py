@@ -198,10 +198,12 @@ def _simulate(sc, plant, steps, label, monitor="full", engine="numpy", placer=No
 
 def _placer(args, sc, plant):
     """The gain design of --design: None (the scenario's pole placement) or an LMI one."""
+    if args.certify is not None and args.certify < 1:
+        raise ConfigError(f"--certify needs a period >= 1 step; got {args.certify}")
     if args.design == "place":
-        for opt in ("lmi_rate",):
+        for opt in ("lmi_rate", "lmi_every"):
             if getattr(args, opt) is not None:
-                raise ConfigError("--lmi-rate applies to --design lmi")
+                raise ConfigError(f"--{opt.replace('_', '-')} applies to --design lmi")
         return None
     if args.engine == "numba":
         raise ConfigError("--design lmi runs on the numpy engine; drop --engine numba")
@@ -210,7 +212,8 @@ def _placer(args, sc, plant):
     rate = args.lmi_rate
     if rate is None:
         rate = float(np.max(np.abs(np.asarray(sc.poles, complex))))
-    return LmiDesigner(sc.rules.n_rules, plant.n_inputs, every=args.lmi_every, rate=rate)
+    every = 50 if args.lmi_every is None else args.lmi_every
+    return LmiDesigner(sc.rules.n_rules, plant.n_inputs, every=every, rate=rate)
 
 
 def _certify(tr, every):
@@ -254,7 +257,7 @@ def _episodes(args, sc):
                      seed=args.seed if args.seed is not None else 0)
 
 
-def _run_batch(args, sc, plant, starts, out) -> int:
+def _run_batch(args, sc, plant, starts, out, placer=None) -> int:
     from .loop.batch import make_batch_plant
     from .loop.lockstep import run_lockstep
     from .loop.outputs import staged_dir
@@ -266,7 +269,7 @@ def _run_batch(args, sc, plant, starts, out) -> int:
     bplant = make_batch_plant(starts, plant)
     with progress_bar(steps, f"{len(starts)} x {sc.name} on {plant.name}") as bar:
         batch = run_lockstep(starts, bplant, steps=steps, monitor=args.monitor,
-                             engine=args.engine,
+                             engine=args.engine, placer=placer,
                              progress=lambda k, _: bar.update(k - bar.n))
     with staged_dir(out) as tmp:
         batch.save(tmp)
@@ -288,16 +291,18 @@ def cmd_run(args) -> int:
     _check_steps(args)
     sc, plant = _build(args)
     out = check_dir(Path(args.out or f"out/{args.scenario}-{args.plant}"))
+    placer = _placer(args, sc, plant)  # checks the LMI options before anything runs
     starts = _episodes(args, sc)
     if starts is not None:
         if args.video:
             raise ConfigError("--video renders one run; drop it with --episodes")
-        return _run_batch(args, sc, plant, starts, out)
+        if args.certify is not None:
+            raise ConfigError("--certify certifies one run; drop it with --episodes")
+        return _run_batch(args, sc, plant, starts, out, placer)
     video = None
     if args.video:
         video = _prepare_video(args, Path(f"videos/{args.scenario}-{args.plant}.mp4"),
                                _scene_for(args), option="--video")
-    placer = _placer(args, sc, plant)
     tr = _simulate(sc, plant, args.steps, f"{sc.name} on {plant.name}", monitor=args.monitor,
                    engine=args.engine, placer=placer)
     if args.certify is not None:
@@ -610,7 +615,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="gains by the paper's per-step pole placement (default) or by the "
                           "PDC LMI synthesis, recomputed every --lmi-every steps and at "
                           "each parameter change")
-    lmi.add_argument("--lmi-every", type=int, default=50, metavar="N",
+    lmi.add_argument("--lmi-every", type=int, metavar="N",
                      help="--design lmi: steps between designs (default 50)")
     lmi.add_argument("--lmi-rate", type=float, metavar="RHO",
                      help="--design lmi: decay rate V(k+1) <= RHO^2 V(k), in (0, 1] "

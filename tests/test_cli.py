@@ -74,6 +74,14 @@ def test_run_writes_trajectory_summary_and_figures(tmp_path):
     (["video", "pendulum", "--out", "v.avi"], "must end in .mp4 or .gif"),
     (["run", "pendulum", "--video", "--size", "8x8"], "video size"),
     (["run", "pendulum", "--video", "--camera", "nosuch"], "camera"),
+    (["run", "pendulum", "--certify", "0"], "--certify needs a period >= 1"),
+    (["run", "pendulum", "--lmi-every", "10"], "--lmi-every applies to --design lmi"),
+    (["run", "pendulum", "--lmi-rate", "0.9"], "--lmi-rate applies to --design lmi"),
+    (["run", "pendulum", "--design", "lmi", "--lmi-rate", "1.5"], "decay rate must be in"),
+    (["run", "pendulum", "--design", "lmi", "--lmi-every", "0"], "design period must be"),
+    (["run", "pendulum", "--episodes", "2", "--certify", "10"], "drop it with --episodes"),
+    (["run", "arm", "--model", "affine", "--engine", "numba"], "numpy engine"),
+    (["run", "pendulum", "--model", "cubic"], "invalid choice"),
 ])
 def test_bad_input_is_one_line_and_exit_2(args, msg, tmp_path):
     r = _run(*args, cwd=tmp_path)

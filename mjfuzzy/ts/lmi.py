@@ -278,6 +278,8 @@ class LmiDesigner:
                  rate: float | None = None, disk: tuple | None = None):
         if every < 1:
             raise ConfigError(f"the LMI design period must be >= 1 step; got {every}")
+        if rate is not None and not 0 < rate <= 1:
+            raise ConfigError(f"the LMI decay rate must be in (0, 1]; got {rate}")
         self.n_rules, self.n_inputs, self.every = n_rules, n_inputs, int(every)
         self.rate, self.disk = rate, disk
         self._calls = 0
