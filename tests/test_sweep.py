@@ -438,3 +438,22 @@ def test_cells_stored_by_other_versions_are_kept_with_a_warning(tmp_path, caplog
         again = run_sweep(spec, out, progress=False, report=False)
     assert "2 cells" in caplog.text and "--force" in caplog.text
     assert_same(first, again)
+
+
+@pytest.mark.slow
+def test_scheduler_address_joins_a_running_cluster(tmp_path):
+    """--scheduler: the sweep runs on a cluster someone else started (here a LocalCluster
+    standing in for dask-jobqueue / dask-kubernetes), with the in-process result."""
+    from dask.distributed import LocalCluster
+
+    spec = spec_file(tmp_path, "m = [1.0, 2.0]\ndelay = [0, 1]")
+    here = run_sweep(spec, tmp_path / "here", progress=False, report=False)
+    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster:
+        there = run_sweep(spec, tmp_path / "there", scheduler=cluster.scheduler_address,
+                          progress=False, report=False)
+        assert len(cluster.scheduler.workers) == 2  # the cluster is still up: not ours
+    assert_same(here, there)
+    with pytest.raises(ConfigError, match="cannot reach the Dask scheduler"):
+        run_sweep(spec, tmp_path / "nowhere", scheduler="tcp://127.0.0.1:9", progress=False,
+                  report=False)
+    assert not (tmp_path / "nowhere").exists()  # refused before anything was written

@@ -14,6 +14,7 @@ the store.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 from pathlib import Path
 
@@ -86,24 +87,25 @@ def run_sweep(spec, out, *, workers: int | None = None, scheduler: str | None = 
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers must be >= 1; got {workers}")
     out = prepare_out(out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / MARKER).write_text("written by mjfuzzy: a sweep folder; rerun to resume\n")
-    store = SweepStore.open(out / STORE_NAME, spec, force=force)
-    try:
-        done = store.done()
-        if done and store.versions() != package_versions():
-            log.warning("mjfuzzy sweep: %d cells in %s were stored by other package versions "
-                        "(%s); they are kept, --force recomputes them", len(done), store.path,
-                        store.versions())
-        todo = [(index, values) for index, values in spec.cells() if index not in done]
-        with progress_bar(spec.n_cells, "sweep", unit="cell", enabled=progress,
-                          initial=len(done)) as bar:
-            for index, result in _execute(spec, todo, workers, scheduler, nthread):
-                store.write_cell(index, result)
-                bar.update(1)
-        ds = store.dataset()
-    finally:
-        store.close()
+    with _client(workers, scheduler) as client:  # reached (or started) before any write
+        out.mkdir(parents=True, exist_ok=True)
+        (out / MARKER).write_text("written by mjfuzzy: a sweep folder; rerun to resume\n")
+        store = SweepStore.open(out / STORE_NAME, spec, force=force)
+        try:
+            done = store.done()
+            if done and store.versions() != package_versions():
+                log.warning("mjfuzzy sweep: %d cells in %s were stored by other package "
+                            "versions (%s); they are kept, --force recomputes them", len(done),
+                            store.path, store.versions())
+            todo = [(index, values) for index, values in spec.cells() if index not in done]
+            with progress_bar(spec.n_cells, "sweep", unit="cell", enabled=progress,
+                              initial=len(done)) as bar:
+                for index, result in _execute(spec, todo, client, nthread):
+                    store.write_cell(index, result)
+                    bar.update(1)
+            ds = store.dataset()
+        finally:
+            store.close()
     from .report import cell_stats, write_report
 
     ds = cell_stats(ds)
@@ -112,16 +114,23 @@ def run_sweep(spec, out, *, workers: int | None = None, scheduler: str | None = 
     return ds
 
 
-def _execute(spec, todo, workers, scheduler, nthread):
-    """Yield ``(index, result)`` for every cell in ``todo`` as each finishes."""
+def _execute(spec, todo, client, nthread):
+    """Yield ``(index, result)`` for every cell in ``todo`` as each finishes: in this
+    process, or on the Dask ``client``'s cluster."""
     if not todo:
         return
     meta = axes_meta(spec)
-    if workers is None and scheduler is None:
+    if client is None:
         for index, values in todo:
             yield index, _cell(spec.base, meta, values, nthread, index)
         return
-    yield from _on_dask(spec, meta, todo, workers, scheduler)
+    from dask.distributed import as_completed
+
+    futures = {client.submit(_cell, spec.base, meta, values, 1, index,
+                             key=f"mjfuzzy-cell-{index}-{id(spec)}", pure=False): index
+               for index, values in todo}
+    for fut in as_completed(futures):
+        yield futures[fut], fut.result()
 
 
 def _cell(base, meta, values, nthread, index):
@@ -139,30 +148,28 @@ def _cell(base, meta, values, nthread, index):
         LOGGER.setLevel(level)
 
 
-def _on_dask(spec, meta, todo, workers, scheduler):
+@contextlib.contextmanager
+def _client(workers, scheduler):
+    """None (in-process), a client of a new LocalCluster of ``workers`` one-thread
+    processes, or a client of the cluster at ``scheduler`` (left running)."""
+    if workers is None and scheduler is None:
+        yield None
+        return
     try:
-        from dask.distributed import Client, LocalCluster, as_completed
+        from dask.distributed import Client, LocalCluster
     except ImportError:  # pragma: no cover - a dependency
         raise ConfigError("--workers/--scheduler need dask[distributed]: pip install "
                           "'dask[distributed]'") from None
-    cluster = None
-    try:
-        if scheduler is not None:
-            try:
-                client = Client(scheduler, timeout="10s")
-            except (OSError, TimeoutError) as exc:
-                raise ConfigError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") \
-                    from None
-        else:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR)
-            client = Client(cluster)
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise ConfigError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") \
+                from None
         with client:
-            futures = {client.submit(_cell, spec.base, meta, values, 1, index,
-                                     key=f"mjfuzzy-cell-{index}-{id(spec)}", pure=False):
-                       index for index, values in todo}
-            for fut in as_completed(futures):
-                yield futures[fut], fut.result()
-    finally:
-        if cluster is not None:
-            cluster.close()
+            yield client
+        return
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+            Client(cluster) as client:
+        yield client
