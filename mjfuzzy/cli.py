@@ -149,6 +149,13 @@ def _plant_spec(args):
     from .plants.mjcf import PlantSpec, parse_joint_maps, parse_spec_file
 
     if args.plant_spec:
+        given = [f"--{n.replace('_', '-')}" for n in ("mjcf", "joints", "actuators", "te",
+                                                    "substeps", "integrator", "mass")
+                 if getattr(args, n) is not None]
+        if given:
+            raise ConfigError(f"--plant-spec holds the whole plant spec; drop {given} or "
+                              "put them into the file (xml, joints, actuators, dt, substeps, "
+                              "integrator, masses)")
         return parse_spec_file(args.plant_spec)
     if not (args.mjcf and args.joints and args.actuators):
         raise ConfigError("--plant mjcf needs --plant-spec FILE, or --mjcf PATH with --joints "
@@ -158,6 +165,8 @@ def _plant_spec(args):
         if "=" not in item:
             raise ConfigError(f"--mass must be NAME=BODY[,NAME=BODY]; got {item!r}")
         k, v = item.split("=", 1)
+        if k.strip() in masses:
+            raise ConfigError(f"--mass maps {k.strip()!r} twice; give each name once")
         masses[k.strip()] = v.strip()
     actuators = tuple(a.strip() for a in args.actuators.split(",") if a.strip())
     return PlantSpec(args.mjcf, parse_joint_maps(args.joints), actuators,
@@ -170,6 +179,9 @@ def _build(args):
     from .loop.scenarios import make_plant
 
     sc = _scenario_from_args(args)
+    if args.plant == "mjcf" and args.init not in ("scenario", "plant"):
+        raise ConfigError(f"--init {args.init} describes the paper's own model; your own MJCF "
+                          "starts from its own local models (--init plant, the default there)")
     if args.plant == "mjcf":
         from .loop.byo import adapt_scenario, mjcf_plant
 

@@ -219,6 +219,27 @@ def test_run_on_mujoco_and_compare(tmp_path):
         assert (tmp_path / "cmp" / f).is_file()
 
 
+@pytest.mark.parametrize("extra, msg", [
+    (["--plant-spec", "spec.json", "--te", "0.02"], "drop ['--te']"),
+    (["--plant-spec", "spec.json", "--mass", "m=pole_1"], "drop ['--mass']"),
+    (["--mjcf", "DMC", "--joints", "hinge_1", "--actuators", "slide", "--mass",
+      "m=pole_1,m=cart"], "maps 'm' twice"),
+    (["--mjcf", "DMC", "--joints", "hinge_1", "--actuators", "slide", "--init", "paper"],
+     "--init paper describes the paper's own model"),
+])
+def test_byo_options_are_not_silently_ignored(extra, msg, tmp_path):
+    import dm_control
+
+    xml = os.path.join(os.path.dirname(dm_control.__file__), "suite", "cartpole.xml")
+    (tmp_path / "spec.json").write_text(json.dumps({"xml": xml, "joints": ["hinge_1"],
+                                                    "actuators": ["slide"]}))
+    args = [xml if a == "DMC" else a for a in extra]
+    r = _run("run", "pendulum", "--plant", "mjcf", "--no-schedule", *args, cwd=tmp_path)
+    assert r.returncode == 2 and msg in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.json"]
+
+
 def test_bring_your_own_mjcf_from_the_cli(tmp_path):
     import os
 

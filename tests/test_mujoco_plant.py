@@ -268,3 +268,53 @@ def test_set_params_scales_the_pole_inertia_with_its_mass():
     # and the copy the monitor linearizes for other parameters carries its own
     other = plant.model_for(dataclasses.replace(plant.params, m=1.0, l=0.5))
     np.testing.assert_allclose(other.body_inertia[pole][:2], 1.0 * 1.0**2 / 12)
+
+
+@pytest.mark.parametrize("raw, msg", [
+    ({"xml": "x.xml", "joints": ["hinge_1"], "actuators": ["slide"], "te": 0.02},
+     "unknown key(s) ['te']"),
+    ({"xml": "x.xml", "joints": ["hinge_1"], "actuators": ["slide"], "mass": {"m": "p"}},
+     "unknown key(s) ['mass']"),
+    ({"xml": "x.xml", "joints": "hinge_1", "actuators": ["slide"]}, "joints must be a list"),
+    ({"xml": "x.xml", "joints": ["hinge_1"], "actuators": "slide"}, "actuators must be a list"),
+    ({"xml": "x.xml", "joints": ["hinge_1", "hinge_1"], "actuators": ["slide"]},
+     "['hinge_1'] repeat"),
+    ({"xml": "x.xml", "joints": ["hinge_1"], "actuators": ["slide", "slide"]},
+     "['slide'] repeat"),
+    ({"xml": "x.xml", "joints": ["hinge_1"], "actuators": ["slide"],
+      "masses": {"m": "pole_1", "M": "pole_1"}}, "same body ['pole_1']"),
+    ({"xml": "x.xml", "joints": ["hinge_1"], "actuators": ["slide"], "masses": ["pole_1"]},
+     "masses must map"),
+])
+def test_strict_plant_specs(raw, msg, tmp_path):
+    from mjfuzzy.plants.mjcf import parse_spec_file
+
+    p = tmp_path / "spec.json"
+    p.write_text(json.dumps(raw))
+    with pytest.raises(ConfigError) as err:
+        parse_spec_file(p)
+    assert msg in str(err.value)
+
+
+def test_unnamed_actuators_by_index():
+    from mjfuzzy.plants.mjcf import actuator_indices
+
+    m = cartpole_plant().model
+    assert actuator_indices(m, ["#0"]).tolist() == [0]
+    assert actuator_indices(m, ["cart_force"]).tolist() == [0]
+    with pytest.raises(UnknownNameError, match="#0 to #0"):
+        actuator_indices(m, ["#1"])
+    with pytest.raises(ConfigError, match="twice"):
+        actuator_indices(m, ["#0", "cart_force"])
+    with pytest.raises(ConfigError, match="#K"):
+        actuator_indices(m, ["#x"])
+    # a spec by index drives the same actuator as by name
+    from mjfuzzy.plants.assets import model_path
+
+    by_index = mjcf_plant(PlantSpec(model_path("cartpole"), (JointMap("pole_hinge"),), ("#0",),
+                                    masses={"m": "pole"}))
+    by_name = mjcf_plant(PlantSpec(model_path("cartpole"), (JointMap("pole_hinge"),),
+                                   ("cart_force",), masses={"m": "pole"}))
+    by_index.reset(np.array([0.1, 0.0]))
+    by_name.reset(np.array([0.1, 0.0]))
+    np.testing.assert_array_equal(by_index.step(np.array([3.0])), by_name.step(np.array([3.0])))

@@ -69,6 +69,17 @@ class PlantSpec:
             raise ConfigError("a plant spec needs at least one joint for the state")
         if not self.actuators:
             raise ConfigError("a plant spec needs at least one actuator for the input")
+        for what, names in (("joint", [j.name for j in self.joints]),
+                            ("actuator", list(self.actuators))):
+            repeated = sorted({n for n in names if names.count(n) > 1})
+            if repeated:
+                raise ConfigError(f"{what}s may appear once each in a plant spec; "
+                                  f"{repeated} repeat")
+        bodies = list(self.masses.values())
+        shared = sorted({b for b in bodies if bodies.count(b) > 1})
+        if shared:
+            raise ConfigError(f"masses map several parameters to the same body {shared}; "
+                              "give each parameter its own body")
         if not (self.dt > 0):
             raise ConfigError(f"Te must be > 0 s; got {self.dt}")
         if self.substeps is not None and (int(self.substeps) != self.substeps
@@ -121,14 +132,28 @@ def joint_indices(model, joints) -> tuple[np.ndarray, np.ndarray]:
 
 
 def actuator_indices(model, names) -> np.ndarray:
-    """Actuator ids, with clear errors for bad names."""
+    """Actuator ids, with clear errors for bad names. ``#K`` is the K-th actuator (from
+    0), for models whose actuators have no names."""
     ids = []
     for name in names:
-        aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+        if name.startswith("#"):
+            try:
+                aid = int(name[1:])
+            except ValueError:
+                raise ConfigError(f"an actuator by index is #K (e.g. #0); got {name!r}") \
+                    from None
+            if not 0 <= aid < model.nu:
+                raise UnknownNameError(f"no actuator {name} in the model: it has {model.nu} "
+                                       f"(#0 to #{model.nu - 1})")
+        else:
+            aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
         if aid < 0:
-            known = [model.actuator(i).name for i in range(model.nu)]
-            raise UnknownNameError(f"no actuator named {name!r} in the model; actuators: {known}")
+            known = [model.actuator(i).name or f"#{i}" for i in range(model.nu)]
+            raise UnknownNameError(f"no actuator named {name!r} in the model; actuators: {known}"
+                                   " (unnamed ones by index, #K)")
         ids.append(aid)
+    if len(set(ids)) != len(ids):
+        raise ConfigError(f"the actuators {list(names)} name one actuator twice")
     return np.asarray(ids)
 
 
@@ -175,10 +200,26 @@ def parse_spec_file(path) -> PlantSpec:
     return spec_from_dict(raw, p.parent, f"plant spec {p}")
 
 
-def spec_from_dict(raw: dict, folder, where: str = "the plant spec") -> PlantSpec:
+#: The keys of a plant spec (JSON file or TOML table).
+SPEC_KEYS = ("xml", "joints", "actuators", "dt", "substeps", "integrator", "masses")
+
+
+def spec_from_dict(raw: dict, folder, where: str = "the plant spec",
+                   extra: tuple = ()) -> PlantSpec:
     """A :class:`PlantSpec` from a table (JSON or TOML): ``xml`` (relative to ``folder``),
     ``joints``, ``actuators`` and optionally ``dt``, ``substeps``, ``integrator``,
     ``masses``."""
+    unknown = sorted(set(raw) - set(SPEC_KEYS) - set(extra))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {unknown}; known: "
+                          f"{sorted(SPEC_KEYS + tuple(extra))}")
+    for key in ("joints", "actuators"):
+        if key in raw and not isinstance(raw[key], list):
+            raise ConfigError(f"{where}: {key} must be a list of names (e.g. [\"hinge\"]); "
+                              f"got {raw[key]!r}")
+    if "masses" in raw and not isinstance(raw["masses"], dict):
+        raise ConfigError(f"{where}: masses must map parameter names to bodies (e.g. "
+                          f"{{\"m\": \"pole\"}}); got {raw['masses']!r}")
     try:
         xml = Path(raw["xml"])
         joints = tuple(JointMap(j) if isinstance(j, str) else JointMap(**j) for j in raw["joints"])

@@ -68,7 +68,7 @@ def proto_plant(base: dict, scenario: Scenario, plant_dt: float | None = None,
         from ...loop.byo import mjcf_plant
         from ...plants.mjcf import spec_from_dict
 
-        spec = spec_from_dict(kind, ".", "[plant]")
+        spec = spec_from_dict(kind, ".", "[plant]", extra=("bounds", "xml_sha256"))
         if plant_dt is not None:
             spec = dataclasses.replace(spec, dt=plant_dt)
         bounds = kind.get("bounds")

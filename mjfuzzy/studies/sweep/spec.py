@@ -241,7 +241,7 @@ def _plant(value, folder):
         raise ConfigError(f"unknown key(s) {unknown} in [plant]; known: {sorted(_PLANT_KEYS)}")
     from ...plants.mjcf import spec_from_dict
 
-    spec = spec_from_dict(value, folder or Path.cwd(), "[plant]")
+    spec = spec_from_dict(value, folder or Path.cwd(), "[plant]", extra=("bounds",))
     xml = Path(spec.xml).resolve()
     digest = hashlib.sha256(xml.read_bytes()).hexdigest()[:16] if xml.is_file() else None
     if digest is None:
