@@ -102,6 +102,12 @@ def _scenario_from_args(args):
         changes["schedule"] = {}
     if getattr(args, "model", "linear") != "linear":
         changes["model"] = args.model
+    if getattr(args, "eps_form", "paper") != "paper":
+        changes["eps_form"] = args.eps_form
+    if getattr(args, "dead_zone", None) is not None:
+        if not (math.isfinite(args.dead_zone) and args.dead_zone >= 0):
+            raise ConfigError(f"--dead-zone must be a finite number >= 0; got {args.dead_zone}")
+        changes["dead_zone"] = args.dead_zone
     return sc.replace(**changes) if changes else sc
 
 
@@ -569,6 +575,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help="T-S local models: the paper's x+ = A_i x + B_i u (default), or "
                              "affine x+ = A_i x + B_i u + d_i with d_i estimated too and the "
                              "PDC offset that holds the origin (beyond the paper)")
+        sp.add_argument("--eps-form", default="paper", choices=("paper", "regularized"),
+                        help="eq. (15)'s step: as printed (default), or normalized by "
+                             "1 + x'x + u'u, bounded near the origin (beyond the paper)")
+        sp.add_argument("--dead-zone", type=float, help="no estimator update while "
+                        "max |e_j| <= E (beyond the paper; default 0: none)")
         sp.add_argument("--engine", default="numpy", choices=("numpy", "numba"),
                         help="the controller's math: numpy calls (the reference, default) or "
                              "compiled by numba (equal to round-off, about 2x faster for one "

@@ -82,6 +82,8 @@ def test_run_writes_trajectory_summary_and_figures(tmp_path):
     (["run", "pendulum", "--episodes", "2", "--certify", "10"], "drop it with --episodes"),
     (["run", "arm", "--model", "affine", "--engine", "numba"], "numpy engine"),
     (["run", "pendulum", "--model", "cubic"], "invalid choice"),
+    (["run", "pendulum", "--dead-zone", "-1"], "--dead-zone must be"),
+    (["run", "pendulum", "--eps-form", "regularized", "--engine", "numba"], "numpy engine"),
 ])
 def test_bad_input_is_one_line_and_exit_2(args, msg, tmp_path):
     r = _run(*args, cwd=tmp_path)

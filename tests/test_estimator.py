@@ -112,3 +112,37 @@ def test_batch_update_equals_loop(rng):
         one.update(alpha[i], X[i], U[i], Xn[i])
         np.testing.assert_allclose(batch.A[i], one.A, rtol=1e-15, atol=1e-15)
         np.testing.assert_allclose(batch.B[i], one.B, rtol=1e-15, atol=1e-15)
+
+
+def test_regularized_step_and_dead_zone_beyond_the_paper():
+    from mjfuzzy.ts.estimator import dead_zone, regularized_gain
+
+    alpha, x, u = np.array([0.6, 0.4]), np.array([1e-9, 0.0]), np.array([0.0])
+    # by hand: delta / (sum alpha^2 (1 + x'x + u'u)); near the origin bounded by
+    # delta / sum alpha^2, where the paper's step is ~1e18
+    eps, ok = regularized_gain(1.0, alpha, x, u)
+    assert eps == pytest.approx(1.0 / (0.52 * (1 + 1e-18))) and ok
+    paper, _ = adaptation_gain(1.0, alpha, x, u)
+    assert paper > 1e17
+    e = np.array([[1e-5, -2e-5], [1e-3, 0.0]])
+    np.testing.assert_array_equal(dead_zone(np.array([2.0, 3.0]), e, 1e-4), [0.0, 3.0])
+    np.testing.assert_array_equal(dead_zone(np.array([2.0, 3.0]), e, 0.0), [2.0, 3.0])
+
+
+def test_robust_forms_in_the_loop():
+    from mjfuzzy.loop.scenarios import get_scenario
+    from mjfuzzy.loop.simulate import simulate
+
+    sc = get_scenario("pendulum")
+    paper = simulate(sc)
+    reg = simulate(sc.replace(eps_form="regularized"))
+    zone = simulate(sc.replace(dead_zone=1e-4))
+    assert paper.eps.max() > 1e30  # eq. (15) as printed near the origin
+    bound = 1.0 / np.min(np.sum(reg.alpha**2, axis=1))
+    assert reg.eps.max() <= bound * (1 + 1e-12)
+    inside = np.max(np.abs(zone.e), axis=1) <= 1e-4
+    assert inside.sum() > 100 and np.all(zone.eps[inside] == 0)
+    np.testing.assert_array_equal(zone.A_hat[1:][inside], zone.A_hat[:-1][inside])
+    for tr in (reg, zone):
+        assert tr.metrics()["outcome"] == "settled"
+    assert reg.config["eps_form"] == "regularized" and zone.config["dead_zone"] == 1e-4

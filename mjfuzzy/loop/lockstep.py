@@ -38,8 +38,10 @@ from ..ts.affine import (
 from ..ts.estimator import (
     DeltaSchedule,
     adaptation_gain,
+    dead_zone,
     predict_next_state,
     prediction_error,
+    regularized_gain,
     update_consequents,
 )
 from ..ts.pdc import pdc_control, saturate
@@ -229,6 +231,12 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
     affine = sc0.model == "affine"
     if affine and engine == "numba":
         raise ConfigError("--model affine runs on the numpy engine; drop --engine numba")
+    robust = any(sc.eps_form != "paper" or sc.dead_zone > 0 for sc in scenarios)
+    if robust and engine == "numba":
+        raise ConfigError("--eps-form and --dead-zone run on the numpy engine; drop --engine "
+                          "numba")
+    zones = np.array([float(sc.dead_zone) for sc in scenarios])
+    regular = np.array([sc.eps_form == "regularized" for sc in scenarios])
     cc = None
     if engine == "numba":
         from ..ts.kernels import CompiledController
@@ -358,7 +366,8 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
             Yn = measure(Xn, rows)
             dk = D[k, sel]
 
-            def estimator(j, Ya=Ya, Aa=Aa, Ba=Ba, U=U, Yn=Yn, dk=dk, alpha=alpha, Da=Da):
+            def estimator(j, Ya=Ya, Aa=Aa, Ba=Ba, U=U, Yn=Yn, dk=dk, alpha=alpha, Da=Da,
+                          rg=regular[sel], zn=zones[sel]):
                 if cc is not None:
                     out = cc.estimator(alpha[j], Aa[j], Ba[j], Ya[j], U[j], Yn[j], dk[j])
                     fine = np.isfinite(out[4]).all(axis=(-3, -2, -1)) \
@@ -372,6 +381,12 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                 e = prediction_error(xh, Yn[j])
                 gain = affine_gain if affine else adaptation_gain
                 eps, exc = gain(dk[j], alpha[j], Ya[j], U[j])
+                if robust:  # beyond the paper: eq. (15) regularized, and a dead zone
+                    reg = rg[j]
+                    if reg.any():
+                        eps_r, _ = regularized_gain(dk[j], alpha[j], Ya[j], U[j])
+                        eps, exc = np.where(reg, eps_r, eps), exc | reg
+                    eps = dead_zone(eps, e, zn[j])
                 An, Bn = update_consequents(Aa[j], Ba[j], eps, alpha[j], e, Ya[j], U[j])
                 Dn = update_offsets(Da[j], eps, alpha[j], e) if affine else None
                 return xh, e, eps, exc, An, Bn, Dn

@@ -74,6 +74,11 @@ class Scenario:
         Initial offsets (r, n) of the affine model: the local models' own with
         ``init="analytic"``; None: zeros where A0, B0 are given (the paper prints none),
         the plant's own where they are not.
+    eps_form : str
+        The step of eq. (15): ``"paper"`` or ``"regularized"`` (``1 + x'x + u'u``; see
+        :func:`mjfuzzy.ts.estimator.regularized_gain`).
+    dead_zone : float
+        No update while ``max_j |e_j| <= dead_zone`` (0: the paper's law).
     delay : int
         Input delay in control periods: the command computed at step k reaches the plant
         at step k + delay (zero before the first one arrives). The controller does not
@@ -107,6 +112,8 @@ class Scenario:
     delay: int = 0
     model: str = "linear"
     D0: np.ndarray | None = None
+    eps_form: str = "paper"
+    dead_zone: float = 0.0
     bounds: tuple | None = None
     choices: dict = field(default_factory=dict)
     headline: tuple = ()
@@ -151,7 +158,7 @@ class Scenario:
 #: Scenario fields whose ``choices`` entry (value) explains the preset's default.
 _USER_SET = {"delta": "delta", "x0": "x0", "schedule": "schedule", "noise_std": "noise",
              "u_max": "u_max", "seed": "seed", "delay": "delay",
-             "model": "model"}
+             "model": "model", "eps_form": "eps_form", "dead_zone": "dead_zone"}
 
 
 def _same(a, b) -> bool:

@@ -47,9 +47,16 @@ def check_start(scenario: Scenario, plant, params=None) -> None:
         raise ConfigError(f"the input delay must be a whole number of control periods >= 0; "
                           f"got {scenario.delay!r}")
     from ..ts.affine import MODELS
+    from ..ts.estimator import EPS_FORMS
 
     if scenario.model not in MODELS:
         raise ConfigError(f"--model must be one of {list(MODELS)}; got {scenario.model!r}")
+    if scenario.eps_form not in EPS_FORMS:
+        raise ConfigError(f"--eps-form must be one of {list(EPS_FORMS)}; got "
+                          f"{scenario.eps_form!r}")
+    if not (np.isfinite(scenario.dead_zone) and scenario.dead_zone >= 0):
+        raise ConfigError(f"--dead-zone must be a finite number >= 0; got "
+                          f"{scenario.dead_zone!r}")
     if scenario.rules.n_states != n:
         raise ConfigError(f"the rule base is for {scenario.rules.n_states} states, the plant "
                           f"has {n}")
@@ -85,6 +92,8 @@ def scenario_config(scenario: Scenario, plant, params=None) -> dict:
         "seed": scenario.seed,
         "delay": int(scenario.delay),
         "model": scenario.model,
+        "eps_form": scenario.eps_form,
+        "dead_zone": float(scenario.dead_zone),
         "choices": scenario.choices,
     }
 

@@ -18,6 +18,9 @@ __all__ = [
     "prediction_error",
     "adaptation_gain",
     "update_consequents",
+    "regularized_gain",
+    "dead_zone",
+    "EPS_FORMS",
     "DeltaSchedule",
     "GradientEstimator",
 ]
@@ -57,6 +60,30 @@ def adaptation_gain(delta, alpha, x, u):
         return np.asarray(delta) / denom, excited
     eps = np.asarray(delta) / np.where(excited, denom, 1.0)
     return np.where(excited, eps, 0.0), excited
+
+
+#: Forms of the step of eq. (15): ``paper`` (as printed), ``regularized`` (the
+#: normalization ``1 + x'x + u'u``, beyond the paper).
+EPS_FORMS = ("paper", "regularized")
+
+
+def regularized_gain(delta, alpha, x, u):
+    """``eps = delta / (sum_i alpha_i^2 (1 + x'x + u'u))``: eq. (15) with the usual
+    regularization of normalized gradient laws (beyond the paper). Near the origin the
+    paper's step grows without bound (eps reached 4.7e8 on a foreign cart-pole); this
+    one stays below ``delta / sum_i alpha_i^2``, and it is always defined."""
+    alpha, x, u = np.asarray(alpha), np.asarray(x), np.asarray(u)
+    denom = (alpha * alpha).sum(axis=-1) * (1.0 + (x * x).sum(axis=-1) + (u * u).sum(axis=-1))
+    return np.asarray(delta) / denom, np.ones(denom.shape, bool)
+
+
+def dead_zone(eps, e, width):
+    """No update (eps = 0) where the prediction error is inside the dead zone,
+    ``max_j |e_j| <= width`` (beyond the paper: noise and unmodelled dynamics then do not
+    drag the estimates). ``width`` may be per row; 0 changes nothing."""
+    width = np.asarray(width, float)
+    inside = (width > 0) & (np.max(np.abs(np.asarray(e)), axis=-1) <= width)
+    return np.where(inside, 0.0, eps)
 
 
 def update_consequents(A_hat, B_hat, eps, alpha, e, x, u):
