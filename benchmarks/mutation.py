@@ -64,6 +64,12 @@ MUTATIONS = [
       "return np.clip(u, -np.asarray(u_max), np.asarray(u_max))",
       "return np.clip(u, -np.inf, np.asarray(u_max))",
       ("tests/test_simulate.py", "tests/test_pdc.py")),
+    M("the loop's input limits: the lower one dropped", LOCK,
+      "np.clip(u, ul[j], ua[j])", "np.clip(u, -np.inf, ua[j])",
+      ("tests/test_rederived.py", "tests/test_cli_options.py")),
+    M("the plant's ctrlrange not applied to the command", LOCK,
+      "return np.maximum(lo, plo), np.minimum(hi, phi)", "return lo, hi",
+      ("tests/test_cli_options.py",)),
     # ---- the controller's math
     M("PDC sign: u = +sum alpha_i K_i x (batched form)", "mjfuzzy/ts/pdc.py",
       "return -np.matmul(Kbar, x[..., :, None])[..., 0]",

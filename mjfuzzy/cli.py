@@ -98,6 +98,18 @@ def _scenario_from_args(args):
         if not (args.u_max > 0):
             raise ConfigError(f"--u-max must be > 0; got {args.u_max}")
         changes["u_max"] = args.u_max
+    if getattr(args, "u_limits", None) is not None:
+        if args.u_max is not None:
+            raise ConfigError("give --u-max or --u-limits, not both")
+        pairs = []
+        for item in (t for t in args.u_limits.split(",") if t.strip()):
+            try:
+                lo, hi = (float(v) for v in item.split(":"))
+            except ValueError:
+                raise ConfigError(f"--u-limits needs LO:HI per input, comma-separated "
+                                  f"(e.g. -5:10,-2:2); got {item!r}") from None
+            pairs.append((lo, hi))
+        changes["u_limits"] = tuple(pairs)
     if getattr(args, "no_schedule", False):
         changes["schedule"] = {}
     if getattr(args, "model", "linear") != "linear":
@@ -568,7 +580,11 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--seed", type=int, help="seed of the measurement noise (and, with "
                         "--episodes, of the perturbed starts)")
         sp.add_argument("--noise", type=float, help="measurement noise standard deviation")
-        sp.add_argument("--u-max", type=float, help="actuator limit |u| <= U (default: none)")
+        sp.add_argument("--u-max", type=float, help="actuator limit |u| <= U (default: none; "
+                        "an MJCF actuator's own ctrlrange always applies)")
+        sp.add_argument("--u-limits", help="asymmetric limits per input, LO:HI[,LO:HI...] "
+                        "(instead of --u-max); write --u-limits=-5:10, so that -5 is not "
+                        "read as an option")
         sp.add_argument("--no-schedule", action="store_true",
                         help="run without the scenario's parameter changes")
         sp.add_argument("--model", default="linear", choices=("linear", "affine"),

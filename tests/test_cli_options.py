@@ -105,3 +105,19 @@ def test_a_plant_spec_file_runs(tmp_path):
     assert s["config"]["params"]["m"]["value"] == pytest.approx(0.1)  # the model's own mass
     assert [e["k"] for e in s["events"] if e["kind"] == "params_changed"] == [20]
     assert np.abs(z["u_applied"]).max() <= 1.0  # dm_control's ctrlrange
+
+
+def test_asymmetric_limits_and_the_models_own_ctrlrange(tmp_path):
+    z, s = run(tmp_path, "a", "pendulum", "--steps", "100", "--u-limits=-150:120")
+    assert z["u"].min() == -150.0 and z["u"].max() == 120.0  # both limits reached, exactly
+    assert s["config"]["u_limits"] == [[-150.0, 120.0]]
+    # a looser --u-max does not lift an MJCF actuator's own ctrlrange (+-1 here)
+    z, s = run(tmp_path, "b", "pendulum", "--plant", "mjcf", "--mjcf", str(DMC_CARTPOLE),
+               "--joints", "hinge_1", "--actuators", "slide", "--no-schedule", "--x0",
+               "0.02,0", "--steps", "40", "--u-max", "5")
+    assert np.abs(z["u"]).max() == 1.0 and np.array_equal(z["u"], z["u_applied"])
+    for bad, msg in ((["--u-limits", "1:-1"], "LO < HI"), (["--u-limits", "x"], "LO:HI"),
+                     (["--u-limits=-1:1", "--u-max", "2"], "not both"),
+                     (["--u-limits=-1:1,-2:2"], "each of the 1 input")):
+        assert main(["run", "pendulum", *bad, "--out", str(tmp_path / "no")]) == 2, msg
+    assert not (tmp_path / "no").exists()

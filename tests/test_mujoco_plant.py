@@ -192,7 +192,10 @@ def test_bring_your_own_mjcf_dm_control_cartpole():
     sc = adapt_scenario(get_scenario("pendulum").replace(x0=(0.02, 0.0)), plant)
     tr = simulate(sc, plant, steps=120)
     assert tr.status == "ok" and tr.metrics()["settle_step"] is not None
-    assert np.max(np.abs(tr.u_applied)) <= 1.0 < np.max(np.abs(tr.u))  # ctrlrange clips
+    # the command is clipped to the model's own ctrlrange (+-1), so the estimator learns
+    # from what MuJoCo applies
+    assert np.max(np.abs(tr.u)) == 1.0 and np.array_equal(tr.u, tr.u_applied)
+    assert tr.config["plant_input_limits"] == [[-1.0, 1.0]]
     # the scheduled mass change reached the foreign model, with inertia scaled alike
     assert plant.params.m == 4.0 and plant.model.body_mass[plant.model.body("pole_1").id] == 4.0
 

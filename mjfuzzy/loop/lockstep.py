@@ -44,7 +44,7 @@ from ..ts.estimator import (
     regularized_gain,
     update_consequents,
 )
-from ..ts.pdc import pdc_control, saturate
+from ..ts.pdc import pdc_control
 from ..ts.placement import PolePlacer
 from ..ts.stability import closed_loop_matrices, condition_22, lambda_max, lyapunov_terms
 from .results import BatchTrajectory, monitor_summary
@@ -152,6 +152,23 @@ def _same_controller(scenarios) -> None:
                               "x0, seed, parameters, schedule, delta, noise, u_max or delay)")
 
 
+def _input_limits(scenarios, bplant, m):
+    """Per episode and input, ``(lo, hi)``: the scenario's limits (``u_limits``, or
+    ``±u_max``) intersected with what the plant applies (an MJCF ctrlrange), so that the
+    command, and what the estimator learns from, is what the plant receives."""
+    plo, phi = bplant.input_limits()
+    lo, hi = np.empty((len(scenarios), m)), np.empty((len(scenarios), m))
+    for i, sc in enumerate(scenarios):
+        if sc.u_limits is not None:
+            lim = np.asarray(sc.u_limits, float)
+            lo[i], hi[i] = lim[:, 0], lim[:, 1]
+        else:
+            u = np.broadcast_to(np.inf if sc.u_max is None else np.asarray(sc.u_max, float),
+                                (m,))
+            lo[i], hi[i] = -u, u
+    return np.maximum(lo, plo), np.minimum(hi, phi)
+
+
 def _delayed(U, u_past, d, rows, k):
     """What reaches the plant at step k: the command of step k - d (row by row; zero
     before the first delayed command arrives). ``u_past`` (T, E, m) holds the commands."""
@@ -247,10 +264,13 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
     change_steps = {k for s in schedules for k in s.changes}
     D = np.stack([DeltaSchedule(sc.delta).values(steps) for sc in scenarios], axis=1)
     bounds = np.stack([np.broadcast_to(run_bounds(sc, bplant), (n,)) for sc in scenarios])
-    u_max = np.stack([np.broadcast_to(np.inf if sc.u_max is None else
-                                      np.asarray(sc.u_max, float), (m,))
-                      for sc in scenarios])
-    limited = bool(np.isfinite(u_max).any())
+    u_lo, u_hi = _input_limits(scenarios, bplant, m)
+    limited = bool(np.isfinite(u_lo).any() or np.isfinite(u_hi).any())
+    symmetric = bool(np.array_equal(-u_lo, u_hi))
+    if limited and not symmetric and engine == "numba":
+        raise ConfigError("asymmetric input limits run on the numpy engine; drop --engine "
+                          "numba")
+    u_max = u_hi  # the compiled engine's symmetric limit
     delays = np.array([int(sc.delay) for sc in scenarios])
     measure = _Noise(scenarios, n)
 
@@ -323,9 +343,9 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                     placer.invalidate()
             Ya, Aa, Ba = Y[sel], A[sel], B[sel]
             Da = Doff[sel] if affine else None
-            Kp, ua = K_prev[sel], u_max[sel]
+            Kp, ua, ul = K_prev[sel], u_max[sel], u_lo[sel]
 
-            def controller(j, Ya=Ya, Aa=Aa, Ba=Ba, Kp=Kp, ua=ua, Da=Da):
+            def controller(j, Ya=Ya, Aa=Aa, Ba=Ba, Kp=Kp, ua=ua, Da=Da, ul=ul):
                 if cc is not None:
                     out = cc.controller(Ya[j], Aa[j], Ba[j], Kp[j], ua[j], limited)
                     if not np.isfinite(out[4]).all():  # numba does not raise on overflow
@@ -338,7 +358,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                 u = pdc_control(alpha, K, Ya[j])
                 if affine:  # the input that makes each rule's model hold the origin
                     u = u + np.einsum("...i,...im->...m", alpha, offset_inputs(Ba[j], Da[j])[0])
-                return alpha, vanished, K, ok, (saturate(u, ua[j]) if limited else u)
+                return alpha, vanished, K, ok, (np.clip(u, ul[j], ua[j]) if limited else u)
             out, bad = _rows_guarded(controller, len(rows))
             if bad:
                 stop({j: f"controller at k={k}: {t}" for j, t in bad.items()}, k, "overflow")

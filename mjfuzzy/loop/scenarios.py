@@ -61,7 +61,11 @@ class Scenario:
     steps : int
         Default run length.
     u_max : float, tuple or None
-        Actuator limit (None = no saturation, the paper's setting).
+        Actuator limit |u_j| <= u_max (None = no saturation, the paper's setting). The
+        plant's own limits (an MJCF actuator's ctrlrange) always apply too: the command
+        is clipped to them, so the estimator learns from what the plant applies.
+    u_limits : tuple or None
+        Asymmetric limits per input, ``((lo, hi), ...)``; instead of ``u_max``.
     noise_std : float
         Standard deviation of additive measurement noise (0 = none).
     seed : int
@@ -107,6 +111,7 @@ class Scenario:
     x0: tuple
     steps: int
     u_max: float | tuple | None = None
+    u_limits: tuple | None = None
     noise_std: float = 0.0
     seed: int = 0
     delay: int = 0
@@ -157,7 +162,7 @@ class Scenario:
 
 #: Scenario fields whose ``choices`` entry (value) explains the preset's default.
 _USER_SET = {"delta": "delta", "x0": "x0", "schedule": "schedule", "noise_std": "noise",
-             "u_max": "u_max", "seed": "seed", "delay": "delay",
+             "u_max": "u_max", "u_limits": "u_limits", "seed": "seed", "delay": "delay",
              "model": "model", "eps_form": "eps_form", "dead_zone": "dead_zone"}
 
 

@@ -57,6 +57,15 @@ def check_start(scenario: Scenario, plant, params=None) -> None:
     if not (np.isfinite(scenario.dead_zone) and scenario.dead_zone >= 0):
         raise ConfigError(f"--dead-zone must be a finite number >= 0; got "
                           f"{scenario.dead_zone!r}")
+    if scenario.u_limits is not None:
+        if scenario.u_max is not None:
+            raise ConfigError("give --u-max or --u-limits, not both")
+        lim = np.asarray(scenario.u_limits, float)
+        if lim.shape != (plant.n_inputs, 2):
+            raise ConfigError(f"--u-limits needs LO:HI for each of the {plant.n_inputs} "
+                              f"input(s); got {len(lim)}")
+        if not (np.isfinite(lim).all() and (lim[:, 0] < lim[:, 1]).all()):
+            raise ConfigError(f"--u-limits need finite LO < HI; got {lim.tolist()}")
     if scenario.rules.n_states != n:
         raise ConfigError(f"the rule base is for {scenario.rules.n_states} states, the plant "
                           f"has {n}")
@@ -88,6 +97,10 @@ def scenario_config(scenario: Scenario, plant, params=None) -> dict:
         "delta": DeltaSchedule(scenario.delta).describe(),
         "x0": list(scenario.x0),
         "u_max": scenario.u_max,
+        "u_limits": None if scenario.u_limits is None else [list(p) for p in scenario.u_limits],
+        "plant_input_limits": [[float(a), float(b)] for a, b in
+                               zip(*plant.input_limits(), strict=True)]
+        if hasattr(plant, "input_limits") else None,
         "noise_std": scenario.noise_std,
         "seed": scenario.seed,
         "delay": int(scenario.delay),

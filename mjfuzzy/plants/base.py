@@ -134,6 +134,11 @@ class Plant(ABC):
         B : numpy.ndarray, shape (..., n, m)
         """
 
+    def input_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)`` per input that the plant itself applies (e.g. an MJCF actuator's
+        ctrlrange); unlimited here."""
+        return np.full(self.n_inputs, -np.inf), np.full(self.n_inputs, np.inf)
+
     def describe(self) -> dict:
         """JSON-ready description."""
         return {"name": self.name, "dt": self.dt, "states": list(self.state_names),

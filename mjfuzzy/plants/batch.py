@@ -68,6 +68,10 @@ class _Rows:
         """The plant's own local models (eq. 6) with ``params`` (the monitor's truth)."""
         return self.proto.linearize(x_ops, u_ops, params=params)
 
+    def input_limits(self):
+        """``(lo, hi)`` the plant applies to each input (see ``Plant.input_limits``)."""
+        return self.proto.input_limits()
+
     def step_map(self, x, u, params):
         """The plant's one-period map f(x, u) with ``params`` (batched over x, u)."""
         if isinstance(self.proto, AnalyticPlant):

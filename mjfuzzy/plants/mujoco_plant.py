@@ -206,6 +206,10 @@ class MujocoPlant(Plant):
         """MuJoCo's qpos (all joints, the ones outside the state included)."""
         return self.data.qpos.copy()
 
+    def input_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """The actuators' ctrlrange (``-inf``/``inf`` where an actuator is not limited)."""
+        return self._ulo.copy(), self._uhi.copy()
+
     def applied_input(self, u) -> np.ndarray:
         """The command clipped to the actuators' ctrlrange (as MuJoCo applies it)."""
         if not self._limited:

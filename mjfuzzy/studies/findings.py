@@ -157,17 +157,22 @@ def findings_markdown(runs: dict, ensembles: dict, foreign: dict | None, errata:
         "MuJoCo run's (it depends on the estimates, which the two plants drive apart).")
     if foreign:
         lo, hi = foreign["small"], foreign["large"]
+
+        def cart(f):
+            if f["rail_step"] is not None:
+                return (f"the cart, whose position is not in the paper's state, drifts into "
+                        f"the rail limit ({f['rail']:g} m) at k = {f['rail_step']}")
+            return (f"the cart, whose position is not in the paper's state, travels up to "
+                    f"{f['max_cart']:.2f} m (its rail ends at {f['rail']:g} m)")
         out.append(
             "- **A foreign cart-pole** (dm_control's suite model: pole 0.1 kg, cart 1 kg, RK4 "
             "at 0.01 s, gear 10, ctrlrange ±1) through `--plant mjcf --no-schedule` (the "
-            "paper's absolute masses would be imposed on its bodies otherwise): from x1 = "
-            f"{lo['x0']} rad the law {when(lo['metrics'])} with the applied control "
-            f"saturated at ±{lo['metrics']['max_abs_u_applied']:g}; from {hi['x0']} rad it "
-            f"{when(hi['metrics'])}: the cart, whose position is not in the paper's state, "
-            f"drifts into the rail limit ({hi['rail']:g} m) at k = {hi['rail_step']} and "
-            f"the pole ends at {hi['metrics']['final_x'][0]:.2f} rad. The estimator learns "
-            "from the commanded input, which reaches "
-            f"{_g(hi['metrics']['max_abs_u'])} while MuJoCo applies ±1.")
+            "paper's absolute masses would be imposed on its bodies otherwise). The command "
+            "is clipped to the model's own ctrlrange, so the estimator learns from what "
+            f"MuJoCo applies. From x1 = {lo['x0']} rad the law {when(lo['metrics'])} (max "
+            f"|u| = {lo['metrics']['max_abs_u']:g}); from {hi['x0']} rad it "
+            f"{when(hi['metrics'])}, and {cart(hi)}; the pole ends at "
+            f"{hi['metrics']['final_x'][0]:.2g} rad.")
     rows = []
     for (_s, lay, k), e in ensembles.items():
         rows.append(f"{lay} on {k}: {_ens(e)}")

@@ -64,10 +64,11 @@ def foreign_cartpole(tick=None) -> dict | None:
                             keep_schedule=False)
         tr = simulate(sc, plant)
         rail = float(plant.model.jnt_range[plant.model.joint("slider").id][1])
-        hit = np.nonzero(np.abs(tr.qpos[:, plant.model.joint("slider").qposadr[0]])
-                         >= 0.99 * rail)[0]
+        cart = np.abs(tr.qpos[:, plant.model.joint("slider").qposadr[0]])
+        hit = np.nonzero(cart >= 0.99 * rail)[0]
         out[label] = {"x0": x0, "metrics": tr.metrics(), "rail": rail,
-                      "rail_step": int(hit[0]) if hit.size else None}
+                      "rail_step": int(hit[0]) if hit.size else None,
+                      "max_cart": float(cart.max())}
         if tick is not None:
             tick()
     return out
