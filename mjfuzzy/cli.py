@@ -204,7 +204,8 @@ def _build(args):
         from .loop.byo import adapt_scenario, mjcf_plant
 
         plant = mjcf_plant(_plant_spec(args))
-        sc = adapt_scenario(sc, plant, keep_schedule=not args.no_schedule)
+        sc = adapt_scenario(sc, plant, keep_schedule=not args.no_schedule,
+                            schedule_mode=args.schedule_mode)
     else:
         if args.mjcf or args.plant_spec:
             raise ConfigError("--mjcf/--plant-spec need --plant mjcf")
@@ -630,6 +631,10 @@ def build_parser() -> argparse.ArgumentParser:
         byo.add_argument("--integrator", help="override the model's integrator (Euler, RK4, "
                          "implicit, implicitfast)")
         byo.add_argument("--mass", help="map scheduled masses to bodies: NAME=BODY[,...]")
+        byo.add_argument("--schedule-mode", default="relative", choices=("relative", "absolute"),
+                         help="the scenario's mass changes as ratios of the model's own masses "
+                              "(default: the paper's m 2 -> 4 kg doubles the model's) or as "
+                              "the scenario's absolute values")
 
     sp = sub.add_parser("run", help="run one scenario and save trajectory, summary and figures")
     controller_options(sp)

@@ -196,8 +196,21 @@ def test_bring_your_own_mjcf_dm_control_cartpole():
     # from what MuJoCo applies
     assert np.max(np.abs(tr.u)) == 1.0 and np.array_equal(tr.u, tr.u_applied)
     assert tr.config["plant_input_limits"] == [[-1.0, 1.0]]
-    # the scheduled mass change reached the foreign model, with inertia scaled alike
-    assert plant.params.m == 4.0 and plant.model.body_mass[plant.model.body("pole_1").id] == 4.0
+    # the scheduled mass change reached the foreign model as the paper's ratio (m: 2 -> 4
+    # kg doubles dm_control's 0.1 kg pole), with its inertia scaled alike
+    pole = plant.model.body("pole_1").id
+    assert plant.params.m == pytest.approx(0.2)
+    assert plant.model.body_mass[pole] == pytest.approx(0.2)
+    fresh = mjcf_plant(spec)
+    np.testing.assert_allclose(plant.model.body_inertia[pole],
+                               2.0 * fresh.model.body_inertia[pole])
+    # --schedule-mode absolute imposes the paper's 4 kg instead
+    plant = mjcf_plant(spec)
+    sc = adapt_scenario(get_scenario("pendulum").replace(x0=(0.02, 0.0)), plant,
+                        schedule_mode="absolute")
+    assert sc.schedule == {20: {"m": 4.0, "M": 11.0}}
+    with pytest.raises(ConfigError, match="--schedule-mode"):
+        adapt_scenario(get_scenario("pendulum"), plant, schedule_mode="scaled")
 
 
 def test_byo_bad_inputs(tmp_path):

@@ -14,7 +14,7 @@ from ..plants.mjcf import PlantSpec
 from ..plants.mujoco_plant import MujocoPlant
 from .scenarios import Scenario, with_init
 
-__all__ = ["mjcf_plant", "adapt_scenario"]
+__all__ = ["mjcf_plant", "adapt_scenario", "SCHEDULE_MODES"]
 
 
 def mjcf_plant(spec: PlantSpec, bounds=None) -> MujocoPlant:
@@ -22,20 +22,32 @@ def mjcf_plant(spec: PlantSpec, bounds=None) -> MujocoPlant:
     return MujocoPlant(spec, bounds=bounds, name=f"mjcf:{spec.xml}")
 
 
-def adapt_scenario(scenario: Scenario, plant: MujocoPlant, keep_schedule: bool = True):
+#: How a scenario's schedule reaches a foreign model: ``relative`` (default) scales the
+#: model's own values by the scenario's ratio (the paper's m: 2 -> 4 kg doubles the
+#: model's pole mass); ``absolute`` imposes the scenario's values (the paper's 4 kg on a
+#: 0.1 kg pole: x40).
+SCHEDULE_MODES = ("relative", "absolute")
+
+
+def adapt_scenario(scenario: Scenario, plant: MujocoPlant, keep_schedule: bool = True,
+                   schedule_mode: str = "relative"):
     """The scenario prepared for a foreign plant.
 
     Raises
     ------
     ConfigError
-        The plant's state or input size does not match the scenario, or the scenario's
-        schedule changes a parameter the spec does not map to a body.
+        The plant's state or input size does not match the scenario, the scenario's
+        schedule changes a parameter the spec does not map to a body, or an unknown
+        ``schedule_mode``.
     """
     n, m = scenario.rules.n_states, scenario.u_ops.shape[-1]
     if plant.n_states != n or plant.n_inputs != m:
         raise ConfigError(f"scenario {scenario.name!r} needs {n} states ({n // 2} joint(s)) and "
                           f"{m} input(s); the plant spec gives {plant.n_states} states "
                           f"({plant.n_states // 2} joint(s)) and {plant.n_inputs} input(s)")
+    if schedule_mode not in SCHEDULE_MODES:
+        raise ConfigError(f"--schedule-mode must be one of {list(SCHEDULE_MODES)}; got "
+                          f"{schedule_mode!r}")
     schedule = scenario.schedule if keep_schedule else {}
     names = {f.name for f in dataclasses.fields(plant.params)}
     wanted = sorted({k for ch in schedule.values() for k in ch})
@@ -44,5 +56,17 @@ def adapt_scenario(scenario: Scenario, plant: MujocoPlant, keep_schedule: bool =
         raise ConfigError(f"scenario {scenario.name!r} schedules {missing}, which the plant spec "
                           "does not map to bodies: add --mass NAME=BODY (e.g. --mass "
                           "m=pole_1,M=cart) or pass --no-schedule")
-    return with_init(scenario.replace(params=plant.params, schedule=schedule, dt=plant.dt),
-                     "plant")
+    if schedule_mode == "relative":
+        schedule = {k: {name: getattr(plant.params, name) * v / getattr(scenario.params, name)
+                        for name, v in ch.items()} for k, ch in schedule.items()}
+    adapted = with_init(scenario.replace(params=plant.params, schedule=schedule, dt=plant.dt),
+                        "plant")
+    if schedule and keep_schedule:
+        text = ("the scenario's changes as ratios of the model's own masses (" +
+                ", ".join(f"{name} x{v / getattr(plant.params, name):.3g}"
+                          for ch in schedule.values() for name, v in ch.items()) + ")"
+                if schedule_mode == "relative" else
+                "the scenario's absolute values imposed on the model's bodies")
+        adapted = dataclasses.replace(adapted, choices={**adapted.choices,
+                                                        "schedule": text})
+    return adapted

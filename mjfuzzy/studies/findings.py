@@ -166,8 +166,9 @@ def findings_markdown(runs: dict, ensembles: dict, foreign: dict | None, errata:
                     f"{f['max_cart']:.2f} m (its rail ends at {f['rail']:g} m)")
         out.append(
             "- **A foreign cart-pole** (dm_control's suite model: pole 0.1 kg, cart 1 kg, RK4 "
-            "at 0.01 s, gear 10, ctrlrange ±1) through `--plant mjcf --no-schedule` (the "
-            "paper's absolute masses would be imposed on its bodies otherwise). The command "
+            "at 0.01 s, gear 10, ctrlrange ±1) through `--plant mjcf --no-schedule` (its own "
+            "masses throughout; with the schedule, `--schedule-mode relative`, the default, "
+            "applies the paper's change as ratios of them). The command "
             "is clipped to the model's own ctrlrange, so the estimator learns from what "
             f"MuJoCo applies. From x1 = {lo['x0']} rad the law {when(lo['metrics'])} (max "
             f"|u| = {lo['metrics']['max_abs_u']:g}); from {hi['x0']} rad it "
