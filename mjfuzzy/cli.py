@@ -312,7 +312,7 @@ def _run_batch(args, sc, plant, starts, out, placer=None) -> int:
           f"{100 * a['settled_fraction']:.0f}% settled, {100 * a['diverged_fraction']:.0f}% "
           f"diverged, {100 * a['not_settled_fraction']:.0f}% not settled; median settle "
           f"{med}; worst final |x| = {a['worst_final_norm_x']:.3g}; wrote {out}/")
-    return 0
+    return 3 if args.strict and a["settled_fraction"] < 1 else 0
 
 
 def cmd_run(args) -> int:
@@ -346,7 +346,7 @@ def cmd_run(args) -> int:
     print(f"{_status_line(sc, plant, m)}; wrote {out}/")
     if video is not None:
         _video_of(tr, *video)
-    return 0
+    return 3 if args.strict and m["status"] != "settled" else 0
 
 
 def cmd_compare(args) -> int:
@@ -651,6 +651,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--monitor", default="full", choices=("full", "summary", "off"),
                     help="stability monitor: every per-step array, only the numbers in the "
                          "metrics, or none (default full)")
+    sp.add_argument("--strict", action="store_true", help="exit 3 unless the run settled "
+                    "(every episode, with --episodes); any finished run exits 0 otherwise")
     lmi = sp.add_argument_group("beyond the paper: LMIs (cvxpy + Clarabel)")
     lmi.add_argument("--certify", type=int, metavar="N", help="LMI stability certificate of "
                      "the frozen estimates and gains (and of the plant's own local models) "
@@ -742,8 +744,9 @@ class _Interrupt:
 def main(argv=None) -> int:
     """Entry point of the ``mjfuzzy`` console script.
 
-    Exit status: 0 done, 2 bad input (one line on stderr), 130 interrupted (Ctrl-C; no
-    partial file is left under a final name).
+    Exit status: 0 done (whatever the run's outcome), 2 bad input (one line on stderr),
+    3 ``run --strict`` and the run did not settle, 130 interrupted (Ctrl-C; no partial
+    file is left under a final name).
     """
     parser = build_parser()
     args = parser.parse_args(argv)

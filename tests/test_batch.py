@@ -182,7 +182,8 @@ def test_cli_episodes_writes_the_episode_dimension_and_aggregate(tmp_path):
     np.testing.assert_array_equal(z["x"][:, 0], [w.x0 for w in want])
     settle = [e["settle_step"] for e in s["episodes"]]
     assert s["aggregate"]["settled_fraction"] == sum(v is not None for v in settle) / 5
-    assert [e["status"] for e in s["episodes"]] == ["ok"] * 5
+    assert [e["status"] for e in s["episodes"]] == ["settled" if v is not None else "bounded"
+                                                   for v in settle]
     assert (tmp_path / "o" / "episodes.png").stat().st_size > 10_000
 
 

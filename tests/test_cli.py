@@ -34,7 +34,7 @@ def test_run_writes_trajectory_summary_and_figures(tmp_path):
     assert s["config"]["delta"] == {"0": 1.5, "40": 0.5}
     assert s["config"]["x0"] == [0.2, 0.1, 0.0, 0.0]
     # the arm with the paper's law: bounded, but it never settles (gravity, see Findings)
-    assert (s["metrics"]["status"], s["metrics"]["outcome"]) == ("ok", "not settled")
+    assert (s["metrics"]["status"], s["metrics"]["outcome"]) == ("bounded", "not settled")
     assert s["versions"]["numpy"] == np.__version__
     z = np.load(out / "trajectory.npz")
     for key in ("t", "x", "x_hat", "e", "u", "alpha", "A_hat", "B_hat", "K", "sum_rho", "V"):

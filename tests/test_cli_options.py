@@ -121,3 +121,14 @@ def test_asymmetric_limits_and_the_models_own_ctrlrange(tmp_path):
                      (["--u-limits=-1:1,-2:2"], "each of the 1 input")):
         assert main(["run", "pendulum", *bad, "--out", str(tmp_path / "no")]) == 2, msg
     assert not (tmp_path / "no").exists()
+
+
+def test_strict_exits_3_unless_the_run_settled(tmp_path):
+    assert main(["run", "pendulum", "--steps", "100", "--strict", "--no-figures", "--out",
+                 str(tmp_path / "p")]) == 0
+    assert main(["run", "arm", "--steps", "100", "--strict", "--no-figures", "--out",
+                 str(tmp_path / "a")]) == 3  # bounded, never settles: still saved
+    s = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert s["metrics"]["status"] == "bounded"
+    assert main(["run", "arm", "--steps", "100", "--no-figures", "--out",
+                 str(tmp_path / "b")]) == 0  # any finished run exits 0 without --strict

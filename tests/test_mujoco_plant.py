@@ -334,3 +334,35 @@ def test_unnamed_actuators_by_index():
     by_index.reset(np.array([0.1, 0.0]))
     by_name.reset(np.array([0.1, 0.0]))
     np.testing.assert_array_equal(by_index.step(np.array([3.0])), by_name.step(np.array([3.0])))
+
+
+def test_a_joint_reaching_its_range_is_status_limit_and_excursions_are_recorded(tmp_path):
+    """dm_control's cart-pole from 0.3 rad: the cart, which is not in the state, travels
+    1.74 m; with its rail narrowed to +-1.5 m it reaches the end, and the status says so."""
+    import shutil
+
+    from mjfuzzy.loop.results import describe_outcome
+
+    xml = DMC_CARTPOLE.read_text().replace('range="-1.8 1.8"', 'range="-1.5 1.5"')
+    assert 'range="-1.5 1.5"' in xml
+    shutil.copytree(DMC_CARTPOLE.parent / "common", tmp_path / "common")
+    narrow = tmp_path / "cartpole.xml"
+    narrow.write_text(xml)
+    plant = mjcf_plant(PlantSpec(narrow, (JointMap("hinge_1"),), ("slide",), 0.01))
+    sc = adapt_scenario(get_scenario("pendulum").replace(x0=(0.3, 0.0)), plant,
+                        keep_schedule=False)
+    tr = simulate(sc, plant)
+    m = tr.metrics()
+    assert tr.status == "limit" and m["status"] == "limit" and m["outcome"] != "diverged"
+    hits = [e for e in tr.events if e["kind"] == "joint_limit"]
+    assert hits and "slider" in hits[0]["detail"]
+    cart = tr.qpos[:, plant.model.joint("slider").qposadr[0]]
+    assert np.abs(cart[hits[0]["k"]]) >= 1.5 * (1 - 2e-3)  # at the end of the rail then
+    assert np.all(np.abs(cart[:hits[0]["k"]]) < 1.5 * (1 - 1e-3))  # and not before
+    exc = m["unmapped_excursion"]
+    assert exc == {"slider": pytest.approx(np.max(np.abs(cart - cart[0])))}
+    assert describe_outcome(m).startswith("joint limit reached")
+    # the full rail: the same run stays inside (1.74 m) and settles
+    full = simulate(sc, mjcf_plant(PlantSpec(DMC_CARTPOLE, (JointMap("hinge_1"),),
+                                             ("slide",), 0.01)))
+    assert full.metrics()["status"] == "settled"

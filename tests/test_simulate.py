@@ -14,7 +14,7 @@ from mjfuzzy.ts.stability import closed_loop_matrices
 def test_pendulum_stabilizes_through_the_mass_change():
     tr = simulate(get_scenario("pendulum"))
     m = tr.metrics()
-    assert m["status"] == "ok" and m["steps"] == 300
+    assert m["status"] == "settled" and m["steps"] == 300
     assert m["settle_step"] is not None and 20 <= m["settle_step"] <= 35  # 28 measured
     assert m["final_norm_x"] < 1e-9
     assert [e["k"] for e in tr.events if e["kind"] == "params_changed"] == [20]
@@ -65,7 +65,7 @@ def test_arm_never_settles_with_gravity(layout):
 def test_arm_without_gravity_settles(layout):
     for tr in _perturbed(get_scenario("arm", layout).replace(params=ArmParams(g=0.0))):
         m = tr.metrics()
-        assert m["status"] == "ok" and m["settle_step"] is not None
+        assert m["status"] == "settled" and m["settle_step"] is not None
         assert 8 <= m["settle_step"] <= 20  # 12 (pairs) and 14 (grid) measured
         assert m["final_norm_x"] < 1e-12
         assert m["event_counts"].get("no_excitation", 0) > 0  # x = u = 0 reached exactly

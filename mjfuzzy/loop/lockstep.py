@@ -461,6 +461,11 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
     if progress is not None:
         progress(int(taken.max()), steps)
 
+    if QP is not None:
+        excursions = _joint_limits(bplant, QP, taken, status, events)
+        for c, exc in zip(configs, excursions, strict=True):
+            if exc:
+                c["unmapped_excursion"] = exc
     arrays = {key: np.ascontiguousarray(np.moveaxis(S.pop(key), 0, 1))
               for key in _KEYS + (("d_hat",) if affine else ())}
     if QP is not None:
@@ -477,6 +482,46 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
         c["design"] = design
     return BatchTrajectory(arrays, configs, status, diverged, events, taken.tolist(),
                            monitor=monitor, monitor_summaries=summaries)
+
+
+#: A joint within this fraction of its range's width of an end has reached it.
+LIMIT_TOL = 1e-3
+
+
+def _joint_limits(bplant, QP, taken, status, events) -> list[dict]:
+    """MuJoCo plants: a joint (mapped or not) that reached its range makes the run's
+    status ``limit`` (a ``joint_limit`` event at the first such step; a diverged run
+    stays diverged). Returns, per episode, each hinge or slide outside the state with
+    its largest excursion from where it started (``metrics()["unmapped_excursion"]``)."""
+    import mujoco
+
+    model = getattr(bplant.proto, "model", None)
+    mapped = set(np.atleast_1d(getattr(bplant.proto, "_qadr", [])).tolist())
+    out = [{} for _ in range(QP.shape[1])]
+    if model is None:
+        return out
+    single = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+    joints = [j for j in range(model.njnt) if int(model.jnt_type[j]) in single]
+    for i in range(QP.shape[1]):
+        q = QP[:taken[i] + 1, i]
+        excursion = {}
+        for j in joints:
+            adr, name = int(model.jnt_qposadr[j]), model.joint(j).name or f"#{j}"
+            if model.jnt_limited[j]:
+                lo, hi = model.jnt_range[j]
+                tol = LIMIT_TOL * (hi - lo)
+                with np.errstate(invalid="ignore"):  # NaN after a divergence: no hit
+                    hit = np.nonzero((q[:, adr] <= lo + tol) | (q[:, adr] >= hi - tol))[0]
+                if hit.size:
+                    if status[i] == "ok":
+                        status[i] = "limit"
+                    record_event(events[i], int(hit[0]), "joint_limit",
+                                 f"joint {name} reached its range [{lo:g}, {hi:g}]")
+            if adr not in mapped:
+                with np.errstate(invalid="ignore"):
+                    excursion[name] = float(np.nanmax(np.abs(q[:, adr] - q[0, adr])))
+        out[i] = excursion
+    return out
 
 
 def _true_models(params_at, truth, T):

@@ -20,6 +20,7 @@ from ..errors import ConfigError
 from .certificates import lmi_summary
 
 __all__ = ["Trajectory", "BatchTrajectory", "settle_step", "package_versions", "outcome",
+           "run_status", "STATUSES",
            "describe_outcome", "when", "monitor_summary", "aggregate"]
 
 #: Metrics that come from the stability monitor (None when it was off).
@@ -65,11 +66,25 @@ def monitor_summary(a: dict) -> dict:
     }
 
 
+#: What ``metrics()["status"]`` says of a run.
+STATUSES = ("settled", "bounded", "diverged", "limit")
+
+
+def run_status(status: str, settle: int | None) -> str:
+    """The reported status: ``settled`` (within the settle tolerance for good),
+    ``bounded`` (finished without settling), ``diverged``, or ``limit`` (a joint of the
+    MuJoCo model reached its range: the physics, not the controller, held it). ``status``
+    is the loop's own (``ok``, ``diverged`` or ``limit``)."""
+    if status in ("diverged", "limit"):
+        return status
+    return "settled" if settle is not None else "bounded"
+
+
 def outcome(status: str, settle: int | None) -> str:
     """``"diverged"``, ``"settled"`` or ``"not settled"`` (bounded, but never within the
     settle tolerance for good): what a reader needs, where ``status`` only says whether the
     run finished."""
-    if status != "ok":
+    if status == "diverged":
         return status
     return "settled" if settle is not None else "not settled"
 
@@ -86,6 +101,8 @@ def when(m: dict) -> str:
 def describe_outcome(m: dict) -> str:
     """One line for a run's metrics: outcome, when, final |x| and peak input."""
     what = m["outcome"]
+    if m.get("status") == "limit":  # the physics held it: a joint reached its range
+        what = "joint limit reached, " + what
     if what == "diverged":
         what += f" at k={m['diverged_step']}"
     elif what == "settled":
@@ -165,7 +182,7 @@ class Trajectory:
         with np.errstate(over="ignore"):  # a diverged run's last state may be ~1e308
             final_norm = float(np.linalg.norm(last))
         return {
-            "status": self.status,
+            "status": run_status(self.status, settle),
             "outcome": outcome(self.status, settle),
             "diverged_step": self.diverged_step,
             "steps": self.n_steps,
@@ -179,6 +196,7 @@ class Trajectory:
             "rms_e": float(np.sqrt(np.mean(self.arrays["e"] ** 2))) if u.size else 0.0,
             **self._monitor_metrics(),
             "lmi": lmi_summary(self.arrays),
+            "unmapped_excursion": self.config.get("unmapped_excursion"),
             "event_counts": kinds,
         }
 
@@ -208,7 +226,8 @@ class Trajectory:
             arrays = {k: z[k] for k in z.files}
         s = json.loads((out / "summary.json").read_text())
         m = s["metrics"]
-        return cls(arrays, s["config"], m["status"], m["diverged_step"], s["events"],
+        raw = m["status"] if m["status"] in ("diverged", "limit") else "ok"
+        return cls(arrays, s["config"], raw, m["diverged_step"], s["events"],
                    s.get("monitor_values"))
 
 

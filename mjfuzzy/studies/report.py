@@ -39,7 +39,7 @@ def claims(runs: dict, label=None) -> list[dict]:
         tag = label(key) if label else f"{scen}/{layout} on {plant}"
         x0 = float(np.max(np.abs(tr.x[0])))
         if scen == "pendulum":
-            ok = m["status"] == "ok" and m["settle_step"] is not None
+            ok = m["status"] == "settled"
             out.append({"claim": "§4.1: the PDC controller stabilizes the pendulum to zero",
                         "run": tag, "verdict": _verdict(ok),
                         "evidence": f"{when(m)} (|x| <= 2% of |x0| from then on), final "
@@ -57,7 +57,7 @@ def claims(runs: dict, label=None) -> list[dict]:
                                         f"{when(m)}, and without the change {when(rm)}"})
         else:
             vel = tr.x[:, 2:]
-            ok = m["status"] == "ok" and m["settle_step"] is not None
+            ok = m["status"] == "settled"
             out.append({"claim": "§4.2: the controller stabilizes the arm at the origin despite "
                                  "the mass change at k=30",
                         "run": tag, "verdict": _verdict(ok),
