@@ -31,7 +31,8 @@ import numpy as np
 
 from ..errors import ConfigError
 
-__all__ = ["Certificate", "certify", "design_gains", "LmiDesigner", "SOLVERS", "pdc_pairs"]
+__all__ = ["Certificate", "certify", "design_gains", "LmiDesigner", "SOLVERS",
+           "closed_loop_pairs"]
 
 #: Tried in order: Clarabel (interior point, cvxpy's default for SDPs), then SCS.
 SOLVERS = ("CLARABEL", "SCS")
@@ -82,8 +83,6 @@ def closed_loop_pairs(A, B, K, active=None) -> list[np.ndarray]:
     return out
 
 
-pdc_pairs = closed_loop_pairs
-
 
 def _solve(problem, solvers):
     import warnings
@@ -107,8 +106,8 @@ def _solve(problem, solvers):
 
 
 def _recheck(P, Gs, rho) -> float:
-    scale = float(np.linalg.eigvalsh(P)[-1])
-    worst = float(np.linalg.eigvalsh(P)[0])
+    eig = np.linalg.eigvalsh(P)
+    scale, worst = float(eig[-1]), float(eig[0])
     for G in Gs:
         S = rho**2 * P - G.T @ P @ G
         worst = min(worst, float(np.linalg.eigvalsh(0.5 * (S + S.T))[0]))

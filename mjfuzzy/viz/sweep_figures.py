@@ -17,7 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["heatmap", "line_plot", "scatter_plot", "LABELS"]
+__all__ = ["heatmap", "line_plot", "scatter_plot", "tick_labels", "LABELS"]
 
 LABELS = {"settled_fraction": "settled fraction", "median_settle_step": "median settle step",
           "diverged_fraction": "diverged fraction", "worst_final_norm_x": "worst final |x|",
@@ -25,9 +25,10 @@ LABELS = {"settled_fraction": "settled fraction", "median_settle_step": "median 
           "median_rms_x": "median RMS |x|"}
 
 
-def _ticks(values) -> list[str]:
-    return [f"{v:.3g}" if isinstance(v, (float, int, np.floating, np.integer)) else str(v)
-            for v in values]
+def tick_labels(values, digits: int = 3) -> list[str]:
+    """Axis values as text: numbers to ``digits`` significant digits, names as they are."""
+    return [f"{v:.{digits}g}" if isinstance(v, (float, int, np.floating, np.integer))
+            and not isinstance(v, bool) else str(v) for v in values]
 
 
 def heatmap(ds, var: str, x: str, y: str, path, facet: str | None = None,
@@ -53,8 +54,8 @@ def heatmap(ds, var: str, x: str, y: str, path, facet: str | None = None,
         part = da if f is None else da.sel({facet: f})
         Z = part.transpose(y, x).values.astype(float)
         im = ax.imshow(Z, origin="lower", aspect="auto", cmap=cmap, vmin=vmin, vmax=vmax)
-        ax.set_xticks(range(Z.shape[1]), _ticks(ds[x].values), rotation=45)
-        ax.set_yticks(range(Z.shape[0]), _ticks(ds[y].values))
+        ax.set_xticks(range(Z.shape[1]), tick_labels(ds[x].values), rotation=45)
+        ax.set_yticks(range(Z.shape[0]), tick_labels(ds[y].values))
         ax.set_xlabel(x)
         if ax is axes[0][0]:
             ax.set_ylabel(y)
@@ -67,7 +68,7 @@ def heatmap(ds, var: str, x: str, y: str, path, facet: str | None = None,
             else:
                 ax.text(j, i, "–", ha="center", va="center", fontsize=7, color="0.4")
         if f is not None:
-            ax.set_title(f"{facet} = {_ticks([f])[0]}", fontsize=9)
+            ax.set_title(f"{facet} = {tick_labels([f])[0]}", fontsize=9)
     fig.colorbar(im, ax=axes[0].tolist(), label=LABELS.get(var, var), shrink=0.9)
     head = title or LABELS.get(var, var)
     if others:
@@ -100,7 +101,7 @@ def line_plot(ds, axis: str, path, title: str = "") -> Path:
     ax.set_xlabel(axis)
     ax.set_ylabel("settle step k")
     if vals.dtype.kind in "OUS":
-        ax.set_xticks(xs, _ticks(vals))
+        ax.set_xticks(xs, tick_labels(vals))
     elif np.all(vals > 0) and vals.max() / vals.min() > 20:
         ax.set_xscale("log")
     ax2 = ax.twinx()

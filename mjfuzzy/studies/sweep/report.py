@@ -153,7 +153,7 @@ def _markdown(ds, spec, figures) -> str:
               "| axis | kind | values |", "|---|---|---|"]
     for a in spec["axes"]:
         vals = a["values"]
-        shown = ", ".join(_ticks(vals[:8])) + (" ..." if len(vals) > 8 else "")
+        shown = ", ".join(_labels(vals[:8])) + (" ..." if len(vals) > 8 else "")
         kind = a["kind"] + (" (scale of the scenario's value)" if a["scale"] else "")
         lines.append(f"| `{a['name']}` | {kind} | {shown} |")
     lines += ["", f"Cells stored: {stored} of {n_cells}; episodes: {ran.size} "
@@ -168,7 +168,7 @@ def _markdown(ds, spec, figures) -> str:
                   "worst final abs(x) |",
                   "|" + "---|" * (len(axes) + 4)]
         for r in worst:
-            lines.append("| " + " | ".join(_ticks([r[a]])[0] for a in axes)
+            lines.append("| " + " | ".join(_labels([r[a]])[0] for a in axes)
                          + f" | {r['settled_fraction']:.2f} | {r['diverged_fraction']:.2f} | "
                          f"{_num(r['median_settle_step'])} | {r['worst_final_norm_x']:.3g} |")
     if figures:
@@ -178,13 +178,14 @@ def _markdown(ds, spec, figures) -> str:
     return "\n".join(lines)
 
 
+def _labels(values) -> list[str]:
+    from ...viz.sweep_figures import tick_labels
+
+    return tick_labels(values, digits=4)
+
+
 def _num(v) -> str:
     return "–" if v is None or not np.isfinite(v) else f"{v:.0f}"
-
-
-def _ticks(values) -> list[str]:
-    return [f"{v:.4g}" if isinstance(v, (float, int)) and not isinstance(v, bool) else str(v)
-            for v in values]
 
 
 def sweep_report(folder) -> list[Path]:
