@@ -128,35 +128,42 @@ def _check_steps(args) -> None:
         raise ConfigError(f"--steps must be >= 1; got {args.steps}")
 
 
-def _scene_for(args) -> Path:
+def _scene_for(args, sc) -> Path:
     """The scene a video of this run is rendered in (your own MJCF, or the bundled one)."""
     if args.plant == "mjcf":
+        if sc.plant_spec is not None:
+            return Path(sc.plant_spec.xml)
         if args.plant_spec:
             from .plants.mjcf import parse_spec_file
 
             return Path(parse_spec_file(args.plant_spec).xml)
         if args.mjcf:
             return Path(args.mjcf)
-    return _default_scene(args.scenario)
+    return _default_scene(sc.system)
 
 
 #: What each ``--plant`` kind is, for ``mjfuzzy list``.
 PLANT_HELP = {
     "analytic": "the paper's explicit-Euler models (eq. 28, §4.2)",
     "mujoco": "the bundled MJCF models (models/cartpole, models/arm) simulated by MuJoCo",
-    "mjcf": "your own MJCF model: --mjcf FILE --joints ... --actuators ... or --plant-spec",
+    "mjcf": "an MJCF model: a scenario file's own (the default for those), or yours with "
+            "--mjcf FILE --joints ... --actuators ... or --plant-spec",
 }
 
 
 def cmd_list(args) -> int:
-    from .loop.scenarios import SCENARIO_LAYOUTS, get_scenario
+    from .loop.scenario_file import shipped_scenarios
+    from .loop.scenarios import get_scenario
 
-    print("scenarios:")
-    for name, layouts in SCENARIO_LAYOUTS.items():
+    print("scenarios (scenarios/NAME.toml; 'mjfuzzy run PATH.toml' runs any scenario file):")
+    for name in shipped_scenarios():
         sc = get_scenario(name)
-        print(f"  {name:10s} {sc.summary()}")
-        print(f"  {'':10s} rule layouts: {', '.join(layouts)} (default {sc.layout}); "
-              f"{sc.steps} steps; Te = {sc.dt} s")
+        m = sc.u_ops.shape[-1]
+        plant = ("its own MJCF " + Path(sc.plant_spec.xml).name if sc.plant_spec is not None
+                 else "--plant analytic or mujoco")
+        print(f"  {name:14s} {sc.summary()}")
+        print(f"  {'':14s} {sc.rules.n_states} states, {m} input(s), {sc.rules.n_rules} rules; "
+              f"layouts: {', '.join(sc.layouts)}; {sc.steps} steps; Te = {sc.dt} s; {plant}")
     print("plants (--plant):")
     for kind, text in PLANT_HELP.items():
         print(f"  {kind:10s} {text}")
@@ -167,9 +174,7 @@ def _plant_spec(args):
     from .plants.mjcf import PlantSpec, parse_joint_maps, parse_spec_file
 
     if args.plant_spec:
-        given = [f"--{n.replace('_', '-')}" for n in ("mjcf", "joints", "actuators", "te",
-                                                    "substeps", "integrator", "mass")
-                 if getattr(args, n) is not None]
+        given = [f for f in _byo_flags(args) if f not in ("--plant-spec", "--schedule-mode")]
         if given:
             raise ConfigError(f"--plant-spec holds the whole plant spec; drop {given} or "
                               "put them into the file (xml, joints, actuators, dt, substeps, "
@@ -192,11 +197,38 @@ def _plant_spec(args):
                      masses)
 
 
+def _byo_flags(args) -> list[str]:
+    return [f"--{n.replace('_', '-')}" for n in ("plant_spec", "mjcf", "joints", "actuators",
+                                                "te", "substeps", "integrator", "mass",
+                                                "schedule_mode")
+            if getattr(args, n, None) is not None]
+
+
 def _build(args):
     """Scenario and plant from the run/compare options."""
     from .loop.scenarios import make_plant
 
     sc = _scenario_from_args(args)
+    if sc.plant_spec is not None:  # a scenario file with its own MJCF plant
+        if args.plant is None:
+            args.plant = "mjcf"
+        if args.plant != "mjcf" or _byo_flags(args):
+            raise ConfigError(f"scenario {sc.name!r} brings its own MJCF plant ([plant] in "
+                              f"{sc.source}); drop --plant {args.plant} "
+                              f"{' '.join(_byo_flags(args))}".rstrip() + " or edit the file")
+        if args.init not in ("scenario", "plant"):
+            raise ConfigError(f"--init {args.init} describes the paper's own model; an MJCF "
+                              "plant starts from the file's [init] or its own local models "
+                              "(--init plant)")
+        plant = make_plant(sc, "mjcf")
+        from .loop.simulate import check_start
+
+        check_start(sc, plant)
+        return sc, plant
+    if args.plant is None:
+        args.plant = getattr(args, "plant_default", "analytic")
+    if args.schedule_mode is not None and args.plant != "mjcf":
+        raise ConfigError("--schedule-mode applies to --plant mjcf (your own MJCF)")
     if args.plant == "mjcf" and args.init not in ("scenario", "plant"):
         raise ConfigError(f"--init {args.init} describes the paper's own model; your own MJCF "
                           "starts from its own local models (--init plant, the default there)")
@@ -205,7 +237,7 @@ def _build(args):
 
         plant = mjcf_plant(_plant_spec(args))
         sc = adapt_scenario(sc, plant, keep_schedule=not args.no_schedule,
-                            schedule_mode=args.schedule_mode)
+                            schedule_mode=args.schedule_mode or "relative")
     else:
         if args.mjcf or args.plant_spec:
             raise ConfigError("--mjcf/--plant-spec need --plant mjcf")
@@ -321,7 +353,7 @@ def cmd_run(args) -> int:
 
     _check_steps(args)
     sc, plant = _build(args)
-    out = check_dir(Path(args.out or f"out/{args.scenario}-{args.plant}"))
+    out = check_dir(Path(args.out or f"out/{sc.name}-{args.plant}"))
     placer = _placer(args, sc, plant)  # checks the LMI options before anything runs
     starts = _episodes(args, sc)
     if starts is not None:
@@ -332,8 +364,8 @@ def cmd_run(args) -> int:
         return _run_batch(args, sc, plant, starts, out, placer)
     video = None
     if args.video:
-        video = _prepare_video(args, Path(f"videos/{args.scenario}-{args.plant}.mp4"),
-                               _scene_for(args), option="--video")
+        video = _prepare_video(args, Path(f"videos/{sc.name}-{args.plant}.mp4"),
+                               _scene_for(args, sc), option="--video")
     tr = _simulate(sc, plant, args.steps, f"{sc.name} on {plant.name}", monitor=args.monitor,
                    engine=args.engine, placer=placer)
     if args.certify is not None:
@@ -356,11 +388,14 @@ def cmd_compare(args) -> int:
 
     _check_steps(args)
     sc = _scenario_from_args(args)
-    out = check_dir(Path(args.out or f"out/compare-{args.scenario}"))
+    if sc.plant_spec is not None:
+        raise ConfigError(f"compare runs the paper's models (analytic against the bundled "
+                          f"MJCF); scenario {sc.name!r} brings its own MJCF: use run")
+    out = check_dir(Path(args.out or f"out/compare-{sc.name}"))
     video = None
     if args.video:
-        path, opts, option = _prepare_video(args, Path(f"videos/compare-{args.scenario}.mp4"),
-                                            _default_scene(args.scenario), option="--video")
+        path, opts, option = _prepare_video(args, Path(f"videos/compare-{sc.name}.mp4"),
+                                            _default_scene(sc.system), option="--video")
         video = (path, dataclasses.replace(opts, ghost=True), option)
     n = 2 * (sc.steps if args.steps is None else args.steps)
     with progress_bar(n, f"compare {sc.name}") as bar, staged_dir(out) as tmp:
@@ -392,10 +427,10 @@ def _prepare_video(args, path, scene, option="--out", gif=None):
     return path, opts, option
 
 
-def _default_scene(scenario_name):
+def _default_scene(system):
     from .viz.video import bundled_scene
 
-    return bundled_scene(scenario_name)
+    return bundled_scene(system)
 
 
 def _video_of(tr, path, opts, option="--out", ghost=None):
@@ -408,14 +443,17 @@ def _video_of(tr, path, opts, option="--out", ghost=None):
 
 def cmd_video(args) -> int:
     _check_steps(args)
-    if args.ghost and args.plant != "mujoco":
+    if args.ghost and args.plant not in ("mujoco", None):
         raise ConfigError("--ghost draws the paper's analytic model beside the bundled MuJoCo "
                           "model; use it with --plant mujoco (a foreign MJCF has no analytic "
                           "twin)")
     sc, plant = _build(args)
+    if args.ghost and sc.system not in ("pendulum", "arm"):
+        raise ConfigError(f"--ghost draws the paper's analytic model; scenario {sc.name!r} has "
+                          "none")
     suffix = ".gif" if args.gif else ".mp4"
-    path = Path(args.out or f"videos/{args.scenario}-{args.plant}{suffix}")
-    video = _prepare_video(args, path, _scene_for(args), gif=args.gif)
+    path = Path(args.out or f"videos/{sc.name}-{args.plant}{suffix}")
+    video = _prepare_video(args, path, _scene_for(args, sc), gif=args.gif)
     tr = _simulate(sc, plant, args.steps, f"{sc.name} on {plant.name}", engine=args.engine)
     ghost = None
     if args.ghost:
@@ -569,7 +607,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_list)
 
     def controller_options(sp):
-        sp.add_argument("scenario", help="scenario name (see 'mjfuzzy list')")
+        sp.add_argument("scenario", help="scenario name (see 'mjfuzzy list') or the path of a "
+                        "scenario file (.toml)")
         sp.add_argument("--steps", type=int, help="number of steps (default: the scenario's)")
         sp.add_argument("--delta", help="adaptation gain in (0, 2), or a schedule '1.5,200=0.5'")
         sp.add_argument("--x0", help="initial state, comma-separated (e.g. 0.3,0)")
@@ -616,9 +655,11 @@ def build_parser() -> argparse.ArgumentParser:
                             "fast on a software renderer (default)")
 
     def plant_options(sp, default="analytic"):
-        sp.add_argument("--plant", default=default, choices=("analytic", "mujoco", "mjcf"),
-                        help="analytic Euler model, the bundled MJCF in MuJoCo, or your own "
-                             f"MJCF (default: {default})")
+        sp.add_argument("--plant", choices=("analytic", "mujoco", "mjcf"),
+                        help="analytic Euler model, the bundled MJCF in MuJoCo, or an MJCF "
+                             f"model (default: {default}; a scenario file's own MJCF plant "
+                             "where it has one)")
+        sp.set_defaults(plant_default=default)
         byo = sp.add_argument_group("your own MJCF (--plant mjcf)")
         byo.add_argument("--plant-spec", help="JSON plant spec: xml, joints, actuators, dt, "
                          "substeps, integrator, masses")
@@ -631,7 +672,7 @@ def build_parser() -> argparse.ArgumentParser:
         byo.add_argument("--integrator", help="override the model's integrator (Euler, RK4, "
                          "implicit, implicitfast)")
         byo.add_argument("--mass", help="map scheduled masses to bodies: NAME=BODY[,...]")
-        byo.add_argument("--schedule-mode", default="relative", choices=("relative", "absolute"),
+        byo.add_argument("--schedule-mode", choices=("relative", "absolute"),
                          help="the scenario's mass changes as ratios of the model's own masses "
                               "(default: the paper's m 2 -> 4 kg doubles the model's) or as "
                               "the scenario's absolute values")

@@ -127,9 +127,9 @@ def test_parameter_axes_set_or_scale_the_initial_and_the_scheduled_values():
     assert (ep.params.m, ep.params.M) == (3.0, 16.0)  # paper: m = 2, M = 8
     assert ep.schedule == {20: {"m": 3.0, "M": 22.0}}  # paper: m = 4, M = 11 from k = 20
     # the controller's initial estimates stay the paper's (the mismatch being swept)
-    from mjfuzzy.loop.scenarios import PAPER_PENDULUM_A
+    from mjfuzzy.loop.scenarios import paper_pendulum_matrices
 
-    assert np.array_equal(ep.A0, PAPER_PENDULUM_A)
+    assert np.array_equal(ep.A0, paper_pendulum_matrices()[0])
 
 
 def test_change_step_delay_noise_u_max_delta_and_plant_te():

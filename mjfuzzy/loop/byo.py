@@ -17,9 +17,13 @@ from .scenarios import Scenario, with_init
 __all__ = ["mjcf_plant", "adapt_scenario", "SCHEDULE_MODES"]
 
 
-def mjcf_plant(spec: PlantSpec, bounds=None) -> MujocoPlant:
-    """A :class:`MujocoPlant` from a spec (parameters: the masses named in ``spec.masses``)."""
-    return MujocoPlant(spec, bounds=bounds, name=f"mjcf:{spec.xml}")
+def mjcf_plant(spec: PlantSpec, bounds=None, state_names=()) -> MujocoPlant:
+    """A :class:`MujocoPlant` from a spec (parameters: the masses named in ``spec.masses``;
+    ``state_names``: names of the positions, the velocities' follow)."""
+    names = None
+    if state_names:
+        names = [f"q {s}" for s in state_names] + [f"qd {s}" for s in state_names]
+    return MujocoPlant(spec, bounds=bounds, name=f"mjcf:{spec.xml}", state_names=names)
 
 
 #: How a scenario's schedule reaches a foreign model: ``relative`` (default) scales the

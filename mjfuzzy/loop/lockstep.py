@@ -259,7 +259,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
         from ..ts.kernels import CompiledController
 
         cc = CompiledController(rules, placer)
-    x_ops, u_ops = rules.operating_points(), sc0.u_ops
+    x_ops, u_ops = sc0.x_ops, sc0.u_ops
     schedules = [ParamSchedule(sc.schedule) for sc in scenarios]
     change_steps = {k for s in schedules for k in s.changes}
     D = np.stack([DeltaSchedule(sc.delta).values(steps) for sc in scenarios], axis=1)

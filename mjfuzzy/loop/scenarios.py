@@ -1,10 +1,12 @@
-"""The paper's examples as named, fully specified scenarios.
+"""Fully specified scenarios, the shipped ones by name, and the plants that run them.
 
 A :class:`Scenario` is everything a closed-loop run needs except the plant object: the
 physical parameters and their schedule, Te, the rule base, the poles of each rule, the
-initial estimates, delta, the initial state and the run length. Where the paper is silent
-(membership functions, initial states, delta for the pendulum) the choice is made here,
-documented in ``choices`` and saved with every run.
+initial estimates, delta, the initial state and the run length. Scenarios are read from
+TOML files (:mod:`mjfuzzy.loop.scenario_file`); the paper's examples are the shipped
+``scenarios/pendulum.toml`` and ``scenarios/arm.toml``. Where the paper is silent
+(membership functions, initial states, delta for the pendulum) the file makes the choice,
+documents it in ``choices``, and every run saves it.
 """
 
 from __future__ import annotations
@@ -16,11 +18,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ConfigError, UnknownNameError
-from ..plants import ArmParams, ArmPlant, ParamSchedule, PendulumParams, PendulumPlant
-from ..ts.fuzzy import FuzzySet, RuleBase
-from ..ts.membership import Complement, Gaussian, SigmoidBand
+from ..plants import ArmPlant, ParamSchedule, PendulumPlant
+from ..ts.fuzzy import RuleBase
 
-__all__ = ["Scenario", "SCENARIOS", "get_scenario", "make_plant", "PLANT_KINDS",
+__all__ = ["Scenario", "get_scenario", "scenario_names", "scenario_layouts",
+           "paper_pendulum_matrices", "make_plant", "PLANT_KINDS",
            "register_plant_kind", "with_init", "INIT_CHOICES"]
 
 
@@ -93,6 +95,21 @@ class Scenario:
         applies to every plant, your own MJCF included. None: the plant's own bounds.
     choices : dict
         What this scenario decided where the paper is silent, and why.
+    headline : tuple of str
+        Parameters shown by :meth:`summary` even when the schedule leaves them alone.
+    ops_x, ops_u : numpy.ndarray or None
+        Operating points of the rules, (r, n) and (r, m) (eq. 6); None: the premise sets'
+        centers with the other states at 0, and u = 0.
+    plant_spec : PlantSpec or None
+        The MJCF plant of a scenario file with an ``xml`` plant (``system = "mjcf"``).
+    source : str or None
+        The scenario file it was read from.
+    state_names : tuple of str
+        Names of the positions (velocities follow), as the file gives them.
+    n_inputs : int or None
+        Input size m (None: the paper's model's).
+    layouts : tuple of str
+        The rule layouts its file defines, the default first.
     """
 
     name: str
@@ -122,6 +139,13 @@ class Scenario:
     bounds: tuple | None = None
     choices: dict = field(default_factory=dict)
     headline: tuple = ()
+    ops_x: np.ndarray | None = None
+    ops_u: np.ndarray | None = None
+    plant_spec: object | None = None
+    source: str | None = None
+    state_names: tuple = ()
+    n_inputs: int | None = None
+    layouts: tuple = ()
 
     def replace(self, **changes) -> Scenario:
         """A copy with fields changed (e.g. ``delta=0.5``).
@@ -156,8 +180,18 @@ class Scenario:
     @property
     def u_ops(self) -> np.ndarray:
         """Input operating point of every rule, shape (r, m) (zero: the paper's form)."""
-        m = PLANT_CLASSES[self.system].n_inputs
+        if self.ops_u is not None:
+            return np.asarray(self.ops_u, float)
+        m = self.n_inputs if self.n_inputs is not None else PLANT_CLASSES[self.system].n_inputs
         return np.zeros((self.rules.n_rules, m))
+
+    @property
+    def x_ops(self) -> np.ndarray:
+        """State operating point of every rule, shape (r, n) (eq. 6): the file's, else the
+        premise sets' centers with the other states at 0."""
+        if self.ops_x is not None:
+            return np.asarray(self.ops_x, float)
+        return self.rules.operating_points()
 
 
 #: Scenario fields whose ``choices`` entry (value) explains the preset's default.
@@ -181,111 +215,26 @@ def _show(value) -> str:
     return str(value)
 
 
-# ---------------------------------------------------------------- pendulum (paper §4.1)
+def scenario_names() -> list[str]:
+    """Names of the shipped scenario files (``scenarios/NAME.toml``), the paper's first."""
+    from .scenario_file import shipped_scenarios
 
-PAPER_PENDULUM_A = np.array([[[1.0, 0.01], [0.1709, 1.0]], [[1.0, 0.01], [0.7685, 1.0]]])
-PAPER_PENDULUM_B = np.array([[[0.0], [-0.0018]], [[0.0], [-0.29e-3]]])
-
-
-def _pendulum(layout: str = "paper") -> Scenario:
-    if layout != "paper":
-        raise UnknownNameError(f"unknown rule layout {layout!r} for pendulum; known: ['paper']")
-    about0 = SigmoidBand(low=-np.pi / 4, high=np.pi / 4, slope=7.0)
-    sets = (FuzzySet("about 0", about0, 0.0),
-            FuzzySet("about ±88°", Complement(about0), float(np.deg2rad(88.0))))
-    rules = RuleBase(2, (0,), (sets,), ((0,), (1,)))
-    return Scenario(
-        name="pendulum",
-        description="Inverted pendulum on a cart (paper §4.1)",
-        headline=("m", "M"),
-        system="pendulum",
-        params=PendulumParams(m=2.0, M=8.0, l=0.5, g=9.8),
-        schedule={20: {"m": 4.0, "M": 11.0}},
-        dt=0.01,
-        rules=rules,
-        layout=layout,
-        poles=((0.7 + 0.0208j, 0.7 - 0.0208j), (0.8, 0.6)),
-        A0=PAPER_PENDULUM_A,
-        B0=PAPER_PENDULUM_B,
-        init="paper",
-        delta=1.0,
-        x0=(0.3, 0.0),
-        steps=300,
-        bounds=(np.pi / 2, np.inf),
-        choices={
-            "membership": "Wang-Tanaka pair on x1: 'about 0' = sigmoid band on [-pi/4, pi/4], "
-                          "slope 7; 'about ±88°' its complement (the paper gives none)",
-            "operating points": "rule 1 at x1 = 0, rule 2 at x1 = 88° (used for the true "
-                                "local models of V, eqs. 16-21)",
-            "x0": "0.3 rad, at rest (the paper prints no initial state)",
-            "delta": "1.0 constant (the paper gives none for the pendulum)",
-            "schedule": "the paper's change: m = 4 kg, M = 11 kg from k = 20",
-            "sign": "input term - a cos(x1) u (corrected eq. 28: the paper's own B_i are negative)",
-            "A0, B0": "the paper's printed A_i, B_i (A_2, B_2 match no operating point of "
-                      "eq. 28)",
-        },
-    )
+    return list(shipped_scenarios())
 
 
-# ---------------------------------------------------------------- arm (paper §4.2)
+def paper_pendulum_matrices() -> tuple[np.ndarray, np.ndarray]:
+    """The paper's printed A_i, B_i of the pendulum (from ``scenarios/pendulum.toml``)."""
+    sc = get_scenario("pendulum")
+    return sc.A0, sc.B0
 
-ARM_P1 = (0.1 + 0.1j, 0.1 - 0.1j, 0.4 + 0.2j, 0.4 - 0.2j)
-ARM_P2 = (0.0016 + 0.3834j, 0.0016 - 0.3834j, -0.0022 + 0.5879j, -0.0022 - 0.5879j)
-
-
-def _arm(layout: str = "pairs") -> Scenario:
-    near = Gaussian(center=0.0, sigma=0.4)
-    sets = (FuzzySet("about 0", near, 0.0), FuzzySet("away from 0", Complement(near), np.pi / 4))
-    if layout == "pairs":
-        rules = RuleBase(4, (0, 1), (sets, sets), ((0, 0), (1, 1)))
-        poles = (ARM_P1, ARM_P2)
-    elif layout == "grid":
-        rules = RuleBase.grid(4, (0, 1), (sets, sets))
-        poles = tuple(ARM_P1 if rule == (0, 0) else ARM_P2 for rule in rules.rules)
-    else:
-        raise UnknownNameError(f"unknown rule layout {layout!r} for arm; known: "
-                               "['pairs', 'grid']")
-    scenario = Scenario(
-        name="arm",
-        description="Two-link robot arm (paper §4.2)",
-        headline=("m1", "m2"),
-        system="arm",
-        params=ArmParams(),
-        schedule={30: {"m1": 1.5, "m2": 1.5}},
-        dt=0.01,
-        rules=rules,
-        layout=layout,
-        poles=poles,
-        A0=None,  # set just below, from the Euler model
-        B0=None,
-        init="analytic",
-        delta=1.0,
-        x0=(0.3, 0.3, 0.0, 0.0),
-        steps=1000,
-        bounds=(np.pi, np.pi, np.inf, np.inf),
-        choices={
-            "layout": "'pairs': 2 rules with two premises each (x1 and x2 both about 0 / both "
-                      "away); 'grid': all 4 combinations (the paper's wording allows both)",
-            "membership": "on each of q1, q2: 'about 0' = Gaussian(0, 0.4 rad), 'away from 0' "
-                          "its complement, operating point pi/4",
-            "poles": "p1 for the rule at the origin, p2 for the others",
-            "A0, B0": "the Euler model's Jacobians (eq. 6) at the rule operating points with "
-                      "the initial masses, u0 = 0 (controllable); the same on every plant",
-            "x0": "q = (0.3, 0.3) rad at rest (the paper prints no initial state)",
-            "delta": "1.0 constant (the paper: 'variable between 0 and 2')",
-            "schedule": "the paper's change: m1 = m2 = 1.5 kg from k = 30",
-        },
-    )
-    return with_init(scenario, "analytic")
-
-
-SCENARIOS: dict[str, Callable[..., Scenario]] = {"pendulum": _pendulum, "arm": _arm}
-SCENARIO_LAYOUTS = {"pendulum": ("paper",), "arm": ("pairs", "grid")}
 
 PLANT_CLASSES = {"pendulum": PendulumPlant, "arm": ArmPlant}
 
 
 def _analytic(scenario: Scenario):
+    if scenario.system not in PLANT_CLASSES:
+        raise ConfigError(f"scenario {scenario.name!r} runs on its own MJCF model (--plant "
+                          "mjcf); the paper's Euler models are the pendulum and the arm")
     return PLANT_CLASSES[scenario.system](scenario.params, dt=scenario.dt)
 
 
@@ -314,14 +263,15 @@ def with_init(scenario: Scenario, init: str) -> Scenario:
         if scenario.system != "pendulum":
             raise ConfigError("the paper prints initial A_i, B_i only for the pendulum; use "
                               "--init analytic or plant for the arm")
-        return _init_choice(scenario.replace(A0=PAPER_PENDULUM_A, B0=PAPER_PENDULUM_B,
+        A_paper, B_paper = paper_pendulum_matrices()
+        return _init_choice(scenario.replace(A0=A_paper, B0=B_paper,
                                              D0=None, init="paper"),
                             "the paper's printed A_i, B_i (--init paper)")
     if init == "analytic":
         from ..ts.affine import local_offsets
 
         plant = _analytic(scenario)
-        x_ops, u_ops = scenario.rules.operating_points(), scenario.u_ops
+        x_ops, u_ops = scenario.x_ops, scenario.u_ops
         A0, B0 = plant.linearize(x_ops, u_ops)
         D0 = local_offsets(lambda x, u: plant.transition(x, u, plant.params, plant.dt), A0, B0,
                            x_ops, u_ops)
@@ -342,6 +292,9 @@ def _init_choice(scenario: Scenario, text: str) -> Scenario:
 def _mujoco(scenario: Scenario):
     from ..plants.mujoco_models import arm_plant, cartpole_plant
 
+    if scenario.system not in PLANT_CLASSES:
+        raise ConfigError(f"--plant mujoco runs the bundled models of the paper's examples; "
+                          f"scenario {scenario.name!r} brings its own MJCF (--plant mjcf)")
     make = {"pendulum": cartpole_plant, "arm": arm_plant}[scenario.system]
     return make(scenario.params, dt=scenario.dt)
 
@@ -349,18 +302,43 @@ def _mujoco(scenario: Scenario):
 PLANT_KINDS["mujoco"] = _mujoco
 
 
+def _file_mjcf(scenario: Scenario):
+    from .byo import mjcf_plant
+
+    if scenario.plant_spec is None:
+        raise ConfigError(f"scenario {scenario.name!r} has no MJCF plant of its own; give "
+                          "--mjcf/--plant-spec, or --plant analytic or mujoco")
+    spec = dataclasses.replace(scenario.plant_spec, dt=scenario.dt)
+    return mjcf_plant(spec, state_names=scenario.state_names)
+
+
+PLANT_KINDS["mjcf"] = _file_mjcf
+
+
 def get_scenario(name: str, layout: str | None = None) -> Scenario:
-    """The named scenario (optionally with a rule layout).
+    """A shipped scenario by name, or any scenario file by path (``*.toml``), optionally
+    with a rule layout.
 
     Raises
     ------
     UnknownNameError
         Unknown scenario or layout.
     """
-    if name not in SCENARIOS:
-        raise UnknownNameError(f"unknown scenario {name!r}; known: {sorted(SCENARIOS)} "
-                               "(see 'mjfuzzy list')")
-    return SCENARIOS[name]() if layout is None else SCENARIOS[name](layout)
+    from .scenario_file import load_scenario_file, shipped_scenarios
+
+    if name.endswith(".toml") or "/" in name:
+        return load_scenario_file(name, layout)
+    shipped = shipped_scenarios()
+    if name not in shipped:
+        raise UnknownNameError(f"unknown scenario {name!r}; known: {list(shipped)} "
+                               "(see 'mjfuzzy list'), or give the path of a scenario file "
+                               "(.toml)")
+    return load_scenario_file(shipped[name], layout)
+
+
+def scenario_layouts(name: str) -> tuple[str, ...]:
+    """The rule layouts a scenario defines (its default first)."""
+    return get_scenario(name).layouts
 
 
 def make_plant(scenario: Scenario, kind: str = "analytic"):

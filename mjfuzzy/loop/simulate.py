@@ -84,6 +84,7 @@ def scenario_config(scenario: Scenario, plant, params=None) -> dict:
         described["params"] = param_table(params)
     return {
         "scenario": scenario.name,
+        "system": scenario.system,
         "description": scenario.summary(),
         "layout": scenario.layout,
         "plant": described,
@@ -91,7 +92,9 @@ def scenario_config(scenario: Scenario, plant, params=None) -> dict:
         "schedule": ParamSchedule(scenario.schedule).describe(),
         "dt": scenario.dt,
         "rules": scenario.rules.describe(),
-        "operating_points": scenario.rules.operating_points().tolist(),
+        "operating_points": scenario.x_ops.tolist(),
+        "input_operating_points": scenario.u_ops.tolist(),
+        "source": scenario.source,
         "poles": [[[complex(p).real, complex(p).imag] for p in row] for row in scenario.poles],
         "init": scenario.init,
         "delta": DeltaSchedule(scenario.delta).describe(),

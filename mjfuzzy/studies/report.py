@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..loop.results import when
-from ..loop.scenarios import PAPER_PENDULUM_A, PAPER_PENDULUM_B
+from ..loop.scenarios import paper_pendulum_matrices
 from ..plants import PendulumParams
 from ..plants.linearize import jacobians
 from ..plants.pendulum import pendulum_transition
@@ -99,8 +99,9 @@ def errata_checks() -> list[dict]:
         A, B = jacobians(lambda x, u: pendulum_transition(x, u, p, 0.01), np.array([x1, 0.0]),
                          np.zeros(1))
         rows.append({"point": label, "A21": float(A[1, 0]), "B2": float(B[1, 0])})
-    printed = [{"rule": i + 1, "A21": float(PAPER_PENDULUM_A[i, 1, 0]),
-                "B2": float(PAPER_PENDULUM_B[i, 1, 0])} for i in range(2)]
+    A_paper, B_paper = paper_pendulum_matrices()
+    printed = [{"rule": i + 1, "A21": float(A_paper[i, 1, 0]),
+                "B2": float(B_paper[i, 1, 0])} for i in range(2)]
     return [{"jacobians": rows, "printed": printed}]
 
 

@@ -133,9 +133,9 @@ def params_history(traj) -> list[dict]:
     return out
 
 
-def bundled_scene(scenario: str) -> Path:
-    """The bundled scene file a paper scenario is rendered in."""
-    return model_path("cartpole" if scenario == "pendulum" else "arm", scene=True)
+def bundled_scene(system: str) -> Path:
+    """The bundled scene file a paper model (``"pendulum"`` or ``"arm"``) is rendered in."""
+    return model_path("cartpole" if system == "pendulum" else "arm", scene=True)
 
 
 def scene_path(traj) -> Path:
@@ -143,7 +143,7 @@ def scene_path(traj) -> Path:
     spec = traj.config["plant"].get("spec")
     if spec and traj.config["plant"]["name"].startswith("mjcf:"):
         return Path(spec["xml"])
-    return bundled_scene(traj.config["scenario"])
+    return bundled_scene(traj.config.get("system", traj.config["scenario"]))
 
 
 def scene_model(traj):

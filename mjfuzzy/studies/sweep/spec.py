@@ -175,11 +175,14 @@ def resolve(source) -> SweepSpec:
     unknown = sorted(set(raw) - _TOP_KEYS)
     if unknown:
         raise ConfigError(f"unknown key(s) {unknown} in the sweep; known: {sorted(_TOP_KEYS)}")
-    from ...loop.scenarios import SCENARIO_LAYOUTS, get_scenario
+    from ...loop.scenarios import get_scenario, scenario_names
 
     name = raw.get("scenario")
     if not isinstance(name, str):
-        raise ConfigError(f"scenario must be a scenario name; known: {sorted(SCENARIO_LAYOUTS)}")
+        raise ConfigError(f"scenario must be a scenario name ({scenario_names()}) or the path "
+                          "of a scenario file (.toml)")
+    if name.endswith(".toml") or "/" in name:  # a scenario file, relative to the sweep's
+        name = str((Path(folder or Path.cwd()) / name).resolve())
     layout = raw.get("layout")
     try:
         scenario = get_scenario(name, layout)
@@ -192,7 +195,8 @@ def resolve(source) -> SweepSpec:
     if isinstance(spread, bool) or not isinstance(spread, (int, float)) \
             or not (math.isfinite(spread) and spread >= 0):
         raise ConfigError(f"x0_spread must be a number >= 0; got {spread!r}")
-    plant = _plant(raw.get("plant", "analytic"), folder)
+    own = scenario.plant_spec is not None
+    plant = _plant(raw.get("plant", "mjcf" if own else "analytic"), folder, own)
     base = {"scenario": name, "layout": scenario.layout, "plant": plant, "steps": steps,
             "seeds": seeds, "seed": seed, "x0_spread": float(spread)}
     axes_raw = raw.get("axes")
@@ -228,7 +232,12 @@ def _int(raw, key, default, low):
     return v
 
 
-def _plant(value, folder):
+def _plant(value, folder, own: bool = False):
+    if own:  # the scenario file brings its MJCF plant
+        if value != "mjcf":
+            raise ConfigError(f"the scenario file brings its own MJCF plant; drop plant (or "
+                              f"set plant = 'mjcf'); got {value!r}")
+        return value
     if value in ("analytic", "mujoco"):
         return value
     if isinstance(value, str):
