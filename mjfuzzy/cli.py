@@ -220,10 +220,13 @@ def _build(args):
             raise ConfigError(f"--init {args.init} describes the paper's own model; an MJCF "
                               "plant starts from the file's [init] or its own local models "
                               "(--init plant)")
-        plant = make_plant(sc, "mjcf")
         from .loop.simulate import check_start
 
-        check_start(sc, plant)
+        try:
+            plant = make_plant(sc, "mjcf")
+            check_start(sc, plant)
+        except MjfuzzyError as exc:  # name the file whose contents are wrong
+            raise type(exc)(f"{sc.source}: {exc}") from None
         return sc, plant
     if args.plant is None:
         args.plant = getattr(args, "plant_default", "analytic")

@@ -104,6 +104,14 @@ def _complex(value, where: str) -> complex:
                       f"{value!r}")
 
 
+def _is_complex(text: str) -> bool:
+    try:
+        complex(text.replace(" ", ""))
+        return True
+    except ValueError:
+        return False
+
+
 def _keys(table, allowed, where: str, required=()) -> None:
     if not isinstance(table, dict):
         raise ConfigError(f"{where} must be a table; got {table!r}")
@@ -319,6 +327,10 @@ class _Reader:
             _int(substeps, "[plant] substeps", 1)
         spec = PlantSpec(xml, tuple(joints), actuators, self._dt(None), substeps,
                          plant.get("integrator"), dict(masses))
+        from ..plants.mjcf import actuator_indices, joint_indices
+
+        joint_indices(model, spec.joints)  # unknown joints and actuators, named here
+        actuator_indices(model, spec.actuators)
         return "mjcf", mass_params_for(model, spec.masses), spec, model
 
     def _system_params(self, system):
@@ -497,9 +509,11 @@ class _Reader:
         named = self.raw.get("poles", {})
         _keys(named, set(named), "[poles]")
         chosen = table["poles"]
-        if isinstance(chosen, str) or (isinstance(chosen, list) and chosen
-                                       and not isinstance(chosen[0], (list, str))):
-            chosen = [chosen] * r  # one pole set for every rule
+        if isinstance(chosen, str):
+            chosen = [chosen] * r  # one named pole set for every rule
+        elif isinstance(chosen, list) and chosen and not any(isinstance(v, list) for v in chosen) \
+                and not all(isinstance(v, str) and not _is_complex(v) for v in chosen):
+            chosen = [chosen] * r  # one pole set (numbers) for every rule
         _list(chosen, f"{where} poles (one pole set per rule)", r)
         poles = []
         for i, row in enumerate(chosen):

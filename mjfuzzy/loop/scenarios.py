@@ -259,6 +259,9 @@ def with_init(scenario: Scenario, init: str) -> Scenario:
     """
     if init == "scenario":
         return scenario
+    if init in ("paper", "analytic") and scenario.system not in PLANT_CLASSES:
+        raise ConfigError(f"--init {init} describes the paper's own model; an MJCF plant starts "
+                          "from the file's [init] or its own local models (--init plant)")
     if init == "paper":
         if scenario.system != "pendulum":
             raise ConfigError("the paper prints initial A_i, B_i only for the pendulum; use "
