@@ -345,7 +345,9 @@ def _run_batch(args, sc, plant, starts, out, placer=None) -> int:
     med = "never" if a["median_settle_step"] is None else f"k={a['median_settle_step']:g}"
     print(f"{len(starts)} x {sc.name}/{sc.layout} on {plant.name}: "
           f"{100 * a['settled_fraction']:.0f}% settled, {100 * a['diverged_fraction']:.0f}% "
-          f"diverged, {100 * a['not_settled_fraction']:.0f}% not settled; median settle "
+          f"diverged, {100 * a['not_settled_fraction']:.0f}% not settled"
+          + (f", {100 * a['limit_fraction']:.0f}% at a joint's range" if a["limit_fraction"]
+             else "") + "; median settle "
           f"{med}; worst final |x| = {a['worst_final_norm_x']:.3g}; wrote {out}/")
     return 3 if args.strict and a["settled_fraction"] < 1 else 0
 
@@ -564,7 +566,8 @@ def cmd_sweep(args) -> int:
     status = ds["status"].values
     print(f"{int((status >= 0).all(axis=-1).sum())} of {spec.n_cells} cells stored; "
           f"{(status == 0).mean():.1%} of {status.size} episodes settled, "
-          f"{(status == 2).mean():.1%} diverged")
+          f"{(status == 2).mean():.1%} diverged"
+          + (f", {(status == 3).mean():.1%} at a joint's range" if (status == 3).any() else ""))
     print(f"store: {out / 'results.zarr'}")
     if not args.no_report:
         print(f"report: {out / 'report.md'}")

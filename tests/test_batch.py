@@ -126,13 +126,15 @@ def test_monitor_summary_and_off():
 
 
 def test_aggregate_from_episode_metrics():
-    ms = [{"settle_step": 10, "outcome": "settled", "final_norm_x": 0.1, "max_abs_u": 3.0},
-          {"settle_step": None, "outcome": "diverged", "final_norm_x": 9.0, "max_abs_u": 5.0},
-          {"settle_step": 30, "outcome": "settled", "final_norm_x": 0.2, "max_abs_u": 1.0},
-          {"settle_step": None, "outcome": "not settled", "final_norm_x": 1.0,
-           "max_abs_u": 2.0}]
+    def m(settle, outcome, status, final, u):
+        return {"settle_step": settle, "outcome": outcome, "status": status,
+                "final_norm_x": final, "max_abs_u": u}
+    ms = [m(10, "settled", "settled", 0.1, 3.0), m(None, "diverged", "diverged", 9.0, 5.0),
+          m(30, "settled", "settled", 0.2, 1.0), m(None, "not settled", "bounded", 1.0, 2.0),
+          m(50, "settled", "limit", 0.1, 1.0)]  # settled after a joint reached its range
     a = aggregate(ms)
-    assert a["n"] == 4 and a["settled_fraction"] == 0.5 and a["diverged_fraction"] == 0.25
+    assert a["n"] == 5 and a["settled_fraction"] == 0.4 and a["diverged_fraction"] == 0.2
+    assert a["limit_fraction"] == 0.2  # a limit run counts as limit, not as settled
     assert a["median_settle_step"] == 20.0 and a["p90_settle_step"] == 28.0
     assert a["worst_final_norm_x"] == 9.0 and a["max_abs_u"] == 5.0
 

@@ -265,3 +265,24 @@ def test_not_toml(tmp_path, capsys):
     path.write_text("name = [")
     assert main(["run", str(path), "--out", str(tmp_path / "o")]) == 2
     assert "not valid TOML" in capsys.readouterr().err
+
+
+def test_a_sweep_stores_a_joint_reaching_its_range_as_limit(tmp_path):
+    from mjfuzzy.studies.sweep.cell import STATUS_CODES
+
+    rail = ROOT / "models/cartpole_rail/cartpole_rail.xml"
+    spec = tmp_path / "s.toml"
+    spec.write_text(f'scenario = "pendulum"\nsteps = 300\nseeds = 2\nx0_spread = 0.01\n'
+                    f'plant = {{ xml = "{rail}", joints = ["pole_hinge"], '
+                    'actuators = ["cart_force"], masses = { m = "pole", M = "cart" } }\n'
+                    '[axes]\ndelta = [1.0]\n')
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "sw"), "--no-report"]) == 0
+    import xarray as xr
+
+    ds = xr.open_zarr(tmp_path / "sw" / "results.zarr")
+    assert (ds["status"].values == STATUS_CODES["limit"]).all()  # the cart hit its stop
+    from mjfuzzy.studies.sweep.report import cell_stats
+
+    stats = cell_stats(ds)
+    assert stats["limit_fraction"].values.tolist() == [1.0]
+    assert stats["settled_fraction"].values.tolist() == [0.0]

@@ -234,13 +234,14 @@ class Trajectory:
 def aggregate(metrics: list[dict]) -> dict:
     """Numbers over the episodes of a batch: how many settled or diverged, settle steps."""
     n = len(metrics)
-    settle = [m["settle_step"] for m in metrics if m["settle_step"] is not None]
+    settle = [m["settle_step"] for m in metrics if m["status"] == "settled"]
     finals = [m["final_norm_x"] for m in metrics]
     return {
         "n": n,
         "settled_fraction": len(settle) / n,
         "diverged_fraction": sum(m["outcome"] == "diverged" for m in metrics) / n,
         "not_settled_fraction": sum(m["outcome"] == "not settled" for m in metrics) / n,
+        "limit_fraction": sum(m["status"] == "limit" for m in metrics) / n,
         "median_settle_step": float(np.median(settle)) if settle else None,
         "p90_settle_step": float(np.percentile(settle, 90)) if settle else None,
         "worst_final_norm_x": float(np.max(finals)) if finals else None,

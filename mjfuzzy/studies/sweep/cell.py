@@ -16,12 +16,13 @@ from ...loop.scenarios import Scenario, get_scenario, make_plant, with_init
 __all__ = ["base_scenario", "proto_plant", "build_cell", "run_cell", "episode_metrics",
            "cell_summary", "EPISODE_VARS", "CELL_VARS", "STATUS_CODES"]
 
-#: ``status`` in the store: an episode's outcome (-1: not run yet).
-STATUS_CODES = {"settled": 0, "not settled": 1, "diverged": 2}
+#: ``status`` in the store: an episode's status (``loop.results.run_status``; -1: not run).
+STATUS_CODES = {"settled": 0, "bounded": 1, "diverged": 2, "limit": 3}
 
 #: Per-episode variables: name -> (dtype, fill value, meaning).
 EPISODE_VARS = {
-    "status": ("int8", -1, "0 settled, 1 bounded but not settled, 2 diverged; -1 not run"),
+    "status": ("int8", -1, "0 settled, 1 bounded but not settled, 2 diverged, 3 a MuJoCo "
+                           "joint reached its range; -1 not run"),
     "settle_step": ("int32", -1, "first k after which max|x_i| stays <= 2% of max|x_i(0)| "
                                  "(-1: never)"),
     "diverged_step": ("int32", -1, "k at which the run diverged (-1: it did not)"),
@@ -41,6 +42,8 @@ EPISODE_VARS = {
 CELL_VARS = {
     "settled_fraction": ("float64", np.nan, "fraction of the cell's episodes that settled"),
     "diverged_fraction": ("float64", np.nan, "fraction of the cell's episodes that diverged"),
+    "limit_fraction": ("float64", np.nan, "fraction of the cell's episodes in which a MuJoCo "
+                                          "joint reached its range"),
     "median_settle_step": ("float64", np.nan, "median settle step of the settled episodes"),
     "p90_settle_step": ("float64", np.nan, "90th percentile settle step of the settled ones"),
     "worst_final_norm_x": ("float64", np.nan, "largest final |x| over the cell's episodes"),
@@ -156,7 +159,7 @@ def episode_metrics(traj) -> dict:
         rms_e = float(np.sqrt(np.mean(ef ** 2))) if ef.size else np.nan
     cond = m["cond22_rho_fraction"]
     return {
-        "status": STATUS_CODES[m["outcome"]],
+        "status": STATUS_CODES[m["status"]],
         "settle_step": -1 if m["settle_step"] is None else m["settle_step"],
         "diverged_step": -1 if m["diverged_step"] is None else m["diverged_step"],
         "steps_taken": m["steps"],
@@ -194,6 +197,7 @@ def cell_summary(status, settle, final, rms_x) -> dict:
     settled = settle[status == STATUS_CODES["settled"]]
     return {"settled_fraction": float(np.mean(status == STATUS_CODES["settled"])),
             "diverged_fraction": float(np.mean(status == STATUS_CODES["diverged"])),
+            "limit_fraction": float(np.mean(status == STATUS_CODES["limit"])),
             "median_settle_step": float(np.median(settled)) if settled.size else np.nan,
             "p90_settle_step": float(np.percentile(settled, 90)) if settled.size else np.nan,
             "worst_final_norm_x": float(np.max(final)),

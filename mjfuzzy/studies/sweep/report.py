@@ -35,6 +35,7 @@ def cell_stats(ds):
         warnings.simplefilter("ignore", RuntimeWarning)  # cells with no settled episode
         out = {"settled_fraction": settled.mean(axis=-1),
                "diverged_fraction": (status == STATUS_CODES["diverged"]).mean(axis=-1),
+               "limit_fraction": (status == STATUS_CODES["limit"]).mean(axis=-1),
                "median_settle_step": np.nanmedian(settle, axis=-1),
                "p90_settle_step": np.nanpercentile(settle, 90, axis=-1),
                "worst_final_norm_x": np.nanmax(ds["final_norm_x"].values, axis=-1),
@@ -158,7 +159,8 @@ def _markdown(ds, spec, figures) -> str:
         lines.append(f"| `{a['name']}` | {kind} | {shown} |")
     lines += ["", f"Cells stored: {stored} of {n_cells}; episodes: {ran.size} "
               f"({np.mean(ran == 0):.1%} settled, {np.mean(ran == 1):.1%} bounded but not "
-              f"settled, {np.mean(ran == 2):.1%} diverged)." if ran.size else
+              f"settled, {np.mean(ran == 2):.1%} diverged, {np.mean(ran == 3):.1%} at a "
+              "joint's range)." if ran.size else
               f"Cells stored: {stored} of {n_cells}.", ""]
     worst = worst_cells(ds)
     if worst:
