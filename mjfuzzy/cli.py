@@ -548,6 +548,28 @@ def cmd_beyond(args) -> int:
     return 0
 
 
+def cmd_robots(args) -> int:
+    from .loop.outputs import check_dir, staged_dir, staged_file
+    from .loop.progress import progress_bar
+    from .studies.robots import ROBOT_RUNS, robot_runs, robots_markdown
+
+    out = check_dir(Path(args.out))
+    if args.update_docs:
+        _docs_run(args, "docs/robots.md")
+    with progress_bar(len(ROBOT_RUNS), "robots", unit="run") as bar:
+        rows = robot_runs(progress=lambda: bar.update(1))
+    text = robots_markdown(rows)
+    with staged_dir(out) as tmp:
+        (tmp / "robots.md").write_text(text)
+    print(text)
+    print(f"wrote {out / 'robots.md'}")
+    if args.update_docs:
+        with staged_file(Path("docs/robots.md")) as tmp:
+            tmp.write_text(text)
+        print("updated docs/robots.md")
+    return 0
+
+
 def cmd_sweep(args) -> int:
     from .studies.sweep import resolve, run_sweep
     from .studies.sweep.run import prepare_out
@@ -750,6 +772,14 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--update-docs", action="store_true", help="also write docs/beyond.md "
                     "(run from a checkout; pinned numerics)")
     sp.set_defaults(func=cmd_beyond)
+
+    sp = sub.add_parser("robots", help="the shipped 4-state and underactuated scenarios and "
+                        "dm_control's suite models, with the limits their models declare")
+    sp.add_argument("--out", default="out/robots", help="output directory (default: "
+                    "out/robots)")
+    sp.add_argument("--update-docs", action="store_true", help="also write docs/robots.md "
+                    "(run from a checkout; pinned numerics)")
+    sp.set_defaults(func=cmd_robots)
 
     sp = sub.add_parser("sweep", help="run (or resume) a model-mismatch sweep from a TOML file")
     sp.add_argument("spec", help="sweep file (TOML; see sweeps/*.toml)")

@@ -131,8 +131,18 @@ def test_an_input_by_the_joint_it_drives():
     sc = get_scenario("dmc_acrobot")
     model = mujoco.MjModel.from_xml_path(str(SUITE / "acrobot.xml"))
     (name,) = sc.plant_spec.actuators
-    aid = int(name[1:])
+    aid = model.actuator(name).id  # its name, where the model gives one
     assert model.joint(int(model.actuator_trnid[aid, 0])).name == "elbow"
+
+
+def test_an_unnamed_actuator_by_the_joint_it_drives(tmp_path):
+    xml = tmp_path / "m.xml"
+    xml.write_text((ROOT / "models/acrobot/acrobot.xml").read_text()
+                   .replace(' name="elbow_torque"', ""))
+    text = (ROOT / "scenarios/acrobot.toml").read_text().replace(
+        "../models/acrobot/acrobot.xml", str(xml))
+    (tmp_path / "a.toml").write_text(text)
+    assert load_scenario_file(tmp_path / "a.toml").plant_spec.actuators == ("#0",)
 
 
 # ------------------------------------------- third-party models with their own limits only
@@ -286,3 +296,20 @@ def test_a_sweep_stores_a_joint_reaching_its_range_as_limit(tmp_path):
     stats = cell_stats(ds)
     assert stats["limit_fraction"].values.tolist() == [1.0]
     assert stats["settled_fraction"].values.tolist() == [0.0]
+
+
+def test_robots_regenerates_docs_robots_md(tmp_path):
+    """docs/robots.md (which the README quotes) is what `mjfuzzy robots` prints now, on the
+    pinned floating-point path it was generated on."""
+    import subprocess
+    import sys
+
+    from mjfuzzy.studies.numerics import pinned_env
+
+    r = subprocess.run([sys.executable, "-m", "mjfuzzy.cli", "robots", "--out",
+                        str(tmp_path / "r")], capture_output=True, text=True, timeout=600,
+                       env=pinned_env(), cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    fresh = (tmp_path / "r" / "robots.md").read_text()
+    assert fresh == (ROOT / "docs" / "robots.md").read_text(), \
+        "docs/robots.md is stale: run 'mjfuzzy robots --update-docs'"

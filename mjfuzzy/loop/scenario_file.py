@@ -367,7 +367,7 @@ class _Reader:
         if len(found) != 1:
             raise ConfigError(f"{where}: joint {joint!r} is driven by {len(found)} actuators; "
                               "name the one you mean with actuator = 'NAME' or index = K")
-        return f"#{found[0]}"
+        return model.actuator(found[0]).name or f"#{found[0]}"
 
     def _states(self, spec, n_joints):
         states = self.raw.get("states", [])
