@@ -8,6 +8,7 @@ model needs to be known by hand.
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 from ..errors import ConfigError
 from ..plants.mjcf import PlantSpec
@@ -23,7 +24,8 @@ def mjcf_plant(spec: PlantSpec, bounds=None, state_names=()) -> MujocoPlant:
     names = None
     if state_names:
         names = [f"q {s}" for s in state_names] + [f"qd {s}" for s in state_names]
-    return MujocoPlant(spec, bounds=bounds, name=f"mjcf:{spec.xml}", state_names=names)
+    return MujocoPlant(spec, bounds=bounds, name=f"mjcf:{Path(spec.xml).name}",
+                       state_names=names)
 
 
 #: How a scenario's schedule reaches a foreign model: ``relative`` (default) scales the

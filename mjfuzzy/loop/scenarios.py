@@ -22,7 +22,7 @@ from ..plants import ArmPlant, ParamSchedule, PendulumPlant
 from ..ts.fuzzy import RuleBase
 
 __all__ = ["Scenario", "get_scenario", "scenario_names", "scenario_layouts",
-           "paper_pendulum_matrices", "make_plant", "PLANT_KINDS",
+           "paper_pendulum_matrices", "make_plant", "PLANT_KINDS", "PAPER_PLANTS",
            "register_plant_kind", "with_init", "INIT_CHOICES"]
 
 
@@ -316,6 +316,9 @@ def _file_mjcf(scenario: Scenario):
 
 
 PLANT_KINDS["mjcf"] = _file_mjcf
+
+#: The plants of the paper's own examples: its Euler models and their bundled MJCF twins.
+PAPER_PLANTS = ("analytic", "mujoco")
 
 
 def get_scenario(name: str, layout: str | None = None) -> Scenario:

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..loop.batch import perturbed, simulate_batch
 from ..loop.results import describe_outcome
-from ..loop.scenarios import PLANT_KINDS, get_scenario, make_plant
+from ..loop.scenarios import PAPER_PLANTS, get_scenario, make_plant
 from ..loop.simulate import simulate
 from ..viz.figures import overlay, paper_figures
 from .compare import difference_table, markdown_table
@@ -104,7 +104,7 @@ def reproduce(out_dir, plants=None, log=print, video=None, progress: bool = Fals
     from ..loop.progress import progress_bar
 
     out = Path(out_dir)
-    plants = sorted(PLANT_KINDS) if plants is None else plants
+    plants = list(PAPER_PLANTS) if plants is None else plants
     runs, figures, ensembles = {}, {}, {}
     with progress_bar(_count_runs(plants), "reproduce", unit="run", enabled=progress) as bar:
         tick = lambda n=1: bar.update(n)  # noqa: E731

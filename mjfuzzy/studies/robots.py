@@ -112,7 +112,7 @@ def robots_markdown(rows) -> str:
            "or limit (a MuJoCo joint reached its range).", "",
            "| scenario | model | n, m | mapping | status | settle step | max abs(u applied) | "
            "ctrlrange | note |", "|---|---|---|---|---|---|---|---|---|"]
-    for run, sc, plant, tr in rows:
+    for run, _sc, plant, tr in rows:
         m = tr.metrics()
         u = np.abs(tr.arrays["u_applied"]).max(axis=0)
         settle = m["settle_step"] if m["status"] == "settled" else "–"
