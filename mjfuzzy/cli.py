@@ -157,7 +157,11 @@ def cmd_list(args) -> int:
 
     print("scenarios (scenarios/NAME.toml; 'mjfuzzy run PATH.toml' runs any scenario file):")
     for name in shipped_scenarios():
-        sc = get_scenario(name)
+        try:
+            sc = get_scenario(name)
+        except MjfuzzyError as exc:  # one unreadable file (a missing model) is one line
+            print(f"  {name:14s} cannot be read: {exc}")
+            continue
         m = sc.u_ops.shape[-1]
         plant = ("its own MJCF " + Path(sc.plant_spec.xml).name if sc.plant_spec is not None
                  else "--plant analytic or mujoco")

@@ -75,11 +75,12 @@ def test_every_shipped_file_loads_and_lists():
     names = list(shipped_scenarios())
     assert names[:2] == ["pendulum", "arm"]
     assert {"cartpole4", "acrobot", "dmc_cartpole", "dmc_pendulum", "dmc_acrobot",
-            "dmc_reacher"} <= set(names)
+            "dmc_reacher", "gym_inverted_pendulum", "gym_double_pendulum"} <= set(names)
     sizes = {n: (get_scenario(n).rules.n_states, get_scenario(n).u_ops.shape[-1])
              for n in names}
     assert sizes["cartpole4"] == (4, 1) and sizes["acrobot"] == (4, 1)
     assert sizes["dmc_reacher"] == (4, 2) and sizes["dmc_pendulum"] == (2, 1)
+    assert sizes["gym_double_pendulum"] == (6, 1)
 
 
 # ------------------------------------------------------------------ a file's own MJCF plant
@@ -147,7 +148,8 @@ def test_an_unnamed_actuator_by_the_joint_it_drives(tmp_path):
 
 # ------------------------------------------- third-party models with their own limits only
 
-SUITE_CASES = ["dmc_cartpole", "dmc_pendulum", "dmc_acrobot", "dmc_reacher"]
+SUITE_CASES = ["dmc_cartpole", "dmc_pendulum", "dmc_acrobot", "dmc_reacher",
+               "gym_inverted_pendulum", "gym_double_pendulum"]
 
 
 @pytest.mark.parametrize("name", SUITE_CASES)
@@ -172,6 +174,20 @@ def test_dmc_cartpole_keeps_its_cart_off_the_rail_ends(tmp_path):
     rail = model.jnt_range[model.joint("slider").id]
     assert rail[0] < z["x"][:, 0].min() and z["x"][:, 0].max() < rail[1]
     assert not [e for e in s["events"] if e["kind"] == "joint_limit"]
+
+
+def test_a_joint_offset_moves_the_origin_to_the_models_own_upright(tmp_path):
+    # Gymnasium draws its pole 0.001 m off vertical over 0.6 m: upright is qpos = -atan(...)
+    z, s = run(tmp_path, "gym_inverted_pendulum")
+    offset = -np.arctan(0.001 / 0.6)
+    np.testing.assert_allclose(z["x"][:, 1], z["qpos"][:, 1] - offset, atol=1e-15)
+    assert s["metrics"]["status"] == "settled"
+    # with offset 0, x = 0 is no equilibrium of the model: the loop never settles there
+    text = (ROOT / "scenarios/gym_inverted_pendulum.toml").read_text()
+    text = text.replace("offset = -0.0016666651234593622", "offset = 0.0")
+    (tmp_path / "zero.toml").write_text(text)
+    _, s0 = run(tmp_path, str(tmp_path / "zero.toml"))
+    assert s0["metrics"]["status"] != "settled"
 
 
 def test_acrobot_settles_from_its_small_lean(tmp_path):

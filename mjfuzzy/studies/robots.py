@@ -25,6 +25,7 @@ class RobotRun:
     changes: tuple = ()  # (field, value) pairs for Scenario.replace
     note: str = ""
     plant: dict | None = None  # your own MJCF (the paper's scenario on a foreign model)
+    offsets: tuple = ()  # (joint, offset) pairs replacing the file's
 
 
 def _suite(name: str) -> str:
@@ -56,6 +57,13 @@ ROBOT_RUNS = (
     RobotRun("dmc_pendulum", note="dm_control's pendulum, 0.1 rad from upright"),
     RobotRun("dmc_acrobot", note="dm_control's acrobot (elbow only)"),
     RobotRun("dmc_reacher", note="dm_control's reacher: 2 inputs, horizontal plane"),
+    RobotRun("gym_inverted_pendulum", note="Gymnasium's inverted pendulum, upright taken "
+             "where the model draws its pole (offset -atan(0.001/0.6))"),
+    RobotRun("gym_inverted_pendulum", (("steps", 1000),), "the same with offset 0: x = 0 is "
+             "no equilibrium, the loop cycles around it and the estimator diverges",
+             offsets=(("hinge", 0.0),)),
+    RobotRun("gym_double_pendulum", note="Gymnasium's inverted double pendulum: 6 states, "
+             "1 input"),
 )
 
 
@@ -63,6 +71,16 @@ def _build(run: RobotRun):
     sc = get_scenario(run.scenario)
     if run.changes:
         sc = sc.replace(**dict(run.changes))
+    if run.offsets:
+        import dataclasses
+
+        from ..plants.mjcf import JointMap
+
+        new = dict(run.offsets)
+        joints = tuple(JointMap(j.name, new.get(j.name, j.offset), j.sign)
+                       for j in sc.plant_spec.joints)
+        sc = dataclasses.replace(sc, plant_spec=dataclasses.replace(sc.plant_spec,
+                                                                    joints=joints))
     if run.plant is None:
         return sc, make_plant(sc, "mjcf")
     from ..loop.byo import adapt_scenario, mjcf_plant
@@ -120,7 +138,7 @@ def robots_markdown(rows) -> str:
             settle = f"– (diverged at k = {m['diverged_step']})"
         label = run.scenario + "".join(
             f", {k} = {v if k != 'x0' else v[0]}" if k != "schedule" else ", no schedule"
-            for k, v in run.changes)
+            for k, v in run.changes) + "".join(f", {j} offset {v:g}" for j, v in run.offsets)
         out.append(f"| {label} | {Path(plant.spec.xml).name} | {plant.n_states}, "
                    f"{plant.n_inputs} | {_mapping(plant)} | {m['status']} | {settle} | "
                    f"{', '.join(f'{v:.3g}' for v in u)} | {_range(plant)} | {run.note} |")
