@@ -37,6 +37,7 @@ class Mutation:
 
 M = Mutation
 LOCK = "mjfuzzy/loop/lockstep.py"
+SCENARIO_FILE = "mjfuzzy/loop/scenario_file.py"
 MUTATIONS = [
     # ---- the loop (Fig. 1)
     M("PDC on the true state x instead of the measurement y", LOCK,
@@ -158,13 +159,28 @@ MUTATIONS = [
       'return {"settled_fraction": float(np.mean(status == STATUS_CODES["settled"])),',
       'return {"settled_fraction": float(np.mean(status != STATUS_CODES["diverged"])),',
       ("tests/test_sweep.py",)),
+    # ---- scenario files
+    M("scenario file: a relative schedule taken as absolute values", SCENARIO_FILE,
+      "values = {n: getattr(params, n) * v for n, v in values.items()}",
+      "values = dict(values)", ("tests/test_scenario_files.py",)),
+    M("scenario file: a joint's offset dropped", SCENARIO_FILE,
+      'parse_number(s.get("offset", 0.0), f"{where} offset"), sign))',
+      '0.0, sign))', ("tests/test_scenario_files.py",)),
+    M("scenario: the file's operating points ignored", "mjfuzzy/loop/scenarios.py",
+      "        if self.ops_x is not None:\n            return np.asarray(self.ops_x, float)",
+      "        if False:\n            return np.asarray(self.ops_x, float)",
+      ("tests/test_scenario_files.py",)),
+    M("sweep report: the limit fraction counts the diverged", "mjfuzzy/studies/sweep/report.py",
+      '"limit_fraction": (status == STATUS_CODES["limit"]).mean(axis=-1),',
+      '"limit_fraction": (status == STATUS_CODES["diverged"]).mean(axis=-1),',
+      ("tests/test_scenario_files.py",)),
 ]
 
 
 def copy_tree(dst: Path) -> None:
     """The package, models and tests (not .git, the venv or outputs)."""
-    for name in ("mjfuzzy", "models", "tests", "docs", "README.md", "pyproject.toml",
-                 "sweeps"):
+    for name in ("mjfuzzy", "models", "scenarios", "tests", "docs", "README.md",
+                 "pyproject.toml", "sweeps"):
         src = ROOT / name
         if src.is_dir():
             shutil.copytree(src, dst / name, ignore=shutil.ignore_patterns("__pycache__"))

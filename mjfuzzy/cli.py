@@ -160,13 +160,13 @@ def cmd_list(args) -> int:
         try:
             sc = get_scenario(name)
         except MjfuzzyError as exc:  # one unreadable file (a missing model) is one line
-            print(f"  {name:14s} cannot be read: {exc}")
+            print(f"  {name:22s} cannot be read: {exc}")
             continue
         m = sc.u_ops.shape[-1]
         plant = ("its own MJCF " + Path(sc.plant_spec.xml).name if sc.plant_spec is not None
                  else "--plant analytic or mujoco")
-        print(f"  {name:14s} {sc.summary()}")
-        print(f"  {'':14s} {sc.rules.n_states} states, {m} input(s), {sc.rules.n_rules} rules; "
+        print(f"  {name:22s} {sc.summary()}")
+        print(f"  {'':22s} {sc.rules.n_states} states, {m} input(s), {sc.rules.n_rules} rules; "
               f"layouts: {', '.join(sc.layouts)}; {sc.steps} steps; Te = {sc.dt} s; {plant}")
     print("plants (--plant):")
     for kind, text in PLANT_HELP.items():

@@ -170,12 +170,12 @@ class Scenario:
 
         def show(n, v):
             return f"{n}={v:g}" + (f" {units[n]}" if units.get(n) else "")
-        text = ", ".join(show(n, getattr(self.params, n)) for n in shown)
+        parts = [", ".join(show(n, getattr(self.params, n)) for n in shown)] if shown else []
         for k, ch in sorted(self.schedule.items()):
-            text += f"; from k={k}: " + ", ".join(show(n, v) for n, v in ch.items())
+            parts.append(f"from k={k}: " + ", ".join(show(n, v) for n, v in ch.items()))
         if not self.schedule:
-            text += "; no parameter change"
-        return f"{self.description}: {text}"
+            parts.append("no parameter change")
+        return f"{self.description}: {'; '.join(parts)}"
 
     @property
     def u_ops(self) -> np.ndarray:
