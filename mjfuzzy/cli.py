@@ -827,7 +827,7 @@ def main(argv=None) -> int:
 
     Exit status: 0 done (whatever the run's outcome), 2 bad input (one line on stderr),
     3 ``run --strict`` and the run did not settle, 130 interrupted (Ctrl-C; no partial
-    file is left under a final name).
+    file is left under a final name), 141 the output's reader closed the pipe.
     """
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -841,7 +841,13 @@ def main(argv=None) -> int:
             from .viz.video import import_mujoco
 
             import_mujoco()  # a broken MUJOCO_GL fails here, in one line
-        return args.func(args)
+        rc = args.func(args)
+        sys.stdout.flush()  # a closed pipe fails here, inside the handler below
+        return rc
+    except BrokenPipeError:  # the reader went away (mjfuzzy list | head): no traceback
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # Python's flush at exit must not fail again
+        return 141  # 128 + SIGPIPE, as a shell reports a command killed by it
     except BaseException as exc:
         if isinstance(exc, KeyboardInterrupt) or _Interrupt.seen:
             kept = ("the cells stored so far are kept; rerun the same command to resume"

@@ -293,3 +293,14 @@ def test_long_run_shows_progress_line_by_line_in_a_log(tmp_path):
     lines = [ln for ln in r.stderr.splitlines() if ln.startswith("arm on arm-analytic:")]
     assert "\r" not in r.stderr and len(lines) >= 2, r.stderr
     assert "40000/40000" in lines[-1] and "100%" in lines[-1]
+
+
+def test_a_reader_that_closes_the_pipe_gets_no_traceback():
+    # `mjfuzzy list | head -0`: the reader is gone before mjfuzzy writes anything
+    proc = subprocess.Popen([sys.executable, "-m", "mjfuzzy.cli", "list"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=60)
+    assert "Traceback" not in err and "BrokenPipeError" not in err, err
+    assert proc.returncode == 141
