@@ -329,3 +329,17 @@ def test_robots_regenerates_docs_robots_md(tmp_path):
     fresh = (tmp_path / "r" / "robots.md").read_text()
     assert fresh == (ROOT / "docs" / "robots.md").read_text(), \
         "docs/robots.md is stale: run 'mjfuzzy robots --update-docs'"
+
+
+def test_an_actuator_with_activation_dynamics_is_refused(tmp_path, capsys):
+    xml = tmp_path / "m.xml"
+    xml.write_text((ROOT / "models/acrobot/acrobot.xml").read_text().replace(
+        '<motor name="elbow_torque" joint="elbow" gear="1" ctrlrange="-40 40"/>',
+        '<general name="elbow_torque" joint="elbow" dyntype="filter" dynprm="0.05" '
+        'ctrlrange="-40 40"/>'))
+    text = (ROOT / "scenarios/acrobot.toml").read_text().replace(
+        "../models/acrobot/acrobot.xml", str(xml))
+    (tmp_path / "a.toml").write_text(text)
+    rc = main(["run", str(tmp_path / "a.toml"), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "activation dynamics (dyntype filter)" in err and err.count("\n") == 1

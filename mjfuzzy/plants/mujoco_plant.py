@@ -109,6 +109,15 @@ class MujocoPlant(Plant):
         self._warnings = self.data.warning.number
         self._qadr, self._vadr = joint_indices(model, spec.joints)
         self._act = actuator_indices(model, spec.actuators)
+        for a in self._act:  # an activation state would be a state the T-S model lacks
+            dyn = int(model.actuator_dyntype[a])
+            if dyn != int(mujoco.mjtDyn.mjDYN_NONE):
+                name = model.actuator(int(a)).name or f"#{a}"
+                raise ConfigError(
+                    f"actuator {name!r} has activation dynamics (dyntype "
+                    f"{mujoco.mjtDyn(dyn).name[6:].lower()}): its activation is a state outside "
+                    "x that the T-S model cannot hold; map another actuator or give this one "
+                    "dyntype=\"none\" in the model")
         self._sign = np.array([j.sign for j in spec.joints])
         self._offset = np.array([j.offset for j in spec.joints])
         # the same map over [q; qd] (qd has no offset): sign (x - offset)
