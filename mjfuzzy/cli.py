@@ -531,47 +531,40 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
-def cmd_beyond(args) -> int:
+def _study(args, name: str, n_runs: int, runs, markdown, show: bool = False) -> int:
+    """A study command: ``runs(progress)`` -> ``markdown(result)`` into ``OUT/NAME.md``
+    (and ``docs/NAME.md`` with ``--update-docs``, on the pinned path)."""
     from .loop.outputs import check_dir, staged_dir, staged_file
     from .loop.progress import progress_bar
-    from .studies.beyond import beyond_markdown, beyond_runs
 
     out = check_dir(Path(args.out))
     if args.update_docs:
-        _docs_run(args, "docs/beyond.md")
-    with progress_bar(12, "beyond", unit="run") as bar:
-        runs = beyond_runs(progress=lambda: bar.update(1))
-    text = beyond_markdown(runs)
+        _docs_run(args, f"docs/{name}.md")
+    with progress_bar(n_runs, name, unit="run") as bar:
+        result = runs(progress=lambda: bar.update(1))
+    text = markdown(result)
     with staged_dir(out) as tmp:
-        (tmp / "beyond.md").write_text(text)
-    print(f"wrote {out / 'beyond.md'}")
+        (tmp / f"{name}.md").write_text(text)
+    if show:
+        print(text)
+    print(f"wrote {out / f'{name}.md'}")
     if args.update_docs:
-        with staged_file(Path("docs/beyond.md")) as tmp:
+        with staged_file(Path(f"docs/{name}.md")) as tmp:
             tmp.write_text(text)
-        print("updated docs/beyond.md")
+        print(f"updated docs/{name}.md")
     return 0
+
+
+def cmd_beyond(args) -> int:
+    from .studies.beyond import beyond_markdown, beyond_runs
+
+    return _study(args, "beyond", 12, beyond_runs, beyond_markdown)
 
 
 def cmd_robots(args) -> int:
-    from .loop.outputs import check_dir, staged_dir, staged_file
-    from .loop.progress import progress_bar
     from .studies.robots import ROBOT_RUNS, robot_runs, robots_markdown
 
-    out = check_dir(Path(args.out))
-    if args.update_docs:
-        _docs_run(args, "docs/robots.md")
-    with progress_bar(len(ROBOT_RUNS), "robots", unit="run") as bar:
-        rows = robot_runs(progress=lambda: bar.update(1))
-    text = robots_markdown(rows)
-    with staged_dir(out) as tmp:
-        (tmp / "robots.md").write_text(text)
-    print(text)
-    print(f"wrote {out / 'robots.md'}")
-    if args.update_docs:
-        with staged_file(Path("docs/robots.md")) as tmp:
-            tmp.write_text(text)
-        print("updated docs/robots.md")
-    return 0
+    return _study(args, "robots", len(ROBOT_RUNS), robot_runs, robots_markdown, show=True)
 
 
 def cmd_sweep(args) -> int:
