@@ -24,7 +24,9 @@ class RobotRun:
     scenario: str
     changes: tuple = ()  # (field, value) pairs for Scenario.replace
     note: str = ""
-    plant: dict | None = None  # your own MJCF (the paper's scenario on a foreign model)
+    #: your own MJCF (the paper's scenario on a foreign model): ``xml`` (a path or
+    #: ``PACKAGE:PATH``) or ``bundled`` (a model of ``models/``), joints, actuators, masses
+    plant: dict | None = None
     offsets: tuple = ()  # (joint, offset) pairs replacing the file's
 
 
@@ -38,7 +40,7 @@ def _suite(name: str) -> str:
 ROBOT_RUNS = (
     RobotRun("cartpole4", note="the cart in the state: it stays off the ±1 m stops"),
     RobotRun("pendulum", note="the paper's 2-state law on the same railed model: the cart "
-             "runs into its stop", plant={"xml": "models/cartpole_rail/cartpole_rail.xml",
+             "runs into its stop", plant={"bundled": "cartpole_rail",
                                           "joints": ("pole_hinge",),
                                           "actuators": ("cart_force",),
                                           "masses": {"m": "pole", "M": "cart"}}),
@@ -85,10 +87,12 @@ def _build(run: RobotRun):
         return sc, make_plant(sc, "mjcf")
     from ..loop.byo import adapt_scenario, mjcf_plant
     from ..loop.scenario_file import resolve_xml
+    from ..plants.assets import model_path
     from ..plants.mjcf import JointMap, PlantSpec
 
-    root = Path(__file__).resolve().parent.parent.parent
-    spec = PlantSpec(resolve_xml(run.plant["xml"], root),
+    xml = (model_path(run.plant["bundled"]) if "bundled" in run.plant  # checkout or wheel
+           else resolve_xml(run.plant["xml"], Path.cwd()))
+    spec = PlantSpec(xml,
                      tuple(JointMap(j) for j in run.plant["joints"]), run.plant["actuators"],
                      sc.dt, masses=dict(run.plant["masses"]))
     plant = mjcf_plant(spec)
