@@ -220,10 +220,7 @@ def _build(args):
             raise ConfigError(f"scenario {sc.name!r} brings its own MJCF plant ([plant] in "
                               f"{sc.source}); drop --plant {args.plant} "
                               f"{' '.join(_byo_flags(args))}".rstrip() + " or edit the file")
-        if args.init not in ("scenario", "plant"):
-            raise ConfigError(f"--init {args.init} describes the paper's own model; an MJCF "
-                              "plant starts from the file's [init] or its own local models "
-                              "(--init plant)")
+        # --init paper/analytic on such a file was refused by with_init already
         from .loop.simulate import check_start
 
         try:
@@ -762,21 +759,18 @@ def build_parser() -> argparse.ArgumentParser:
     video_options(sp)
     sp.set_defaults(func=cmd_reproduce)
 
-    sp = sub.add_parser("beyond", help="beyond the paper on its examples: LMI certificates vs "
-                        "eq. (22), LMI gain design vs placement, affine vs linear T-S")
-    sp.add_argument("--out", default="out/beyond", help="output directory (default: "
-                    "out/beyond)")
-    sp.add_argument("--update-docs", action="store_true", help="also write docs/beyond.md "
-                    "(run from a checkout; pinned numerics)")
-    sp.set_defaults(func=cmd_beyond)
+    def study_parser(name, func, text):  # the commands that run _study
+        sp = sub.add_parser(name, help=text)
+        sp.add_argument("--out", default=f"out/{name}", help="output directory (default: "
+                        f"out/{name})")
+        sp.add_argument("--update-docs", action="store_true", help=f"also write "
+                        f"docs/{name}.md (run from a checkout; pinned numerics)")
+        sp.set_defaults(func=func)
 
-    sp = sub.add_parser("robots", help="the shipped 4-state and underactuated scenarios and "
-                        "dm_control's suite models, with the limits their models declare")
-    sp.add_argument("--out", default="out/robots", help="output directory (default: "
-                    "out/robots)")
-    sp.add_argument("--update-docs", action="store_true", help="also write docs/robots.md "
-                    "(run from a checkout; pinned numerics)")
-    sp.set_defaults(func=cmd_robots)
+    study_parser("beyond", cmd_beyond, "beyond the paper on its examples: LMI certificates vs "
+                 "eq. (22), LMI gain design vs placement, affine vs linear T-S")
+    study_parser("robots", cmd_robots, "the shipped 4-state and underactuated scenarios and "
+                 "dm_control's suite models, with the limits their models declare")
 
     sp = sub.add_parser("sweep", help="run (or resume) a model-mismatch sweep from a TOML file")
     sp.add_argument("spec", help="sweep file (TOML; see sweeps/*.toml)")

@@ -214,6 +214,9 @@ class _Reader:
     def __init__(self, raw: dict, path: Path):
         _keys(raw, _TOP, "the file", required=("name", "plant", "premises", "layouts"))
         self.raw, self.path, self.folder = raw, path, path.parent
+        self.dt = parse_number(raw.get("dt", 0.01), "dt")
+        if not (np.isfinite(self.dt) and self.dt > 0):
+            raise ConfigError(f"dt (Te) must be > 0 s; got {self.dt}")
 
     def scenario(self, layout):
         raw = self.raw
@@ -254,7 +257,7 @@ class _Reader:
         sc = Scenario(
             name=name, description=_str(raw.get("description", name), "description"),
             system=system, params=params, schedule=schedule,
-            dt=self._dt(spec), rules=rules, layout=chosen, poles=poles, A0=A0, B0=B0,
+            dt=self.dt, rules=rules, layout=chosen, poles=poles, A0=A0, B0=B0,
             init=init, delta=self._delta(), x0=x0, steps=_int(raw.get("steps", 500), "steps", 1),
             u_max=u_max, u_limits=u_limits,
             noise_std=parse_number(raw.get("noise", 0.0), "noise"),
@@ -325,7 +328,7 @@ class _Reader:
         substeps = plant.get("substeps")
         if substeps is not None:
             _int(substeps, "[plant] substeps", 1)
-        spec = PlantSpec(xml, tuple(joints), actuators, self._dt(None), substeps,
+        spec = PlantSpec(xml, tuple(joints), actuators, self.dt, substeps,
                          plant.get("integrator"), dict(masses))
         from ..plants.mjcf import actuator_indices, joint_indices
 
@@ -596,9 +599,3 @@ class _Reader:
 
         DeltaSchedule(delta)
         return delta
-
-    def _dt(self, spec):
-        dt = parse_number(self.raw.get("dt", 0.01), "dt")
-        if not (np.isfinite(dt) and dt > 0):
-            raise ConfigError(f"dt (Te) must be > 0 s; got {dt}")
-        return dt

@@ -21,7 +21,7 @@ from ..errors import ConfigError, UnknownNameError
 from ..plants import ArmPlant, ParamSchedule, PendulumPlant
 from ..ts.fuzzy import RuleBase
 
-__all__ = ["Scenario", "get_scenario", "scenario_names", "scenario_layouts",
+__all__ = ["Scenario", "get_scenario", "scenario_names",
            "paper_pendulum_matrices", "make_plant", "PLANT_KINDS", "PAPER_PLANTS",
            "register_plant_kind", "with_init", "INIT_CHOICES"]
 
@@ -340,11 +340,6 @@ def get_scenario(name: str, layout: str | None = None) -> Scenario:
                                "(see 'mjfuzzy list'), or give the path of a scenario file "
                                "(.toml)")
     return load_scenario_file(shipped[name], layout)
-
-
-def scenario_layouts(name: str) -> tuple[str, ...]:
-    """The rule layouts a scenario defines (its default first)."""
-    return get_scenario(name).layouts
 
 
 def make_plant(scenario: Scenario, kind: str = "analytic"):
