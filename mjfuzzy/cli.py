@@ -120,6 +120,12 @@ def _scenario_from_args(args):
         if not (math.isfinite(args.dead_zone) and args.dead_zone >= 0):
             raise ConfigError(f"--dead-zone must be a finite number >= 0; got {args.dead_zone}")
         changes["dead_zone"] = args.dead_zone
+    if getattr(args, "controller", None) is not None:
+        from .loop.controllers import check_controller
+
+        changes["controller"] = check_controller(args.controller)
+    if getattr(args, "estimates", None) is not None:
+        changes["estimates"] = args.estimates
     return sc.replace(**changes) if changes else sc
 
 
@@ -226,6 +232,7 @@ def _build(args):
         try:
             plant = make_plant(sc, "mjcf")
             check_start(sc, plant)
+            sc = _nominal(sc, plant)
         except MjfuzzyError as exc:  # name the file whose contents are wrong
             raise type(exc)(f"{sc.source}: {exc}") from None
         return sc, plant
@@ -249,7 +256,15 @@ def _build(args):
     from .loop.simulate import check_start
 
     check_start(sc, plant)
-    return sc, plant
+    return _nominal(sc, plant), plant
+
+
+def _nominal(sc, plant):
+    """The scenario with the controller's models from the nominal plant (here the plant
+    as built: a run changes it only through its schedule, after k = 0)."""
+    from .loop.nominal import with_nominal
+
+    return with_nominal(sc, plant)
 
 
 def _simulate(sc, plant, steps, label, monitor="full", engine="numpy", placer=None):
@@ -658,6 +673,14 @@ def build_parser() -> argparse.ArgumentParser:
                              "1 + x'x + u'u, bounded near the origin (beyond the paper)")
         sp.add_argument("--dead-zone", type=float, help="no estimator update while "
                         "max |e_j| <= E (beyond the paper; default 0: none)")
+        sp.add_argument("--controller", help="the controller: adaptive (the paper's law, "
+                        "default), fixed (the same PDC on the nominal models, no update), "
+                        "oracle (the PDC on the true plant's models), lqr (on the nominal "
+                        "model at the origin; Q, R from the scenario's [controller]) or "
+                        "python:MODULE:CLASS (yours)")
+        sp.add_argument("--estimates", choices=("nominal", "true"),
+                        help="where the controller's models come from: the nominal model "
+                             "(default) or the true plant (an oracle start)")
         sp.add_argument("--engine", default="numpy", choices=("numpy", "numba"),
                         help="the controller's math: numpy calls (the reference, default) or "
                              "compiled by numba (equal to round-off, about 2x faster for one "

@@ -6,7 +6,8 @@ At each step k (Te apart), for every episode still running:
 2. alpha(k) from the measured state (eq. 5);
 3. K_i(k) placed from the current estimates (a failed placement keeps the previous K_i
    and records an event);
-4. u(k) = -sum alpha_i K_i y(k) (eq. 8), saturated at the episode's actuator limit;
+4. u(k) = -sum alpha_i K_i y(k) (eq. 8), saturated at the episode's actuator limit
+   (``u_cmd`` keeps the command before the clipping);
 5. the plant rows advance one period to x(k+1) under the command of step k - delay
    (the episode's input delay; zero before the first delayed command arrives);
 6. the estimator predicts x_hat(k+1), forms e(k) and updates the estimates (eqs. 12-15).
@@ -18,6 +19,12 @@ functions broadcast over a leading episode dimension), so one episode
 (non-finite, beyond its bounds, a numerical overflow, a MuJoCo warning) stops changing;
 the others go on. The stability monitor (eqs. 10, 18-25) runs afterwards over the stored
 trajectories and never changes the loop.
+
+The controller (:mod:`mjfuzzy.loop.controllers`) is the paper's adaptive law by default;
+``fixed`` skips step 6's update, ``oracle`` replaces the estimates by the true plant's own
+local models (at the start and at each scheduled change), and the others (``lqr``, a
+user's class) replace steps 2-4 and 6: their rule weights, estimates, gains, predictions
+and errors are NaN, their eps and delta 0.
 """
 
 from __future__ import annotations
@@ -47,6 +54,8 @@ from ..ts.estimator import (
 from ..ts.pdc import pdc_control
 from ..ts.placement import PolePlacer
 from ..ts.stability import closed_loop_matrices, condition_22, lambda_max, lyapunov_terms
+from .controllers import PDC_CONTROLLERS, context_for, make_controller
+from .controllers import describe as describe_controller
 from .results import BatchTrajectory, monitor_summary
 from .scenarios import Scenario
 
@@ -57,7 +66,7 @@ __all__ = ["run_lockstep", "MONITORS", "record_event"]
 MONITORS = ("full", "summary", "off")
 
 #: The loop's arrays, in the order a Trajectory saves them.
-_KEYS = ("x", "y", "x_hat", "e", "u", "u_applied", "alpha", "A_hat", "B_hat", "K", "eps",
+_KEYS = ("x", "y", "x_hat", "e", "u_cmd", "u", "u_applied", "alpha", "A_hat", "B_hat", "K", "eps",
          "delta", "placed", "excited")
 
 
@@ -78,6 +87,7 @@ def _allocate(T: int, E: int, n: int, m: int, r: int) -> dict:
     nan = np.nan
     return {"x": np.full((T + 1, E, n), nan), "y": np.full((T + 1, E, n), nan),
             "x_hat": np.full((T + 1, E, n), nan), "e": np.full((T, E, n), nan),
+            "u_cmd": np.full((T, E, m), nan),
             "u": np.full((T, E, m), nan), "u_applied": np.full((T, E, m), nan),
             "alpha": np.full((T, E, r), nan), "A_hat": np.full((T + 1, E, r, n, n), nan),
             "B_hat": np.full((T + 1, E, r, n, m), nan), "K": np.full((T, E, r, m, n), nan),
@@ -85,13 +95,20 @@ def _allocate(T: int, E: int, n: int, m: int, r: int) -> dict:
             "placed": np.ones((T, E, r), bool), "excited": np.ones((T, E), bool)}
 
 
+def _from_truth(sc) -> bool:
+    """Whether an episode's initial estimates are the true plant's own local models: it
+    gives none (the plant it runs is its nominal one), asks for them (``estimates =
+    "true"``), or runs the oracle."""
+    return sc.A0 is None or sc.estimates == "true" or sc.controller == "oracle"
+
+
 def _initial_estimates(scenarios, truth, r, n, m):
-    """A_hat(0), B_hat(0) per episode: the scenario's, or the plant's own local models
-    (eq. 6) where it gives none."""
+    """A_hat(0), B_hat(0) per episode: the scenario's (the nominal model's), or the
+    plant's own local models (eq. 6) where :func:`_from_truth`."""
     E = len(scenarios)
     A, B = np.empty((E, r, n, n)), np.empty((E, r, n, m))
     for i, sc in enumerate(scenarios):
-        if sc.A0 is None:
+        if _from_truth(sc):
             A[i], B[i] = truth(i)
             continue
         A0, B0 = np.asarray(sc.A0, float), np.asarray(sc.B0, float)
@@ -109,17 +126,20 @@ def _initial_offsets(scenarios, bplant, A, B, x_ops, u_ops):
     r, n = A.shape[1], A.shape[2]
     D = np.zeros((len(scenarios), r, n))
     for i, sc in enumerate(scenarios):
-        if sc.D0 is not None:
+        if _from_truth(sc):
+            D[i] = _true_offsets(bplant, bplant.params[i], A[i], B[i], x_ops, u_ops)
+        elif sc.D0 is not None:
             D0 = np.asarray(sc.D0, float)
             if D0.shape != (r, n):
                 raise ConfigError(f"initial offsets D0 must have shape {(r, n)}; got "
                                   f"{D0.shape}")
             D[i] = D0
-        elif sc.A0 is None:
-            p = bplant.params[i]
-            D[i] = local_offsets(lambda x, u, p=p: bplant.step_map(x, u, p), A[i], B[i],
-                                 x_ops, u_ops)
     return D
+
+
+def _true_offsets(bplant, p, A, B, x_ops, u_ops):
+    """The true plant's own offsets (affine model) at the operating points with ``p``."""
+    return local_offsets(lambda x, u: bplant.step_map(x, u, p), A, B, x_ops, u_ops)
 
 
 class _Noise:
@@ -146,10 +166,13 @@ def _same_controller(scenarios) -> None:
     first = scenarios[0]
     for i, sc in enumerate(scenarios[1:], 1):
         if sc.rules.describe() != first.rules.describe() or sc.poles != first.poles \
-                or sc.dt != first.dt or sc.system != first.system or sc.model != first.model:
-            raise ConfigError(f"episode {i} has another rule base, poles, Te, model or system "
-                              "than episode 0; a batch runs one controller structure (vary "
-                              "x0, seed, parameters, schedule, delta, noise, u_max or delay)")
+                or sc.dt != first.dt or sc.system != first.system or sc.model != first.model \
+                or sc.controller != first.controller or sc.lqr_Q != first.lqr_Q \
+                or sc.lqr_R != first.lqr_R:
+            raise ConfigError(f"episode {i} has another rule base, poles, Te, model, system or "
+                              "controller than episode 0; a batch runs one controller (vary "
+                              "x0, seed, parameters, schedule, delta, noise, u_max or delay; "
+                              "compare controllers in separate batches or a sweep axis)")
 
 
 def _input_limits(scenarios, bplant, m):
@@ -245,6 +268,12 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
         except ConfigError as exc:
             raise ConfigError(f"episode {i}: {exc}" if E > 1 else str(exc)) from None
     placer = PolePlacer(sc0.poles, m) if placer is None else placer
+    name = sc0.controller
+    ctl = make_controller(name)  # None: the PDC family, run here
+    pdc, adapt, oracle = name in PDC_CONTROLLERS, name == "adaptive", name == "oracle"
+    if not pdc and (engine == "numba" or sc0.model == "affine"):
+        raise ConfigError(f"controller {name!r} runs on the numpy engine with the linear model; "
+                          "drop --engine numba and --model affine")
     affine = sc0.model == "affine"
     if affine and engine == "numba":
         raise ConfigError("--model affine runs on the numpy engine; drop --engine numba")
@@ -283,7 +312,18 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
         return cache[params]
     A, B = _initial_estimates(scenarios, lambda i: truth(bplant.params[i]), r, n, m)
     Doff = _initial_offsets(scenarios, bplant, A, B, x_ops, u_ops) if affine else None
-    K_prev, ok = placer.gains(A, B)
+    if ctl is not None:
+        zero_x, zero_u = np.zeros(n), np.zeros(m)
+
+        def origin(i):
+            sc = scenarios[i]
+            if sc.nominal_origin is not None and sc.estimates == "nominal":
+                return sc.nominal_origin
+            return bplant.linearize(zero_x, zero_u, bplant.params[i])
+        ctl.reset(context_for(scenarios, origin, A, B, u_lo, u_hi))
+        K_prev, ok = np.full((E, r, m, n), np.nan), np.ones((E, r), bool)
+    else:
+        K_prev, ok = placer.gains(A, B)
     if not np.all(ok):
         bad = np.nonzero(~np.all(ok, axis=-1))[0]
         rules_bad = np.nonzero(~ok[bad[0]])[0].tolist()
@@ -336,6 +376,10 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                     if change:
                         p = dataclasses.replace(bplant.params[i], **change)
                         bplant.set_params(i, p)
+                        if oracle:  # the oracle knows the true plant at once
+                            A[i], B[i] = truth(p)
+                            if affine:
+                                Doff[i] = _true_offsets(bplant, p, A[i], B[i], x_ops, u_ops)
                         param_versions[i].append(p)
                         version[k:, i] = len(param_versions[i]) - 1
                         record_event(events[i], k, "params_changed", change)
@@ -346,19 +390,23 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
             Kp, ua, ul = K_prev[sel], u_max[sel], u_lo[sel]
 
             def controller(j, Ya=Ya, Aa=Aa, Ba=Ba, Kp=Kp, ua=ua, Da=Da, ul=ul):
-                if cc is not None:
-                    out = cc.controller(Ya[j], Aa[j], Ba[j], Kp[j], ua[j], limited)
+                if ctl is not None:
+                    alpha, vanished, K, ok, u = _external(ctl, name, k, rows[j], Ya[j], r, m, n)
+                elif cc is not None:
+                    out = cc.controller(Ya[j], Aa[j], Ba[j], Kp[j], ua[j], False)
                     if not np.isfinite(out[4]).all():  # numba does not raise on overflow
                         raise FloatingPointError("non-finite control (compiled engine)")
-                    return out
-                alpha, vanished = rules.alpha(Ya[j])
-                K, ok = placer.gains(Aa[j], Ba[j])
-                if not ok.all():
-                    K = np.where(ok[..., None, None], K, Kp[j])
-                u = pdc_control(alpha, K, Ya[j])
-                if affine:  # the input that makes each rule's model hold the origin
-                    u = u + np.einsum("...i,...im->...m", alpha, offset_inputs(Ba[j], Da[j])[0])
-                return alpha, vanished, K, ok, (np.clip(u, ul[j], ua[j]) if limited else u)
+                    alpha, vanished, K, ok, u = out
+                else:
+                    alpha, vanished = rules.alpha(Ya[j])
+                    K, ok = placer.gains(Aa[j], Ba[j])
+                    if not ok.all():
+                        K = np.where(ok[..., None, None], K, Kp[j])
+                    u = pdc_control(alpha, K, Ya[j])
+                    if affine:  # the input that makes each rule's model hold the origin
+                        u = u + np.einsum("...i,...im->...m", alpha,
+                                          offset_inputs(Ba[j], Da[j])[0])
+                return alpha, vanished, K, ok, (np.clip(u, ul[j], ua[j]) if limited else u), u
             out, bad = _rows_guarded(controller, len(rows))
             if bad:
                 stop({j: f"controller at k={k}: {t}" for j, t in bad.items()}, k, "overflow")
@@ -368,7 +416,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                 sel = rows
                 if not rows.size:
                     break
-            alpha, vanished, K, ok, U = out
+            alpha, vanished, K, ok, U, Ucmd = out
             if vanished.any():
                 for j in np.nonzero(vanished)[0]:
                     record_event(events[rows[j]], k, "weights_vanished",
@@ -388,6 +436,8 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
 
             def estimator(j, Ya=Ya, Aa=Aa, Ba=Ba, U=U, Yn=Yn, dk=dk, alpha=alpha, Da=Da,
                           rg=regular[sel], zn=zones[sel]):
+                if not adapt:  # fixed, oracle: the models' predictions, no update
+                    return _no_update(pdc, affine, j, alpha, Aa, Ba, Da, Ya, U, Yn)
                 if cc is not None:
                     out = cc.estimator(alpha[j], Aa[j], Ba[j], Ya[j], U[j], Yn[j], dk[j])
                     fine = np.isfinite(out[4]).all(axis=(-3, -2, -1)) \
@@ -431,11 +481,15 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                                  "x'x + u'u = 0: eps undefined, no update (eq. 15)")
             S["x"][k + 1, sel], S["y"][k + 1, sel], S["x_hat"][k + 1, sel] = Xn, Yn, xh
             S["e"][k, sel], S["u"][k, sel], S["alpha"][k, sel] = e, U, alpha
+            S["u_cmd"][k, sel] = Ucmd
             S["u_applied"][k, sel] = bplant.applied_input(Up, rows)
             S["A_hat"][k + 1, sel], S["B_hat"][k + 1, sel], S["K"][k, sel] = An, Bn, K
-            S["eps"][k, sel], S["delta"][k, sel], S["excited"][k, sel] = eps, dk, exc
+            S["eps"][k, sel], S["delta"][k, sel], S["excited"][k, sel] = \
+                eps, (dk if adapt else 0.0), exc
             if QP is not None:
                 QP[k + 1, sel] = bplant.physics_qpos(rows)
+            if ctl is not None and hasattr(ctl, "observe"):
+                ctl.observe(k, rows, Ya, U, Yn)
             A[sel], B[sel], K_prev[sel], Y[sel] = An, Bn, K, Yn
             if affine:
                 S["d_hat"][k + 1, sel] = Dn
@@ -466,6 +520,9 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
         for c, exc in zip(configs, excursions, strict=True):
             if exc:
                 c["unmapped_excursion"] = exc
+    if ctl is not None:  # no T-S model: no estimates to show
+        S["A_hat"][:], S["B_hat"][:] = np.nan, np.nan
+        monitor = "off"
     arrays = {key: np.ascontiguousarray(np.moveaxis(S.pop(key), 0, 1))
               for key in _KEYS + (("d_hat",) if affine else ())}
     if QP is not None:
@@ -477,11 +534,47 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
     elif monitor == "summary":
         summaries = _monitor_summaries(arrays, params_at, truth, taken)
     design = placer.describe() if hasattr(placer, "describe") else {"kind": "custom"}
+    controller = describe_controller(ctl, name)
     for c in configs:
         c["engine"] = engine
-        c["design"] = design
+        c["design"] = design if pdc else None
+        c["controller"] = controller
     return BatchTrajectory(arrays, configs, status, diverged, events, taken.tolist(),
                            monitor=monitor, monitor_summaries=summaries)
+
+
+def _external(ctl, name, k, episodes, Y, r, m, n):
+    """A controller outside the PDC family on the rows ``episodes``: the loop's
+    controller tuple, its PDC parts NaN (rows whose command is not finite overflow)."""
+    try:
+        with np.errstate(all="ignore"):
+            u = np.asarray(ctl.act(k, np.atleast_1d(episodes), Y), float)
+    except Exception as exc:  # a user's controller: one line, its error named
+        raise ConfigError(f"controller {name!r}: act() failed at k = {k} "
+                          f"({type(exc).__name__}: {exc})") from None
+    E = len(Y)
+    if u.shape != (E, m):
+        raise ConfigError(f"controller {name!r}: act() returned shape {u.shape} at k = {k}; "
+                          f"it must return ({E}, {m}): one command per running episode")
+    if not np.isfinite(u).all():
+        raise FloatingPointError(f"non-finite command from controller {name!r}")
+    return (np.full((E, r), np.nan), np.zeros(E, bool), np.full((E, r, m, n), np.nan),
+            np.ones((E, r), bool), u)
+
+
+def _no_update(pdc, affine, j, alpha, A, B, D, Y, U, Yn):
+    """The estimator's outputs without its update (eqs. 13-15 skipped): the models'
+    prediction and its error for the PDC family, NaN for the others; eps = 0."""
+    E = len(Y[j])
+    if pdc:
+        xh = predict_next_state(alpha[j], A[j], B[j], Y[j], U[j])
+        if affine:
+            xh = xh + predict_offsets(alpha[j], D[j])
+        e = prediction_error(xh, Yn[j])
+    else:
+        xh = e = np.full(Y[j].shape, np.nan)
+    return (xh, e, np.zeros(E), np.ones(E, bool), A[j], B[j],
+            D[j] if affine else None)
 
 
 #: A joint within this fraction of its range's width of an end has reached it.

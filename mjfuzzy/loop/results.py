@@ -20,7 +20,7 @@ from ..errors import ConfigError
 from .certificates import lmi_summary
 
 __all__ = ["Trajectory", "BatchTrajectory", "settle_step", "package_versions", "outcome",
-           "run_status", "STATUSES",
+           "run_status", "STATUSES", "saturation",
            "describe_outcome", "when", "monitor_summary", "aggregate"]
 
 #: Metrics that come from the stability monitor (None when it was off).
@@ -46,6 +46,19 @@ def settle_step(x, tol) -> int | None:
         return None
     outside = np.nonzero(~inside)[0]
     return 0 if outside.size == 0 else int(outside[-1] + 1)
+
+
+def saturation(a: dict) -> dict:
+    """``max_abs_u_cmd`` (the largest command before clipping) and ``saturated_fraction``
+    (the share of steps at which some input was clipped: ``u_cmd != u``) of one run's
+    arrays; None where the run saved no ``u_cmd`` (a run saved before it existed)."""
+    if "u_cmd" not in a:
+        return {"max_abs_u_cmd": None, "saturated_fraction": None}
+    cmd, u = a["u_cmd"], a["u"]
+    if not cmd.size:
+        return {"max_abs_u_cmd": 0.0, "saturated_fraction": 0.0}
+    return {"max_abs_u_cmd": float(np.max(np.abs(cmd))),
+            "saturated_fraction": float(np.mean(np.any(cmd != u, axis=-1)))}
 
 
 def monitor_summary(a: dict) -> dict:
@@ -127,8 +140,10 @@ class Trajectory:
     y         (N+1, n)         measured state (x plus noise) seen by the controller
     x_hat     (N+1, n)         prediction of x(k) made at k-1 (eq. 12); NaN at k=0
     e         (N, n)           prediction error e(k) = x_hat(k+1) - y(k+1) (eq. 12)
-    u         (N, m)           commanded input (eq. 8, after --u-max saturation)
-    u_applied (N, m)           what the plant applied (e.g. clipped to an MJCF ctrlrange)
+    u_cmd     (N, m)           the controller's command before any clipping (eq. 8)
+    u         (N, m)           the command clipped to the input limits (the scenario's
+                               and the plant's own ctrlrange): what the estimator uses
+    u_applied (N, m)           what the plant received (after any input delay)
     alpha     (N, r)           normalized rule weights (eq. 5)
     A_hat     (N+1, r, n, n)   estimates (eq. 13); A_hat[k] is used at step k
     B_hat     (N+1, r, n, m)   estimates (eq. 14)
@@ -148,6 +163,12 @@ class Trajectory:
     A_true    (N+1, r, n, n)   the plant's own local models the estimates are measured
     B_true    (N+1, r, n, m)   against (current parameters)
     ========  ===============  ====================================================
+
+    Controllers outside the PDC family (``lqr``, a user's class) have no T-S model:
+    their ``alpha``, ``A_hat``, ``B_hat``, ``K``, ``x_hat`` and ``e`` are NaN, ``eps``
+    and ``delta`` 0, and no monitor runs. ``fixed`` and ``oracle`` keep A_hat and B_hat
+    constant between the plant's parameter changes (the oracle follows them); their
+    ``eps`` and ``delta`` are 0.
     """
 
     arrays: dict
@@ -193,6 +214,7 @@ class Trajectory:
             "max_abs_u": float(np.max(np.abs(u))) if u.size else 0.0,
             "max_abs_u_applied": (float(np.max(np.abs(self.arrays["u_applied"])))
                                   if u.size and "u_applied" in self.arrays else None),
+            **saturation(self.arrays),
             "rms_e": float(np.sqrt(np.mean(self.arrays["e"] ** 2))) if u.size else 0.0,
             **self._monitor_metrics(),
             "lmi": lmi_summary(self.arrays),
@@ -246,7 +268,20 @@ def aggregate(metrics: list[dict]) -> dict:
         "p90_settle_step": float(np.percentile(settle, 90)) if settle else None,
         "worst_final_norm_x": float(np.max(finals)) if finals else None,
         "max_abs_u": float(max(m["max_abs_u"] for m in metrics)),
+        "max_abs_u_cmd": _max_or_none(m.get("max_abs_u_cmd") for m in metrics),
+        "median_saturated_fraction": _median_or_none(m.get("saturated_fraction")
+                                                     for m in metrics),
     }
+
+
+def _max_or_none(values):
+    values = [v for v in values if v is not None]
+    return float(max(values)) if values else None
+
+
+def _median_or_none(values):
+    values = [v for v in values if v is not None]
+    return float(np.median(values)) if values else None
 
 
 class BatchTrajectory:

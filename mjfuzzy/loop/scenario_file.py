@@ -31,7 +31,8 @@ __all__ = ["load_scenario_file", "scenarios_dir", "shipped_scenarios", "MEMBERSH
 
 _TOP = ("name", "description", "headline", "dt", "steps", "delta", "x0", "model", "eps_form",
         "dead_zone", "noise", "seed", "delay", "u_max", "layout", "plant", "params", "states",
-        "inputs", "membership", "premises", "layouts", "poles", "init", "schedule", "choices")
+        "inputs", "membership", "premises", "layouts", "poles", "init", "schedule", "choices",
+        "estimates", "controller")
 
 #: ``type`` of a membership function -> (class, its parameters).
 MEMBERSHIP_TYPES = {
@@ -269,6 +270,7 @@ class _Reader:
             ops_x=x_ops, ops_u=u_ops, plant_spec=spec, source=str(self.path),
             state_names=self.state_names, n_inputs=m,
             layouts=tuple([default] + [k for k in layouts if k != default]))
+        sc = self._controller(sc)
         if init == "analytic":
             from .scenarios import with_init
 
@@ -581,6 +583,21 @@ class _Reader:
         B = _matrix(table.get("B"), "[init] B", (r, self.n, self.m))
         D = None if "D" not in table else _matrix(table["D"], "[init] D", (r, self.n))
         return A, B, D, kind
+
+    def _controller(self, sc):
+        """Top-level ``estimates`` and the ``[controller]`` table (name, Q, R)."""
+        from .controllers import check_controller, check_weights, replace_weights
+        from .nominal import check_estimates
+
+        estimates = check_estimates(self.raw.get("estimates", "nominal"))
+        table = self.raw.get("controller", {})
+        _keys(table, ("name", "Q", "R"), "[controller]")
+        name = check_controller(table.get("name", "adaptive"))
+        Q, R = (table.get(k) for k in ("Q", "R"))
+        if Q is not None or R is not None:
+            Q, R = check_weights(Q, R, self.n, self.m)
+        sc = dataclasses.replace(sc, controller=name, estimates=estimates)
+        return replace_weights(sc, Q, R) if "Q" in table or "R" in table else sc
 
     def _delta(self):
         value = self.raw.get("delta", 1.0)

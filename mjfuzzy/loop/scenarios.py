@@ -110,6 +110,19 @@ class Scenario:
         Input size m (None: the paper's model's).
     layouts : tuple of str
         The rule layouts its file defines, the default first.
+    controller : str
+        Which controller runs (:mod:`mjfuzzy.loop.controllers`): ``"adaptive"`` (the
+        paper's law), ``"fixed"``, ``"oracle"``, ``"lqr"`` or ``"python:MODULE:CLASS"``.
+    estimates : str
+        ``"nominal"``: the controller's models come from the nominal model (the
+        scenario's plant with its own parameters); ``"true"``: the initial estimates are
+        the true plant's own local models (an oracle start). See
+        :mod:`mjfuzzy.loop.nominal`.
+    lqr_Q, lqr_R : tuple or None
+        The LQR's weights (nested tuples; None: identity).
+    nominal_origin : tuple or None
+        ``(A, B)`` of the nominal model linearized at the origin, fixed by
+        :func:`~mjfuzzy.loop.nominal.with_nominal`; None: the running plant's own.
     """
 
     name: str
@@ -146,6 +159,11 @@ class Scenario:
     state_names: tuple = ()
     n_inputs: int | None = None
     layouts: tuple = ()
+    controller: str = "adaptive"
+    estimates: str = "nominal"
+    lqr_Q: tuple | None = None
+    lqr_R: tuple | None = None
+    nominal_origin: tuple | None = None
 
     def replace(self, **changes) -> Scenario:
         """A copy with fields changed (e.g. ``delta=0.5``).
@@ -197,7 +215,8 @@ class Scenario:
 #: Scenario fields whose ``choices`` entry (value) explains the preset's default.
 _USER_SET = {"delta": "delta", "x0": "x0", "schedule": "schedule", "noise_std": "noise",
              "u_max": "u_max", "u_limits": "u_limits", "seed": "seed", "delay": "delay",
-             "model": "model", "eps_form": "eps_form", "dead_zone": "dead_zone"}
+             "model": "model", "eps_form": "eps_form", "dead_zone": "dead_zone",
+             "controller": "controller", "estimates": "estimates"}
 
 
 def _same(a, b) -> bool:

@@ -110,6 +110,10 @@ def scenario_config(scenario: Scenario, plant, params=None) -> dict:
         "model": scenario.model,
         "eps_form": scenario.eps_form,
         "dead_zone": float(scenario.dead_zone),
+        "controller": {"name": scenario.controller},
+        "estimates": scenario.estimates,
+        "lqr_weights": None if scenario.lqr_Q is None and scenario.lqr_R is None else
+        {"Q": scenario.lqr_Q, "R": scenario.lqr_R},
         "choices": scenario.choices,
     }
 

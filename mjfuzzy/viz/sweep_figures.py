@@ -17,7 +17,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["heatmap", "line_plot", "scatter_plot", "tick_labels", "LABELS"]
+__all__ = ["heatmap", "line_plot", "scatter_plot", "paired_heatmap", "tick_labels",
+           "LABELS"]
 
 LABELS = {"settled_fraction": "settled fraction", "median_settle_step": "median settle step",
           "diverged_fraction": "diverged fraction", "worst_final_norm_x": "worst final |x|",
@@ -132,5 +133,63 @@ def scatter_plot(ds, var: str, x: str, y: str, path, title: str = "") -> Path:
     ax.set_title(title or LABELS.get(var, var), fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def paired_heatmap(ds, path, title: str = "") -> Path:
+    """Each controller's paired difference of settled fraction against the reference
+    (``ds.attrs["paired_reference"]``), one panel per controller, over the first two other
+    axes (one row if there is one); a cell whose 95% interval includes 0 is hatched and
+    its number shown in brackets (no evidence of a difference there)."""
+    ref = ds.attrs.get("paired_reference", "adaptive")
+    others = [d for d in ds["paired_settled_diff"].dims if d != "controller"]
+    x = others[0] if others else None
+    y = others[1] if len(others) > 1 else None
+    rest = others[2:]
+    names = [c for c in ds["controller"].values if str(c) != ref]
+    fig, axes = plt.subplots(1, max(len(names), 1), figsize=(3.6 * max(len(names), 1) + 1.2,
+                                                              3.4), squeeze=False)
+    cmap = plt.get_cmap("RdBu").with_extremes(bad="0.85")
+    im = None
+    for ax, name in zip(axes[0], names, strict=False):
+        def cut(var, name=name):
+            da = ds[var].sel(controller=name)
+            if rest:
+                da = da.mean(rest)
+            order = [d for d in (y, x) if d is not None]
+            Z = da.transpose(*order).values.astype(float) if order else da.values[None, None]
+            return Z if Z.ndim == 2 else Z[None, :]
+        Z, lo, hi = cut("paired_settled_diff"), cut("paired_ci_low"), cut("paired_ci_high")
+        im = ax.imshow(Z, origin="lower", aspect="auto", cmap=cmap, vmin=-1, vmax=1)
+        for (i, j), v in np.ndenumerate(Z):
+            if not np.isfinite(v):
+                ax.text(j, i, "–", ha="center", va="center", fontsize=7, color="0.4")
+                continue
+            zero_inside = lo[i, j] <= 0 <= hi[i, j]
+            if zero_inside:
+                ax.add_patch(plt.Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, hatch="///",
+                                           edgecolor="0.55", linewidth=0))
+            ax.text(j, i, f"({v:+.2f})" if zero_inside else f"{v:+.2f}", ha="center",
+                    va="center", fontsize=7, color="white" if abs(v) > 0.6 else "black")
+        if x is not None:
+            ax.set_xticks(range(Z.shape[1]), tick_labels(ds[x].values), rotation=45)
+            ax.set_xlabel(x)
+        if y is not None:
+            ax.set_yticks(range(Z.shape[0]), tick_labels(ds[y].values))
+            if ax is axes[0][0]:
+                ax.set_ylabel(y)
+        else:
+            ax.set_yticks([])
+        ax.set_title(f"{name} − {ref}", fontsize=9)
+    if im is not None:
+        fig.colorbar(im, ax=axes[0].tolist(), label="paired difference of settled fraction",
+                     shrink=0.9)
+    head = title or ("settled fraction against the " + ref + " controller on the same "
+                     "episodes (hatched, bracketed: 95% interval includes 0)")
+    if rest:
+        head += f" (mean over {', '.join(rest)})"
+    fig.suptitle(head, fontsize=9)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return Path(path)

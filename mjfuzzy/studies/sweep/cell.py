@@ -30,7 +30,11 @@ EPISODE_VARS = {
     "final_norm_x": ("float64", np.nan, "|x| at the last finite step"),
     "rms_x": ("float64", np.nan, "sqrt(mean_k |x(k)|^2) over the finite steps"),
     "iae": ("float64", np.nan, "Te * sum_k sum_i |x_i(k)| (integral of absolute error)"),
-    "max_abs_u": ("float64", np.nan, "max_k,j |u_j(k)| commanded"),
+    "max_abs_u": ("float64", np.nan, "max_k,j |u_j(k)| after clipping to the input limits"),
+    "max_abs_u_cmd": ("float64", np.nan, "max_k,j |u_j(k)| the controller commanded, before "
+                                         "any clipping"),
+    "saturated_fraction": ("float64", np.nan, "fraction of steps at which some input was "
+                                              "clipped to its limit"),
     "effort": ("float64", np.nan, "Te * sum_k |u(k)|^2 (control effort)"),
     "rms_e": ("float64", np.nan, "RMS of the estimator's prediction error e(k) (eq. 12)"),
     "cond22_fraction": ("float64", np.nan, "fraction of steps where eq. (22) holds "
@@ -48,6 +52,8 @@ CELL_VARS = {
     "p90_settle_step": ("float64", np.nan, "90th percentile settle step of the settled ones"),
     "worst_final_norm_x": ("float64", np.nan, "largest final |x| over the cell's episodes"),
     "median_rms_x": ("float64", np.nan, "median over the cell's episodes of rms_x"),
+    "median_saturated_fraction": ("float64", np.nan, "median over the cell's episodes of "
+                                                     "saturated_fraction"),
 }
 
 
@@ -109,10 +115,17 @@ def build_cell(base: dict, axes: dict, values: dict):
     from ...loop.batch import perturbed
     from .spec import _scaled_params
 
+    from ...loop.nominal import with_nominal
+
     sc = base_scenario(base, values.get("layout"))
     init = values.get("init", "scenario")
     if init != "scenario":
         sc = with_init(sc, init)
+    sc = sc.replace(controller=values.get("controller", base.get("controller", sc.controller)),
+                    estimates=base.get("estimates", "nominal"))
+    # What the controller is given comes from the nominal plant (the base's, before any
+    # axis changes parameters or model fields), fixed here before the axes apply.
+    sc = with_nominal(sc, proto_plant(base, sc))
     fields, plant_dt = {}, None
     for name, v in values.items():
         kind, scale = axes[name]["kind"], axes[name]["scale"]
@@ -132,6 +145,7 @@ def build_cell(base: dict, axes: dict, values: dict):
             sc = sc.replace(**{kind: float(v)})
         elif kind == "plant_dt":
             plant_dt = float(v)
+        # "controller", "layout" and "init" were applied above
     if any(isinstance(v, tuple) for v in fields.values()):
         from ...plants.fields import resolve_field
 
@@ -167,6 +181,8 @@ def episode_metrics(traj) -> dict:
         "rms_x": rms_x,
         "iae": iae,
         "max_abs_u": m["max_abs_u"],
+        "max_abs_u_cmd": m["max_abs_u_cmd"],
+        "saturated_fraction": m["saturated_fraction"],
         "effort": effort,
         "rms_e": rms_e,
         "cond22_fraction": np.nan if cond is None else cond,
@@ -187,13 +203,13 @@ def run_cell(base: dict, axes: dict, values: dict, nthread: int = 0) -> dict:
     out = {k: np.array([r[k] for r in rows], dtype=dt)
            for k, (dt, _, _) in EPISODE_VARS.items()}
     out.update(cell_summary(out["status"], out["settle_step"], out["final_norm_x"],
-                            out["rms_x"]))
+                            out["rms_x"], out["saturated_fraction"]))
     return out
 
 
-def cell_summary(status, settle, final, rms_x) -> dict:
-    """:data:`CELL_VARS` from a cell's per-episode status, settle steps, final |x| and
-    RMS |x|."""
+def cell_summary(status, settle, final, rms_x, saturated) -> dict:
+    """:data:`CELL_VARS` from a cell's per-episode status, settle steps, final |x|, RMS
+    |x| and saturated fractions."""
     settled = settle[status == STATUS_CODES["settled"]]
     return {"settled_fraction": float(np.mean(status == STATUS_CODES["settled"])),
             "diverged_fraction": float(np.mean(status == STATUS_CODES["diverged"])),
@@ -201,4 +217,5 @@ def cell_summary(status, settle, final, rms_x) -> dict:
             "median_settle_step": float(np.median(settled)) if settled.size else np.nan,
             "p90_settle_step": float(np.percentile(settled, 90)) if settled.size else np.nan,
             "worst_final_norm_x": float(np.max(final)),
-            "median_rms_x": float(np.median(rms_x))}
+            "median_rms_x": float(np.median(rms_x)),
+            "median_saturated_fraction": float(np.median(saturated))}

@@ -13,9 +13,21 @@ import numpy as np
 from ...errors import ConfigError
 from ...loop.outputs import staged_file
 from .cell import CELL_VARS, STATUS_CODES
+from .stats import INTERVAL_VARS, cell_intervals, paired_difference
 from .store import STORE_NAME
 
-__all__ = ["cell_stats", "write_report", "sweep_report", "open_sweep", "worst_cells"]
+__all__ = ["cell_stats", "paired_stats", "write_report", "sweep_report", "open_sweep",
+           "worst_cells", "PAIRED_VARS"]
+
+#: With a ``controller`` axis: each controller against the reference (``adaptive``, else
+#: the axis's first value) on the same episodes (same x0 and noise seeds).
+PAIRED_VARS = {
+    "paired_settled_diff": "settled fraction of this controller minus the reference's, on "
+                           "the same episodes (0 for the reference)",
+    "paired_ci_low": "lower end of Newcombe's 95% interval of that paired difference",
+    "paired_ci_high": "upper end of Newcombe's 95% interval of that paired difference",
+    "paired_p_value": "exact McNemar p-value of that paired difference (1 for the reference)",
+}
 
 
 #: The per-cell numbers drawn as heatmaps (the arm never settles: its story is in the
@@ -40,10 +52,62 @@ def cell_stats(ds):
                "p90_settle_step": np.nanpercentile(settle, 90, axis=-1),
                "worst_final_norm_x": np.nanmax(ds["final_norm_x"].values, axis=-1),
                "median_rms_x": np.nanmedian(ds["rms_x"].values, axis=-1)}
+        if "saturated_fraction" in ds:  # stores made before it existed have none
+            out["median_saturated_fraction"] = np.nanmedian(ds["saturated_fraction"].values,
+                                                            axis=-1)
     dims = ds["status"].dims[:-1]
     ds = ds.copy()
     for k, v in out.items():
         ds[k] = (dims, np.where(done, v, np.nan), {"long_name": CELL_VARS[k][2]})
+    ds = _intervals(ds, done)
+    if "controller" in dims:
+        ds = paired_stats(ds)
+    return ds
+
+
+def _intervals(ds, done):
+    """The cells' Wilson and bootstrap intervals (:data:`~.stats.INTERVAL_VARS`); each
+    cell's bootstrap seeded by the sweep's seed and the cell's key, so a redraw of the
+    report gives the same numbers."""
+    spec = json.loads(ds.attrs["spec"])
+    seed = int(spec["base"].get("seed", 0))
+    status, settle = ds["status"].values, ds["settle_step"].values
+    keys = ds["cell_key"].values
+    out = {k: np.full(status.shape[:-1], np.nan) for k in INTERVAL_VARS}
+    for index in np.ndindex(status.shape[:-1]):
+        if done[index]:
+            ci = cell_intervals(status[index], settle[index], [seed, int(keys[index])])
+            for k, v in ci.items():
+                out[k][index] = v
+    dims = ds["status"].dims[:-1]
+    for k, v in out.items():
+        ds[k] = (dims, v, {"long_name": INTERVAL_VARS[k][2]})
+    return ds
+
+
+def paired_stats(ds):
+    """``ds`` with :data:`PAIRED_VARS` over its cells: each controller's settled outcome
+    against the reference controller's in the cell with the same other axis values,
+    episode by episode (seed i of both had the same x0 and noise)."""
+    names = [str(v) for v in ds["controller"].values]
+    ref = names.index("adaptive") if "adaptive" in names else 0
+    dims = list(ds["status"].dims[:-1])
+    c_axis = dims.index("controller")
+    settled = ds["status"].values == STATUS_CODES["settled"]
+    run = (ds["status"].values >= 0).all(axis=-1)
+    out = {k: np.full(settled.shape[:-1], np.nan) for k in PAIRED_VARS}
+    for index in np.ndindex(settled.shape[:-1]):
+        ref_index = index[:c_axis] + (ref,) + index[c_axis + 1:]
+        if not (run[index] and run[ref_index]):
+            continue
+        d = paired_difference(settled[ref_index], settled[index])
+        for k, v in (("paired_settled_diff", d["diff"]), ("paired_ci_low", d["ci_low"]),
+                     ("paired_ci_high", d["ci_high"]), ("paired_p_value", d["p_value"])):
+            out[k][index] = v
+    ds = ds.copy()
+    for k, v in out.items():
+        ds[k] = (tuple(dims), v, {"long_name": PAIRED_VARS[k]})
+    ds.attrs["paired_reference"] = names[ref]
     return ds
 
 
@@ -87,7 +151,8 @@ def worst_cells(ds, n: int = 8) -> list[dict]:
             continue
         cell = {a: _scalar(ds[a].values[index[dims.index(a)]] if a in dims else
                            ds[a].values[index[0]]) for a in _axes(ds)}
-        cell.update({k: _scalar(ds[k].values[index]) for k in CELL_VARS})
+        cell.update({k: _scalar(ds[k].values[index]) for k in (*CELL_VARS, *INTERVAL_VARS)
+                     if k in ds})
         rows.append(cell)
     with np.errstate(invalid="ignore"):
         rows.sort(key=lambda r: (r["settled_fraction"], -np.nan_to_num(r["worst_final_norm_x"],
@@ -102,7 +167,7 @@ def _scalar(v):
 
 def write_report(ds, out) -> list[Path]:
     """Figures and ``report.md`` of a sweep into folder ``out``; returns the files."""
-    from ...viz.sweep_figures import heatmap, line_plot, scatter_plot
+    from ...viz.sweep_figures import heatmap, line_plot, paired_heatmap, scatter_plot
 
     out = Path(out)
     spec = json.loads(ds.attrs["spec"])
@@ -126,8 +191,10 @@ def write_report(ds, out) -> list[Path]:
     if grid:
         for a in big:
             fig(f"line_{_fname(a)}.png", lambda p, a=a: line_plot(ds, a, p))
+    if "paired_settled_diff" in ds and ds.sizes.get("controller", 0) > 1:
+        fig("paired_settled_diff.png", lambda p: paired_heatmap(ds, p))
     for stale in out.glob("*.png"):  # figures of an earlier report (other axes)
-        if stale not in files and re.match(r"(heatmap|line|scatter)_", stale.name):
+        if stale not in files and re.match(r"(heatmap|line|scatter|paired)_", stale.name):
             stale.unlink()
     text = _markdown(ds, spec, [f.name for f in files])
     with staged_file(out / "report.md") as tmp:
@@ -165,19 +232,69 @@ def _markdown(ds, spec, figures) -> str:
     worst = worst_cells(ds)
     if worst:
         lines += ["## Worst cells", "", "Lowest settled fraction first (ties: largest worst "
-                  "final |x|).", "",
+                  "final |x|). Brackets: Wilson 95% intervals of the fractions, a seeded "
+                  "bootstrap 95% interval of the median settle step.", "",
                   "| " + " | ".join(axes) + " | settled | diverged | median settle | "
                   "worst final abs(x) |",
                   "|" + "---|" * (len(axes) + 4)]
         for r in worst:
             lines.append("| " + " | ".join(_labels([r[a]])[0] for a in axes)
-                         + f" | {r['settled_fraction']:.2f} | {r['diverged_fraction']:.2f} | "
-                         f"{_num(r['median_settle_step'])} | {r['worst_final_norm_x']:.3g} |")
+                         + f" | {_frac(r, 'settled')} | {_frac(r, 'diverged')} | "
+                         f"{_num(r['median_settle_step'])}{_ci(r, 'settle_step', '.0f')} | "
+                         f"{r['worst_final_norm_x']:.3g} |")
+    if "paired_settled_diff" in ds and ds.sizes.get("controller", 0) > 1:
+        lines += _paired_markdown(ds)
     if figures:
         lines += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures]
     lines += ["", "Read the numbers with `xarray.open_zarr('results.zarr')`; redraw this "
               "report with `mjfuzzy sweep-report DIR`.", ""]
     return "\n".join(lines)
+
+
+def _frac(r, name) -> str:
+    return f"{r[name + '_fraction']:.2f}" + _ci(r, name, ".2f")
+
+
+def _ci(r, name, fmt) -> str:
+    lo, hi = r.get(f"{name}_ci_low"), r.get(f"{name}_ci_high")
+    if lo is None or not np.isfinite(lo):
+        return ""
+    return f" [{lo:{fmt}}, {hi:{fmt}}]"
+
+
+def _paired_markdown(ds) -> list[str]:
+    """The controllers against the reference, cell by cell, paired on the episodes."""
+    ref = ds.attrs["paired_reference"]
+    dims = list(ds["status"].dims[:-1])
+    others = [d for d in dims if d != "controller"]
+    lines = ["", "## Controllers on the same episodes", "",
+             f"Each controller against **{ref}** in the cell with the same other values: the "
+             "episodes share x0 and noise, so the settled outcomes pair up. Difference of "
+             "settled fraction (this controller minus the reference) with Newcombe's 95% "
+             "interval for paired proportions and the exact McNemar p-value; * marks an "
+             "interval that excludes 0.", "",
+             "| " + " | ".join(others + ["controller"]) + " | settled [95% CI] | "
+             "difference [95% CI] | McNemar p | median settle [95% CI] | median saturated |",
+             "|" + "---|" * (len(others) + 6)]
+    c_axis = dims.index("controller")
+    for index in np.ndindex(ds["status"].shape[:-1]):
+        if not np.isfinite(ds["settled_fraction"].values[index]):
+            continue
+        r = {k: _scalar(ds[k].values[index]) for k in (*CELL_VARS, *INTERVAL_VARS,
+                                                        *PAIRED_VARS) if k in ds}
+        name = str(ds["controller"].values[index[c_axis]])
+        vals = [_labels([_scalar(ds[d].values[index[dims.index(d)]])])[0] for d in others]
+        diff, lo, hi = r["paired_settled_diff"], r["paired_ci_low"], r["paired_ci_high"]
+        if name == ref or not np.isfinite(diff):
+            shown, p = "(reference)" if name == ref else "–", ""
+        else:
+            star = "" if lo <= 0 <= hi else " *"
+            shown, p = f"{diff:+.2f} [{lo:+.2f}, {hi:+.2f}]{star}", f"{r['paired_p_value']:.3g}"
+        sat = r.get("median_saturated_fraction")
+        lines.append("| " + " | ".join(vals + [name]) + f" | {_frac(r, 'settled')} | {shown} | "
+                     f"{p} | {_num(r['median_settle_step'])}{_ci(r, 'settle_step', '.0f')} | "
+                     f"{'–' if sat is None or not np.isfinite(sat) else f'{sat:.2f}'} |")
+    return lines
 
 
 def _labels(values) -> list[str]:

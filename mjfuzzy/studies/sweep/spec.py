@@ -37,7 +37,7 @@ from ...errors import ConfigError, MjfuzzyError, UnknownNameError
 __all__ = ["SweepSpec", "Axis", "resolve", "load_spec", "AXIS_KINDS", "cell_key"]
 
 _TOP_KEYS = {"name", "description", "scenario", "layout", "plant", "steps", "seeds",
-             "x0_spread", "seed", "axes", "design"}
+             "x0_spread", "seed", "axes", "design", "estimates", "controller"}
 _PLANT_KEYS = {"xml", "joints", "actuators", "dt", "substeps", "integrator", "masses", "bounds"}
 
 #: Axes that are not physical parameters or model fields: name -> what a value means.
@@ -50,9 +50,11 @@ AXIS_KINDS = {
     "delta": "the adaptation gain delta (0 < delta < 2, eq. 15)",
     "layout": "the rule layout (names: see `mjfuzzy list`)",
     "init": "where the initial estimates come from: paper, analytic or plant",
+    "controller": "the controller: adaptive, fixed, oracle, lqr or python:MODULE:CLASS "
+                  "(episodes of one cell's other values share x0 and noise: paired)",
 }
 _INTEGER = {"delay", "change_step"}
-_TEXT = {"layout", "init"}
+_TEXT = {"layout", "init", "controller"}
 
 
 @dataclass(frozen=True)
@@ -197,8 +199,14 @@ def resolve(source) -> SweepSpec:
         raise ConfigError(f"x0_spread must be a number >= 0; got {spread!r}")
     own = scenario.plant_spec is not None
     plant = _plant(raw.get("plant", "mjcf" if own else "analytic"), folder, own)
+    from ...loop.controllers import check_controller
+    from ...loop.nominal import check_estimates
+
+    estimates = check_estimates(raw.get("estimates", scenario.estimates))
+    controller = check_controller(raw.get("controller", scenario.controller))
     base = {"scenario": name, "layout": scenario.layout, "plant": plant, "steps": steps,
-            "seeds": seeds, "seed": seed, "x0_spread": float(spread)}
+            "seeds": seeds, "seed": seed, "x0_spread": float(spread),
+            "estimates": estimates, "controller": controller}
     axes_raw = raw.get("axes")
     if not isinstance(axes_raw, dict) or not axes_raw:
         raise ConfigError("the sweep needs an [axes] table with at least one axis, e.g. "
@@ -448,6 +456,10 @@ def _check_value(name, kind, v, scale, probe, ref):
                 raise ConfigError("your own MJCF starts from its own local models; only "
                                   "'plant' applies")
             with_init(sc, v)
+        elif kind == "controller":
+            from ...loop.controllers import check_controller
+
+            check_controller(v)
     except MjfuzzyError as exc:
         raise ConfigError(f"axis {name!r}, value {v!r}: {exc}") from None
 

@@ -85,7 +85,8 @@ def _create_store(path: Path, spec: SweepSpec) -> None:
     for name, (dtype, fill, meaning) in EPISODE_VARS.items():
         attrs = {"_ARRAY_DIMENSIONS": [*dims, "seed"], "long_name": meaning, **coordinates}
         if name == "status":
-            attrs.update(flag_values=[0, 1, 2], flag_meanings="settled not_settled diverged")
+            attrs.update(flag_values=[0, 1, 2, 3],
+                         flag_meanings="settled not_settled diverged limit")
         g.create_array(name, shape=shape + (S,), chunks=cell_chunks + (S,), dtype=dtype,
                        fill_value=fill, compressors=None, attributes=attrs)
     g.create_array("cell_key", shape=shape, chunks=cell_chunks, dtype="uint64",

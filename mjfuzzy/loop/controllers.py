@@ -1,0 +1,279 @@
+"""Controllers: the paper's adaptive law and the baselines it is compared with.
+
+Every controller acts on all running episodes of a batch at once and is chosen by name
+(``--controller``, ``[controller]`` in a scenario file, a sweep axis ``controller``):
+
+========== ======================================================================
+name       what it is
+========== ======================================================================
+adaptive   the paper's law: T-S estimates updated by eqs. (12)-(15), K_i placed
+           from them every step, PDC u = -sum alpha_i K_i x (eq. 8); the default
+fixed      the same PDC on the initial (nominal) local models, never updated: the
+           estimator's update is skipped (not a tiny delta)
+oracle     the same fixed PDC on the *true* plant's own local models (eq. 6) with the
+           parameters in force at each step (a scheduled change reaches it at once)
+lqr        discrete LQR on the nominal model linearized at the origin, Q and R from
+           the scenario (identity by default), u = -K x
+python:M:C a user's class C from module M (or a file ``path/to/file.py``) that
+           follows :class:`Controller`
+========== ======================================================================
+
+The PDC family (adaptive, fixed, oracle) runs in the loop's own PDC path
+(:mod:`mjfuzzy.loop.lockstep`), which saves the rule weights, estimates and gains; the
+others follow the small :class:`Controller` protocol: ``reset(context)`` once before step
+0 and ``act(k, episodes, y) -> u`` each step on the running episodes. All are clipped to
+the same input limits (the scenario's and the plant's own), so the comparison is fair.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import importlib.util
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from ..errors import ConfigError, PlacementError
+
+__all__ = ["Controller", "ControlContext", "LQR", "CONTROLLERS", "PDC_CONTROLLERS",
+           "check_controller", "make_controller", "lqr_gain", "check_weights"]
+
+#: The built-in controllers (``python:MODULE:CLASS`` names a user's).
+CONTROLLERS = ("adaptive", "fixed", "oracle", "lqr")
+#: The ones that run the loop's PDC path (rule weights, estimates, per-rule gains).
+PDC_CONTROLLERS = ("adaptive", "fixed", "oracle")
+
+
+@dataclass(frozen=True)
+class ControlContext:
+    """What a controller is given before step 0 (all from the nominal model, except
+    where it says so).
+
+    Attributes
+    ----------
+    n_episodes, n_states, n_inputs : int
+    dt : float
+        Te (s).
+    A_origin, B_origin : numpy.ndarray
+        The nominal model linearized at x = 0, u = 0, per episode: (E, n, n), (E, n, m).
+    A_rules, B_rules : numpy.ndarray
+        The initial estimates of the T-S local models at the rule operating points, per
+        episode: (E, r, n, n), (E, r, n, m).
+    x_ops, u_ops : numpy.ndarray
+        The rules' operating points (r, n) and (r, m).
+    poles : tuple
+        The requested closed-loop poles of each rule.
+    u_lo, u_hi : numpy.ndarray
+        Per episode and input, the limits the command is clipped to (E, m).
+    Q, R : numpy.ndarray
+        The scenario's LQR weights (n, n) and (m, m) (identity by default).
+    """
+
+    n_episodes: int
+    n_states: int
+    n_inputs: int
+    dt: float
+    A_origin: np.ndarray
+    B_origin: np.ndarray
+    A_rules: np.ndarray
+    B_rules: np.ndarray
+    x_ops: np.ndarray
+    u_ops: np.ndarray
+    poles: tuple
+    u_lo: np.ndarray
+    u_hi: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A batched controller outside the PDC family.
+
+    ``reset(context)`` is called once before step 0 with a :class:`ControlContext`; keep
+    per-episode state in arrays of length ``context.n_episodes`` and index them by the
+    ``episodes`` given to :meth:`act` (the rows still running: an episode that diverged
+    drops out, so a row's position is not its episode). ``act`` returns the command for
+    those episodes, shape ``(len(episodes), m)``; the loop clips it to the input limits.
+    An optional ``observe(k, episodes, y, u, y_next)`` is called after the plant step
+    with the clipped command. An optional ``describe() -> dict`` goes into every run's
+    configuration.
+    """
+
+    def reset(self, context: ControlContext) -> None: ...
+
+    def act(self, k: int, episodes: np.ndarray, y: np.ndarray) -> np.ndarray: ...
+
+
+def lqr_gain(A, B, Q, R) -> np.ndarray:
+    """The discrete LQR gain ``K = (R + B' P B)^-1 B' P A`` with P from
+    ``scipy.linalg.solve_discrete_are`` (the control law u = -K x).
+
+    Raises
+    ------
+    PlacementError
+        The Riccati equation has no stabilizing solution (e.g. (A, B) not stabilizable).
+    """
+    from scipy.linalg import solve_discrete_are
+
+    A, B = np.asarray(A, float), np.asarray(B, float)
+    try:
+        P = solve_discrete_are(A, B, Q, R)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        raise PlacementError(f"the LQR's Riccati equation has no stabilizing solution on the "
+                             f"nominal model at the origin ({exc}); is (A, B) stabilizable?") \
+            from None
+    return np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+
+
+class LQR:
+    """Discrete LQR on the nominal model linearized at the origin (one gain per episode:
+    the nominal model may differ between episodes only if their scenarios do)."""
+
+    def reset(self, context: ControlContext) -> None:
+        self.K = np.stack([lqr_gain(A, B, context.Q, context.R)
+                           for A, B in zip(context.A_origin, context.B_origin, strict=True)])
+
+    def act(self, k: int, episodes: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return -np.einsum("emn,en->em", self.K[episodes], y)
+
+    def describe(self) -> dict:
+        return {"K": self.K.tolist()}
+
+
+def check_weights(Q, R, n: int, m: int, where: str = "[controller]") -> tuple:
+    """Q (n x n, symmetric, positive semidefinite) and R (m x m, symmetric, positive
+    definite) as arrays; a list of n (m) numbers is a diagonal; None is the identity.
+
+    Raises
+    ------
+    ConfigError
+        Wrong shape, not finite, not symmetric, Q not positive semidefinite, R not
+        positive definite.
+    """
+    out = []
+    for name, value, size, strict in (("Q", Q, n, False), ("R", R, m, True)):
+        if value is None:
+            out.append(np.eye(size))
+            continue
+        try:
+            a = np.asarray(value, float)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{where} {name} must be numbers: a {size}x{size} matrix or "
+                              f"{size} diagonal entries; got {value!r}") from None
+        if a.shape == (size,):
+            a = np.diag(a)
+        if a.shape != (size, size) or not np.isfinite(a).all():
+            raise ConfigError(f"{where} {name} must be a finite {size}x{size} matrix (or "
+                              f"{size} diagonal entries); got shape {a.shape}")
+        if not np.allclose(a, a.T, rtol=0, atol=1e-12 * (1 + np.abs(a).max())):
+            raise ConfigError(f"{where} {name} must be symmetric; got {a.tolist()}")
+        low = float(np.linalg.eigvalsh(a).min())
+        if (strict and low <= 0) or (not strict and low < -1e-12 * (1 + np.abs(a).max())):
+            what = "positive definite" if strict else "positive semidefinite"
+            raise ConfigError(f"{where} {name} must be {what}; its smallest eigenvalue is "
+                              f"{low:.3g}")
+        out.append(a)
+    return tuple(out)
+
+
+def check_controller(name) -> str:
+    """The name if it is a built-in controller or a ``python:MODULE:CLASS`` that imports
+    and follows :class:`Controller`.
+
+    Raises
+    ------
+    ConfigError
+        Unknown name, a module that does not import, no such class, or a class without
+        ``reset`` and ``act``.
+    """
+    if not isinstance(name, str):
+        raise ConfigError(f"a controller is a name ({list(CONTROLLERS)}) or "
+                          f"'python:MODULE:CLASS'; got {name!r}")
+    if name in CONTROLLERS:
+        return name
+    if name.startswith("python:"):
+        _user_class(name)
+        return name
+    raise ConfigError(f"unknown controller {name!r}; known: {list(CONTROLLERS)}, or "
+                      "'python:MODULE:CLASS' for your own (see mjfuzzy.examples)")
+
+
+def _user_class(name: str):
+    target = name[len("python:"):]
+    module, sep, cls_name = target.rpartition(":")
+    if not sep or not module or not cls_name:
+        raise ConfigError(f"a user controller is 'python:MODULE:CLASS' (e.g. "
+                          f"python:mjfuzzy.examples.nominal_placement:NominalPlacement); got "
+                          f"{name!r}")
+    try:
+        if module.endswith(".py"):
+            path = Path(module)
+            if not path.is_file():
+                raise ConfigError(f"controller {name!r}: file {module} not found")
+            spec = importlib.util.spec_from_file_location(f"mjfuzzy_user_{path.stem}", path)
+            mod = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(mod)
+        else:
+            mod = importlib.import_module(module)
+    except ConfigError:
+        raise
+    except Exception as exc:  # a user's module: any error it raises on import
+        raise ConfigError(f"controller {name!r}: module {module} does not import "
+                          f"({type(exc).__name__}: {exc})") from None
+    cls = getattr(mod, cls_name, None)
+    if cls is None or not callable(cls):
+        raise ConfigError(f"controller {name!r}: {module} has no class {cls_name!r}")
+    missing = [m for m in ("reset", "act") if not callable(getattr(cls, m, None))]
+    if missing:
+        raise ConfigError(f"controller {name!r}: {cls_name} lacks {missing}; a controller "
+                          "has reset(context) and act(k, episodes, y) -> u "
+                          "(mjfuzzy.loop.controllers.Controller)")
+    return cls
+
+
+def make_controller(name: str) -> Controller | None:
+    """A fresh controller object for ``name``; None for the PDC family (the loop runs
+    those itself)."""
+    check_controller(name)
+    if name in PDC_CONTROLLERS:
+        return None
+    if name == "lqr":
+        return LQR()
+    cls = _user_class(name)
+    try:
+        return cls()
+    except Exception as exc:  # a user's constructor
+        raise ConfigError(f"controller {name!r}: {cls.__name__}() failed "
+                          f"({type(exc).__name__}: {exc})") from None
+
+
+def context_for(scenarios, nominal_origin, A_rules, B_rules, u_lo, u_hi) -> ControlContext:
+    """The :class:`ControlContext` of a batch (``nominal_origin(i) -> (A, B)``)."""
+    sc0 = scenarios[0]
+    A0, B0 = zip(*(nominal_origin(i) for i in range(len(scenarios))), strict=True)
+    n, m = A_rules.shape[-1], B_rules.shape[-1]
+    Q, R = check_weights(sc0.lqr_Q, sc0.lqr_R, n, m)
+    return ControlContext(len(scenarios), n, m, float(sc0.dt), np.stack(A0), np.stack(B0),
+                          A_rules.copy(), B_rules.copy(), sc0.x_ops, sc0.u_ops, sc0.poles,
+                          u_lo.copy(), u_hi.copy(), Q, R)
+
+
+def describe(controller, name: str) -> dict:
+    """The controller's entry in a run's configuration."""
+    out = {"name": name}
+    if controller is not None and hasattr(controller, "describe"):
+        extra = controller.describe()
+        if isinstance(extra, dict):
+            out.update(extra)
+    return out
+
+
+def replace_weights(scenario, Q=None, R=None):
+    """The scenario with LQR weights (nested tuples, so scenarios stay hashable)."""
+    def tup(a):
+        return None if a is None else tuple(map(tuple, np.asarray(a, float).tolist()))
+    return dataclasses.replace(scenario, lqr_Q=tup(Q), lqr_R=tup(R))

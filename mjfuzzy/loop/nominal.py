@@ -1,0 +1,87 @@
+"""The nominal model apart from the true plant.
+
+A mismatch experiment has two models of one system:
+
+* the **nominal** model: what the designer believes, i.e. the scenario's plant with its
+  own parameters (a scenario file's MJCF with the model's own masses, the paper's Euler
+  model with the file's ``[params]``, or the paper's printed matrices);
+* the **true** plant: the nominal one plus what the experiment changes (sweep axes on
+  parameters and model fields, the schedule, a foreign model's masses).
+
+Everything the controller is given comes from the nominal model: the initial estimates
+(``init = "plant"`` linearizes the *nominal* plant), the affine model's offsets, the LQR
+linearization at the origin. :func:`with_nominal` fixes them on the scenario *before*
+the experiment changes the plant, so no later change can leak into them. With
+``estimates = "true"`` (the oracle start, named as such) the initial estimates are the
+true plant's own local models instead, whatever ``init`` says.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..errors import ConfigError
+
+__all__ = ["ESTIMATES", "with_nominal", "check_estimates"]
+
+#: ``nominal``: the initial estimates from the nominal model (the default);
+#: ``true``: from the true plant (an oracle start).
+ESTIMATES = ("nominal", "true")
+
+
+def check_estimates(value, where: str = "estimates") -> str:
+    """``value`` if it is one of :data:`ESTIMATES`, else a one-line ConfigError."""
+    if value not in ESTIMATES:
+        raise ConfigError(f"{where} must be one of {list(ESTIMATES)} ('nominal': the "
+                          f"designer's model; 'true': the true plant's, an oracle); got "
+                          f"{value!r}")
+    return value
+
+
+def with_nominal(scenario, plant):
+    """The scenario with everything the controller takes from the nominal model fixed.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its parameters are the nominal ones (call this before an experiment changes them).
+    plant : Plant
+        The nominal plant: the scenario's plant with those parameters and without the
+        experiment's model-field changes.
+
+    Returns
+    -------
+    Scenario
+        ``A0``, ``B0`` (and ``D0`` for the affine model) from ``plant``'s own local models
+        where the scenario has none (``init = "plant"``), and ``nominal_origin``: the
+        nominal model linearized at x = 0, u = 0 (the LQR's model).
+    """
+    from ..ts.affine import local_offsets
+
+    check_estimates(scenario.estimates)
+    n, m = plant.n_states, plant.n_inputs
+    changes = {"nominal_origin": tuple(plant.linearize(np.zeros(n), np.zeros(m)))}
+    if scenario.A0 is None and scenario.estimates == "nominal":
+        x_ops, u_ops = scenario.x_ops, scenario.u_ops
+        A0, B0 = plant.linearize(x_ops, u_ops)
+        changes.update(A0=A0, B0=B0)
+        if scenario.model == "affine":
+            changes["D0"] = local_offsets(_step_map(plant), A0, B0, x_ops, u_ops)
+        choices = {**scenario.choices, "A0, B0": "the nominal plant's own Te-step Jacobians "
+                   "(eq. 6) at the rule operating points, with its own parameters (before "
+                   "any change the experiment makes to the true plant)"}
+        changes["choices"] = choices
+    return dataclasses.replace(scenario, **changes)
+
+
+def _step_map(plant):
+    from ..plants.base import AnalyticPlant
+
+    if isinstance(plant, AnalyticPlant):
+        return lambda x, u: plant.transition(x, u, plant.params, plant.dt)
+    if not hasattr(plant, "transition"):
+        raise ConfigError(f"plant {plant.name!r} has no one-period map; the affine model "
+                          "needs one")
+    return lambda x, u: plant.transition(x, u)
