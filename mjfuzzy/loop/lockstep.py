@@ -390,9 +390,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
             Kp, ua, ul = K_prev[sel], u_max[sel], u_lo[sel]
 
             def controller(j, Ya=Ya, Aa=Aa, Ba=Ba, Kp=Kp, ua=ua, Da=Da, ul=ul):
-                if ctl is not None:
-                    alpha, vanished, K, ok, u = _external(ctl, name, k, rows[j], Ya[j], r, m, n)
-                elif cc is not None:
+                if cc is not None:
                     out = cc.controller(Ya[j], Aa[j], Ba[j], Kp[j], ua[j], False)
                     if not np.isfinite(out[4]).all():  # numba does not raise on overflow
                         raise FloatingPointError("non-finite control (compiled engine)")
@@ -407,7 +405,13 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                         u = u + np.einsum("...i,...im->...m", alpha,
                                           offset_inputs(Ba[j], Da[j])[0])
                 return alpha, vanished, K, ok, (np.clip(u, ul[j], ua[j]) if limited else u), u
-            out, bad = _rows_guarded(controller, len(rows))
+            if ctl is None:
+                out, bad = _rows_guarded(controller, len(rows))
+            else:  # called once a step (it may keep state): non-finite rows stop
+                out, bad = _external(ctl, name, k, rows, Ya, r, m, n)
+                if limited:
+                    fine = np.array([j for j in range(len(rows)) if j not in bad], dtype=int)
+                    out = out[:4] + (np.clip(out[5], ul[fine], ua[fine]),) + out[5:]
             if bad:
                 stop({j: f"controller at k={k}: {t}" for j, t in bad.items()}, k, "overflow")
                 keep = np.array([j for j in range(len(rows)) if j not in bad], dtype=int)
@@ -544,11 +548,12 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
 
 
 def _external(ctl, name, k, episodes, Y, r, m, n):
-    """A controller outside the PDC family on the rows ``episodes``: the loop's
-    controller tuple, its PDC parts NaN (rows whose command is not finite overflow)."""
+    """A controller outside the PDC family on the rows ``episodes``, called once: the
+    loop's controller tuple for the rows whose command is finite (its PDC parts NaN) and
+    ``{row: message}`` for the others (they stop as an overflow)."""
     try:
         with np.errstate(all="ignore"):
-            u = np.asarray(ctl.act(k, np.atleast_1d(episodes), Y), float)
+            u = np.array(ctl.act(k, np.array(episodes), Y.copy()), float)
     except Exception as exc:  # a user's controller: one line, its error named
         raise ConfigError(f"controller {name!r}: act() failed at k = {k} "
                           f"({type(exc).__name__}: {exc})") from None
@@ -556,10 +561,12 @@ def _external(ctl, name, k, episodes, Y, r, m, n):
     if u.shape != (E, m):
         raise ConfigError(f"controller {name!r}: act() returned shape {u.shape} at k = {k}; "
                           f"it must return ({E}, {m}): one command per running episode")
-    if not np.isfinite(u).all():
-        raise FloatingPointError(f"non-finite command from controller {name!r}")
-    return (np.full((E, r), np.nan), np.zeros(E, bool), np.full((E, r, m, n), np.nan),
-            np.ones((E, r), bool), u)
+    fine = np.isfinite(u).all(axis=-1)
+    bad = {int(j): f"non-finite command from controller {name!r} at k={k}"
+           for j in np.nonzero(~fine)[0]}
+    G = int(fine.sum())
+    return (np.full((G, r), np.nan), np.zeros(G, bool), np.full((G, r, m, n), np.nan),
+            np.ones((G, r), bool), u[fine], u[fine]), bad
 
 
 def _no_update(pdc, affine, j, alpha, A, B, D, Y, U, Yn):

@@ -113,9 +113,8 @@ def build_cell(base: dict, axes: dict, values: dict):
     proto : Plant
     """
     from ...loop.batch import perturbed
-    from .spec import _scaled_params
-
     from ...loop.nominal import with_nominal
+    from .spec import _scaled_params
 
     sc = base_scenario(base, values.get("layout"))
     init = values.get("init", "scenario")

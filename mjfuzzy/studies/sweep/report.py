@@ -71,7 +71,7 @@ def _intervals(ds, done):
     report gives the same numbers."""
     spec = json.loads(ds.attrs["spec"])
     seed = int(spec["base"].get("seed", 0))
-    status, settle = ds["status"].values, ds["settle_step"].values
+    status, settle = _codes(ds["status"].values), _codes(ds["settle_step"].values)
     keys = ds["cell_key"].values
     out = {k: np.full(status.shape[:-1], np.nan) for k in INTERVAL_VARS}
     for index in np.ndindex(status.shape[:-1]):
@@ -85,6 +85,15 @@ def _intervals(ds, done):
     return ds
 
 
+def _codes(values) -> np.ndarray:
+    """Integer codes as stored (-1: none), also from a plain ``xarray.open_zarr``, which
+    masks them to NaN floats."""
+    values = np.asarray(values)
+    if values.dtype.kind == "f":
+        values = np.where(np.isfinite(values), values, -1)
+    return values.astype(np.int64)
+
+
 def paired_stats(ds):
     """``ds`` with :data:`PAIRED_VARS` over its cells: each controller's settled outcome
     against the reference controller's in the cell with the same other axis values,
@@ -93,8 +102,9 @@ def paired_stats(ds):
     ref = names.index("adaptive") if "adaptive" in names else 0
     dims = list(ds["status"].dims[:-1])
     c_axis = dims.index("controller")
-    settled = ds["status"].values == STATUS_CODES["settled"]
-    run = (ds["status"].values >= 0).all(axis=-1)
+    status = _codes(ds["status"].values)
+    settled = status == STATUS_CODES["settled"]
+    run = (status >= 0).all(axis=-1)
     out = {k: np.full(settled.shape[:-1], np.nan) for k in PAIRED_VARS}
     for index in np.ndindex(settled.shape[:-1]):
         ref_index = index[:c_axis] + (ref,) + index[c_axis + 1:]
