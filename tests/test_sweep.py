@@ -148,8 +148,11 @@ def test_layout_and_init_axes_change_the_rule_base_and_the_initial_estimates():
 
     spec = {"scenario": "arm", "plant": "analytic", "seeds": 1, "steps": 20,
             "axes": {"layout": ["pairs", "grid"], "init": ["analytic", "plant"]}}
-    (ep,), _ = cell(spec, layout="grid", init="plant")
-    assert ep.rules.n_rules == 4 and ep.A0 is None
+    (ep,), proto = cell(spec, layout="grid", init="plant")
+    # init = "plant": the nominal plant's own local models, fixed before the axes apply
+    grid = get_scenario("arm", "grid")
+    A_plant, _ = proto.linearize(grid.x_ops, grid.u_ops)
+    assert ep.rules.n_rules == 4 and np.array_equal(ep.A0, A_plant)
     (ep,), _ = cell(spec, layout="pairs", init="analytic")
     ref = with_init(get_scenario("arm", "pairs"), "analytic")
     assert ep.rules.n_rules == 2 and np.array_equal(ep.A0, ref.A0)
@@ -373,7 +376,7 @@ def test_sweep_report_redraws_from_the_store(tmp_path, capsys):
     text = (out / "report.md").read_text()
     # the first worst cell has the lowest settled fraction in the Dataset
     row = text.split("## Worst cells")[1].splitlines()[6]
-    assert float(row.split("|")[3]) == pytest.approx(float(ds["settled_fraction"].min()),
+    assert float(row.split("|")[3].split()[0]) == pytest.approx(float(ds["settled_fraction"].min()),
                                                      abs=0.005)
     assert main(["sweep-report", str(tmp_path / "nothing")]) == 2
 
