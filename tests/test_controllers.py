@@ -273,3 +273,34 @@ def test_controller_and_estimates_are_recorded_in_the_config(tmp_path):
     cfg = json.loads((tmp_path / "o" / "summary.json").read_text())["config"]
     assert cfg["controller"]["name"] == "fixed" and cfg["estimates"] == "true"
     assert cfg["choices"]["controller"] == "set by the user: fixed"
+
+
+def test_episodes_run_under_a_baseline_controller(tmp_path):
+    # catches: --controller dropped on the --episodes path
+    r = _cli("run", "pendulum", "--steps", "60", "--episodes", "3", "--x0-spread", "0.05",
+             "--controller", "lqr", "--out", "o", "--no-figures", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    import json
+
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["config"]["controller"]["name"] == "lqr"
+    assert all(e["max_abs_u_cmd"] is not None for e in s["episodes"])
+    with np.load(tmp_path / "o" / "trajectory.npz") as z:
+        assert z["u_cmd"].shape == (3, 60, 1) and np.isnan(z["A_hat"]).all()
+
+
+@pytest.mark.parametrize("name", ["fixed", "oracle"])
+def test_the_compiled_engine_runs_the_fixed_and_oracle_pdc(name):
+    # catches: the numba path still updating the estimates of a non-adaptive PDC
+    sc = get_scenario("arm", "grid").replace(controller=name, u_max=500.0)
+    a = _run(sc, steps=150)
+    b = _run(sc, steps=150, engine="numba")
+    np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(b.A_hat, a.A_hat)  # never updated: exactly the same
+
+
+def test_controllers_outside_the_pdc_refuse_the_compiled_engine_and_affine_model():
+    sc = get_scenario("pendulum").replace(controller="lqr")
+    for kw, over in (({"engine": "numba"}, {}), ({}, {"model": "affine"})):
+        with pytest.raises(ConfigError, match="numpy engine with the linear model"):
+            _run(sc.replace(**over), steps=5, **kw)

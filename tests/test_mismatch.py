@@ -191,6 +191,11 @@ def test_the_report_draws_the_paired_heatmap(paired):
     import json
 
     assert json.loads(ds.attrs["spec"])["base"]["estimates"] == "nominal"
+    from mjfuzzy.cli import main
+
+    (folder / "paired_settled_diff.png").unlink()
+    assert main(["sweep-report", str(folder)]) == 0  # redrawn from the store alone
+    assert (folder / "paired_settled_diff.png").is_file()
 
 
 def test_saturation_reaches_the_store(paired):

@@ -28,6 +28,7 @@ the same input limits (the scenario's and the plant's own), so the comparison is
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib
 import importlib.util
 from dataclasses import dataclass
@@ -202,6 +203,7 @@ def check_controller(name) -> str:
                       "'python:MODULE:CLASS' for your own (see mjfuzzy.examples)")
 
 
+@functools.lru_cache(maxsize=64)  # every episode's check names it: import (or exec) once
 def _user_class(name: str):
     target = name[len("python:"):]
     module, sep, cls_name = target.rpartition(":")

@@ -54,6 +54,11 @@ def check_start(scenario: Scenario, plant, params=None) -> None:
     if scenario.eps_form not in EPS_FORMS:
         raise ConfigError(f"--eps-form must be one of {list(EPS_FORMS)}; got "
                           f"{scenario.eps_form!r}")
+    from .controllers import check_controller
+    from .nominal import check_estimates
+
+    check_controller(scenario.controller)
+    check_estimates(scenario.estimates)
     if not (np.isfinite(scenario.dead_zone) and scenario.dead_zone >= 0):
         raise ConfigError(f"--dead-zone must be a finite number >= 0; got "
                           f"{scenario.dead_zone!r}")
