@@ -71,10 +71,14 @@ def heatmap(ds, var: str, x: str, y: str, path, facet: str | None = None,
         if f is not None:
             ax.set_title(f"{facet} = {tick_labels([f])[0]}", fontsize=9)
     fig.colorbar(im, ax=axes[0].tolist(), label=LABELS.get(var, var), shrink=0.9)
-    head = title or LABELS.get(var, var)
-    if others:
-        head += f" (mean over {', '.join(others)})"
-    fig.suptitle(head, fontsize=10)
+    return _finish(fig, title or LABELS.get(var, var), others, path, 10)
+
+
+def _finish(fig, head: str, averaged, path, fontsize) -> Path:
+    """Title (naming the axes averaged over), save and close a panel figure."""
+    if averaged:
+        head += f" (mean over {', '.join(averaged)})"
+    fig.suptitle(head, fontsize=fontsize)
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return Path(path)
@@ -187,9 +191,4 @@ def paired_heatmap(ds, path, title: str = "") -> Path:
                      shrink=0.9)
     head = title or ("settled fraction against the " + ref + " controller on the same "
                      "episodes (hatched, bracketed: 95% interval includes 0)")
-    if rest:
-        head += f" (mean over {', '.join(rest)})"
-    fig.suptitle(head, fontsize=9)
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return Path(path)
+    return _finish(fig, head, rest, path, 9)

@@ -29,6 +29,7 @@ import numpy as np
 from scipy import stats
 
 from ...errors import ConfigError
+from .cell import STATUS_CODES
 
 __all__ = ["wilson_interval", "bootstrap_median_interval", "mcnemar_exact",
            "paired_difference", "cell_intervals", "INTERVAL_VARS"]
@@ -54,8 +55,8 @@ INTERVAL_VARS = {
                                                "settled ones"),
 }
 
-# Status codes of cell.STATUS_CODES (repeated here so this module stays import-light).
-_SETTLED, _BOUNDED, _DIVERGED, _LIMIT, _NOT_RUN = 0, 1, 2, 3, -1
+_SETTLED, _BOUNDED = STATUS_CODES["settled"], STATUS_CODES["bounded"]
+_DIVERGED, _LIMIT, _NOT_RUN = STATUS_CODES["diverged"], STATUS_CODES["limit"], -1
 
 
 def _count(name: str, value) -> int:
