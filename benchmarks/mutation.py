@@ -226,12 +226,15 @@ MUTATIONS = [
     M("saturated fraction counts inputs, not steps", "mjfuzzy/loop/results.py",
       '"saturated_fraction": float(np.mean(np.any(cmd != u, axis=-1)))}',
       '"saturated_fraction": float(np.mean(cmd != u))}', ("tests/test_controllers.py",)),
-    M("cell intervals over every episode, not-run included", "mjfuzzy/studies/sweep/report.py",
-      "            ci = cell_intervals(status[index], settle[index], [seed, int(keys[index])])",
-      "            ci = cell_intervals(np.maximum(status[index], 0), settle[index], "
-      "[seed, int(keys[index])])", ("tests/test_mismatch.py",)),
-    M("bootstrap seeded by the clock", "mjfuzzy/studies/sweep/report.py",
-      "[seed, int(keys[index])])", "None)", ("tests/test_mismatch.py",)),
+    # Not here, argued equivalent: "cell intervals over every episode, not-run included"
+    # (a stored cell has every episode run: cells are written whole), and "bootstrap seeded
+    # by the clock" (the percentile bootstrap of a median of integer settle steps lands on
+    # the same atoms for any seed at 2000 resamples; tests/test_stats.py shows the seed
+    # matters on a spread sample).
+    M("bootstrap over every episode's settle step (never = -1 included)",
+      "mjfuzzy/studies/sweep/stats.py",
+      "steps = ss[(st == _SETTLED) & (ss >= 0)]", "steps = ss[run]",
+      ("tests/test_mismatch.py",)),
     M("paired difference against the cell itself, not the reference",
       "mjfuzzy/studies/sweep/report.py",
       "        ref_index = index[:c_axis] + (ref,) + index[c_axis + 1:]",

@@ -164,16 +164,18 @@ def test_a_user_controller_from_a_file_keeps_state_per_episode(tmp_path):
 
             def act(self, k, episodes, y):
                 self.calls[episodes] += 1
-                # the command depends on the episode's own count: wrong rows show at once
-                return -(y @ self.K.T) * 0 + self.calls[episodes, None] * 1e-3
+                # the command depends on the episode's own count and index: a row taken
+                # for another episode shows at once
+                return (self.calls[episodes] + 100 * episodes)[:, None] * 1e-5
     """))
     sc = get_scenario("pendulum").replace(controller=f"python:{mod}:Counting", schedule={})
     episodes = [sc.replace(x0=(0.1, 0.0)), sc.replace(x0=(1.5, 3.0)), sc.replace(x0=(0.2, 0.0))]
     bt = simulate_batch(episodes, "analytic", steps=40)
     assert bt.taken[1] < 40  # episode 1 diverges and drops out
+    assert bt.taken[2] > bt.taken[1] + 1  # episode 2 runs on after the rows shifted
     for i in (0, 2):
         u = bt.episode(i).u_cmd[:, 0]
-        np.testing.assert_allclose(u, 1e-3 * np.arange(1, len(u) + 1))
+        np.testing.assert_allclose(u, 1e-5 * (np.arange(1, len(u) + 1) + 100 * i))
 
 
 def test_u_cmd_differs_from_u_exactly_where_the_limit_clipped():
@@ -187,6 +189,17 @@ def test_u_cmd_differs_from_u_exactly_where_the_limit_clipped():
     m = tr.metrics()
     assert m["saturated_fraction"] == pytest.approx(np.mean(clipped.any(axis=-1)), abs=0)
     assert m["max_abs_u_cmd"] == np.abs(tr.u_cmd).max() > m["max_abs_u"] == 600.0
+
+
+def test_saturated_fraction_counts_steps_not_inputs():
+    # with two inputs clipped at different steps, the share of steps with any input
+    # clipped is not the share of clipped entries (catches: the mean over both axes)
+    sc = get_scenario("arm", "grid").replace(u_max=150.0)
+    tr = _run(sc, steps=150)
+    clipped = tr.u_cmd != tr.u
+    per_step = np.mean(clipped.any(axis=-1))
+    assert per_step != np.mean(clipped)
+    assert tr.metrics()["saturated_fraction"] == pytest.approx(per_step, abs=0)
 
 
 def test_u_applied_is_the_delayed_command():

@@ -101,6 +101,22 @@ def test_the_paper_scenarios_keep_their_printed_estimates():
     np.testing.assert_array_equal(episodes[0].A0, sc.A0)
 
 
+def test_estimates_true_overrides_given_estimates():
+    # the paper's pendulum gives printed matrices; estimates = "true" starts from the
+    # running MJCF's own local models instead (catches: "true" honoured only where the
+    # scenario gives no estimates)
+    from mjfuzzy.loop.scenarios import get_scenario, make_plant
+    from mjfuzzy.loop.simulate import simulate
+
+    sc = get_scenario("pendulum").replace(estimates="true")
+    plant = make_plant(sc, "mujoco")
+    A_true, B_true = plant.linearize(sc.x_ops, sc.u_ops)
+    tr = simulate(sc, plant, steps=5)
+    np.testing.assert_array_equal(tr.A_hat[0], A_true)
+    np.testing.assert_array_equal(tr.B_hat[0], B_true)
+    assert not np.allclose(tr.A_hat[0], sc.A0)
+
+
 def test_controllers_in_one_sweep_share_x0_and_noise():
     # catches: the controller axis changing the starts or the noise streams (unpaired)
     spec = resolve({"scenario": "pendulum", "steps": 60, "seeds": 4, "x0_spread": 0.05,
@@ -122,9 +138,11 @@ def test_controllers_in_one_sweep_share_x0_and_noise():
 @pytest.fixture(scope="module")
 def paired(tmp_path_factory):
     out = tmp_path_factory.mktemp("paired")
-    spec = {"name": "paired", "scenario": "pendulum", "steps": 150, "seeds": 12,
-            "x0_spread": 0.3, "seed": 5,
-            "axes": {"controller": ["adaptive", "fixed", "lqr"], "u_max": [300.0, 1e9]}}
+    # wide starts and a tight limit: cells with settled and unsettled episodes, and
+    # controllers that disagree on some starts
+    spec = {"name": "paired", "scenario": "pendulum", "steps": 300, "seeds": 12,
+            "x0_spread": 0.9, "seed": 5,
+            "axes": {"controller": ["adaptive", "fixed", "lqr"], "u_max": [100.0, 1e9]}}
     ds = run_sweep(spec, out / "sw", progress=False)
     return ds, out / "sw", spec
 
@@ -153,6 +171,23 @@ def test_the_bootstrap_is_reproducible_from_the_store(paired):
     med = ds["median_settle_step"].values
     ok = np.isfinite(med)
     assert ok.any() and (lo[ok] <= med[ok]).all() and (med[ok] <= hi[ok]).all()
+
+
+def test_the_settle_step_interval_is_rederived_from_the_settled_episodes(paired):
+    # the bootstrap runs over the settled episodes' steps only, seeded by the sweep's seed
+    # and the cell's key (catches: never-settled episodes' -1 in the sample)
+    from mjfuzzy.studies.sweep.stats import bootstrap_median_interval
+
+    ds, _, spec = paired
+    status, settle = ds["status"].values, ds["settle_step"].values
+    mixed = 0
+    for index in np.ndindex(status.shape[:-1]):
+        steps = settle[index][status[index] == 0]
+        lo, hi = bootstrap_median_interval(steps, [spec["seed"], int(ds["cell_key"].values[index])])
+        np.testing.assert_array_equal([ds["settle_step_ci_low"].values[index],
+                                       ds["settle_step_ci_high"].values[index]], [lo, hi])
+        mixed += 0 < steps.size < status[index].size
+    assert mixed  # some cell has settled and unsettled episodes
 
 
 def test_mcnemar_p_values_against_a_hand_count(paired):
@@ -201,7 +236,7 @@ def test_the_report_draws_the_paired_heatmap(paired):
 def test_saturation_reaches_the_store(paired):
     # catches: the saturation metrics lost between the episode and the store
     ds = paired[0]
-    sat = ds["saturated_fraction"].sel(u_max=300.0).values
+    sat = ds["saturated_fraction"].sel(u_max=100.0).values
     assert (sat > 0).any()
     assert (ds["saturated_fraction"].sel(u_max=1e9).values == 0).all()
     assert (ds["max_abs_u_cmd"].values >= ds["max_abs_u"].values).all()
