@@ -331,7 +331,14 @@ def _file_mjcf(scenario: Scenario):
         raise ConfigError(f"scenario {scenario.name!r} has no MJCF plant of its own; give "
                           "--mjcf/--plant-spec, or --plant analytic or mujoco")
     spec = dataclasses.replace(scenario.plant_spec, dt=scenario.dt)
-    return mjcf_plant(spec, state_names=scenario.state_names)
+    plant = mjcf_plant(spec, state_names=scenario.state_names)
+    # the scenario's masses (the model's own, unless changed): a scenario given other
+    # parameters runs with them, as on every other plant kind
+    values = {f.name: getattr(scenario.params, f.name)
+              for f in dataclasses.fields(plant.params)}
+    if values != {f.name: getattr(plant.params, f.name) for f in dataclasses.fields(plant.params)}:
+        plant.set_params(**values)
+    return plant
 
 
 PLANT_KINDS["mjcf"] = _file_mjcf

@@ -200,8 +200,13 @@ class MujocoBatch(_Rows):
         self.substeps = proto.substeps
 
     def _read(self, ids) -> np.ndarray:
-        return np.concatenate([self._sign * (self._qpos[ids][:, self._qadr] - self._offset),
-                               self._sign * self._qvel[ids][:, self._vadr]], axis=-1)
+        # C order, as the one-episode plant's state: the batch's live views are laid out
+        # episode-minor, and numpy's matmul sums a product of a non-contiguous operand in
+        # another order than BLAS does (a batch row then differs from its single run by
+        # round-off, which a chaotic loop amplifies; tests/test_properties_batch.py)
+        return np.ascontiguousarray(np.concatenate(
+            [self._sign * (self._qpos[ids][:, self._qadr] - self._offset),
+             self._sign * self._qvel[ids][:, self._vadr]], axis=-1))
 
     def reset(self, X0) -> np.ndarray:
         X0 = np.asarray(X0, float).reshape(self.nsim, self.n_states)
