@@ -239,6 +239,32 @@ MUTATIONS = [
       "mjfuzzy/studies/sweep/report.py",
       "        ref_index = index[:c_axis] + (ref,) + index[c_axis + 1:]",
       "        ref_index = index", ("tests/test_mismatch.py",)),
+    # ---- sweep identity, resume and crash order (tests/test_properties_sweep.py)
+    M("store: a cell's key written before its variables", "mjfuzzy/studies/sweep/store.py",
+      "        name = \".\".join(str(i) for i in index)\n"
+      "        for k, (dtype, _, _) in EPISODE_VARS.items():",
+      "        name = \".\".join(str(i) for i in index)\n"
+      "        _put(self.path / \"cell_key\" / name,\n"
+      "             np.asarray(self.keys[index], dtype=\"<u8\").tobytes())\n"
+      "        for k, (dtype, _, _) in EPISODE_VARS.items():",
+      ("tests/test_properties_sweep.py",)),
+    M("sweep: the sweep's seed not reaching the perturbed starts",
+      "mjfuzzy/studies/sweep/cell.py",
+      'perturbed(sc, base["seeds"], base["x0_spread"], seed=base["seed"])',
+      'perturbed(sc, base["seeds"], base["x0_spread"], seed=0)',
+      ("tests/test_properties_sweep.py",)),
+    M("sweep: the cell key ignores the base (seed, steps, plant)",
+      "mjfuzzy/studies/sweep/spec.py",
+      'text = json.dumps({"base": _keyed(base), "cell": values}, sort_keys=True, default=str)',
+      'text = json.dumps({"cell": values}, sort_keys=True, default=str)',
+      ("tests/test_properties_sweep.py",)),
+    M("batch: the MuJoCo batch's state left in Fortran order", "mjfuzzy/plants/batch.py",
+      "        return np.ascontiguousarray(np.concatenate(",
+      "        return np.asfortranarray(np.concatenate(",
+      ("tests/test_properties_batch.py",)),
+    M("make_plant('mjcf'): a scenario's own masses ignored", "mjfuzzy/loop/scenarios.py",
+      "        plant.set_params(**values)\n    return plant",
+      "        pass\n    return plant", ("tests/test_properties_batch.py",)),
     M("McNemar one-sided", "mjfuzzy/studies/sweep/stats.py",
       'return float(stats.binomtest(b, b + c, 0.5).pvalue)',
       'return float(stats.binomtest(b, b + c, 0.5, alternative="less").pvalue)',
