@@ -48,3 +48,16 @@ def test_lyapunov_terms_by_hand():
     B = np.ones((2, 2, 1))
     V1, V2, V3 = lyapunov_terms(x, A_hat, B_hat, A, B)
     assert V1 == 5.0 and V2 == 8.0 and V3 == 4.0
+
+
+def test_condition_22_at_its_boundary():
+    # eq. (22) is strict: sum_i alpha_i lambda_i = 1 exactly does not hold, the next float
+    # below does (catches: <= for <); alpha and lambda chosen so the sum is exact in binary
+    alpha = np.array([0.25, 0.75])
+    for lam, expect in (([1.0, 1.0], False), ([2.5, 0.5], False),
+                        ([np.nextafter(1.0, 0.0)] * 2, True), ([1.0, np.nextafter(1.0, 2)],
+                                                               False)):
+        total, holds = condition_22(alpha, np.array(lam))
+        assert bool(holds) == expect and bool(holds) == (total < 1.0), (lam, total)
+    total, holds = condition_22(alpha, np.array([1.0, 1.0]))
+    assert total == 1.0 and not holds

@@ -180,3 +180,42 @@ def test_video_is_the_same_from_two_processes_and_as_a_gif(tmp_path):
     assert gif.shape == (10, 120, 160, 3)
     # the gif carries the same picture (a 256-colour palette: close, not equal)
     assert np.abs(gif.astype(float) - a.astype(float)).mean() < 8.0
+
+
+def test_each_decoded_frame_shows_its_own_step_and_time(runs, tmp_path):
+    """Decoded from the file, frame i shows step k_i = frame_steps(...)[i]: its pose and
+    its overlay ("k = ..., t = ... s") are closer to frame i rendered directly than the
+    neighbouring steps' are (catches: a frame drawing k - 1 or k + 1, a stale overlay, the
+    overlay's time off by a step). H.264 is lossy, so closeness, not equality."""
+    from mjfuzzy.viz.video import (
+        _overlay_lines,
+        _TextOverlay,
+        params_history,
+        scene_model,
+        trajectory_qpos,
+    )
+
+    tr = runs["pendulum"][0]
+    opts = VideoOptions(fps=25, size=(320, 240))
+    video = read_video(make_video(tr, tmp_path / "p.mp4", opts)).astype(float)
+    steps = frame_steps(tr.n_steps, 0.01, 25)  # every 4 steps
+    assert video.shape[0] == len(steps)
+    r = Renderer(scene_model(tr), opts.size, opts.quality)
+    text, hist = _TextOverlay(240), params_history(tr)
+    qpos = trajectory_qpos(tr, r.model.nq)
+    band = slice(0, 60)  # the overlay's rows
+
+    def drawn(k, text_k=None):
+        lines = _overlay_lines(tr, int(k if text_k is None else text_k), hist)
+        return text.draw(r.frame(qpos[k]), lines).astype(float)
+    try:
+        for i, k in enumerate(steps[1:-1], 1):
+            own = np.abs(video[i] - drawn(k)).mean()
+            for other in (k - 2, k + 2):  # another pose (the text too)
+                assert own < np.abs(video[i] - drawn(other)).mean(), (i, k, other)
+            # the same pose with another step's text: the overlay band tells them apart
+            here = np.abs(video[i][band] - drawn(k)[band]).mean()
+            assert here < np.abs(video[i][band] - drawn(k, k + 1)[band]).mean(), (i, k)
+    finally:
+        r.close()
+    assert _overlay_lines(tr, 8, hist)[1] == "k =    8   t =  0.08 s"
