@@ -265,6 +265,18 @@ MUTATIONS = [
     M("make_plant('mjcf'): a scenario's own masses ignored", "mjfuzzy/loop/scenarios.py",
       "        plant.set_params(**values)\n    return plant",
       "        pass\n    return plant", ("tests/test_properties_batch.py",)),
+    # ---- scenario-file and sweep values off the shipped path (issue 22)
+    M("scenario file: a schedule without a mode taken as absolute on an xml plant",
+      SCENARIO_FILE,
+      'mode = table.get("mode", "relative" if self.system == "mjcf" else "absolute")',
+      'mode = table.get("mode", "absolute")', ("tests/test_scenario_defaults.py",)),
+    M("MuJoCo plant: a joint's sign dropped when writing the state",
+      "mjfuzzy/plants/mujoco_plant.py",
+      "        d.qpos[self._qadr] = self._offset + self._sign * x[:k]",
+      "        d.qpos[self._qadr] = self._offset + x[:k]", ("tests/test_scenario_defaults.py",)),
+    M("sweep: a model-field scale read as the absolute value", "mjfuzzy/studies/sweep/cell.py",
+      'fields[name] = ("scale", v) if scale else v', "fields[name] = v",
+      ("tests/test_scenario_defaults.py",)),
     # ---- engines and what a video shows (issue 22)
     M("compiled engine: the controller on the true state x, not the measurement", LOCK,
       "out = cc.controller(Ya[j], Aa[j], Ba[j], Kp[j], ua[j], False)",
