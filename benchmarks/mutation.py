@@ -265,6 +265,15 @@ MUTATIONS = [
     M("make_plant('mjcf'): a scenario's own masses ignored", "mjfuzzy/loop/scenarios.py",
       "        plant.set_params(**values)\n    return plant",
       "        pass\n    return plant", ("tests/test_properties_batch.py",)),
+    # ---- statuses
+    M("status: a run held at a joint's range reported as settled or bounded",
+      "mjfuzzy/loop/results.py",
+      '    if status in ("diverged", "limit"):\n        return status\n    return "settled"',
+      '    if status == "diverged":\n        return status\n    return "settled"',
+      ("tests/test_scenario_files.py",)),
+    M("store: the status flags without code 3 (limit)", "mjfuzzy/studies/sweep/store.py",
+      "attrs.update(flag_values=[0, 1, 2, 3],", "attrs.update(flag_values=[0, 1, 2],",
+      ("tests/test_properties_sweep.py",)),
     # ---- scenario-file and sweep values off the shipped path (issue 22)
     M("scenario file: a schedule without a mode taken as absolute on an xml plant",
       SCENARIO_FILE,

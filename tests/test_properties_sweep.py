@@ -193,3 +193,18 @@ def test_a_writer_failing_after_any_write_leaves_cells_absent_or_whole(tmp_path,
                 np.testing.assert_array_equal(cell[v], reference[key][v], err_msg=v)
         assert not list(out.rglob("*.partial"))
         _same_cells(_cells(_run(spec, out)), reference)  # and a resume completes it
+
+
+def test_the_status_variable_declares_all_four_codes(tmp_path):
+    # CF flag attributes: a reader that labels codes by flag_values must know 3 (limit)
+    # (catches: flag_values = [0, 1, 2], which left limit cells unlabelled)
+    import zarr
+
+    from mjfuzzy.studies.sweep.cell import STATUS_CODES
+
+    _run(_spec({"m": [2.0], "delay": [0]}), tmp_path / "s")
+    attrs = zarr.open_array(str(tmp_path / "s" / "results.zarr" / "status"), mode="r").attrs
+    assert list(attrs["flag_values"]) == sorted(STATUS_CODES.values())
+    names = {"bounded": "not_settled"}
+    assert attrs["flag_meanings"].split() == [names.get(k, k) for k in sorted(
+        STATUS_CODES, key=STATUS_CODES.get)]
