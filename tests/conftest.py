@@ -1,8 +1,15 @@
 import os
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
+from hypothesis.configuration import set_hypothesis_home_dir
+
+# Hypothesis keeps a cache (and, off CI, its example database) under .hypothesis/ in the
+# working directory; kept outside the checkout so the suite leaves the tree as it found it.
+set_hypothesis_home_dir(Path(tempfile.gettempdir()) / "mjfuzzy-hypothesis")
 
 # Property-based tests: a small, derandomized example count in CI (the same examples every
 # run, no database written into the tree); HYPOTHESIS_PROFILE=thorough for a long search.
