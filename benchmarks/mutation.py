@@ -265,6 +265,15 @@ MUTATIONS = [
     M("make_plant('mjcf'): a scenario's own masses ignored", "mjfuzzy/loop/scenarios.py",
       "        plant.set_params(**values)\n    return plant",
       "        pass\n    return plant", ("tests/test_properties_batch.py",)),
+    # ---- results without a monitor (lqr, a user's law, --monitor off/summary)
+    M("figures: the stability figure drawn without the monitor's arrays",
+      "mjfuzzy/viz/figures.py",
+      '    if "sum_rho" in tr.arrays:  # the monitor', '    if True:  # the monitor',
+      ("tests/test_controllers.py",)),
+    M("compare: the table asks for the monitor's sum under any controller",
+      "mjfuzzy/studies/compare.py",
+      "        if key not in a.arrays or key not in b.arrays:", "        if False:",
+      ("tests/test_controllers.py",)),
     # ---- statuses
     M("status: a run held at a joint's range reported as settled or bounded",
       "mjfuzzy/loop/results.py",

@@ -7,6 +7,8 @@ import pytest
 from hypothesis import HealthCheck, settings
 from hypothesis.configuration import set_hypothesis_home_dir
 
+import mjfuzzy  # noqa: F401 - sets MUJOCO_GL=egl before any test module imports mujoco
+
 # Hypothesis keeps a cache (and, off CI, its example database) under .hypothesis/ in the
 # working directory; kept outside the checkout so the suite leaves the tree as it found it.
 set_hypothesis_home_dir(Path(tempfile.gettempdir()) / "mjfuzzy-hypothesis")

@@ -317,3 +317,27 @@ def test_controllers_outside_the_pdc_refuse_the_compiled_engine_and_affine_model
     for kw, over in (({"engine": "numba"}, {}), ({}, {"model": "affine"})):
         with pytest.raises(ConfigError, match="numpy engine with the linear model"):
             _run(sc.replace(**over), steps=5, **kw)
+
+
+@pytest.mark.parametrize("args,stability", [
+    (["dmc_cartpole", "--controller", "lqr", "--steps", "40"], False),
+    (["pendulum", "--controller", EXAMPLE, "--steps", "40"], False),
+    (["pendulum", "--monitor", "off", "--steps", "40"], False),
+    (["pendulum", "--controller", "fixed", "--steps", "40"], True),
+])
+def test_runs_without_a_monitor_draw_their_figures(args, stability, tmp_path):
+    # catches: the figures asking for the monitor's arrays a run does not have (a
+    # traceback after the run, the results lost)
+    r = _cli("run", *args, "--out", "o", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    names = {p.name for p in (tmp_path / "o").iterdir()}
+    assert "summary.json" in names and any(n.endswith("_u.png") for n in names)
+    assert ("stability.png" in names) == stability
+
+
+def test_compare_under_a_baseline_controller(tmp_path):
+    # catches: the comparison table asking for the monitor's sum where there is none
+    r = _cli("compare", "pendulum", "--controller", "lqr", "--steps", "40", "--out", "c",
+             cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "| x[1] (" in r.stdout and "sum_rho" not in r.stdout.split("| metric")[0]

@@ -61,12 +61,20 @@ def test_every_omitted_key_takes_its_documented_default(tmp_path):
 
 
 def test_a_schedule_without_a_mode_is_relative_on_an_xml_plant(tmp_path):
-    # catches: the default mode read as absolute for a model's own masses
-    model = mujoco.MjModel.from_xml_path(f"{SUITE}/pendulum.xml")
+    # the bundled cart-pole's pole is 2 kg: "m = 3" without a mode means 3 x 2 kg
+    # (catches: the default mode read as absolute for a model's own masses)
+    from mjfuzzy.plants.assets import model_path
+
+    text = MINIMAL.format(xml=model_path("cartpole"), masses='masses = { m = "pole" }',
+                          state="", extra="[schedule]\nchange = [{ step = 5, m = 3.0 }]")
+    text = text.replace('joint = "hinge"', 'joint = "pole_hinge"').replace(
+        'state = "hinge"', 'state = "pole_hinge"').replace('"torque"', '"cart_force"')
+    path = tmp_path / "cart.toml"
+    path.write_text(text)
+    sc = get_scenario(str(path))
+    model = mujoco.MjModel.from_xml_path(str(model_path("cartpole")))
     own = float(model.body_mass[model.body("pole").id])
-    sc = _file(tmp_path, masses='masses = { m = "pole" }',
-               extra="[schedule]\nchange = [{ step = 5, m = 3.0 }]")
-    assert sc.params.m == pytest.approx(own)
+    assert own == 2.0 and sc.params.m == pytest.approx(own)
     assert sc.schedule == {5: {"m": pytest.approx(3.0 * own)}}
 
 

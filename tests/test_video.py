@@ -219,3 +219,15 @@ def test_each_decoded_frame_shows_its_own_step_and_time(runs, tmp_path):
     finally:
         r.close()
     assert _overlay_lines(tr, 8, hist)[1] == "k =    8   t =  0.08 s"
+    # without the overlay, the pose alone: frame i is closest to step k_i, not k_i +- 1
+    # (a pendulum falling from 0.6 rad moves visibly in one 10 ms step at 320x240)
+    bare = VideoOptions(fps=25, size=(320, 240), overlay=False)
+    video = read_video(make_video(tr, tmp_path / "bare.mp4", bare)).astype(float)
+    r = Renderer(scene_model(tr), bare.size, bare.quality)
+    try:
+        for i, k in enumerate(steps[1:-1], 1):
+            d = [np.abs(video[i] - r.frame(qpos[kk]).astype(float)).mean()
+                 for kk in (k - 1, k, k + 1)]
+            assert d[1] < min(d[0], d[2]), (i, k, d)
+    finally:
+        r.close()

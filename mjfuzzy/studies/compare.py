@@ -22,6 +22,8 @@ def difference_table(a, b) -> dict:
     n = min(a.n_steps, b.n_steps)
     rows = {}
     for key in ("x", "x_hat", "u", "e", "sum_rho", "V"):
+        if key not in a.arrays or key not in b.arrays:  # no monitor (lqr, a user's law)
+            continue
         da, db = a.arrays[key], b.arrays[key]
         m = n + 1 if da.shape[0] == a.n_steps + 1 else n
         diff = np.asarray(da[:m] - db[:m], float)

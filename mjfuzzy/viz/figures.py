@@ -145,7 +145,9 @@ def stability_figure(tr, path):
 
 
 def paper_figures(tr, out_dir) -> list[Path]:
-    """Every figure of the paper for this run, plus the stability monitor."""
+    """Every figure of the paper for this run, plus the stability monitor where the run
+    has its per-step arrays (not with ``--monitor summary``/``off``, nor for a controller
+    without a T-S model)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     system = "arm" if tr.x.shape[1] == 4 else "pendulum"
@@ -153,7 +155,8 @@ def paper_figures(tr, out_dir) -> list[Path]:
     paths = [input_figure(tr, out / f"fig{nums['input']:02d}_u.png", nums["input"])]
     for i, num in enumerate(nums["states"]):
         paths.append(state_figure(tr, i, out / f"fig{num:02d}_x{i + 1}.png", num))
-    paths.append(stability_figure(tr, out / "stability.png"))
+    if "sum_rho" in tr.arrays:  # the monitor's per-step arrays (--monitor full, a PDC law)
+        paths.append(stability_figure(tr, out / "stability.png"))
     return paths
 
 
