@@ -460,3 +460,20 @@ def test_scheduler_address_joins_a_running_cluster(tmp_path):
         run_sweep(spec, tmp_path / "nowhere", scheduler="tcp://127.0.0.1:9", progress=False,
                   report=False)
     assert not (tmp_path / "nowhere").exists()  # refused before anything was written
+
+
+@pytest.mark.parametrize("command", [["run", "pendulum", "--steps", "5"],
+                                     ["compare", "pendulum", "--steps", "5"]])
+def test_a_run_into_a_sweep_folder_is_refused_and_the_store_kept(command, tmp_path, capsys):
+    # data loss: a run replaced the folder whole and deleted its results.zarr
+    out = tmp_path / "sw"
+    run_sweep(spec_file(tmp_path, "m = [2.0]"), out, progress=False, report=False)
+    assert main([*command, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "holds a sweep's results" in err and len(err.strip().splitlines()) == 1
+    import xarray as xr
+
+    with xr.open_zarr(out / "results.zarr") as ds:
+        assert int(ds["cell_key"].values.ravel()[0]) != 0
+    assert main(["sweep", str(spec_file(tmp_path, "m = [2.0]")), "--out", str(out),
+                 "--no-report"]) == 0  # the sweep itself still resumes there

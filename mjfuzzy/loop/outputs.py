@@ -49,12 +49,24 @@ def _probe(folder: Path, target: Path, option: str) -> None:
                           f"another {option}") from None
 
 
-def check_dir(out, option: str = "--out") -> Path:
-    """Check that result folder ``out`` can be written (or replaced); create nothing."""
+#: A sweep's store (``studies.sweep.store.STORE_NAME``): a folder that holds one is a
+#: sweep's, which only the sweep writes (replacing it whole would delete its results).
+SWEEP_STORE = "results.zarr"
+
+
+def check_dir(out, option: str = "--out", sweep: bool = False) -> Path:
+    """Check that result folder ``out`` can be written (or replaced); create nothing.
+
+    ``sweep``: the caller is the sweep, which resumes its own folder in place; any other
+    command is refused a folder holding a sweep's store.
+    """
     out = Path(out)
     if out.exists():
         if not out.is_dir():
             raise ConfigError(f"{option} {out} is a file; give a folder")
+        if not sweep and (out / SWEEP_STORE).exists():
+            raise ConfigError(f"{option} {out} holds a sweep's results ({SWEEP_STORE}), which "
+                              "this command would replace; give another folder")
         if any(out.iterdir()) and not any((out / n).exists() for n in _OURS):
             raise ConfigError(f"{option} {out} exists and holds files mjfuzzy did not write; "
                               "give a new or empty folder (mjfuzzy replaces its result "

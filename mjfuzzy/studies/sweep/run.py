@@ -39,7 +39,7 @@ def axes_meta(spec: SweepSpec) -> dict:
 def prepare_out(out) -> Path:
     """Check the sweep folder (a new one, an empty one, or one mjfuzzy wrote); create
     nothing."""
-    out = check_dir(Path(out))
+    out = check_dir(Path(out), sweep=True)
     if out.exists() and any(out.iterdir()) and not (out / STORE_NAME).exists() \
             and not (out / MARKER).exists():
         raise ConfigError(f"--out {out} holds no sweep; give a new or empty folder")

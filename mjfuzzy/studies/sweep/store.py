@@ -33,13 +33,14 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import ConfigError
+from ...loop.outputs import SWEEP_STORE
 from ...loop.results import package_versions
 from .cell import EPISODE_VARS
 from .spec import SweepSpec, _keyed, cell_key
 
 __all__ = ["SweepStore", "STORE_NAME"]
 
-STORE_NAME = "results.zarr"
+STORE_NAME = SWEEP_STORE  # the name result folders are checked against
 _UMASK = os.umask(0)
 os.umask(_UMASK)
 
