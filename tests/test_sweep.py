@@ -477,3 +477,14 @@ def test_a_run_into_a_sweep_folder_is_refused_and_the_store_kept(command, tmp_pa
         assert int(ds["cell_key"].values.ravel()[0]) != 0
     assert main(["sweep", str(spec_file(tmp_path, "m = [2.0]")), "--out", str(out),
                  "--no-report"]) == 0  # the sweep itself still resumes there
+
+
+def test_a_sweep_into_a_run_folder_is_refused_and_the_run_kept(tmp_path, capsys):
+    # a sweep wrote its store into a run's folder, mixing the two
+    out = tmp_path / "run"
+    assert main(["run", "pendulum", "--steps", "5", "--no-figures", "--out", str(out)]) == 0
+    before = sorted(p.name for p in out.iterdir())
+    assert main(["sweep", str(spec_file(tmp_path, "m = [2.0]")), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "holds a run's results" in err and len(err.strip().splitlines()) == 1
+    assert sorted(p.name for p in out.iterdir()) == before

@@ -40,9 +40,12 @@ def prepare_out(out) -> Path:
     """Check the sweep folder (a new one, an empty one, or one mjfuzzy wrote); create
     nothing."""
     out = check_dir(Path(out), sweep=True)
-    if out.exists() and any(out.iterdir()) and not (out / STORE_NAME).exists() \
-            and not (out / MARKER).exists():
-        raise ConfigError(f"--out {out} holds no sweep; give a new or empty folder")
+    if out.exists() and any(out.iterdir()) and not (out / STORE_NAME).exists():
+        if not (out / MARKER).exists():
+            raise ConfigError(f"--out {out} holds no sweep; give a new or empty folder")
+        if (out / "summary.json").exists() or (out / "trajectory.npz").exists():
+            raise ConfigError(f"--out {out} holds a run's results (summary.json, "
+                              "trajectory.npz), not a sweep; give a new or empty folder")
     return out
 
 
