@@ -89,6 +89,8 @@ def _scenario_from_args(args):
             raise ConfigError(f"--x0 needs {len(sc.x0)} values for {sc.name}; got {len(x0)}")
         changes["x0"] = x0
     if args.seed is not None:
+        if args.seed < 0:
+            raise ConfigError(f"--seed must be a whole number >= 0; got {args.seed}")
         changes["seed"] = args.seed
     if args.noise is not None:
         if not (args.noise >= 0 and math.isfinite(args.noise)):
@@ -252,6 +254,11 @@ def _build(args):
     else:
         if args.mjcf or args.plant_spec:
             raise ConfigError("--mjcf/--plant-spec need --plant mjcf")
+        ignored = [f for f in _byo_flags(args) if f != "--schedule-mode"]
+        if ignored:
+            raise ConfigError(f"{' '.join(ignored)} apply to your own MJCF (--plant mjcf "
+                              f"--mjcf FILE ...); --plant {args.plant} has its own timing and "
+                              "masses: drop them")
         plant = make_plant(sc, args.plant)
     from .loop.simulate import check_start
 
@@ -328,9 +335,17 @@ def _episodes(args, sc):
     """The --episodes starts (x0 perturbed by --x0-spread, seeded by --seed), or None."""
     if args.episodes is None and args.x0_spread is None:
         return None
+    if args.episodes is None:
+        raise ConfigError("--x0-spread perturbs the starts of a batch; add --episodes N")
     from .loop.batch import perturbed
+    from .loop.lockstep import check_size
 
-    n = 1 if args.episodes is None else args.episodes
+    if args.episodes >= 1:  # the arrays' size, before a billion starts are even drawn
+        check_size(sc.steps if args.steps is None else args.steps, args.episodes,
+                   len(sc.x0), sc.u_ops.shape[-1], sc.rules.n_rules, args.monitor,
+                   sc.model == "affine")
+
+    n = args.episodes
     spread = parse_floats(args.x0_spread, "--x0-spread") if args.x0_spread else (0.0,)
     if len(spread) not in (1, len(sc.x0)):
         raise ConfigError(f"--x0-spread needs 1 or {len(sc.x0)} values for {sc.name}; got "

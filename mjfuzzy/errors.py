@@ -19,6 +19,7 @@ __all__ = [
     "ModelError",
     "RenderError",
     "check_array",
+    "read_text_file",
 ]
 
 
@@ -96,3 +97,35 @@ def check_array(name: str, value, trailing: tuple[int, ...], *, dtype=float) -> 
         want = ", ".join("n" if t == -1 else str(t) for t in trailing)
         raise ShapeError(f"{name} must have shape (..., {want}); got shape {arr.shape}")
     return arr
+
+
+def read_text_file(path, what: str, missing=None) -> str:
+    """The UTF-8 text of an input file, or a one-line error that names it.
+
+    Parameters
+    ----------
+    path : str or Path
+    what : str
+        What the file is, for the message (``"scenario file"``).
+    missing : type, optional
+        The error class for a file that does not exist (default :class:`ModelError`).
+
+    Raises
+    ------
+    ModelError or ConfigError
+        Not found, a folder, not UTF-8, or unreadable.
+    """
+    from pathlib import Path
+
+    p = Path(path)
+    try:
+        return p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise (missing or ModelError)(f"{what} not found: {p}") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{what} {p} is a folder; give the file") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{what} {p} is not UTF-8 text ({exc.reason} at byte {exc.start}); "
+                          "save it as UTF-8") from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read {what} {p}: {exc.strerror}") from None

@@ -30,6 +30,7 @@ and errors are NaN, their eps and delta 0.
 from __future__ import annotations
 
 import dataclasses
+import os
 
 import numpy as np
 
@@ -59,7 +60,8 @@ from .controllers import describe as describe_controller
 from .results import BatchTrajectory, monitor_summary
 from .scenarios import Scenario
 
-__all__ = ["run_lockstep", "MONITORS", "record_event"]
+__all__ = ["run_lockstep", "MONITORS", "record_event", "array_bytes", "available_memory",
+           "check_size"]
 
 #: ``full``: every per-step monitor array; ``summary``: only what the metrics and the
 #: report use (per-episode numbers, computed exactly, no per-step arrays); ``off``: none.
@@ -93,6 +95,43 @@ def _allocate(T: int, E: int, n: int, m: int, r: int) -> dict:
             "B_hat": np.full((T + 1, E, r, n, m), nan), "K": np.full((T, E, r, m, n), nan),
             "eps": np.zeros((T, E)), "delta": np.zeros((T, E)),
             "placed": np.ones((T, E, r), bool), "excited": np.ones((T, E), bool)}
+
+
+def array_bytes(T: int, E: int, n: int, m: int, r: int, monitor: str = "full",
+                affine: bool = False) -> int:
+    """Bytes of the arrays a run of E episodes x T steps allocates (the loop's, and the
+    stability monitor's per-step arrays with ``monitor="full"``)."""
+    per_step = 4 * n + 3 * m + r + r * n * n + r * n * m + r * m * n + 2  # floats
+    per_step += r * n if affine else 0
+    if monitor == "full":  # lam_rho, lam_norm, sums, V terms, A_true, B_true
+        per_step += 2 * r + 6 + r * n * n + r * n * m
+    return int((T + 1) * E * (8 * per_step + r + 1))  # + the bool arrays
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available now (Linux's MemAvailable), or None where unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_size(T, E, n, m, r, monitor, affine) -> None:
+    """Refuse, before allocating, a run whose arrays would not fit in memory."""
+    need, have = array_bytes(T, E, n, m, r, monitor, affine), available_memory()
+    if have is not None and need > 0.8 * have:
+        gib = 2.0 ** 30
+        raise ConfigError(f"{E} episode(s) x {T} steps need about {need / gib:.3g} GiB for "
+                          f"their arrays and {have / gib:.3g} GiB are available: run fewer "
+                          "steps or episodes" + (", or --monitor summary" if monitor == "full"
+                                                 else ""))
 
 
 def _from_truth(sc) -> bool:
@@ -262,6 +301,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
     sc0 = scenarios[0]
     rules = sc0.rules
     n, m, r = bplant.n_states, bplant.n_inputs, rules.n_rules
+    check_size(steps, E, n, m, r, monitor, sc0.model == "affine")
     for i, sc in enumerate(scenarios):
         try:
             check_start(sc, bplant, params=bplant.params[i])

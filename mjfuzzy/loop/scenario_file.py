@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError, MjfuzzyError, ModelError, UnknownNameError
+from ..errors import ConfigError, MjfuzzyError, ModelError, UnknownNameError, read_text_file
 from ..ts import membership as mfs
 from ..ts.fuzzy import FuzzySet, RuleBase
 from ..ts.placement import validate_poles
@@ -194,10 +194,9 @@ def load_scenario_file(path, layout: str | None = None) -> Scenario:
         The file, or its MJCF model, cannot be read.
     """
     p = Path(path)
+    text = read_text_file(p, "scenario file")
     try:
-        raw = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise ModelError(f"scenario file not found: {p}") from None
+        raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"scenario file {p} is not valid TOML: {exc}") from None
     try:

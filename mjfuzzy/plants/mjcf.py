@@ -10,7 +10,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from ..errors import ConfigError, ModelError, UnknownNameError
+from ..errors import ConfigError, ModelError, UnknownNameError, read_text_file
 from . import mjlog  # noqa: F401 - MuJoCo's warnings go to logging, not MUJOCO_LOG.TXT
 
 __all__ = ["JointMap", "PlantSpec", "load_model", "parse_joint_maps", "parse_spec_file",
@@ -189,10 +189,9 @@ def parse_spec_file(path) -> PlantSpec:
     ["name", ...], "actuators": [...], "dt", "substeps", "integrator", "masses"}``.
     A relative ``xml`` is taken relative to the spec file."""
     p = Path(path)
+    text = read_text_file(p, "plant spec file")
     try:
-        raw = json.loads(p.read_text())
-    except FileNotFoundError:
-        raise ModelError(f"plant spec file not found: {p}") from None
+        raw = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ConfigError(f"plant spec {p} is not valid JSON: {exc}") from None
     if not isinstance(raw, dict):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -94,6 +95,10 @@ class MujocoPlant(Plant):
                 raise ConfigError(f"integrator must be one of {sorted(INTEGRATORS)}; got "
                                   f"{spec.integrator!r}")
             model.opt.integrator = INTEGRATORS[key]
+        step = float(model.opt.timestep)
+        if spec.substeps is None and not (np.isfinite(step) and step > 0):
+            raise ConfigError(f"the model's timestep must be > 0 s; {Path(spec.xml).name} "
+                              f"gives {step:g}: fix <option timestep> or give substeps")
         if spec.substeps is None:
             ratio = spec.dt / model.opt.timestep
             if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...errors import ConfigError, MjfuzzyError, UnknownNameError
+from ...errors import ConfigError, MjfuzzyError, UnknownNameError, read_text_file
 
 __all__ = ["SweepSpec", "Axis", "resolve", "load_spec", "AXIS_KINDS", "cell_key"]
 
@@ -153,12 +153,7 @@ def load_spec(source) -> tuple[dict, Path | None]:
     if isinstance(source, dict):
         return dict(source), None
     path = Path(source)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ConfigError(f"sweep file not found: {path}") from None
-    except OSError as exc:
-        raise ConfigError(f"cannot read sweep file {path}: {exc.strerror}") from None
+    text = read_text_file(path, "sweep file", missing=ConfigError)
     try:
         return tomllib.loads(text), path.parent
     except tomllib.TOMLDecodeError as exc:
