@@ -274,6 +274,13 @@ MUTATIONS = [
       "mjfuzzy/studies/compare.py",
       "        if key not in a.arrays or key not in b.arrays:", "        if False:",
       ("tests/test_controllers.py",)),
+    # ---- bad input refused before anything runs (issue 19)
+    M("memory guard: a run's arrays not checked against the available memory", LOCK,
+      "    if have is not None and need > 0.8 * have:", "    if False:",
+      ("tests/test_bad_inputs.py",)),
+    M("an MJCF plant's timing flags silently ignored on the paper's plants", "mjfuzzy/cli.py",
+      '        ignored = [f for f in _byo_flags(args) if f != "--schedule-mode"]',
+      "        ignored = []", ("tests/test_bad_inputs.py",)),
     # ---- statuses
     M("status: a run held at a joint's range reported as settled or bounded",
       "mjfuzzy/loop/results.py",
