@@ -32,6 +32,10 @@ def files(tmp_path):
     (tmp_path / "folder.toml").mkdir()
     xml = Path(model_path("cartpole")).read_text().replace('timestep="0.002"', 'timestep="0"')
     (tmp_path / "zero_dt.xml").write_text(xml)
+    axes = '\n[axes]\nm = [2.0]\n'
+    (tmp_path / "huge.toml").write_text('scenario = "pendulum"\nsteps = 10\n'
+                                        'seeds = 1000000000' + axes)
+    (tmp_path / "small.toml").write_text('scenario = "pendulum"\nsteps = 10\nseeds = 1' + axes)
     return tmp_path
 
 
@@ -56,6 +60,12 @@ CASES = {
     "an MJCF timestep of 0": (["run", "pendulum", "--plant", "mjcf", "--mjcf", "zero_dt.xml",
                                "--joints", "pole_hinge", "--actuators", "cart_force"],
                               "the model's timestep must be > 0 s"),
+    "a sweep whose cells would not fit in memory": (["sweep", "huge.toml"],
+                                                    "seeds x steps"),
+    "a scheduler address that is no address": (["sweep", "small.toml", "--scheduler",
+                                                "not a url"], "cannot reach the Dask"),
+    "an empty scheduler address": (["sweep", "small.toml", "--scheduler", ""],
+                                   "cannot reach the Dask"),
 }
 
 

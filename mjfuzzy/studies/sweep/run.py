@@ -166,7 +166,7 @@ def _client(workers, scheduler):
     if scheduler is not None:
         try:
             client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:  # ValueError: no URL
             raise ConfigError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") \
                 from None
         with client:

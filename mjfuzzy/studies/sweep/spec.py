@@ -199,6 +199,13 @@ def resolve(source) -> SweepSpec:
 
     estimates = check_estimates(raw.get("estimates", scenario.estimates))
     controller = check_controller(raw.get("controller", scenario.controller))
+    from ...loop.lockstep import check_size
+
+    try:  # a cell's batch must fit in memory (seeds = 10**9 would not)
+        check_size(steps, seeds, len(scenario.x0), scenario.u_ops.shape[-1],
+                   scenario.rules.n_rules, "summary", scenario.model == "affine")
+    except ConfigError as exc:
+        raise ConfigError(f"seeds x steps: {exc}") from None
     base = {"scenario": name, "layout": scenario.layout, "plant": plant, "steps": steps,
             "seeds": seeds, "seed": seed, "x0_spread": float(spread),
             "estimates": estimates, "controller": controller}
