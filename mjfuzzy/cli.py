@@ -857,6 +857,11 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
+    if getattr(args, "out", None) is not None and not str(args.out).strip():
+        # an empty --out would fall back to the default folder, which was not asked for
+        sys.stderr.write(f"mjfuzzy {args.command}: error: --out needs a folder or file name; "
+                         f"got {args.out!r} (see 'mjfuzzy {args.command} --help')\n")
+        return 2
     _Interrupt.seen = False
     previous = signal.signal(signal.SIGINT, _Interrupt())
     try:

@@ -69,6 +69,16 @@ CASES = {
 }
 
 
+@pytest.mark.parametrize("command", [["run", "pendulum"], ["compare", "pendulum"],
+                                     ["video", "pendulum"], ["sweep", "small.toml"]])
+def test_an_empty_out_is_refused_not_replaced_by_the_default(command, files):
+    # --out '' used to write into the default folder (out/NAME-PLANT) without a word
+    r = _cli(*command, "--steps", "5", "--out", "", cwd=files) if command[0] != "sweep" \
+        else _cli(*command, "--out", "", cwd=files)
+    _one_line(r, "--out needs a folder or file name")
+    assert not (files / "out").exists() and not (files / "videos").exists()
+
+
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(case, files):
     args, msg = CASES[case]
