@@ -87,6 +87,9 @@ class VideoOptions:
         w, h = self.size
         if w < 16 or h < 16:
             raise ConfigError(f"video size must be at least 16x16; got {w}x{h}")
+        if w % 2 or h % 2:  # H.264 (yuv420p) takes even sizes only: refused before rendering
+            raise ConfigError(f"video size must be even in both dimensions (H.264); got "
+                              f"{w}x{h}: give e.g. {w + w % 2}x{h + h % 2}")
         if self.quality not in ("auto", "fast", "full"):
             raise ConfigError(f"quality must be auto, fast or full; got {self.quality!r}")
 
