@@ -64,6 +64,10 @@ CASES = {
                           "must be even in both dimensions"),
     "an odd video size on run --video": (["run", "pendulum", "--steps", "5", "--video",
                                           "--size", "640x481"], "give e.g. 640x482"),
+    "a joint offset that is not a number": (
+        ["run", "pendulum", "--plant", "mjcf", "--mjcf", str(model_path("cartpole")),
+         "--joints", "pole_hinge:nan", "--actuators", "cart_force"],
+        "offset must be a finite number"),
     "a sweep whose cells would not fit in memory": (["sweep", "huge.toml"],
                                                     "seeds x steps"),
     "a scheduler address that is no address": (["sweep", "small.toml", "--scheduler",

@@ -28,6 +28,9 @@ class JointMap:
     def __post_init__(self):
         if self.sign not in (1.0, -1.0):
             raise ConfigError(f"joint {self.name!r}: sign must be +1 or -1; got {self.sign}")
+        if not np.isfinite(self.offset):  # NaN reached MuJoCo as a position
+            raise ConfigError(f"joint {self.name!r}: offset must be a finite number; got "
+                              f"{self.offset}")
 
 
 @dataclass(frozen=True)
