@@ -111,3 +111,17 @@ def test_the_memory_estimate_counts_the_arrays_a_run_allocates():
     assert loop <= est <= 1.2 * loop, (loop, est)
     assert array_bytes(50, 3, 4, 2, 4, "off") < est * 3
     assert np.isfinite(est)
+
+
+def test_the_config_records_the_bounds_in_force(tmp_path):
+    # provenance: the config gave the plant's own bounds, not the scenario file's that
+    # decided "diverged"
+    import json
+
+    import numpy as np
+
+    r = _cli("run", "dmc_cartpole", "--steps", "5", "--no-figures", "--out", "o",
+             cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    cfg = json.loads((tmp_path / "o" / "summary.json").read_text())["config"]
+    assert cfg["bounds"] == [np.inf, np.pi / 2, np.inf, np.inf]

@@ -93,6 +93,10 @@ def scenario_config(scenario: Scenario, plant, params=None) -> dict:
         "description": scenario.summary(),
         "layout": scenario.layout,
         "plant": described,
+        # the bounds in force (the scenario's where it gives them, else the plant's own):
+        # beyond them the run counts as diverged
+        "bounds": [float(b) for b in np.broadcast_to(run_bounds(scenario, plant),
+                                                     (plant.n_states,))],
         "params": param_table(scenario.params),
         "schedule": ParamSchedule(scenario.schedule).describe(),
         "dt": scenario.dt,
