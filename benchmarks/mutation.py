@@ -281,6 +281,9 @@ MUTATIONS = [
     M("an MJCF plant's timing flags silently ignored on the paper's plants", "mjfuzzy/cli.py",
       '        ignored = [f for f in _byo_flags(args) if f != "--schedule-mode"]',
       "        ignored = []", ("tests/test_bad_inputs.py",)),
+    M("sweep: a second writer let into a folder another sweep is writing",
+      "mjfuzzy/loop/outputs.py", "            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)",
+      "            pass", ("tests/test_sweep.py",)),
     # ---- statuses
     M("status: a run held at a joint's range reported as settled or bounded",
       "mjfuzzy/loop/results.py",

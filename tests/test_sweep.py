@@ -488,3 +488,33 @@ def test_a_sweep_into_a_run_folder_is_refused_and_the_run_kept(tmp_path, capsys)
     err = capsys.readouterr().err
     assert "holds a run's results" in err and len(err.strip().splitlines()) == 1
     assert sorted(p.name for p in out.iterdir()) == before
+
+
+@pytest.mark.slow
+def test_a_second_writer_on_a_sweep_folder_is_refused_while_the_first_runs(tmp_path):
+    # two sweeps on one --out duplicated every cell (or died with a traceback), and
+    # --force while another wrote killed it: the folder has one writer at a time
+    spec = spec_file(tmp_path, "m = { linspace = [1.0, 4.0, 24] }",
+                     base=BASE.replace("steps = 120", "steps = 300").replace("seeds = 2",
+                                                                            "seeds = 8"))
+    out = tmp_path / "sw"
+    first = subprocess.Popen([sys.executable, "-m", "mjfuzzy.cli", "sweep", str(spec),
+                              "--out", str(out), "--no-report"], stdout=subprocess.DEVNULL,
+                             stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 60
+        while not (out / "results.zarr").exists() and time.time() < deadline:
+            time.sleep(0.05)
+        assert first.poll() is None, "the first sweep ended before the test could race it"
+        for extra in ([], ["--force"]):
+            r = subprocess.run([sys.executable, "-m", "mjfuzzy.cli", "sweep", str(spec),
+                                "--out", str(out), "--no-report", *extra],
+                               capture_output=True, text=True, timeout=120)
+            assert r.returncode == 2, r.stderr
+            lines = r.stderr.strip().splitlines()
+            assert len(lines) == 1 and "being written by another sweep (pid" in lines[0]
+            assert str(first.pid) in lines[0]
+    finally:
+        assert first.wait(timeout=300) == 0, first.stderr.read()
+    fresh = run_sweep(spec, tmp_path / "fresh", progress=False, report=False)
+    assert_same(run_sweep(spec, out, progress=False, report=False), fresh)

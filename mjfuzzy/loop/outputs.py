@@ -21,7 +21,7 @@ from pathlib import Path
 
 from ..errors import ConfigError
 
-__all__ = ["MARKER", "check_dir", "check_file", "staged_dir", "staged_file"]
+__all__ = ["MARKER", "check_dir", "check_file", "staged_dir", "staged_file", "exclusive"]
 
 #: Written into every result folder; marks it as one mjfuzzy may replace.
 MARKER = ".mjfuzzy-result"
@@ -188,3 +188,39 @@ def staged_file(path, option: str = "--out"):
     with _writing(path, option, cleanup):
         os.chmod(name, 0o666 & ~_umask())
         os.replace(name, path)
+
+
+#: The lock file of a folder that one process writes in place (a sweep's folder).
+LOCK = ".mjfuzzy-lock"
+
+
+@contextlib.contextmanager
+def exclusive(folder, what: str = "mjfuzzy"):
+    """Hold an exclusive lock on ``folder`` (a ``fcntl.flock`` on its lock file, released on
+    any exit, a kill included) while the block runs.
+
+    Raises
+    ------
+    ConfigError
+        Another process holds it (the message names its pid).
+    """
+    folder = Path(folder)
+    path = folder / LOCK
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: no lock
+        yield
+        return
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            raise ConfigError(f"{folder} is being written by another {what} (pid {holder}); "
+                              "wait for it to finish, or give another --out") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, str(os.getpid()).encode(), 0)
+        yield
+    finally:
+        os.close(fd)  # releases the lock

@@ -19,10 +19,11 @@ import logging
 from pathlib import Path
 
 from ...errors import ConfigError, MjfuzzyError
-from ...loop.outputs import MARKER, check_dir
+from ...loop.outputs import MARKER, check_dir, exclusive
 from ...loop.progress import progress_bar
 from ...loop.results import package_versions
 from .cell import run_cell
+from .report import cell_stats, write_report
 from .spec import SweepSpec, resolve
 from .store import STORE_NAME, SweepStore
 
@@ -92,29 +93,32 @@ def run_sweep(spec, out, *, workers: int | None = None, scheduler: str | None = 
     out = prepare_out(out)
     with _client(workers, scheduler) as client:  # reached (or started) before any write
         out.mkdir(parents=True, exist_ok=True)
-        (out / MARKER).write_text("written by mjfuzzy: a sweep folder; rerun to resume\n")
-        store = SweepStore.open(out / STORE_NAME, spec, force=force)
-        try:
-            done = store.done()
-            if done and store.versions() != package_versions():
-                log.warning("mjfuzzy sweep: %d cells in %s were stored by other package "
-                            "versions (%s); they are kept, --force recomputes them", len(done),
-                            store.path, store.versions())
-            todo = [(index, values) for index, values in spec.cells() if index not in done]
-            with progress_bar(spec.n_cells, "sweep", unit="cell", enabled=progress,
-                              initial=len(done)) as bar:
-                for index, result in _execute(spec, todo, client, nthread):
-                    store.write_cell(index, result)
-                    bar.update(1)
-            ds = store.dataset()
-        finally:
-            store.close()
-    from .report import cell_stats, write_report
-
-    ds = cell_stats(ds)
-    if report:
-        write_report(ds, out)
+        with exclusive(out, "sweep"):  # one writer per folder (--force included)
+            (out / MARKER).write_text("written by mjfuzzy: a sweep folder; rerun to resume\n")
+            ds = cell_stats(_run_cells(spec, out, client, force, progress, nthread))
+            if report:
+                write_report(ds, out)
     return ds
+
+
+def _run_cells(spec, out, client, force, progress, nthread):
+    """Open (or make) the store and run the cells it lacks; return its Dataset."""
+    store = SweepStore.open(out / STORE_NAME, spec, force=force)
+    try:
+        done = store.done()
+        if done and store.versions() != package_versions():
+            log.warning("mjfuzzy sweep: %d cells in %s were stored by other package versions "
+                        "(%s); they are kept, --force recomputes them", len(done), store.path,
+                        store.versions())
+        todo = [(index, values) for index, values in spec.cells() if index not in done]
+        with progress_bar(spec.n_cells, "sweep", unit="cell", enabled=progress,
+                          initial=len(done)) as bar:
+            for index, result in _execute(spec, todo, client, nthread):
+                store.write_cell(index, result)
+                bar.update(1)
+        return store.dataset()
+    finally:
+        store.close()
 
 
 def _execute(spec, todo, client, nthread):
