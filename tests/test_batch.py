@@ -209,3 +209,17 @@ def test_a_batch_reads_mapped_joints_like_the_single_plant():
         assert _max_diff(batch.episode(i), single) <= 1e-12
         # and the state is the mapped one: the hinge angle q = 0.1 - x1
         np.testing.assert_allclose(single.qpos[0, 1], 0.1 - s.x0[0], atol=1e-15)
+
+
+def test_after_an_episode_ends_its_entries_are_nan():
+    # provenance: eps and delta read 0 after an episode had stopped, as if it ran on
+    sc = get_scenario("pendulum")
+    batch = simulate_batch([sc, sc.replace(x0=(1.2, 0.0), u_max=5.0)], steps=100)
+    k = batch.taken[1]
+    assert k < 100
+    for key in ("eps", "delta", "u", "u_cmd", "e", "alpha", "K", "x_hat", "x", "A_hat"):
+        after = k + 1 if batch.arrays[key].shape[1] == 101 else k  # (T + 1) time points
+        assert np.isnan(batch.arrays[key][1, after:]).all(), key
+        assert np.isfinite(batch.arrays[key][0, 1:]).all(), key
+    assert np.isfinite(batch.arrays["eps"][1, :k]).all()
+    assert batch.arrays["placed"][1, k:].all() and batch.arrays["excited"][1, k:].all()

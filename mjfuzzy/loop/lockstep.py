@@ -85,7 +85,8 @@ def record_event(events: list, k: int, kind: str, detail) -> None:
 
 def _allocate(T: int, E: int, n: int, m: int, r: int) -> dict:
     """The loop's arrays, time first (one step's rows are contiguous): NaN where an
-    episode has not (or no longer) run."""
+    episode has not (or no longer) run; the boolean ``placed`` and ``excited`` are True
+    there (their steps are told by the batch's ``taken``)."""
     nan = np.nan
     return {"x": np.full((T + 1, E, n), nan), "y": np.full((T + 1, E, n), nan),
             "x_hat": np.full((T + 1, E, n), nan), "e": np.full((T, E, n), nan),
@@ -93,7 +94,7 @@ def _allocate(T: int, E: int, n: int, m: int, r: int) -> dict:
             "u": np.full((T, E, m), nan), "u_applied": np.full((T, E, m), nan),
             "alpha": np.full((T, E, r), nan), "A_hat": np.full((T + 1, E, r, n, n), nan),
             "B_hat": np.full((T + 1, E, r, n, m), nan), "K": np.full((T, E, r, m, n), nan),
-            "eps": np.zeros((T, E)), "delta": np.zeros((T, E)),
+            "eps": np.full((T, E), nan), "delta": np.full((T, E), nan),
             "placed": np.ones((T, E, r), bool), "excited": np.ones((T, E), bool)}
 
 

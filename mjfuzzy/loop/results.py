@@ -289,7 +289,8 @@ class BatchTrajectory:
 
     ``arrays`` hold every :class:`Trajectory` array with a leading episode dimension,
     over the batch's full length; an episode that diverged stops at its own step and its
-    entries after it are NaN. :meth:`episode` gives episode i as a :class:`Trajectory`
+    entries after it are NaN (the boolean ``placed`` and ``excited``: True; ``taken``
+    says how many steps each episode ran). :meth:`episode` gives episode i as a :class:`Trajectory`
     (its arrays cut at its own length), equal to a separate ``simulate`` of it.
     """
 
