@@ -449,10 +449,8 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
             if ctl is None:
                 out, bad = _rows_guarded(controller, len(rows))
             else:  # called once a step (it may keep state): non-finite rows stop
-                out, bad = _external(ctl, name, k, rows, Ya, r, m, n)
-                if limited:
-                    fine = np.array([j for j in range(len(rows)) if j not in bad], dtype=int)
-                    out = out[:4] + (np.clip(out[5], ul[fine], ua[fine]),) + out[5:]
+                out, bad = _external(ctl, name, k, rows, Ya, r, m, n,
+                                     (ul, ua) if limited else None)
             if bad:
                 stop({j: f"controller at k={k}: {t}" for j, t in bad.items()}, k, "overflow")
                 keep = np.array([j for j in range(len(rows)) if j not in bad], dtype=int)
@@ -588,10 +586,11 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                            monitor=monitor, monitor_summaries=summaries)
 
 
-def _external(ctl, name, k, episodes, Y, r, m, n):
+def _external(ctl, name, k, episodes, Y, r, m, n, limits=None):
     """A controller outside the PDC family on the rows ``episodes``, called once: the
-    loop's controller tuple for the rows whose command is finite (its PDC parts NaN) and
-    ``{row: message}`` for the others (they stop as an overflow)."""
+    loop's controller tuple for the rows whose command is finite (its PDC parts NaN; the
+    command clipped to ``limits = (lo, hi)`` per row, if any) and ``{row: message}`` for
+    the others (they stop as an overflow)."""
     try:
         with np.errstate(all="ignore"):
             u = np.array(ctl.act(k, np.array(episodes), Y.copy()), float)
@@ -605,9 +604,10 @@ def _external(ctl, name, k, episodes, Y, r, m, n):
     fine = np.isfinite(u).all(axis=-1)
     bad = {int(j): f"non-finite command from controller {name!r} at k={k}"
            for j in np.nonzero(~fine)[0]}
-    G = int(fine.sum())
+    G, cmd = int(fine.sum()), u[fine]
+    clipped = cmd if limits is None else np.clip(cmd, limits[0][fine], limits[1][fine])
     return (np.full((G, r), np.nan), np.zeros(G, bool), np.full((G, r, m, n), np.nan),
-            np.ones((G, r), bool), u[fine], u[fine]), bad
+            np.ones((G, r), bool), clipped, cmd), bad
 
 
 def _no_update(pdc, affine, j, alpha, A, B, D, Y, U, Yn):
