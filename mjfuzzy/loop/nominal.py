@@ -61,6 +61,8 @@ def with_nominal(scenario, plant):
     from ..ts.affine import local_offsets
 
     check_estimates(scenario.estimates)
+    if scenario.equilibrium == "hold" and scenario.ops_u is None:
+        scenario = dataclasses.replace(scenario, ops_u=holding_inputs(scenario, plant))
     n, m = plant.n_states, plant.n_inputs
     changes = {"nominal_origin": tuple(plant.linearize(np.zeros(n), np.zeros(m)))}
     if scenario.A0 is None and scenario.estimates == "nominal":
@@ -76,6 +78,46 @@ def with_nominal(scenario, plant):
     return dataclasses.replace(scenario, **changes)
 
 
+def holding_inputs(scenario, plant) -> np.ndarray:
+    """``[init] equilibrium = "hold"``: the input that holds each rule's operating point
+    at rest on the nominal plant (:func:`~mjfuzzy.plants.equilibrium.holding_input`),
+    shape (r, m).
+
+    Raises
+    ------
+    ConfigError
+        The plant has no inverse dynamics (not MuJoCo), an operating point needs a force
+        the inputs cannot give, or its holding input lies outside the input limits.
+    """
+    from ..plants.equilibrium import holding_input, is_held
+
+    if not hasattr(plant, "smooth_model"):
+        raise ConfigError("equilibrium = 'hold' needs a MuJoCo plant (inverse dynamics); "
+                          f"{plant.name} has none")
+    lo, hi = plant.input_limits()
+    if scenario.u_limits is not None:
+        lim = np.asarray(scenario.u_limits, float)
+        lo, hi = np.maximum(lo, lim[:, 0]), np.minimum(hi, lim[:, 1])
+    elif scenario.u_max is not None:
+        lo, hi = np.maximum(lo, -np.asarray(scenario.u_max)), np.minimum(hi, scenario.u_max)
+    out = []
+    for i, x in enumerate(scenario.x_ops):
+        eq = holding_input(plant, x)
+        if not is_held(eq):
+            raise ConfigError(f"[init] equilibrium = 'hold': rule {i + 1}'s operating point "
+                              f"{np.round(x, 4).tolist()} needs generalized forces "
+                              f"{np.round(eq.needed, 4).tolist()} that the inputs cannot give "
+                              f"(left over: {np.round(eq.residual, 4).tolist()}); move the "
+                              "operating point or map more actuators")
+        if (eq.u < lo - 1e-12).any() or (eq.u > hi + 1e-12).any():
+            raise ConfigError(f"[init] equilibrium = 'hold': rule {i + 1}'s operating point "
+                              f"{np.round(x, 4).tolist()} is held by u = "
+                              f"{np.round(eq.u, 4).tolist()}, outside the input limits "
+                              f"{np.c_[lo, hi].tolist()}; move it or raise the limits")
+        out.append(eq.u)
+    return np.asarray(out)
+
+
 def _step_map(plant):
     from ..plants.base import AnalyticPlant
 
@@ -84,4 +126,6 @@ def _step_map(plant):
     if not hasattr(plant, "transition"):
         raise ConfigError(f"plant {plant.name!r} has no one-period map; the affine model "
                           "needs one")
+    if hasattr(plant, "local_map"):  # the map the local models come from (smooth terms)
+        return lambda x, u: plant.local_map(x, u)
     return lambda x, u: plant.transition(x, u)

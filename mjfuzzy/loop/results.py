@@ -18,6 +18,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from .certificates import lmi_summary
+from .settling import Settle, settle_from
 
 __all__ = ["Trajectory", "BatchTrajectory", "settle_step", "package_versions", "outcome",
            "run_status", "STATUSES", "saturation",
@@ -40,12 +41,22 @@ def package_versions() -> dict:
 
 
 def settle_step(x, tol) -> int | None:
-    """First step after which ``max_i |x_i| <= tol`` for the rest of the run, or None."""
-    inside = np.max(np.abs(x), axis=-1) <= tol
-    if not inside[-1]:
-        return None
-    outside = np.nonzero(~inside)[0]
-    return 0 if outside.size == 0 else int(outside[-1] + 1)
+    """First step after which ``max_i |x_i| <= tol`` for the rest of the run, or None
+    (:meth:`Settle.entered` in the max-norm)."""
+    return Settle().entered(x, tol)
+
+
+#: How a run saved without a ``settle`` entry was judged: entering the band at the last
+#: sample counted (hold = 1). Its reloaded metrics keep that rule.
+LEGACY_SETTLE = Settle(hold=1)
+
+
+def run_settle(config: dict) -> Settle:
+    """The settle definition a run's ``config`` records (:data:`LEGACY_SETTLE` where it
+    records none)."""
+    if "settle" not in config:
+        return LEGACY_SETTLE
+    return settle_from(config["settle"], "the run's config settle")
 
 
 def saturation(a: dict) -> dict:
@@ -120,10 +131,13 @@ def describe_outcome(m: dict) -> str:
         what += f" at k={m['diverged_step']}"
     elif what == "settled":
         what += f" at k={m['settle_step']}"
+    elif m.get("settle_entered") is not None:
+        what += (f" in {m['steps']} steps (entered the band at k={m['settle_entered']} and "
+                 f"held {m['settle_held']} of the {m['settle_hold']} samples settling needs)")
     else:
         what += f" in {m['steps']} steps"
     return (f"{what} (final |x| = {m['final_norm_x']:.3g}, max |u| = {m['max_abs_u']:.4g}, "
-            f"settle tolerance |x| <= {m['settle_tolerance']:.3g})")
+            f"settle band |x| <= {m['settle_tolerance']:.3g})")
 
 
 @dataclass
@@ -192,14 +206,16 @@ class Trajectory:
     def metrics(self) -> dict:
         """Headline numbers of the run."""
         x, u = self.arrays["x"], self.arrays["u"]
-        x0 = np.max(np.abs(x[0])) if x.size else 0.0
-        tol = 0.02 * x0 if x0 > 0 else 1e-3
+        rule = run_settle(self.config)
         finite = np.all(np.isfinite(x), axis=-1)
         last = x[finite][-1] if np.any(finite) else np.full(x.shape[-1], np.nan)
         kinds = {}
         for ev in self.events:
             kinds[ev["kind"]] = kinds.get(ev["kind"], 0) + ev.get("count", 1)
-        settle = settle_step(x[finite], tol) if np.any(finite) else None
+        judged = rule.judge(x[finite]) if np.any(finite) else \
+            {"band": rule.band(x[0]) if x.size else rule.tol, "entered": None, "held": 0}
+        tol = judged["band"]
+        settle = judged.get("settle_step")
         with np.errstate(over="ignore"):  # a diverged run's last state may be ~1e308
             final_norm = float(np.linalg.norm(last))
         return {
@@ -211,6 +227,10 @@ class Trajectory:
             "final_x": [float(v) for v in last],
             "settle_tolerance": float(tol),
             "settle_step": settle,
+            "settle_entered": judged["entered"],
+            "settle_held": judged["held"],
+            "settle_hold": rule.hold,
+            "settle_norm": rule.norm,
             "max_abs_u": float(np.max(np.abs(u))) if u.size else 0.0,
             "max_abs_u_applied": (float(np.max(np.abs(self.arrays["u_applied"])))
                                   if u.size and "u_applied" in self.arrays else None),

@@ -25,6 +25,7 @@ from ..ts import membership as mfs
 from ..ts.fuzzy import FuzzySet, RuleBase
 from ..ts.placement import validate_poles
 from .scenarios import PLANT_CLASSES, Scenario
+from .settling import settle_from
 
 __all__ = ["load_scenario_file", "scenarios_dir", "shipped_scenarios", "MEMBERSHIP_TYPES",
            "resolve_xml", "parse_number"]
@@ -32,7 +33,7 @@ __all__ = ["load_scenario_file", "scenarios_dir", "shipped_scenarios", "MEMBERSH
 _TOP = ("name", "description", "headline", "dt", "steps", "delta", "x0", "model", "eps_form",
         "dead_zone", "noise", "seed", "delay", "u_max", "layout", "plant", "params", "states",
         "inputs", "membership", "premises", "layouts", "poles", "init", "schedule", "choices",
-        "estimates", "controller")
+        "estimates", "controller", "settle", "linearize")
 
 #: ``type`` of a membership function -> (class, its parameters).
 MEMBERSHIP_TYPES = {
@@ -270,6 +271,13 @@ class _Reader:
             state_names=self.state_names, n_inputs=m,
             layouts=tuple([default] + [k for k in layouts if k != default]))
         sc = self._controller(sc)
+        sc = dataclasses.replace(sc, equilibrium=self.equilibrium,
+                                 settle=(settle_from(raw["settle"], "settle")
+                                         if "settle" in raw else None))
+        if self.equilibrium == "hold" and sc.model != "affine":
+            raise ConfigError("[init] equilibrium = 'hold' needs model = 'affine': the holding "
+                              "input is the affine model's offset (the linear T-S model drops "
+                              "it); add model = \"affine\" at the top of the file")
         if init == "analytic":
             from .scenarios import with_init
 
@@ -295,6 +303,10 @@ class _Reader:
             if extra:
                 raise ConfigError(f"[plant] {extra} apply to an xml plant; the paper's "
                                   f"{system} model takes [params]")
+            if "linearize" in self.raw:
+                raise ConfigError("[linearize] chooses which MuJoCo terms an xml plant's local "
+                                  f"models leave out; the paper's {system} model is smooth: "
+                                  "drop it")
             return system, self._system_params(system), None, None
         if "params" in self.raw:
             raise ConfigError("[params] sets the paper's models' parameters; an xml plant "
@@ -329,8 +341,11 @@ class _Reader:
         substeps = plant.get("substeps")
         if substeps is not None:
             _int(substeps, "[plant] substeps", 1)
+        from ..plants.mjcf import check_linearize
+
         spec = PlantSpec(xml, tuple(joints), actuators, self.dt, substeps,
-                         plant.get("integrator"), dict(masses))
+                         plant.get("integrator"), dict(masses),
+                         check_linearize(self.raw.get("linearize", {})))
         from ..plants.mjcf import actuator_indices, joint_indices
 
         joint_indices(model, spec.joints)  # unknown joints and actuators, named here
@@ -565,7 +580,16 @@ class _Reader:
 
     def _init(self, r):
         table = self.raw.get("init", {})
-        _keys(table, ("from", "A", "B", "D"), "[init]")
+        _keys(table, ("from", "A", "B", "D", "equilibrium"), "[init]")
+        self.equilibrium = table.get("equilibrium", "none")
+        if self.equilibrium not in ("none", "hold"):
+            raise ConfigError(f"[init] equilibrium must be 'none' (the rules' inputs are zero) "
+                              f"or 'hold' (the input that holds each operating point); got "
+                              f"{self.equilibrium!r}")
+        if self.equilibrium == "hold" and self.system != "mjcf":
+            raise ConfigError("[init] equilibrium = 'hold' finds the holding inputs with "
+                              "MuJoCo's inverse dynamics: it needs an xml plant")
+        table = {k: v for k, v in table.items() if k != "equilibrium"}
         kind = table.get("from", "plant" if self.system == "mjcf" else "analytic")
         if kind not in ("plant", "analytic", "matrices", "paper"):
             raise ConfigError(f"[init] from must be 'plant', 'analytic', 'matrices' or 'paper' "

@@ -123,6 +123,12 @@ class Scenario:
     nominal_origin : tuple or None
         ``(A, B)`` of the nominal model linearized at the origin, fixed by
         :func:`~mjfuzzy.loop.nominal.with_nominal`; None: the running plant's own.
+    settle : Settle or None
+        When a run counts as settled (:mod:`mjfuzzy.loop.settling`); None: the default.
+    equilibrium : str
+        ``"none"``: the rules' input operating points are the file's (zero by default);
+        ``"hold"``: the input that holds each rule's operating point at rest (an MJCF
+        plant's inverse dynamics), set by :func:`~mjfuzzy.loop.nominal.with_nominal`.
     """
 
     name: str
@@ -164,6 +170,8 @@ class Scenario:
     lqr_Q: tuple | None = None
     lqr_R: tuple | None = None
     nominal_origin: tuple | None = None
+    settle: object | None = None
+    equilibrium: str = "none"
 
     def replace(self, **changes) -> Scenario:
         """A copy with fields changed (e.g. ``delta=0.5``).
@@ -216,7 +224,7 @@ class Scenario:
 _USER_SET = {"delta": "delta", "x0": "x0", "schedule": "schedule", "noise_std": "noise",
              "u_max": "u_max", "u_limits": "u_limits", "seed": "seed", "delay": "delay",
              "model": "model", "eps_form": "eps_form", "dead_zone": "dead_zone",
-             "controller": "controller", "estimates": "estimates"}
+             "controller": "controller", "estimates": "estimates", "settle": "settle"}
 
 
 def _same(a, b) -> bool:

@@ -13,6 +13,7 @@ from ..plants.batch import SingleBatch
 from ..ts.estimator import DeltaSchedule
 from .results import Trajectory
 from .scenarios import Scenario, make_plant
+from .settling import settle_from
 
 __all__ = ["simulate", "scenario_config", "check_start", "run_bounds"]
 
@@ -108,6 +109,8 @@ def scenario_config(scenario: Scenario, plant, params=None) -> dict:
         "init": scenario.init,
         "delta": DeltaSchedule(scenario.delta).describe(),
         "x0": list(scenario.x0),
+        "settle": settle_from(scenario.settle).describe(),
+        "equilibrium": scenario.equilibrium,
         "u_max": scenario.u_max,
         "u_limits": None if scenario.u_limits is None else [list(p) for p in scenario.u_limits],
         "plant_input_limits": [[float(a), float(b)] for a, b in

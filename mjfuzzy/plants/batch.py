@@ -73,10 +73,11 @@ class _Rows:
         return self.proto.input_limits()
 
     def step_map(self, x, u, params):
-        """The plant's one-period map f(x, u) with ``params`` (batched over x, u)."""
+        """The one-period map f(x, u) the local models linearize, with ``params``
+        (batched over x, u): a MuJoCo plant's :meth:`~MujocoPlant.local_map`."""
         if isinstance(self.proto, AnalyticPlant):
             return self.proto.transition(x, u, params, self.dt)
-        return self.proto.transition(x, u, params)
+        return self.proto.local_map(x, u, params)
 
     def describe(self) -> dict:
         return self.proto.describe()

@@ -14,7 +14,7 @@ from ..errors import ConfigError, ModelError, UnknownNameError, read_text_file
 from . import mjlog  # noqa: F401 - MuJoCo's warnings go to logging, not MUJOCO_LOG.TXT
 
 __all__ = ["JointMap", "PlantSpec", "load_model", "parse_joint_maps", "parse_spec_file",
-           "spec_from_dict"]
+           "spec_from_dict", "LINEARIZE_DEFAULTS", "check_linearize", "linearize_flags"]
 
 
 @dataclass(frozen=True)
@@ -57,6 +57,10 @@ class PlantSpec:
     masses : dict
         Paper parameter name -> body name, so that scheduled mass changes (e.g. ``m``)
         act on that body (its inertia scales with the mass).
+    linearize : dict
+        Which non-smooth terms the local models (eq. 6) leave out: ``{"frictionloss",
+        "limits", "contacts"}`` -> ``"exclude"`` or ``"include"``; missing keys take
+        :data:`LINEARIZE_DEFAULTS` (all excluded). The true plant always keeps them.
     """
 
     xml: str | Path
@@ -66,6 +70,7 @@ class PlantSpec:
     substeps: int | None = None
     integrator: str | None = None
     masses: dict = field(default_factory=dict)
+    linearize: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if not self.joints:
@@ -88,12 +93,51 @@ class PlantSpec:
         if self.substeps is not None and (int(self.substeps) != self.substeps
                                           or self.substeps < 1):
             raise ConfigError(f"substeps must be a positive integer; got {self.substeps}")
+        check_linearize(self.linearize)
+
+    def linearize_options(self) -> dict:
+        """:data:`LINEARIZE_DEFAULTS` with this spec's choices."""
+        return {**LINEARIZE_DEFAULTS, **self.linearize}
 
     def describe(self) -> dict:
         """JSON-ready description."""
         return {"xml": str(self.xml), "joints": [j.__dict__ for j in self.joints],
                 "actuators": list(self.actuators), "dt": self.dt, "substeps": self.substeps,
-                "integrator": self.integrator, "masses": dict(self.masses)}
+                "integrator": self.integrator, "masses": dict(self.masses),
+                "linearize": self.linearize_options()}
+
+
+#: The non-smooth terms of MuJoCo's dynamics that the local models leave out by default
+#: (``"exclude"``): they are constraints, so finite differences of a Te step at rest see
+#: a stuck joint (frictionloss) or a one-sided force (a joint limit, a contact), not the
+#: smooth dynamics the T-S model describes. ``"include"`` linearizes the model as it is.
+LINEARIZE_DEFAULTS = {"frictionloss": "exclude", "limits": "exclude", "contacts": "exclude"}
+
+#: The ``mjtDisableBit`` that leaves each term out.
+LINEARIZE_FLAGS = {"frictionloss": mujoco.mjtDisableBit.mjDSBL_FRICTIONLOSS,
+                   "limits": mujoco.mjtDisableBit.mjDSBL_LIMIT,
+                   "contacts": mujoco.mjtDisableBit.mjDSBL_CONTACT}
+
+
+def check_linearize(table, where: str = "[linearize]") -> dict:
+    """``table`` checked: known keys, each ``"exclude"`` or ``"include"``."""
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where} must be a table like {{ frictionloss = \"exclude\" }}; "
+                          f"got {table!r}")
+    unknown = sorted(set(table) - set(LINEARIZE_DEFAULTS))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {unknown}; known: "
+                          f"{sorted(LINEARIZE_DEFAULTS)}")
+    for k, v in table.items():
+        if v not in ("exclude", "include"):
+            raise ConfigError(f"{where} {k} must be 'exclude' (left out of the local models, "
+                              f"the default) or 'include'; got {v!r}")
+    return dict(table)
+
+
+def linearize_flags(options: dict) -> int:
+    """The ``opt.disableflags`` bits that leave out the excluded terms."""
+    return sum(int(LINEARIZE_FLAGS[k]) for k, v in options.items() if v == "exclude")
 
 
 INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4,
@@ -203,7 +247,8 @@ def parse_spec_file(path) -> PlantSpec:
 
 
 #: The keys of a plant spec (JSON file or TOML table).
-SPEC_KEYS = ("xml", "joints", "actuators", "dt", "substeps", "integrator", "masses")
+SPEC_KEYS = ("xml", "joints", "actuators", "dt", "substeps", "integrator", "masses",
+             "linearize")
 
 
 def spec_from_dict(raw: dict, folder, where: str = "the plant spec",
@@ -227,6 +272,7 @@ def spec_from_dict(raw: dict, folder, where: str = "the plant spec",
         joints = tuple(JointMap(j) if isinstance(j, str) else JointMap(**j) for j in raw["joints"])
         return PlantSpec(xml if xml.is_absolute() else Path(folder) / xml, joints,
                          tuple(raw["actuators"]), float(raw.get("dt", 0.01)),
-                         raw.get("substeps"), raw.get("integrator"), dict(raw.get("masses", {})))
+                         raw.get("substeps"), raw.get("integrator"), dict(raw.get("masses", {})),
+                         check_linearize(raw.get("linearize", {}), f"{where} linearize"))
     except (KeyError, TypeError, ValueError) as exc:
         raise ConfigError(f"{where} needs 'xml', 'joints' and 'actuators' ({exc})") from None

@@ -22,7 +22,15 @@ from mujoco import rollout
 from ..errors import ConfigError, check_array
 from .base import Plant, param_field
 from .linearize import jacobians
-from .mjcf import INTEGRATORS, PlantSpec, actuator_indices, body_index, joint_indices, load_model
+from .mjcf import (
+    INTEGRATORS,
+    PlantSpec,
+    actuator_indices,
+    body_index,
+    joint_indices,
+    linearize_flags,
+    load_model,
+)
 from .mjlog import take_messages
 
 __all__ = ["MujocoPlant", "mass_params_for", "bind_masses"]
@@ -113,6 +121,8 @@ class MujocoPlant(Plant):
         self.data = mujoco.MjData(model)
         self._warnings = self.data.warning.number
         self._qadr, self._vadr = joint_indices(model, spec.joints)
+        self._jid = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j.name)
+                              for j in spec.joints])
         self._act = actuator_indices(model, spec.actuators)
         for a in self._act:  # an activation state would be a state the T-S model lacks
             dyn = int(model.actuator_dyntype[a])
@@ -149,6 +159,8 @@ class MujocoPlant(Plant):
         # would silently carry the new parameters under the old key.
         self._base = copy.copy(model)
         self._models = {}
+        self._smooth = {}
+        self._smooth_flags = linearize_flags(spec.linearize_options())
         self.reset(np.zeros(self.n_states))
 
     def _refresh_limits(self) -> None:
@@ -241,7 +253,21 @@ class MujocoPlant(Plant):
             self._models[params] = m
         return self._models[params]
 
-    def transition(self, x, u, params=None):
+    def smooth_model(self, params=None):
+        """The model the local models are taken from: :meth:`model_for` with the
+        non-smooth terms the spec excludes (``linearize``: frictionloss, joint limits,
+        contacts) disabled. A private copy, cached per parameter set; the true plant
+        keeps every term."""
+        params = self.params if params is None else params
+        if not self._smooth_flags:
+            return self.model_for(params)
+        if params not in self._smooth:  # a copy made now carries ``params`` for good
+            m = copy.copy(self.model_for(params))
+            m.opt.disableflags |= self._smooth_flags
+            self._smooth[params] = m
+        return self._smooth[params]
+
+    def transition(self, x, u, params=None, smooth: bool = False):
         """The Te-step map f(x, u) for a batch of paper states, from the model's reference
         configuration for the joints outside the state (velocities zero).
 
@@ -249,12 +275,19 @@ class MujocoPlant(Plant):
         ----------
         x : array_like, shape (..., n)
         u : array_like, shape (..., m)
+        params : dataclass, optional
+            Parameters (default: the plant's current ones).
+        smooth : bool
+            Step :meth:`smooth_model` (the local models' map) instead of the true plant.
 
         Returns
         -------
         numpy.ndarray, shape (..., n)
         """
-        model = self.model if params is None else self.model_for(params)
+        if smooth:
+            model = self.smooth_model(params)
+        else:
+            model = self.model if params is None else self.model_for(params)
         x = np.asarray(x, float)
         u = np.asarray(u, float)
         batch = np.broadcast_shapes(x.shape[:-1], u.shape[:-1])
@@ -279,10 +312,15 @@ class MujocoPlant(Plant):
                               self._sign * qvel[:, self._vadr]], axis=-1)
         return out.reshape(batch + (self.n_states,))
 
+    def local_map(self, x, u, params=None):
+        """The map the local models linearize: :meth:`transition` on
+        :meth:`smooth_model` (the affine model's offsets come from it too)."""
+        return self.transition(x, u, params, smooth=True)
+
     def linearize(self, x_ops, u_ops, params=None):
         """Jacobians of the whole Te step (all substeps, the model's integrator) by centred
-        finite differences at the operating points (eq. 6)."""
-        return jacobians(lambda x, u: self.transition(x, u, params), x_ops, u_ops,
+        finite differences at the operating points (eq. 6), on :meth:`smooth_model`."""
+        return jacobians(lambda x, u: self.local_map(x, u, params), x_ops, u_ops,
                          method="central")
 
     def describe(self) -> dict:

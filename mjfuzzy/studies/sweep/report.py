@@ -242,14 +242,16 @@ def _markdown(ds, spec, figures) -> str:
     worst = worst_cells(ds)
     if worst:
         lines += ["## Worst cells", "", "Lowest settled fraction first (ties: largest worst "
-                  "final |x|). Brackets: Wilson 95% intervals of the fractions, a seeded "
-                  "bootstrap 95% interval of the median settle step.", "",
-                  "| " + " | ".join(axes) + " | settled | diverged | median settle | "
-                  "worst final abs(x) |",
-                  "|" + "---|" * (len(axes) + 4)]
+                  "final |x|). Fractions of the cell's episodes settled, diverged and at a "
+                  "joint's range (limit); brackets: Wilson 95% intervals of the fractions, a "
+                  "seeded bootstrap 95% interval of the median settle step.", "",
+                  "| " + " | ".join(axes) + " | settled | diverged | limit | median settle "
+                  "| worst final abs(x) |",
+                  "|" + "---|" * (len(axes) + 5)]
         for r in worst:
             lines.append("| " + " | ".join(_labels([r[a]])[0] for a in axes)
                          + f" | {_frac(r, 'settled')} | {_frac(r, 'diverged')} | "
+                         f"{_frac(r, 'limit')} | "
                          f"{_num(r['median_settle_step'])}{_ci(r, 'settle_step', '.0f')} | "
                          f"{r['worst_final_norm_x']:.3g} |")
     if "paired_settled_diff" in ds and ds.sizes.get("controller", 0) > 1:
