@@ -216,7 +216,24 @@ def _byo_flags(args) -> list[str]:
             if getattr(args, n, None) is not None]
 
 
-def _build(args):
+def _build(args, preflight_run: bool = True):
+    """Scenario and plant from the run/compare options; with ``preflight_run`` the
+    :mod:`~mjfuzzy.loop.preflight` findings that make a run meaningless are refused and
+    its errors and warnings printed to stderr."""
+    sc, plant = _build_plant(args)
+    if preflight_run:
+        from .loop.preflight import preflight, refuse_problems
+
+        findings = preflight(sc, plant)
+        refuse_problems(findings, f"{sc.source}: " if sc.source else "")
+        for f in findings:
+            if f.level in ("error", "warning"):
+                print(f"mjfuzzy: check: {f.topic}: {f.text} (see mjfuzzy check)",
+                      file=sys.stderr)
+    return sc, plant
+
+
+def _build_plant(args):
     """Scenario and plant from the run/compare options."""
     from .loop.scenarios import make_plant
 
@@ -645,6 +662,45 @@ def cmd_sweep_report(args) -> int:
     return 0
 
 
+def cmd_init(args) -> int:
+    from .loop.init_file import scenario_text
+
+    out = Path(args.out) if args.out else None
+    if out is not None and out.exists() and not args.force:
+        raise ConfigError(f"{out} exists; give another --out or --force to replace it")
+    premises = tuple(p.strip() for p in args.premises.split(",") if p.strip()) \
+        if args.premises else None
+    text = scenario_text(args.model, out, rules=args.rules, bandwidth=args.bandwidth,
+                         premises=premises, te=args.te)
+    if out is None:
+        sys.stdout.write(text)
+        return 0
+    if out.parent and not out.parent.is_dir():
+        raise ConfigError(f"--out {out}: folder {out.parent} does not exist")
+    out.write_text(text, encoding="utf-8")
+    print(f"wrote {out}; next: mjfuzzy check {out}", file=sys.stderr)
+    return 0
+
+
+def cmd_check(args) -> int:
+    from .loop.preflight import preflight
+
+    sc, plant = _build(args, preflight_run=False)
+    findings = preflight(sc, plant)
+    errors = [f for f in findings if f.level == "error"]
+    warnings = [f for f in findings if f.level == "warning"]
+    where = sc.source or sc.name
+    print(f"{where} on {plant.name}:")
+    for f in findings:
+        if args.quiet and f.level == "note":
+            continue
+        print("  " + f.line())
+    verdict = "problems" if errors else "ok"
+    print(f"{verdict}: {len(errors)} error(s), {len(warnings)} warning(s); nothing was "
+          "simulated")
+    return 1 if errors else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .loop.scenarios import INIT_CHOICES
 
@@ -768,6 +824,28 @@ def build_parser() -> argparse.ArgumentParser:
                      help="--design lmi: decay rate V(k+1) <= RHO^2 V(k), in (0, 1] "
                           "(default: the largest requested pole modulus of the scenario)")
     sp.set_defaults(func=cmd_run)
+
+    sp = sub.add_parser("init", help="write a commented scenario file for an MJCF model "
+                        "(joints, actuators, a default map, rules and poles)")
+    sp.add_argument("model", help="the MJCF model (.xml)")
+    sp.add_argument("--out", help="the scenario file to write (default: print it)")
+    sp.add_argument("--force", action="store_true", help="replace --out if it exists")
+    sp.add_argument("--rules", type=int, default=1, help="1: one rule at the origin "
+                    "(default); N: N sets per premise joint over its range, all their rules")
+    sp.add_argument("--premises", help="with --rules N: the joints the rules are on, "
+                    "comma-separated (default: every state joint)")
+    sp.add_argument("--bandwidth", type=float, default=1.0, help="closed-loop bandwidth in Hz; "
+                    "the poles are exp(-2 pi f Te) (default 1)")
+    sp.add_argument("--te", type=float, help="Te in s (default: the multiple of the model's "
+                    "timestep nearest 0.01 s)")
+    sp.set_defaults(func=cmd_init)
+
+    sp = sub.add_parser("check", help="judge a scenario without simulating it: ranges, "
+                        "controllability, equilibria, servos, thresholds (exit 1 on an error)")
+    controller_options(sp)
+    plant_options(sp)
+    sp.add_argument("--quiet", action="store_true", help="only errors and warnings")
+    sp.set_defaults(func=cmd_check)
 
     sp = sub.add_parser("video", help="simulate a scenario and render it offscreen to "
                         "videos/ (mp4 or gif)")

@@ -103,7 +103,7 @@ def holding_inputs(scenario, plant) -> np.ndarray:
     out = []
     for i, x in enumerate(scenario.x_ops):
         eq = holding_input(plant, x)
-        if not is_held(eq):
+        if not is_held(eq, plant._vadr):
             raise ConfigError(f"[init] equilibrium = 'hold': rule {i + 1}'s operating point "
                               f"{np.round(x, 4).tolist()} needs generalized forces "
                               f"{np.round(eq.needed, 4).tolist()} that the inputs cannot give "

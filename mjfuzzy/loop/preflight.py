@@ -195,12 +195,15 @@ def _equilibria(scenario, plant, mujoco_plant) -> list[Finding]:
 
             eq = holding_input(plant, x)
             f0, G = actuator_map(plant, x)
-            left = eq.needed - (f0 + G @ u)
+            dofs = plant._vadr  # the state joints' dofs; the others evolve freely
+            left = np.zeros(plant.model.nv)
+            left[dofs] = (eq.needed - (f0 + G @ u))[dofs]
             acc = state_acceleration(plant, x, -left)
-            shown = (f"needs generalized force {np.round(eq.needed, 4).tolist()} to hold at "
-                     f"rest; u = {np.round(u, 4).tolist()} leaves "
-                     f"{np.round(left, 4).tolist()} (mj_inverse)" + _share_text(left, G, plant))
-            held = is_held(eq)
+            shown = (f"needs generalized force {np.round(eq.needed[dofs], 4).tolist()} on the "
+                     f"state joints to hold at rest; u = {np.round(u, 4).tolist()} leaves "
+                     f"{np.round(left[dofs], 4).tolist()} (mj_inverse)"
+                     + _share_text(left, G, plant))
+            held = is_held(eq, plant._vadr)
             hold_u = eq.u
         else:
             from ..plants.base import AnalyticPlant

@@ -125,8 +125,6 @@ def when(m: dict) -> str:
 def describe_outcome(m: dict) -> str:
     """One line for a run's metrics: outcome, when, final |x| and peak input."""
     what = m["outcome"]
-    if m.get("status") == "limit":  # the physics held it: a joint reached its range
-        what = "joint limit reached, " + what
     if what == "diverged":
         what += f" at k={m['diverged_step']}"
     elif what == "settled":
@@ -136,6 +134,8 @@ def describe_outcome(m: dict) -> str:
                  f"held {m['settle_held']} of the {m['settle_hold']} samples settling needs)")
     else:
         what += f" in {m['steps']} steps"
+    if m.get("status") == "limit":  # the physics held it: a joint reached its range
+        what = "joint limit reached, " + what
     return (f"{what} (final |x| = {m['final_norm_x']:.3g}, max |u| = {m['max_abs_u']:.4g}, "
             f"settle band |x| <= {m['settle_tolerance']:.3g})")
 

@@ -93,10 +93,13 @@ def holding_input(plant, x, params=None) -> Equilibrium:
     return Equilibrium(u, needed - (f0 + G @ u), needed)
 
 
-def is_held(eq: Equilibrium) -> bool:
-    """Whether the inputs hold the state: the residual is zero to :data:`HOLD_RTOL`."""
-    scale = 1.0 + float(np.max(np.abs(eq.needed), initial=0.0))
-    return bool(np.max(np.abs(eq.residual), initial=0.0) <= HOLD_RTOL * scale)
+def is_held(eq: Equilibrium, dofs=None) -> bool:
+    """Whether the inputs hold the state: the residual on ``dofs`` (default: all; give
+    the state joints' dofs, ``plant._vadr``, to leave out joints that evolve freely) is
+    zero to :data:`HOLD_RTOL`."""
+    dofs = slice(None) if dofs is None else dofs
+    scale = 1.0 + float(np.max(np.abs(eq.needed[dofs]), initial=0.0))
+    return bool(np.max(np.abs(eq.residual[dofs]), initial=0.0) <= HOLD_RTOL * scale)
 
 
 def state_acceleration(plant, x, force, params=None) -> np.ndarray:

@@ -7,7 +7,10 @@ before MuJoCo is imported): a GPU where there is one, Mesa's llvmpipe where ther
 On a software renderer shadows, reflections and multisampling cost most of a frame
 (``python benchmarks/render.py``), so ``quality="auto"`` turns them off there.
 
-A frame holds the model (a camera that follows it), optionally a translucent *ghost* of a
+A frame holds the model (seen by :func:`default_view`'s camera, chosen from the model's
+geometry: from the side for motion in a vertical plane, following the system as before;
+from above for motion in the horizontal plane; a three-quarter view of a 3-D arm; the
+latter two framing the whole reach), optionally a translucent *ghost* of a
 second trajectory (the analytic plant's run), a text overlay (k, t and the current
 masses) and optionally a plot panel (x, x_hat and u with a moving cursor).
 """
@@ -62,7 +65,8 @@ class VideoOptions:
     size : tuple of int
         Render width and height in pixels (the plot panel adds to the width).
     camera : str or None
-        A camera of the scene by name, or None for one that follows the system.
+        A camera of the scene by name, or None for :func:`default_view`'s, chosen from
+        the model's geometry.
     ghost : bool
         Draw the ghost trajectory (if one is given) as a translucent copy.
     plot : bool
@@ -240,42 +244,35 @@ def motion_plane(model, data) -> tuple[str, np.ndarray | None]:
     Returns ``(kind, normal)``: ``"vertical"`` or ``"horizontal"`` with the unit normal of
     the plane that all motion stays in (every hinge axis along the normal, every slide
     across it; rotation about parallel axes keeps them parallel, so what holds at ``qpos0``
-    holds at every pose), ``"spatial"`` with None for motion in 3-D (ball or free joints,
-    hinges not parallel, a tilted plane), ``"static"`` with None for no joints. Up is
-    against gravity, or +z where there is none.
+    holds at every pose); ``"spatial"`` with None for motion in 3-D (ball or free joints,
+    hinges not parallel, three independent slides) or in a tilted plane; ``"static"`` with
+    None for no joints. Vertical and horizontal are about world +z, the up of MuJoCo's
+    free camera (and of gravity in dm_control's models): the camera must look along the
+    normal, whichever way gravity points.
     """
     mj = import_mujoco()
-    g = _unit(-np.asarray(model.opt.gravity, float))
-    up = np.array([0.0, 0.0, 1.0]) if g is None else g
     if model.njnt == 0:
         return "static", None
     types = np.asarray(model.jnt_type)
     if np.any((types == int(mj.mjtJoint.mjJNT_FREE)) | (types == int(mj.mjtJoint.mjJNT_BALL))):
         return "spatial", None
+    up = np.array([0.0, 0.0, 1.0])
     axes = np.array([_unit(a) for a in data.xaxis])
     hinges = axes[types == int(mj.mjtJoint.mjJNT_HINGE)]
     slides = axes[types == int(mj.mjtJoint.mjJNT_SLIDE)]
     cos_tol = np.cos(np.radians(AXIS_TOLERANCE_DEG))
     sin_tol = np.sin(np.radians(AXIS_TOLERANCE_DEG))
+    crossing = [np.cross(slides[0], s) for s in slides[1:]]
+    crossing = [c for c in crossing if np.linalg.norm(c) > sin_tol]
     if len(hinges):
         normal = hinges[0]
-    elif len(slides) == 1:  # one line of motion: seen across it, horizontally if it can be
+    elif crossing:  # slides only: the plane of the first two that are not parallel
+        normal = _unit(crossing[0])
+    else:  # slides along one line: seen across it, from the side if it can be
         normal = _unit(np.cross(slides[0], up))
-        if normal is None:  # a vertical slide: in every vertical plane
-            normal = _unit(np.cross(up, [1.0, 0.0, 0.0] if abs(up[0]) < 0.9 else
-                                    [0.0, 1.0, 0.0]))
-    else:  # slides only: the plane of the first two that are not parallel
-        normal = None
-        for s in slides[1:]:
-            normal = _unit(np.cross(slides[0], s))
-            if normal is not None and np.linalg.norm(np.cross(slides[0], s)) > sin_tol:
-                break
-            normal = None
-        if normal is None:
-            return "spatial", None
-    planar = (np.all(np.abs(hinges @ normal) >= cos_tol) if len(hinges) else True) and \
-        (np.all(np.abs(slides @ normal) <= sin_tol) if len(slides) else True)
-    if not planar:
+        if normal is None:  # a vertical line lies in every vertical plane
+            normal = np.array([0.0, 1.0, 0.0])
+    if np.any(np.abs(hinges @ normal) < cos_tol) or np.any(np.abs(slides @ normal) > sin_tol):
         return "spatial", None
     tilt = abs(float(normal @ up))
     if tilt >= cos_tol:
@@ -291,9 +288,10 @@ def _reach(model, data):
 
     Along each body's chain of joints from the world, slides before the first hinge move
     the chain rigidly (their axes never turn): they add a box of displacements (their
-    ranges); from the first hinge (or ball) on, a geom stays within the sum of the distances from
-    joint anchor to joint anchor and on to the geom, plus its bounding radius and the
-    ranges of later slides (the triangle inequality, whatever the joint angles). The
+    ranges); from the first hinge (or ball) on, a geom stays within the sum of the
+    distances from joint anchor to joint anchor and on to the geom, plus its bounding
+    radius and the ranges of later slides (the triangle inequality, whatever the joint
+    angles). The
     static geoms of bodies other than the world (a robot's base) count as they are;
     planes, height fields and geoms hidden by default (groups above 2) do not."""
     mj = import_mujoco()
@@ -363,13 +361,13 @@ def _com_radius(model, data, root: int) -> float:
 
 
 def default_view(model, aspect: float = 4 / 3) -> View:
-    """The free camera that frames a model's whole reach, from its geometry alone.
+    """The free camera for a model, chosen from its geometry alone.
 
-    The angles follow the joints' motion (:func:`motion_plane`): seen from the side, across
-    the plane, when the motion lies in a vertical plane (the paper's cart-pole and arm); from
-    straight above when it lies in the horizontal plane (all hinge axes along gravity,
-    slides across it: dm_control's reacher and point mass); from a three-quarter view
-    above otherwise (a 3-D arm such as the Kinova Jaco).
+    The angles follow the joints' motion (:func:`motion_plane`): seen from the side,
+    across the plane, when the motion lies in a vertical plane (the paper's cart-pole and
+    arm); from straight above when it lies in the horizontal plane (all hinge axes
+    vertical, slides horizontal: dm_control's reacher and point mass); from a
+    three-quarter view above otherwise (a 3-D arm such as the Kinova Jaco).
 
     Side views follow the subtree centre of mass of body 1 at 3.2 times the moving geoms'
     radius around it, raised by a quarter of that radius (the pole's tip is in frame),

@@ -1,0 +1,320 @@
+"""``mjfuzzy init MODEL.xml``: a commented scenario file for any MJCF model that runs
+unchanged.
+
+The file lists every joint (type, range, damping, armature, frictionloss) and every
+actuator (kind, gear, ctrlrange, transmission) of the model as comments, flags what the
+paper's local models do not cover (unactuated joints, tendons, activation dynamics,
+free and ball joints, frictionloss, servos), and writes a default map: the state is the
+1-dof joints the actuators reach, the input those actuators, with limits from their
+ctrlrange. One rule at the origin, or ``rules`` sets per premise over each premise
+joint's range; the poles are a continuous-time bandwidth sampled at Te
+(``z = exp(-2 pi f Te)``, spread by 5% so that they are distinct). Where the origin is
+not an equilibrium (an arm under gravity) the file asks for the affine model with the
+holding input (``[init] equilibrium = "hold"``).
+"""
+
+from __future__ import annotations
+
+import datetime
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError
+
+__all__ = ["scenario_text", "default_te", "bandwidth_poles", "MAX_RULES"]
+
+#: More rules than this from ``--rules`` is refused (name premises with ``--premises``).
+MAX_RULES = 64
+
+
+def default_te(timestep: float, target: float = 0.01) -> float:
+    """The whole multiple of the model's timestep nearest to ``target`` (at least one
+    timestep)."""
+    k = max(1, round(target / timestep))
+    return k * timestep
+
+
+def bandwidth_poles(n: int, hz: float, te: float) -> list[float]:
+    """``n`` distinct real discrete-time poles for a continuous bandwidth ``hz``:
+    ``exp(-2 pi hz (1 + 0.05 j) Te)``, j = 0..n-1."""
+    if not (math.isfinite(hz) and hz > 0):
+        raise ConfigError(f"--bandwidth must be a frequency > 0 Hz; got {hz}")
+    poles = [math.exp(-2 * math.pi * hz * (1 + 0.05 * j) * te) for j in range(n)]
+    if poles[-1] < 1e-6:
+        raise ConfigError(f"--bandwidth {hz:g} Hz is too fast for Te = {te:g} s (poles near "
+                          "0); give a lower bandwidth or a shorter Te")
+    return poles
+
+
+def _q(v: float) -> str:
+    return f"{v:.6g}"
+
+
+def _xml_ref(xml: Path, out: Path | None) -> str:
+    """The model's path as the file should write it: ``PACKAGE:PATH`` inside an installed
+    Python package (``dm_control:suite/reacher.xml``), else relative to the file's folder
+    when that is short, else absolute."""
+    import os
+
+    xml = xml.resolve()
+    parts = xml.parts
+    if "site-packages" in parts:
+        i = parts.index("site-packages")
+        if i + 2 < len(parts):
+            return f"{parts[i + 1]}:{Path(*parts[i + 2:]).as_posix()}"
+    if out is None:
+        return str(xml)
+    rel = Path(os.path.relpath(xml, out.resolve().parent))
+    return rel.as_posix() if rel.parts[:3] != ("..",) * 3 else str(xml)
+
+
+def scenario_text(xml, out=None, rules: int = 1, bandwidth: float = 1.0,
+                  premises: tuple[str, ...] | None = None, te: float | None = None,
+                  affine: bool | None = None) -> str:
+    """The scenario file for ``xml`` (see the module docstring).
+
+    Parameters
+    ----------
+    xml : str or Path
+        The MJCF model.
+    out : Path, optional
+        Where the file will be written (its ``xml`` is then relative to it).
+    rules : int
+        1: one rule at the origin; N >= 2: N Gaussian sets per premise joint, spread
+        over its range, and the grid of their rules.
+    bandwidth : float
+        Closed-loop bandwidth in Hz (1 Hz: poles 0.939 at Te = 0.01 s).
+    premises : tuple of str, optional
+        The joints the rules are on (default: every state joint).
+    te : float, optional
+        Te (default: the multiple of the model's timestep nearest 0.01 s).
+    affine : bool, optional
+        Ask for the affine model with the holding inputs; default: where ``mjfuzzy
+        check`` finds the linear file's origin is not an equilibrium (the same judgement,
+        :func:`~mjfuzzy.loop.preflight.preflight`, on the file written without it).
+    """
+    if affine is None:
+        affine = _origin_unheld(scenario_text(xml, None, rules, bandwidth, premises, te,
+                                              affine=False))
+    from ..plants.equilibrium import holding_input, is_held
+    from ..plants.inventory import actuators_of, joints_of, state_joints
+    from ..plants.mjcf import JointMap, PlantSpec, load_model
+    from ..plants.mujoco_plant import MujocoPlant
+
+    xml = Path(xml)
+    model = load_model(xml)
+    if isinstance(rules, bool) or not isinstance(rules, int) or rules < 1:
+        raise ConfigError(f"--rules must be a whole number >= 1; got {rules!r}")
+    joints, acts = state_joints(model)
+    all_joints, all_acts = joints_of(model), actuators_of(model)
+    name = xml.stem
+    if model.nu == 0:
+        raise ConfigError(f"{xml} has no actuators: mjfuzzy drives a model through its "
+                          "<actuator> elements; add one per joint you want to control, e.g. "
+                          f"<motor joint=\"{(all_joints[0].label if all_joints else 'NAME')}"
+                          "\" gear=\"1\" ctrlrange=\"-1 1\"/>")
+    if not acts:
+        raise ConfigError(f"{xml}: none of its {model.nu} actuators drives a hinge or slide "
+                          "without activation dynamics, so none can form the input")
+    step = float(model.opt.timestep)
+    if not (math.isfinite(step) and step > 0):
+        raise ConfigError(f"{xml}: the model's timestep must be > 0 s; got {step:g}")
+    te = default_te(step) if te is None else float(te)
+    n = 2 * len(joints)
+    poles = bandwidth_poles(n, bandwidth, te)
+
+    offsets, x0 = [], []
+    for j in joints:
+        lo, hi = j.range if j.range is not None else (-math.inf, math.inf)
+        margin = 0.1 * (hi - lo) if math.isfinite(hi - lo) else 0.0
+        off = 0.0 if lo + margin <= 0 <= hi - margin else 0.5 * (lo + hi)
+        offsets.append(off)
+        size = 0.1 if j.type == "hinge" else 0.05
+        if j.range is not None:
+            size = min(size, 0.25 * (hi - lo))
+            if off + size > hi:  # 0 at the top of the range: start below it
+                size = -size
+        x0.append(size)
+    spec = PlantSpec(xml, tuple(JointMap(j.label, o) for j, o in zip(joints, offsets,
+                                                                      strict=True)),
+                     tuple(a.label for a in acts), te, round(te / step))
+    plant = MujocoPlant(spec)
+    eq = holding_input(plant, np.zeros(n))
+    lo, hi = plant.input_limits()
+    gravity = bool(affine)
+    holdable = is_held(eq, plant._vadr) and (eq.u >= lo).all() and (eq.u <= hi).all()
+
+    L = []
+    w = L.append
+    w(f"# Scenario file for {xml.name}, written by `mjfuzzy init` on "
+      f"{datetime.date.today().isoformat()}.")
+    w("# It runs unchanged (`mjfuzzy check FILE`, then `mjfuzzy run FILE`); every key is")
+    w("# documented in docs/scenario-files.md. Edit the map, the rules and the poles to taste.")
+    w("#")
+    w(f"# Model: {model.nq} qpos, {model.nv} dofs, {model.nu} actuator(s); timestep {step:g} s, "
+      f"integrator {_integrator(model)}; Te = {te:g} s = {round(te / step)} x timestep.")
+    w("# Joints (type, range, damping, armature, frictionloss):")
+    state = {j.label for j in joints}
+    for j in all_joints:
+        rng = "unlimited" if j.range is None else f"[{_q(j.range[0])}, {_q(j.range[1])}]"
+        flags = []
+        if not j.one_dof:
+            flags.append(f"{j.type} joint: not a state (hinge and slide only)")
+        elif j.label not in state:
+            flags.append("unactuated: left out of the state, evolves freely")
+        if j.frictionloss > 0:
+            flags.append("frictionloss: left out of the local models ([linearize])")
+        w(f"#   {j.label:18s} {j.type:6s} {rng:26s} damping {_q(j.damping)}, armature "
+          f"{_q(j.armature)}, frictionloss {_q(j.frictionloss)}"
+          + (f"  <- {'; '.join(flags)}" if flags else ""))
+    w("# Actuators (kind, gear, ctrlrange, transmission):")
+    used = {a.index for a in acts}
+    for a in all_acts:
+        rng = "unlimited" if a.ctrlrange is None else f"[{_q(a.ctrlrange[0])}, " \
+              f"{_q(a.ctrlrange[1])}]"
+        flags = []
+        if a.dyntype != "none":
+            flags.append(f"activation dynamics ({a.dyntype}): refused as an input")
+        elif a.index not in used:
+            flags.append("reaches no hinge or slide: not an input")
+        if a.servo:
+            flags.append(f"{a.kind} servo: u is a setpoint in the joint's units, not a force")
+            if a.gear != 1:
+                flags.append(f"gear {_q(a.gear)} on a servo (inherited from a default?)")
+        if a.transmission == "tendon":
+            flags.append(f"tendon {a.target!r} over joints {list(a.joints)}")
+        w(f"#   {a.label:18s} {a.kind:8s} gear {_q(a.gear):8s} ctrlrange {rng:18s} "
+          f"{a.transmission} {a.target}" + (f"  <- {'; '.join(flags)}" if flags else ""))
+    if gravity:
+        w("#")
+        w(f"# The origin is not an equilibrium: holding it takes generalized force "
+          f"{np.round(eq.needed, 4).tolist()} (mj_inverse).")
+        if holdable:
+            w(f"# The affine model with the holding input u = {np.round(eq.u, 4).tolist()} "
+              "carries it (model, [init] below).")
+        else:
+            w("# The inputs cannot hold it within their ctrlrange: expect the run not to settle; "
+              "move the origin (offsets) or map more actuators.")
+    w("")
+    w(f'name = "{name}"')
+    w(f'description = "{name} ({xml.name}) regulated to the origin, written by mjfuzzy init"')
+    w(f"dt = {_q(te)}")
+    w("steps = 500")
+    w(f"x0 = [{', '.join(_q(v) for v in x0)}{', 0.0' * len(joints)}]   "
+      "# positions (0.1 rad or 0.05 m off), then velocities")
+    if gravity and holdable:
+        w('model = "affine"   # local models with offsets: the force that holds the origin')
+    w("# When a run counts as settled (these are the defaults):")
+    w('settle = { tol = 0.02, norm = "max", scale = "x0", hold = 10 }')
+    w("")
+    w("[plant]")
+    w(f'xml = "{_xml_ref(xml, out)}"')
+    w("")
+    w("[linearize]   # what the local models leave out (the true plant keeps all of it)")
+    w('frictionloss = "exclude"')
+    w('limits = "exclude"')
+    w('contacts = "exclude"')
+    for j, off in zip(joints, offsets, strict=True):
+        w("")
+        w("[[states]]")
+        rng = "unlimited" if j.range is None else f"range [{_q(j.range[0])}, {_q(j.range[1])}]"
+        w(f'joint = "{j.label}"   # {j.type}, {rng}')
+        if off:
+            w(f"offset = {_q(off)}   # 0 is outside or at the edge of the range: the state is "
+              "qpos - offset (mid-range)")
+    for a in acts:
+        w("")
+        w("[[inputs]]")
+        if a.name:
+            w(f'actuator = "{a.name}"   # {a.kind}, gear {_q(a.gear)}, {a.transmission} '
+              f"{a.target}")
+        else:
+            w(f"index = {a.index}   # unnamed {a.kind}, gear {_q(a.gear)}, {a.transmission} "
+              f"{a.target}")
+        if a.ctrlrange is not None:
+            w(f"limits = [{_q(a.ctrlrange[0])}, {_q(a.ctrlrange[1])}]   # its ctrlrange")
+    L += _rules_text(joints, offsets, rules, premises, poles, bandwidth, te)
+    if gravity and holdable:
+        w("")
+        w("[init]")
+        w('equilibrium = "hold"   # each rule\'s input: the one that holds its operating point')
+    return "\n".join(L) + "\n"
+
+
+def _origin_unheld(text: str) -> bool:
+    """Whether ``mjfuzzy check`` finds that the scenario ``text`` (linear model) cannot
+    settle at the origin because it is not an equilibrium."""
+    import tempfile
+
+    from .nominal import with_nominal
+    from .preflight import preflight
+    from .scenario_file import load_scenario_file
+    from .scenarios import make_plant
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "probe.toml"
+        path.write_text(text, encoding="utf-8")
+        sc = load_scenario_file(path)
+        plant = make_plant(sc, "mjcf")
+        findings = preflight(with_nominal(sc, plant), plant)
+    return any(f.level == "error" and f.topic == "equilibrium" for f in findings)
+
+
+def _integrator(model) -> str:
+    import mujoco
+
+    return mujoco.mjtIntegrator(model.opt.integrator).name[6:]
+
+
+def _rules_text(joints, offsets, rules, premises, poles, bandwidth, te) -> list[str]:
+    L = [""]
+    w = L.append
+    pole_text = ", ".join(f"{p:.6f}" for p in poles)
+    if rules == 1:
+        w("[membership]")
+        w('everywhere = { type = "gaussian", center = 0.0, sigma = 1e3 }   # one rule: weight 1')
+        w("")
+        w("[[premises]]")
+        w(f'state = "{joints[0].label}"')
+        w('sets = [{ name = "all", mf = "everywhere" }]')
+        w("")
+        w("[layouts.origin]")
+        w('rules = [["all"]]')
+    else:
+        names = list(premises) if premises else [j.label for j in joints]
+        by = {j.label: (j, o) for j, o in zip(joints, offsets, strict=True)}
+        unknown = [p for p in names if p not in by]
+        if unknown:
+            raise ConfigError(f"--premises {unknown} are not state joints; state joints: "
+                              f"{list(by)}")
+        total = rules ** len(names)
+        if total > MAX_RULES:
+            raise ConfigError(f"--rules {rules} on {len(names)} premise joints gives {total} "
+                              f"rules (more than {MAX_RULES}); name fewer with --premises")
+        w("[membership]")
+        sets = {}
+        for p in names:
+            j, off = by[p]
+            lo, hi = j.range if j.range is not None else (
+                (-math.pi, math.pi) if j.type == "hinge" else (-1.0, 1.0))
+            lo, hi = lo - off, hi - off
+            centers = np.linspace(lo, hi, rules)
+            sigma = (hi - lo) / (rules - 1) / 2
+            sets[p] = []
+            for k, c in enumerate(centers):
+                key = f"{p}_{k + 1}"
+                w(f'{key} = {{ type = "gaussian", center = {_q(c)}, sigma = {_q(sigma)} }}')
+                sets[p].append((key, c))
+        for p in names:
+            w("")
+            w("[[premises]]")
+            w(f'state = "{p}"')
+            w("sets = [" + ", ".join(f'{{ name = "{k}", mf = "{k}", center = {_q(c)} }}'
+                                     for k, c in sets[p]) + "]")
+        w("")
+        w("[layouts.grid]")
+        w('rules = "grid"')
+    w(f"poles = [{pole_text}]   # {bandwidth:g} Hz continuous: exp(-2 pi f (1 + 0.05 j) Te)")
+    return L
