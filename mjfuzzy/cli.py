@@ -226,11 +226,15 @@ def _build(args, preflight_run: bool = True):
 
         findings = preflight(sc, plant)
         refuse_problems(findings, f"{sc.source}: " if sc.source else "")
-        for f in findings:
-            if f.level in ("error", "warning"):
-                print(f"mjfuzzy: check: {f.topic}: {f.text} (see mjfuzzy check)",
-                      file=sys.stderr)
+        args.findings = [f for f in findings if f.level == "error"]
     return sc, plant
+
+
+def _report_findings(args) -> None:
+    """After a run: the check's errors it ran despite (one line each, on stderr), so a run
+    that could not settle says why."""
+    for f in getattr(args, "findings", ()):
+        print(f"mjfuzzy: check found: {f.topic}: {f.text}", file=sys.stderr)
 
 
 def _build_plant(args):
@@ -429,6 +433,7 @@ def cmd_run(args) -> int:
             paper_figures(tr, tmp)
     m = tr.metrics()
     print(f"{_status_line(sc, plant, m)}; wrote {out}/")
+    _report_findings(args)
     if video is not None:
         _video_of(tr, *video)
     return 3 if args.strict and m["status"] != "settled" else 0

@@ -36,7 +36,7 @@ SCHEDULE_MODES = ("relative", "absolute")
 
 
 def adapt_scenario(scenario: Scenario, plant: MujocoPlant, keep_schedule: bool = True,
-                   schedule_mode: str = "relative"):
+                   schedule_mode: str = "relative", where: str = "cli"):
     """The scenario prepared for a foreign plant.
 
     Raises
@@ -44,7 +44,8 @@ def adapt_scenario(scenario: Scenario, plant: MujocoPlant, keep_schedule: bool =
     ConfigError
         The plant's state or input size does not match the scenario, the scenario's
         schedule changes a parameter the spec does not map to a body, or an unknown
-        ``schedule_mode``.
+        ``schedule_mode``. ``where`` (``"cli"`` or ``"sweep"``) picks the fix the message
+        names: command-line flags or the sweep file's ``[plant]`` table.
     """
     n, m = scenario.rules.n_states, scenario.u_ops.shape[-1]
     if plant.n_states != n or plant.n_inputs != m:
@@ -59,9 +60,12 @@ def adapt_scenario(scenario: Scenario, plant: MujocoPlant, keep_schedule: bool =
     wanted = sorted({k for ch in schedule.values() for k in ch})
     missing = [k for k in wanted if k not in names]
     if missing:
+        fix = ("add masses = { NAME = \"BODY\" } to the sweep's [plant] table (e.g. masses = "
+               "{ m = \"pole_1\", M = \"cart\" }), or sweep a scenario file without a "
+               "schedule" if where == "sweep" else
+               "add --mass NAME=BODY (e.g. --mass m=pole_1,M=cart) or pass --no-schedule")
         raise ConfigError(f"scenario {scenario.name!r} schedules {missing}, which the plant spec "
-                          "does not map to bodies: add --mass NAME=BODY (e.g. --mass "
-                          "m=pole_1,M=cart) or pass --no-schedule")
+                          f"does not map to bodies: {fix}")
     if schedule_mode == "relative":
         schedule = {k: {name: getattr(plant.params, name) * v / getattr(scenario.params, name)
                         for name, v in ch.items()} for k, ch in schedule.items()}

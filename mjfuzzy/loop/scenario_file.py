@@ -380,13 +380,23 @@ class _Reader:
             known = [model.joint(k).name for k in range(model.njnt)]
             raise UnknownNameError(f"{where}: no joint named {joint!r} in the model; joints: "
                                    f"{known}")
-        found = [a for a in range(model.nu)
-                 if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)
-                 and int(model.actuator_trnid[a, 0]) == jid]
+        if model.nu == 0:
+            raise ConfigError(f"{where}: the model has no actuators at all, so nothing drives "
+                              f"joint {joint!r}; add an <actuator> (e.g. <motor joint="
+                              f"\"{joint}\" gear=\"1\" ctrlrange=\"-1 1\"/>) to the MJCF")
+        from ..plants.inventory import actuators_of
+
+        # an actuator drives the joint if its force reaches that joint only: a joint
+        # transmission, or a tendon over that one joint (dm_control's point_mass)
+        acts = actuators_of(model)
+        found = [a for a in acts if a.joints == (joint,)]
         if len(found) != 1:
-            raise ConfigError(f"{where}: joint {joint!r} is driven by {len(found)} actuators; "
-                              "name the one you mean with actuator = 'NAME' or index = K")
-        return model.actuator(found[0]).name or f"#{found[0]}"
+            shown = [f"{a.label} ({a.transmission} {a.target}: joints {list(a.joints)})"
+                     for a in acts]
+            raise ConfigError(f"{where}: joint {joint!r} is driven by {len(found)} actuators "
+                              f"that reach it alone; name the one you mean with actuator = "
+                              f"'NAME' or index = K (the model's actuators: {shown})")
+        return found[0].label
 
     def _states(self, spec, n_joints):
         states = self.raw.get("states", [])

@@ -120,10 +120,12 @@ def settle_from(table, where: str = "settle") -> Settle:
         raise ConfigError(f"{where}: unknown key(s) {unknown}; known: ['hold', 'norm', "
                           "'scale', 'tol']")
     tol = table.get("tol", DEFAULT.tol)
+    norm = table.get("norm", DEFAULT.norm)
+    norm = "2" if norm == 2 and not isinstance(norm, bool) else norm  # norm = 2 in TOML
     if isinstance(tol, bool) or not isinstance(tol, (int, float)):
         raise ConfigError(f"{where} tol must be a number > 0; got {tol!r}")
     try:
-        return Settle(float(tol), table.get("norm", DEFAULT.norm),
+        return Settle(float(tol), norm,
                       table.get("scale", DEFAULT.scale), table.get("hold", DEFAULT.hold))
     except ConfigError as exc:
         raise ConfigError(f"{where}: {exc}") from None

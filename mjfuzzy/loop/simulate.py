@@ -68,10 +68,14 @@ def check_start(scenario: Scenario, plant, params=None) -> None:
             raise ConfigError("give --u-max or --u-limits, not both")
         lim = np.asarray(scenario.u_limits, float)
         if lim.shape != (plant.n_inputs, 2):
-            raise ConfigError(f"--u-limits needs LO:HI for each of the {plant.n_inputs} "
-                              f"input(s); got {len(lim)}")
-        if not (np.isfinite(lim).all() and (lim[:, 0] < lim[:, 1]).all()):
-            raise ConfigError(f"--u-limits need finite LO < HI; got {lim.tolist()}")
+            raise ConfigError(f"the input limits (--u-limits, or limits on [[inputs]]) need "
+                              f"LO, HI for each of the {plant.n_inputs} input(s); got "
+                              f"{len(lim)}")
+        # an input without limits is (-inf, inf): a file may limit some inputs only
+        if np.isnan(lim).any() or not (lim[:, 0] < lim[:, 1]).all() \
+                or np.isposinf(lim[:, 0]).any() or np.isneginf(lim[:, 1]).any():
+            raise ConfigError(f"the input limits (--u-limits, or limits on [[inputs]]) need "
+                              f"LO < HI for each input; got {lim.tolist()}")
     if scenario.rules.n_states != n:
         raise ConfigError(f"the rule base is for {scenario.rules.n_states} states, the plant "
                           f"has {n}")

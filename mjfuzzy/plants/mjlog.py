@@ -16,6 +16,9 @@ import mujoco
 __all__ = ["LOGGER", "install", "take_messages"]
 
 LOGGER = logging.getLogger("mjfuzzy.mujoco")
+# No stray "MuJoCo: ..." lines on stderr (Python's last-resort handler): the texts reach
+# the user through the run's events and errors; configure logging to see them live.
+LOGGER.addHandler(logging.NullHandler())
 _recent: collections.deque[str] = collections.deque(maxlen=32)
 
 

@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from ..errors import ConfigError, check_array
+from ..errors import ConfigError, ModelError, check_array
 from .base import Plant, param_field
 from .linearize import jacobians
 from .mjcf import (
@@ -303,8 +303,16 @@ class MujocoPlant(Plant):
         init[:, 1 + model.nq + self._vadr] = self._sign * X[:, k:]
         ctrl = np.zeros((X.shape[0], 1, model.nu))
         ctrl[:, 0, self._act] = U
+        take_messages()  # stale texts; what follows is this call's
         state, _ = rollout.rollout(model, d, init, np.repeat(ctrl, self.substeps, axis=1),
                                    nstep=self.substeps)
+        bad = [t for t in take_messages() if "unstable" in t or "Nan" in t]
+        if bad:  # MuJoCo reset the state: the map's values are not the physics'
+            raise ModelError(f"{Path(self.spec.xml).name}: the physics became non-finite "
+                             f"within one Te from the states {np.round(X, 4).tolist()[:2]}"
+                             f"{'...' if len(X) > 2 else ''} (MuJoCo: {bad[0]}); a servo's "
+                             "gear or gain far too large (a <default><motor gear> inherited "
+                             "by a <position>?), or a timestep too long for the model")
         final = state[:, -1]
         qpos = final[:, 1:1 + model.nq]
         qvel = final[:, 1 + model.nq:1 + model.nq + model.nv]
@@ -325,6 +333,15 @@ class MujocoPlant(Plant):
 
     def describe(self) -> dict:
         d = super().describe()
+        from .inventory import actuators_of
+
+        acts = actuators_of(self.model)
+        d.update({"actuators": [  # what u drives: a force (motor) or a setpoint (servo)
+            {"name": acts[int(a)].label, "kind": acts[int(a)].kind,
+             "gear": acts[int(a)].gear, "gain": list(acts[int(a)].gain),
+             "bias": list(acts[int(a)].bias), "ctrlrange": acts[int(a)].ctrlrange,
+             "transmission": f"{acts[int(a)].transmission} {acts[int(a)].target}".strip()}
+            for a in self._act]})
         d.update({"spec": self.spec.describe(), "substeps": self.substeps,
                   "timestep": float(self.model.opt.timestep),
                   "integrator": mujoco.mjtIntegrator(self.model.opt.integrator).name})

@@ -63,7 +63,7 @@ def base_scenario(base: dict, layout: str | None = None) -> Scenario:
     if isinstance(base["plant"], dict):
         from ...loop.byo import adapt_scenario
 
-        sc = adapt_scenario(sc, proto_plant(base, sc, params=False))
+        sc = adapt_scenario(sc, proto_plant(base, sc, params=False), where="sweep")
     return sc
 
 
@@ -122,6 +122,10 @@ def build_cell(base: dict, axes: dict, values: dict):
         sc = with_init(sc, init)
     sc = sc.replace(controller=values.get("controller", base.get("controller", sc.controller)),
                     estimates=base.get("estimates", "nominal"))
+    if "settle" in base:  # the sweep file's settle, over the scenario file's
+        from ...loop.settling import settle_from
+
+        sc = sc.replace(settle=settle_from(base["settle"]))
     # What the controller is given comes from the nominal plant (the base's, before any
     # axis changes parameters or model fields), fixed here before the axes apply.
     sc = with_nominal(sc, proto_plant(base, sc))

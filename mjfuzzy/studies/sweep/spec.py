@@ -37,7 +37,7 @@ from ...errors import ConfigError, MjfuzzyError, UnknownNameError, read_text_fil
 __all__ = ["SweepSpec", "Axis", "resolve", "load_spec", "AXIS_KINDS", "cell_key"]
 
 _TOP_KEYS = {"name", "description", "scenario", "layout", "plant", "steps", "seeds",
-             "x0_spread", "seed", "axes", "design", "estimates", "controller"}
+             "x0_spread", "seed", "axes", "design", "estimates", "controller", "settle"}
 _PLANT_KEYS = {"xml", "joints", "actuators", "dt", "substeps", "integrator", "masses", "bounds"}
 
 #: Axes that are not physical parameters or model fields: name -> what a value means.
@@ -209,6 +209,10 @@ def resolve(source) -> SweepSpec:
     base = {"scenario": name, "layout": scenario.layout, "plant": plant, "steps": steps,
             "seeds": seeds, "seed": seed, "x0_spread": float(spread),
             "estimates": estimates, "controller": controller}
+    if "settle" in raw:  # only when given: the cells of older files keep their keys
+        from ...loop.settling import settle_from
+
+        base["settle"] = settle_from(raw["settle"], "settle").describe()
     axes_raw = raw.get("axes")
     if not isinstance(axes_raw, dict) or not axes_raw:
         raise ConfigError("the sweep needs an [axes] table with at least one axis, e.g. "
