@@ -352,7 +352,7 @@ def _status_line(sc, plant, m) -> str:
     return f"{sc.name}/{sc.layout} on {plant.name}: {describe_outcome(m)}"
 
 
-def _episodes(args, sc):
+def _episodes(args, sc, plant=None):
     """The --episodes starts (x0 perturbed by --x0-spread, seeded by --seed), or None."""
     if args.episodes is None and args.x0_spread is None:
         return None
@@ -368,6 +368,16 @@ def _episodes(args, sc):
 
     n = args.episodes
     spread = parse_floats(args.x0_spread, "--x0-spread") if args.x0_spread else (0.0,)
+    if plant is not None:  # every start inside the joints' ranges: x0 +- the spread
+        from .loop.preflight import outside_ranges
+
+        x0, s = np.asarray(sc.x0, float), np.broadcast_to(np.asarray(spread, float),
+                                                           (len(sc.x0),))
+        for corner in (x0 - s, x0 + s):
+            bad = outside_ranges(plant, corner)
+            if bad:
+                raise ConfigError(f"--x0-spread: a start x0 +- {list(s)} puts {bad[0]}; "
+                                  "give a smaller spread or move x0")
     if len(spread) not in (1, len(sc.x0)):
         raise ConfigError(f"--x0-spread needs 1 or {len(sc.x0)} values for {sc.name}; got "
                           f"{len(spread)}")
@@ -412,7 +422,7 @@ def cmd_run(args) -> int:
     sc, plant = _build(args)
     out = check_dir(Path(args.out or f"out/{sc.name}-{args.plant}"))
     placer = _placer(args, sc, plant)  # checks the LMI options before anything runs
-    starts = _episodes(args, sc)
+    starts = _episodes(args, sc, plant)
     if starts is not None:
         if args.video:
             raise ConfigError("--video renders one run; drop it with --episodes")
@@ -769,8 +779,8 @@ def build_parser() -> argparse.ArgumentParser:
                            "videos/")
         g.add_argument("--fps", type=int, default=30, help="frames per second (default 30)")
         g.add_argument("--size", default="640x480", help="render size WxH (default 640x480)")
-        g.add_argument("--camera", help="a camera of the scene by name (default: one that "
-                       "follows the system)")
+        g.add_argument("--camera", help="a camera of the scene by name (default: one framed "
+                       "on the model's reach, from the side or from above)")
         g.add_argument("--quality", default="auto", choices=("auto", "fast", "full"),
                        help="fast: no shadows, reflections, skybox or multisampling; auto: "
                             "fast on a software renderer (default)")

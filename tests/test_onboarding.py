@@ -362,3 +362,25 @@ def test_scenario_and_sweep_files_take_settle(tmp_path):
     sweep.write_text(f'scenario = "{path}"\nsteps = 5\nseeds = 1\nsettle = {{ tol = 0.1, '
                      'hold = 3 }\n[axes]\ndelay = [0, 1]\n')
     assert resolve(sweep).base["settle"]["tol"] == 0.1
+
+
+def test_batch_and_sweep_starts_outside_a_range_are_refused(tmp_path):
+    path = _file(tmp_path, ROBOTS / "arm2_friction.xml")
+    r = _cli("run", str(path), "--episodes", "4", "--x0-spread", "2.0", "--out",
+             str(tmp_path / "o"), cwd=tmp_path)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "--x0-spread" in r.stderr and "outside its range" in r.stderr
+    assert not (tmp_path / "o").exists()
+    from mjfuzzy.studies.sweep.spec import resolve
+
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(f'scenario = "{path}"\nsteps = 5\nseeds = 2\nx0_spread = 2.5\n'
+                     '[axes]\ndelay = [0, 1]\n')
+    with pytest.raises(ConfigError, match="x0 - x0_spread puts joint 'shoulder' at qpos -2.4"):
+        resolve(sweep)
+
+
+def test_python_dash_m_mjfuzzy_is_the_command(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "mjfuzzy", "--version"], capture_output=True,
+                       text=True, cwd=tmp_path)
+    assert r.returncode == 0 and r.stdout.startswith("mjfuzzy ")

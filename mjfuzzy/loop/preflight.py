@@ -22,7 +22,8 @@ from ..errors import ConfigError
 from .settling import settle_from
 from .simulate import run_bounds
 
-__all__ = ["Finding", "preflight", "pbh", "refuse_problems", "LEVELS", "ILL_CONDITIONED"]
+__all__ = ["Finding", "preflight", "pbh", "refuse_problems", "outside_ranges", "LEVELS",
+           "ILL_CONDITIONED"]
 
 #: ``error``: the run cannot do what the file asks (``check`` exits 1); ``warning``: it
 #: runs, but a result will likely be wrong or surprising; ``note``: what will apply.
@@ -113,30 +114,36 @@ def _timing(plant) -> list[Finding]:
                     f"timestep {m.opt.timestep:g} s ({name})")]
 
 
+def outside_ranges(plant, x) -> list[str]:
+    """Where the paper state ``x`` puts a state joint outside its range: one phrase per
+    joint (empty: all inside, or not a MuJoCo plant)."""
+    if not hasattr(plant, "spec"):
+        return []
+    model, out = plant.model, []
+    for j, jm in enumerate(plant.spec.joints):
+        jid = int(plant._jid[j])
+        if not model.jnt_limited[jid]:
+            continue
+        lo, hi = (float(v) for v in model.jnt_range[jid])
+        q = jm.offset + jm.sign * float(x[j])
+        if not lo <= q <= hi:
+            out.append(f"joint {jm.name!r} at qpos {q:.6g}, outside its range [{lo:.6g}, "
+                       f"{hi:.6g}] (the state is sign * (qpos - offset))")
+    return out
+
+
 def _ranges(scenario, plant) -> list[Finding]:
     """x0 (refused) and the operating points (warned) inside each state joint's range."""
     out = []
-    model = plant.model
-    k = len(plant.spec.joints)
-    for label, x, refuse in [("x0", np.asarray(scenario.x0, float), True)] + [
-            (f"rule {i + 1}'s operating point", xo, False)
-            for i, xo in enumerate(np.asarray(scenario.x_ops, float))]:
-        for j, jm in enumerate(plant.spec.joints):
-            jid = int(plant._jid[j])
-            if not model.jnt_limited[jid]:
-                continue
-            lo, hi = (float(v) for v in model.jnt_range[jid])
-            q = jm.offset + jm.sign * x[j]
-            if not lo <= q <= hi:
-                state = scenario.state_names[j] if scenario.state_names else jm.name
-                out.append(Finding(
-                    "error" if refuse else "warning", "range",
-                    f"{label} puts joint {jm.name!r} at qpos {q:.6g}, outside its range "
-                    f"[{lo:.6g}, {hi:.6g}] (state {state!r} = sign * (qpos - offset)); "
-                    + ("start inside the range (x0 in the file, or --x0)" if refuse else
-                       "the local model there is of a pose the joint cannot reach"),
-                    refuse=refuse))
-    if not out and k:
+    for where in outside_ranges(plant, np.asarray(scenario.x0, float)):
+        out.append(Finding("error", "range", f"x0 puts {where}; start inside the range (x0 "
+                           "in the file, or --x0)", refuse=True))
+    for i, xo in enumerate(np.asarray(scenario.x_ops, float)):
+        for where in outside_ranges(plant, xo):
+            out.append(Finding("warning", "range", f"rule {i + 1}'s operating point puts "
+                               f"{where}: its local model is of a pose the joint cannot "
+                               "reach"))
+    if not out and plant.spec.joints:
         out.append(Finding("note", "range", "x0 and every operating point lie inside the "
                            "state joints' ranges"))
     return out

@@ -23,8 +23,9 @@ STATUS_CODES = {"settled": 0, "bounded": 1, "diverged": 2, "limit": 3}
 EPISODE_VARS = {
     "status": ("int8", -1, "0 settled, 1 bounded but not settled, 2 diverged, 3 a MuJoCo "
                            "joint reached its range; -1 not run"),
-    "settle_step": ("int32", -1, "first k after which max|x_i| stays <= 2% of max|x_i(0)| "
-                                 "(-1: never)"),
+    "settle_step": ("int32", -1, "first k after which |x| stays in the settle band, held "
+                                 "for the settle rule's samples (default: max|x_i| <= 2% of "
+                                 "max|x_i(0)|, 10 samples; -1: never)"),
     "diverged_step": ("int32", -1, "k at which the run diverged (-1: it did not)"),
     "steps_taken": ("int32", -1, "steps simulated"),
     "final_norm_x": ("float64", np.nan, "|x| at the last finite step"),

@@ -230,6 +230,10 @@ def resolve(source) -> SweepSpec:
         except MjfuzzyError as exc:
             raise ConfigError(f"[plant]: {exc}") from None
     probe = _Probe(scenario, plant, base)
+    if plant != "analytic":  # every start of every cell inside the joints' ranges
+        from .cell import proto_plant
+
+        _check_starts(scenario, proto_plant(base, scenario, params=False), float(spread))
     axes = []
     for axis_name, value in axes_raw.items():
         axes.append(_axis(axis_name, value, kind, probe))
@@ -314,6 +318,19 @@ class _Probe:
 
             self._model = proto_plant(self.base, self.scenario).model
         return self._model
+
+
+def _check_starts(scenario, plant, spread: float) -> None:
+    """x0 and x0 +- x0_spread (the cells' starts lie in that box) inside the state
+    joints' ranges: a start outside one ends as ``limit`` at k = 0."""
+    from ...loop.preflight import outside_ranges
+
+    x0 = np.asarray(scenario.x0, float)
+    for corner, what in ((x0, "x0"), (x0 - spread, "x0 - x0_spread"),
+                         (x0 + spread, "x0 + x0_spread")):
+        bad = outside_ranges(plant, corner)
+        if bad:
+            raise ConfigError(f"{what} puts {bad[0]}; give a smaller x0_spread or move x0")
 
 
 def _axis(name, value, design, probe) -> Axis:

@@ -1,0 +1,73 @@
+"""``mjfuzzy init`` -> ``check`` -> ``run`` on models the project does not ship, unedited.
+
+Prints one markdown row per model: the lines edited by hand (0: the file is run as
+written), check's verdict, the run's status and settle step, and the largest applied
+input against the actuators' ctrlrange. Run: ``python benchmarks/onboarding.py``
+(about a minute on 2 cores).
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from mjfuzzy.errors import MjfuzzyError
+from mjfuzzy.loop.init_file import scenario_text
+from mjfuzzy.loop.nominal import with_nominal
+from mjfuzzy.loop.preflight import preflight
+from mjfuzzy.loop.scenario_file import load_scenario_file, resolve_xml
+from mjfuzzy.loop.scenarios import make_plant
+from mjfuzzy.loop.simulate import simulate
+
+ROBOTS = Path(__file__).resolve().parent.parent / "tests" / "robots"
+MODELS = ["dm_control:suite/reacher.xml", "dm_control:suite/point_mass.xml",
+          "dm_control:suite/finger.xml", "dm_control:suite/manipulator.xml",
+          "dm_control:suite/ball_in_cup.xml", "dm_control:third_party/kinova/jaco_arm.xml",
+          "gymnasium:envs/mujoco/assets/reacher.xml", "gymnasium:envs/mujoco/assets/pusher.xml",
+          *(str(ROBOTS / f"{n}.xml") for n in ("arm2_friction", "arm2_gravity", "arm2_servo",
+                                               "arm2_servo_gear"))]
+
+
+def row(model: str, folder: Path) -> str:
+    xml = resolve_xml(model, folder)
+    path = folder / f"{xml.stem}-{abs(hash(model)) % 10**6}.toml"
+    try:
+        path.write_text(scenario_text(xml, path), encoding="utf-8")
+    except MjfuzzyError as exc:
+        return f"| {model} | - | init refuses: {str(exc)[:90]}... | - | - | - |"
+    try:
+        sc = load_scenario_file(path)
+        plant = make_plant(sc, "mjcf")
+        sc = with_nominal(sc, plant)
+        findings = preflight(sc, plant)
+    except MjfuzzyError as exc:
+        return f"| {model} | 0 | error: {str(exc)[:90]}... | - | - | - |"
+    errors = [f for f in findings if f.level == "error"]
+    warnings = [f for f in findings if f.level == "warning"]
+    verdict = (f"{len(errors)} error(s)" if errors else "ok") + \
+        (f", {len(warnings)} warning(s)" if warnings else "")
+    tr = simulate(sc, plant, monitor="off")
+    m = tr.metrics()
+    lo, hi = plant.input_limits()
+    u = np.abs(tr.arrays["u_applied"]).max(axis=0)
+    reach = np.maximum(np.abs(lo), np.abs(hi))
+    used = ", ".join(f"{a:.3g}/{r:g}" for a, r in zip(u, reach, strict=True))
+    settle = "-" if m["settle_step"] is None else m["settle_step"]
+    return f"| {model} | 0 | {verdict} | {m['status']} | {settle} | {used} |"
+
+
+def main() -> int:
+    print("| model | lines edited | check | status | settle step | max abs(u_applied) / "
+          "ctrlrange |")
+    print("|---|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as tmp:
+        for model in MODELS:
+            print(row(model, Path(tmp)), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
