@@ -368,6 +368,9 @@ def _episodes(args, sc, plant=None):
 
     n = args.episodes
     spread = parse_floats(args.x0_spread, "--x0-spread") if args.x0_spread else (0.0,)
+    if len(spread) not in (1, len(sc.x0)):
+        raise ConfigError(f"--x0-spread needs 1 or {len(sc.x0)} values for {sc.name}; got "
+                          f"{len(spread)}")
     if plant is not None:  # every start inside the joints' ranges: x0 +- the spread
         from .loop.preflight import outside_ranges
 
@@ -378,9 +381,6 @@ def _episodes(args, sc, plant=None):
             if bad:
                 raise ConfigError(f"--x0-spread: a start x0 +- {list(s)} puts {bad[0]}; "
                                   "give a smaller spread or move x0")
-    if len(spread) not in (1, len(sc.x0)):
-        raise ConfigError(f"--x0-spread needs 1 or {len(sc.x0)} values for {sc.name}; got "
-                          f"{len(spread)}")
     return perturbed(sc, n, spread if len(spread) > 1 else spread[0],
                      seed=args.seed if args.seed is not None else 0)
 
@@ -441,6 +441,7 @@ def cmd_run(args) -> int:
         tr.save(tmp)
         if not args.no_figures:
             paper_figures(tr, tmp)
+    args.wrote = [f"{out}/"]
     m = tr.metrics()
     print(f"{_status_line(sc, plant, m)}; wrote {out}/")
     _report_findings(args)
@@ -462,13 +463,14 @@ def cmd_compare(args) -> int:
     out = check_dir(Path(args.out or f"out/compare-{sc.name}"))
     video = None
     if args.video:
-        path, opts, option = _prepare_video(args, Path(f"videos/compare-{sc.name}.mp4"),
-                                            _default_scene(sc.system), option="--video")
-        video = (path, dataclasses.replace(opts, ghost=True), option)
+        path, opts, option, force = _prepare_video(args, Path(f"videos/compare-{sc.name}.mp4"),
+                                                   _default_scene(sc.system), option="--video")
+        video = (path, dataclasses.replace(opts, ghost=True), option, force)
     n = 2 * (sc.steps if args.steps is None else args.steps)
     with progress_bar(n, f"compare {sc.name}") as bar, staged_dir(out) as tmp:
         result = compare(sc, tmp, steps=args.steps, progress=lambda k: bar.update(k),
                          engine=args.engine)
+    args.wrote = [f"{out}/"]
     print(result["markdown"])
     print(f"wrote {out}/ (comparison.md, comparison.json, overlay.png, analytic/, mujoco/)")
     if video is not None:  # the MuJoCo run, with the analytic run as its ghost
@@ -490,9 +492,9 @@ def _prepare_video(args, path, scene, option="--out", gif=None):
     from .viz.video import Renderer, check_output
 
     opts = _video_options(args)
-    path = check_output(path, option, gif=gif)
+    path = check_output(path, option, gif=gif, force=getattr(args, "force", False))
     Renderer(scene, opts.size, opts.quality, opts.camera).close()  # GL, camera, buffer size
-    return path, opts, option
+    return path, opts, option, bool(getattr(args, "force", False))
 
 
 def _default_scene(system):
@@ -501,10 +503,11 @@ def _default_scene(system):
     return bundled_scene(system)
 
 
-def _video_of(tr, path, opts, option="--out", ghost=None):
+def _video_of(tr, path, opts, option="--out", force=False, ghost=None):
     from .viz.video import make_video
 
-    out = make_video(tr, path, opts, ghost=ghost, show_progress=True, option=option)
+    out = make_video(tr, path, opts, ghost=ghost, show_progress=True, option=option,
+                     force=force)
     print(f"video: {out}")
     return out
 
@@ -566,7 +569,7 @@ def cmd_reproduce(args) -> int:
     vopts = None
     if args.video:
         for name in ("pendulum", "arm"):
-            _, vopts, _ = _prepare_video(args, Path(f"videos/{name}-mujoco.mp4"),
+            _, vopts, _, _ = _prepare_video(args, Path(f"videos/{name}-mujoco.mp4"),
                                          _default_scene(name), option="--video")
         vopts = dataclasses.replace(vopts, ghost=True)
     with staged_dir(out) as tmp:
@@ -628,9 +631,10 @@ def cmd_robots(args) -> int:
 
 def cmd_sweep(args) -> int:
     from .studies.sweep import resolve, run_sweep
-    from .studies.sweep.run import prepare_out
+    from .studies.sweep.run import check_cells, prepare_out
 
     spec = resolve(args.spec)
+    check_cells(spec, args.max_cells)
     out = Path(args.out) if args.out else Path("out") / f"sweep-{Path(args.spec).stem}"
     prepare_out(out)
     if args.update_docs:
@@ -640,7 +644,7 @@ def cmd_sweep(args) -> int:
     print(f"sweep {spec.name!r}: {spec.n_cells} cells x {spec.seeds} seeds over "
           f"{', '.join(spec.dims)} -> {out}", flush=True)
     ds = run_sweep(spec, out, workers=args.workers, scheduler=args.scheduler,
-                   force=args.force, report=not args.no_report)
+                   force=args.force, report=not args.no_report, max_cells=args.max_cells)
     status = ds["status"].values
     print(f"{int((status >= 0).all(axis=-1).sum())} of {spec.n_cells} cells stored; "
           f"{(status == 0).mean():.1%} of {status.size} episodes settled, "
@@ -781,6 +785,8 @@ def build_parser() -> argparse.ArgumentParser:
         g.add_argument("--size", default="640x480", help="render size WxH (default 640x480)")
         g.add_argument("--camera", help="a camera of the scene by name (default: one framed "
                        "on the model's reach, from the side or from above)")
+        g.add_argument("--force", action="store_true", help="replace a video file that "
+                       "mjfuzzy did not write (default: refuse)")
         g.add_argument("--quality", default="auto", choices=("auto", "fast", "full"),
                        help="fast: no shadows, reflections, skybox or multisampling; auto: "
                             "fast on a software renderer (default)")
@@ -915,6 +921,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--force", action="store_true", help="discard a store that holds another "
                     "sweep")
     sp.add_argument("--no-report", action="store_true", help="skip the figures and report.md")
+    sp.add_argument("--max-cells", type=int, help="refuse sweeps of more cells than N "
+                    "(default 100000: a grid's cells multiply)")
     sp.add_argument("--update-docs", action="store_true", help="also copy the report and "
                     "figures to docs/sweep-NAME-* (run from a checkout; pinned numerics)")
     sp.set_defaults(func=cmd_sweep)
@@ -923,6 +931,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "store")
     sp.add_argument("dir", help="sweep folder (holding results.zarr)")
     sp.set_defaults(func=cmd_sweep_report)
+    for name in ("run", "video", "compare", "reproduce", "beyond", "robots", "sweep",
+                 "sweep-report"):
+        sub.choices[name].add_argument(
+            "--wait", action="store_true", help="if another mjfuzzy is writing the same "
+            "output, wait for it to finish (default: refuse, naming its pid)")
     return p
 
 
@@ -964,7 +977,10 @@ def main(argv=None) -> int:
             from .viz.video import import_mujoco
 
             import_mujoco()  # a broken MUJOCO_GL fails here, in one line
-        rc = args.func(args)
+        from .loop.outputs import owning
+
+        with owning(getattr(args, "wait", False), args.command):  # one writer per target
+            rc = args.func(args)
         sys.stdout.flush()  # a closed pipe fails here, inside the handler below
         return rc
     except BrokenPipeError:  # the reader went away (mjfuzzy list | head): no traceback
@@ -973,8 +989,12 @@ def main(argv=None) -> int:
         return 141  # 128 + SIGPIPE, as a shell reports a command killed by it
     except BaseException as exc:
         if isinstance(exc, KeyboardInterrupt) or _Interrupt.seen:
+            wrote = getattr(args, "wrote", [])
             kept = ("the cells stored so far are kept; rerun the same command to resume"
-                    if args.command == "sweep" else "nothing was left under a final name")
+                    if args.command == "sweep" else
+                    f"{', '.join(map(str, wrote))} had been written whole; nothing else was "
+                    "left under a final name" if wrote else
+                    "nothing was left under a final name")
             sys.stderr.write(f"mjfuzzy {args.command}: interrupted; {kept}\n")
             return 130
         if isinstance(exc, MjfuzzyError):

@@ -67,4 +67,4 @@ def test_the_checker_sees_relative_and_lazy_imports(tmp_path):
 
 def test_every_module_lives_in_a_layer():
     top = sorted(p.name for p in PKG.glob("*.py"))
-    assert top == ["__init__.py", "cli.py", "errors.py"]
+    assert top == ["__init__.py", "__main__.py", "cli.py", "errors.py"]

@@ -21,7 +21,8 @@ from pathlib import Path
 
 from ..errors import ConfigError
 
-__all__ = ["MARKER", "check_dir", "check_file", "staged_dir", "staged_file", "exclusive"]
+__all__ = ["MARKER", "check_dir", "check_file", "staged_dir", "staged_file", "exclusive",
+           "claim", "owning"]
 
 #: Written into every result folder; marks it as one mjfuzzy may replace.
 MARKER = ".mjfuzzy-result"
@@ -73,6 +74,7 @@ def check_dir(out, option: str = "--out", sweep: bool = False) -> Path:
                               "folders whole)")
         _probe(out, out, option)
     _probe(_existing_ancestor(out.parent), out, option)
+    _own(out, option)
     return out
 
 
@@ -82,6 +84,7 @@ def check_file(path, option: str = "--out") -> Path:
     if path.is_dir():
         raise ConfigError(f"{option} {path} is a folder; give a file name")
     _probe(_existing_ancestor(path.parent), path, option)
+    _own(path, option)
     return path
 
 
@@ -195,7 +198,7 @@ LOCK = ".mjfuzzy-lock"
 
 
 @contextlib.contextmanager
-def exclusive(folder, what: str = "mjfuzzy"):
+def exclusive(folder, what: str = "mjfuzzy", wait: bool | None = None):
     """Hold an exclusive lock on ``folder`` (a ``fcntl.flock`` on its lock file, released on
     any exit, a kill included) while the block runs.
 
@@ -213,14 +216,122 @@ def exclusive(folder, what: str = "mjfuzzy"):
         return
     fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
     try:
+        wait = _owned["wait"] if wait is None else wait
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
-            raise ConfigError(f"{folder} is being written by another {what} (pid {holder}); "
-                              "wait for it to finish, or give another --out") from None
+            if not wait:
+                raise ConfigError(f"{folder} is being written by another {what} (pid "
+                                  f"{holder}); wait for it (--wait), or give another --out") \
+                    from None
+            import sys
+
+            print(f"mjfuzzy: waiting for pid {holder} to finish writing {folder} ...",
+                  file=sys.stderr, flush=True)
+            fcntl.flock(fd, fcntl.LOCK_EX)
         os.ftruncate(fd, 0)
         os.pwrite(fd, str(os.getpid()).encode(), 0)
         yield
     finally:
         os.close(fd)  # releases the lock
+
+
+def _lock_path(target: Path) -> Path:
+    """The lock file of a result ``target`` that may not exist yet: in its nearest
+    existing ancestor folder, named after the target's absolute path."""
+    import hashlib
+
+    target = Path(os.path.abspath(target))
+    digest = hashlib.sha1(str(target).encode()).hexdigest()[:16]
+    return _existing_ancestor(target.parent) / f".mjfuzzy-lock-{digest}"
+
+
+@contextlib.contextmanager
+def claim(target, what: str = "mjfuzzy", wait: bool = False, option: str = "--out"):
+    """Own result ``target`` (a folder or a file, existing or not) while the block runs:
+    a second mjfuzzy writing the same target is refused with one line naming the holder's
+    pid, or with ``wait`` waits for it. The lock (``fcntl.flock`` on a hidden file in the
+    nearest existing folder) is released on any exit, a kill included, and its file
+    removed.
+
+    Raises
+    ------
+    ConfigError
+        Another process holds ``target`` (and ``wait`` is False).
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: no lock
+        yield
+        return
+    path = _lock_path(target)
+    while True:
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
+        except OSError as exc:
+            raise ConfigError(f"cannot write {target} ({path.parent}: {exc.strerror}); choose "
+                              f"another {option}") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            if not wait:
+                os.close(fd)
+                raise ConfigError(f"{target} is being written by another {what} (pid "
+                                  f"{holder}); wait for it (--wait), or give another "
+                                  f"{option}") from None
+            import sys
+
+            print(f"mjfuzzy: waiting for pid {holder} to finish writing {target} ...",
+                  file=sys.stderr, flush=True)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX)
+            except BaseException:
+                os.close(fd)
+                raise
+        # the holder removes the file on release: a lock on an unlinked file is no lock
+        try:
+            same = os.fstat(fd).st_ino == os.stat(path).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    try:
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, str(os.getpid()).encode(), 0)
+        yield
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+        os.close(fd)
+
+
+# The targets a command owns: :func:`check_dir` and :func:`check_file` claim each target
+# they pass, for the rest of the command (:func:`owning`, entered by the CLI), so a second
+# command writing the same target is refused (or waits) before it simulates anything.
+_owned: dict = {"stack": None, "paths": set(), "wait": False, "what": "mjfuzzy"}
+
+
+def _own(target: Path, option: str) -> None:
+    stack = _owned["stack"]
+    key = os.path.abspath(target)
+    if stack is None or key in _owned["paths"]:
+        return
+    stack.enter_context(claim(target, _owned["what"], wait=_owned["wait"], option=option))
+    _owned["paths"].add(key)
+
+
+@contextlib.contextmanager
+def owning(wait: bool = False, what: str = "mjfuzzy"):
+    """While the block runs, every target :func:`check_dir` or :func:`check_file` passes
+    is claimed (:func:`claim`) until the block ends; ``wait``: wait for another holder
+    instead of refusing; ``what``: how a refusal names the holder (the command). Outside
+    it (library use) nothing is claimed."""
+    with contextlib.ExitStack() as stack:
+        _owned.update(stack=stack, paths=set(), wait=wait, what=what)
+        try:
+            yield
+        finally:
+            _owned.update(stack=None, paths=set(), wait=False, what="mjfuzzy")

@@ -109,11 +109,29 @@ def parse_size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def check_output(path, option: str = "--out", gif: bool | None = None) -> Path:
+#: Written into every video mjfuzzy encodes (the mp4's comment tag, a gif's comment
+#: block): an existing file that lacks it is not mjfuzzy's, and is replaced only with
+#: ``--force``.
+VIDEO_MARK = b"written by mjfuzzy"
+
+
+def written_by_mjfuzzy(path) -> bool:
+    """Whether the video at ``path`` carries :data:`VIDEO_MARK` (mjfuzzy encoded it)."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read(256 << 20)  # videos mjfuzzy writes are far smaller
+    except OSError:
+        return False
+    return VIDEO_MARK in data
+
+
+def check_output(path, option: str = "--out", gif: bool | None = None,
+                 force: bool = False) -> Path:
     """Check that a video can be written at ``path``, before any simulation; create nothing.
 
     ``gif`` (the ``--gif`` flag): True demands a ``.gif`` path, so the flag is never
-    silently ignored.
+    silently ignored. An existing file that mjfuzzy did not write is refused unless
+    ``force``.
     """
     path = Path(path)
     if path.suffix.lower() not in (".mp4", ".gif"):
@@ -121,6 +139,9 @@ def check_output(path, option: str = "--out", gif: bool | None = None) -> Path:
     if gif and path.suffix.lower() != ".gif":
         raise ConfigError(f"--gif writes a gif, but {option} is {path}; end it in .gif or "
                           "drop --gif")
+    if path.is_file() and not force and not written_by_mjfuzzy(path):
+        raise ConfigError(f"{option} {path} exists and mjfuzzy did not write it; give another "
+                          f"{option}, or --force to replace it")
     return check_file(path, option)
 
 
@@ -709,8 +730,10 @@ def write_video(frames, path, fps: int) -> Path:
         raise ConfigError(f"mp4 frames need even width and height; got {shape[1]}x{shape[0]}")
     # x264 "veryfast" halves the encoder's CPU share against "medium" at the same quality
     # target (crf 20) and a few % more bytes: on 2 cores the encoder competes with llvmpipe.
-    kwargs = {"codec": "gif"} if gif else {"codec": "h264", "crf": 20,
-                                            "ffmpeg_args": ["-preset", "veryfast"]}
+    kwargs = {"codec": "gif"} if gif else {
+        "codec": "h264", "crf": 20,
+        "ffmpeg_args": ["-preset", "veryfast", "-metadata",
+                        f"comment={VIDEO_MARK.decode()}"]}
     try:
         with mediapy.VideoWriter(path, shape=shape, fps=fps, **kwargs) as w:
             w.add_image(first)
@@ -726,17 +749,30 @@ def write_video(frames, path, fps: int) -> Path:
             cause = cause.__context__
         msg = " ".join(str(exc).split()) or type(exc).__name__
         raise RenderError(f"ffmpeg could not write {path.name}: {msg}") from None
+    if gif:
+        _mark_gif(path)
     return path
 
 
+def _mark_gif(path: Path) -> None:
+    """Insert a GIF89a comment extension (``0x21 0xFE``) holding :data:`VIDEO_MARK`
+    before the trailer byte ``0x3B``; ffmpeg's gif muxer writes no comment itself."""
+    data = path.read_bytes()
+    if not data.endswith(b"\x3b"):
+        return
+    block = b"\x21\xfe" + bytes([len(VIDEO_MARK)]) + VIDEO_MARK + b"\x00"
+    path.write_bytes(data[:-1] + block + b"\x3b")
+
+
 def make_video(traj, path, options: VideoOptions = VideoOptions(), ghost=None,
-               show_progress: bool = False, option: str = "--out") -> Path:
+               show_progress: bool = False, option: str = "--out", force: bool = False) -> Path:
     """Render a saved run and encode it to ``path`` (.mp4 or .gif).
 
     The file is encoded under a hidden staging name and renamed to ``path`` when complete:
-    an error or Ctrl-C leaves no partial video under the final name.
+    an error or Ctrl-C leaves no partial video under the final name. An existing file
+    mjfuzzy did not write is replaced only with ``force``.
     """
-    path = check_output(path, option)
+    path = check_output(path, option, force=force)
     n = len(frame_steps(traj.n_steps, traj.config["dt"], options.fps))
     with progress_bar(n, f"rendering {path.name}", unit="frame",
                       enabled=show_progress) as bar, staged_file(path, option) as tmp:

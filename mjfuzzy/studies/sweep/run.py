@@ -27,7 +27,7 @@ from .report import cell_stats, write_report
 from .spec import SweepSpec, resolve
 from .store import STORE_NAME, SweepStore
 
-__all__ = ["run_sweep", "prepare_out", "axes_meta"]
+__all__ = ["run_sweep", "prepare_out", "axes_meta", "check_cells", "MAX_CELLS"]
 
 log = logging.getLogger("mjfuzzy.sweep")
 
@@ -50,9 +50,28 @@ def prepare_out(out) -> Path:
     return out
 
 
+#: The most cells a sweep runs unless told otherwise (``max_cells``, ``--max-cells``): a
+#: grid's cells multiply, and a store is created for all of them before the first runs.
+MAX_CELLS = 100_000
+
+
+def check_cells(spec, max_cells: int | None = None) -> None:
+    """Refuse a sweep of more than ``max_cells`` (default :data:`MAX_CELLS`) cells, in one
+    line with its size, before anything is created."""
+    limit = MAX_CELLS if max_cells is None else max_cells
+    if isinstance(limit, bool) or not isinstance(limit, int) or limit < 1:
+        raise ConfigError(f"--max-cells must be a whole number >= 1; got {limit!r}")
+    if spec.n_cells > limit:
+        shape = " x ".join(f"{d} {n}" for d, n in zip(spec.dims, spec.shape, strict=True))
+        raise ConfigError(f"the sweep has {spec.n_cells:,} cells ({shape}) x {spec.seeds} "
+                          f"seeds, more than the limit of {limit:,}; use fewer axis values, "
+                          f"a random design ([design] kind = 'lhs', n = ...), or raise the "
+                          f"limit with --max-cells {spec.n_cells}")
+
+
 def run_sweep(spec, out, *, workers: int | None = None, scheduler: str | None = None,
               force: bool = False, progress: bool = True, report: bool = True,
-              nthread: int = 0):
+              nthread: int = 0, max_cells: int | None = None):
     """Run (or resume) a sweep and return its Dataset.
 
     Parameters
@@ -74,6 +93,8 @@ def run_sweep(spec, out, *, workers: int | None = None, scheduler: str | None = 
         Write the report and the figures once every cell is stored.
     nthread : int
         MuJoCo threads per cell in-process (0: all CPUs).
+    max_cells : int, optional
+        Refuse more cells than this (default :data:`MAX_CELLS`).
 
     Returns
     -------
@@ -86,6 +107,7 @@ def run_sweep(spec, out, *, workers: int | None = None, scheduler: str | None = 
         A bad spec, folder or option, before anything is written.
     """
     spec = spec if isinstance(spec, SweepSpec) else resolve(spec)
+    check_cells(spec, max_cells)
     if workers is not None and scheduler is not None:
         raise ConfigError("give --workers or --scheduler, not both")
     if workers is not None and workers < 1:

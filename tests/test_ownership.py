@@ -1,0 +1,119 @@
+"""Issue 19: one owner per result target (run, batch, video, compare folders and files),
+and no foreign file overwritten.
+
+Concurrency is tested with two real processes: the first holds the target (a lock taken
+here through the same function the CLI uses, in a child process), the second is the CLI.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from mjfuzzy.errors import ConfigError
+from mjfuzzy.loop.outputs import _lock_path, claim, owning
+
+CLI = [sys.executable, "-m", "mjfuzzy.cli"]
+
+
+def _hold(target, ready, release):
+    with claim(target):
+        ready.set()
+        release.wait(60)
+
+
+@pytest.fixture
+def held(tmp_path):
+    """A child process holding ``tmp_path / 'o'`` until the test ends."""
+    ctx = mp.get_context("spawn")
+    ready, release = ctx.Event(), ctx.Event()
+    p = ctx.Process(target=_hold, args=(tmp_path / "o", ready, release))
+    p.start()
+    assert ready.wait(60)
+    yield p
+    release.set()
+    p.join(60)
+
+
+def _cli(*args, cwd):
+    return subprocess.run([*CLI, *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def test_a_second_writer_is_refused_naming_the_holder_and_nothing_is_written(tmp_path, held):
+    r = _cli("run", "pendulum", "--steps", "5", "--no-figures", "--out", "o", cwd=tmp_path)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert f"pid {held.pid}" in lines[0] and "--wait" in lines[0]
+    assert not (tmp_path / "o").exists()
+    r = _cli("run", "pendulum", "--steps", "5", "--no-figures", "--out", "o", "--episodes",
+             "2", cwd=tmp_path)
+    assert r.returncode == 2 and f"pid {held.pid}" in r.stderr  # a batch too
+
+
+def test_wait_waits_for_the_holder_then_writes(tmp_path):
+    ctx = mp.get_context("spawn")
+    ready, release = ctx.Event(), ctx.Event()
+    p = ctx.Process(target=_hold, args=(tmp_path / "o", ready, release))
+    p.start()
+    assert ready.wait(60)
+    proc = subprocess.Popen([*CLI, "run", "pendulum", "--steps", "5", "--no-figures", "--out",
+                             "o", "--wait"], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    time.sleep(3)
+    assert proc.poll() is None  # still waiting
+    assert not (tmp_path / "o").exists()
+    release.set()
+    out, err = proc.communicate(timeout=120)
+    p.join(60)
+    assert proc.returncode == 0, err
+    assert f"waiting for pid {p.pid}" in err and (tmp_path / "o" / "summary.json").is_file()
+    assert not _lock_path(tmp_path / "o").exists()  # released and removed
+
+
+def test_claims_are_per_target_and_released(tmp_path):
+    with owning():
+        from mjfuzzy.loop.outputs import check_dir
+
+        check_dir(tmp_path / "a")
+        assert _lock_path(tmp_path / "a").exists()
+        check_dir(tmp_path / "a")  # the same command checking again: no self-conflict
+        with claim(tmp_path / "b"):  # another target is free
+            pass
+    assert not _lock_path(tmp_path / "a").exists()
+    with claim(tmp_path / "a"), pytest.raises(ConfigError, match="being written"), \
+            claim(tmp_path / "a"):
+        pass  # a second claim, even in one process, is refused
+
+
+@pytest.mark.render
+def test_video_refuses_a_foreign_file_unless_forced(tmp_path):
+    foreign = tmp_path / "mine.mp4"
+    foreign.write_bytes(b"not mjfuzzy's")
+    r = _cli("video", "pendulum", "--plant", "analytic", "--steps", "10", "--out", str(foreign),
+             "--size", "64x48", cwd=tmp_path)
+    assert r.returncode == 2 and "--force" in r.stderr and "did not write" in r.stderr
+    assert foreign.read_bytes() == b"not mjfuzzy's"
+    ours = tmp_path / "ours.gif"
+    for extra in ([], []):  # written, then replaced: mjfuzzy's own file needs no --force
+        r = _cli("video", "pendulum", "--steps", "10", "--out", str(ours), "--size", "64x48",
+                 *extra, cwd=tmp_path)
+        assert r.returncode == 0, r.stderr
+    from mjfuzzy.viz.video import read_video, written_by_mjfuzzy
+
+    assert written_by_mjfuzzy(ours) and len(read_video(ours)) > 1  # the comment keeps it valid
+    r = _cli("video", "pendulum", "--steps", "10", "--out", str(foreign), "--size", "64x48",
+             "--force", cwd=tmp_path)
+    assert r.returncode == 0 and written_by_mjfuzzy(foreign)
+
+
+def test_no_lock_file_is_left_after_an_error(tmp_path):
+    r = _cli("run", "pendulum", "--steps", "5", "--x0", "1,2,3", "--out", "o", cwd=tmp_path)
+    assert r.returncode == 2
+    assert sorted(os.listdir(tmp_path)) == []
+    assert not Path(_lock_path(tmp_path / "o")).exists()
