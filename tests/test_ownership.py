@@ -117,3 +117,37 @@ def test_no_lock_file_is_left_after_an_error(tmp_path):
     assert r.returncode == 2
     assert sorted(os.listdir(tmp_path)) == []
     assert not Path(_lock_path(tmp_path / "o")).exists()
+
+
+def test_a_huge_sweep_grid_is_refused_before_anything_is_created(tmp_path):
+    spec = tmp_path / "huge.toml"
+    spec.write_text('scenario = "pendulum"\nsteps = 10\nseeds = 2\n[axes]\n'
+                    'm = { linspace = [1, 3, 10000] }\nM = { linspace = [1, 3, 10000] }\n'
+                    'delay = [0, 1, 2]\n')
+    r = _cli("sweep", str(spec), "--out", "sw", cwd=tmp_path)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert "300,000,000 cells" in lines[0] and "--max-cells 300000000" in lines[0]
+    assert sorted(os.listdir(tmp_path)) == ["huge.toml"]
+    from mjfuzzy.studies.sweep import resolve
+    from mjfuzzy.studies.sweep.run import check_cells
+
+    check_cells(resolve(spec), max_cells=300_000_000)  # raised: passes
+    with pytest.raises(ConfigError, match="--max-cells must be"):
+        check_cells(resolve(spec), max_cells=0)
+
+
+def test_ctrl_c_after_the_run_folder_was_written_says_it_is_kept(tmp_path, monkeypatch,
+                                                                    capsys):
+    import mjfuzzy.cli as cli
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(cli, "_video_of", interrupted)
+    monkeypatch.setattr(cli, "_prepare_video", lambda *a, **k: (None, None, None, False))
+    rc = cli.main(["run", "pendulum", "--steps", "5", "--no-figures", "--out", "o", "--video"])
+    err = capsys.readouterr().err
+    assert rc == 130 and "o/ had been written whole" in err, err
+    assert (tmp_path / "o" / "summary.json").is_file()
