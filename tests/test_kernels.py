@@ -131,3 +131,17 @@ def test_what_the_numba_engine_cannot_compile_is_a_clear_error():
         simulate(sc, engine="numba", placer=Odd(sc.poles, 1))
     with pytest.raises(ConfigError, match="engine must be one of"):
         simulate(sc, engine="fortran")
+
+
+def test_the_numba_engine_verifies_ill_conditioned_gains_like_numpy():
+    A = np.diag(1 + 0.02 * np.arange(6))[None, None]
+    B = np.ones((1, 1, 6, 1))
+    poles = [0.97, 0.965, 0.96, 0.955, 0.95, 0.945]
+    placer = PolePlacer([poles], 1)
+    K_np, ok_np = placer.gains(A, B)
+    cc = CompiledController(RuleBase(6, (0,), ((FuzzySet("a", Gaussian(0, 1), 0.0),),), ((0,),)),
+                            placer)
+    _, _, K_nb, ok_nb, _ = cc.controller(np.zeros((1, 6)), A, B, np.zeros_like(K_np),
+                                         np.full((1, 1), np.inf), False)
+    assert ok_nb[0, 0] and ok_np[0, 0]
+    np.testing.assert_allclose(K_nb, K_np, rtol=1e-9)  # the same scipy re-placement

@@ -128,3 +128,51 @@ def test_wrong_shapes():
         pl.gains(np.eye(3)[None], np.ones((1, 3, 1)))
     with pytest.raises(ShapeError):
         place_poles(np.eye(2), np.ones((3, 1)), [0.5, 0.6])
+
+
+# ---- verified placements (issue 19): ill-conditioned gains that miss their poles
+
+
+def _close_modes(step, n=6):
+    """A with closely spaced eigenvalues 1, 1 + step, ... and b = ones: a Vandermonde
+    controllability matrix, conditioned ~1e7 to ~1e11 for step 0.1 to 0.01."""
+    return np.diag(1 + step * np.arange(n)), np.ones((n, 1))
+
+
+CLOSE_POLES = [0.97, 0.965, 0.96, 0.955, 0.95, 0.945]
+
+
+@pytest.mark.parametrize("step", [0.01, 0.02, 0.05, 0.1])
+def test_ill_conditioned_gains_are_verified_and_replaced_to_the_tolerance(step):
+    from mjfuzzy.ts.placement import PLACE_TOL, pole_error
+
+    A, B = _close_modes(step)
+    raw, _ = PolePlacer([CLOSE_POLES], 1, verify_cond=np.inf).gains(A[None], B[None])
+    # the independent measure: numpy's eigenvalues of the closed loop, nearest to each pole
+    miss = max(np.min(np.abs(np.linalg.eigvals(A - B @ raw[0]) - p)) for p in CLOSE_POLES)
+    assert miss > PLACE_TOL  # Ackermann alone misses (the bug the check catches)
+    K, ok = PolePlacer([CLOSE_POLES], 1).gains(A[None], B[None])
+    assert ok[0]
+    got = max(np.min(np.abs(np.linalg.eigvals(A - B @ K[0]) - p)) for p in CLOSE_POLES)
+    assert got <= PLACE_TOL and pole_error(A - B @ K[0], CLOSE_POLES) == pytest.approx(got)
+
+
+def test_a_gain_no_method_can_fix_counts_as_failed(monkeypatch):
+    import scipy.signal
+
+    def refuse(*a, **k):
+        raise ValueError("no")
+
+    monkeypatch.setattr(scipy.signal, "place_poles", refuse)
+    A, B = _close_modes(0.02)
+    K, ok = PolePlacer([CLOSE_POLES], 1).gains(A[None], B[None])
+    assert not ok[0] and not K.any()  # flagged: the loop keeps its previous gain
+
+
+def test_well_conditioned_gains_are_not_touched():
+    rng = np.random.default_rng(5)
+    A, B = np.eye(4) + 0.1 * rng.standard_normal((50, 1, 4, 4)), rng.standard_normal((50, 1, 4, 1))
+    poles = [[0.5, 0.4, 0.3, 0.2]]
+    a = PolePlacer(poles, 1).gains(A, B)
+    b = PolePlacer(poles, 1, verify_cond=np.inf).gains(A, B)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])

@@ -29,6 +29,24 @@ MARKER = ".mjfuzzy-result"
 _OURS = (MARKER, "summary.json", "report.md", "comparison.json")
 
 
+def _check_length(path: Path, option: str) -> None:
+    """Each component within the file system's name limit (255 bytes on Linux) and the
+    whole path within its path limit (4096), before anything touches the path."""
+    full = os.path.abspath(path)
+    try:
+        name_max = os.pathconf("/", "PC_NAME_MAX")
+        path_max = os.pathconf("/", "PC_PATH_MAX")
+    except (OSError, ValueError, AttributeError):  # pragma: no cover - not POSIX
+        name_max, path_max = 255, 4096
+    longest = max((len(p.encode()) for p in Path(full).parts), default=0)
+    if longest > name_max:
+        raise ConfigError(f"{option}: a path component is {longest} bytes long, more than the "
+                          f"file system's {name_max}; give a shorter name")
+    if len(full.encode()) >= path_max:
+        raise ConfigError(f"{option}: the path is {len(full.encode())} bytes long, more than "
+                          f"the file system's {path_max - 1}; give a shorter one")
+
+
 def _existing_ancestor(path: Path) -> Path:
     p = path.absolute()
     while not p.exists():
@@ -62,6 +80,7 @@ def check_dir(out, option: str = "--out", sweep: bool = False) -> Path:
     command is refused a folder holding a sweep's store.
     """
     out = Path(out)
+    _check_length(out, option)
     if out.exists():
         if not out.is_dir():
             raise ConfigError(f"{option} {out} is a file; give a folder")
@@ -81,6 +100,7 @@ def check_dir(out, option: str = "--out", sweep: bool = False) -> Path:
 def check_file(path, option: str = "--out") -> Path:
     """Check that file ``path`` can be written (or replaced); create nothing."""
     path = Path(path)
+    _check_length(path, option)
     if path.is_dir():
         raise ConfigError(f"{option} {path} is a folder; give a file name")
     _probe(_existing_ancestor(path.parent), path, option)

@@ -375,11 +375,13 @@ class _Reader:
         if how == ["index"]:
             return f"#{_int(table['index'], f'{where} index')}"
         joint = _str(table["joint"], f"{where} joint")
+        from ..plants.mjcf import some_names
+
         jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
         if jid < 0:
             known = [model.joint(k).name for k in range(model.njnt)]
             raise UnknownNameError(f"{where}: no joint named {joint!r} in the model; joints: "
-                                   f"{known}")
+                                   f"{some_names(known)}")
         if model.nu == 0:
             raise ConfigError(f"{where}: the model has no actuators at all, so nothing drives "
                               f"joint {joint!r}; add an <actuator> (e.g. <motor joint="
@@ -395,7 +397,8 @@ class _Reader:
                      for a in acts]
             raise ConfigError(f"{where}: joint {joint!r} is driven by {len(found)} actuators "
                               f"that reach it alone; name the one you mean with actuator = "
-                              f"'NAME' or index = K (the model's actuators: {shown})")
+                              f"'NAME' or index = K (the model's actuators: "
+                              f"{some_names(shown)})")
         return found[0].label
 
     def _states(self, spec, n_joints):

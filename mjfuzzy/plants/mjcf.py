@@ -152,6 +152,10 @@ def load_model(xml) -> mujoco.MjModel:
     line.
     """
     path = Path(xml)
+    if path.is_dir():
+        found = sorted(p.name for p in path.glob("*.xml"))[:5]
+        raise ModelError(f"{path} is a folder; give the path of an .xml model"
+                         + (f" in it (e.g. {found})" if found else ""))
     if not path.is_file():
         raise ModelError(f"MJCF file not found: {path} (give the path of an .xml model)")
     try:
@@ -161,6 +165,15 @@ def load_model(xml) -> mujoco.MjModel:
         raise ModelError(f"MuJoCo could not compile {path}: {msg}") from None
 
 
+def some_names(names, limit: int = 20) -> str:
+    """A list of names for a message, cut to ``limit`` (a 20k-body model must not make a
+    189 KB line): ``['a', 'b', ... and 19980 more]``."""
+    names = list(names)
+    if len(names) <= limit:
+        return str(names)
+    return str(names[:limit])[:-1] + f", ... and {len(names) - limit} more]"
+
+
 def joint_indices(model, joints) -> tuple[np.ndarray, np.ndarray]:
     """qpos and qvel addresses of single-dof joints, with clear errors for bad names."""
     qadr, vadr = [], []
@@ -168,7 +181,8 @@ def joint_indices(model, joints) -> tuple[np.ndarray, np.ndarray]:
         jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j.name)
         if jid < 0:
             names = [model.joint(i).name for i in range(model.njnt)]
-            raise UnknownNameError(f"no joint named {j.name!r} in the model; joints: {names}")
+            raise UnknownNameError(f"no joint named {j.name!r} in the model; joints: "
+                                   f"{some_names(names)}")
         if int(model.jnt_type[jid]) not in (int(mujoco.mjtJoint.mjJNT_HINGE),
                                             int(mujoco.mjtJoint.mjJNT_SLIDE)):
             raise ConfigError(f"joint {j.name!r} must be a hinge or slide (one degree of "
@@ -196,8 +210,8 @@ def actuator_indices(model, names) -> np.ndarray:
             aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
         if aid < 0:
             known = [model.actuator(i).name or f"#{i}" for i in range(model.nu)]
-            raise UnknownNameError(f"no actuator named {name!r} in the model; actuators: {known}"
-                                   " (unnamed ones by index, #K)")
+            raise UnknownNameError(f"no actuator named {name!r} in the model; actuators: "
+                                   f"{some_names(known)} (unnamed ones by index, #K)")
         ids.append(aid)
     if len(set(ids)) != len(ids):
         raise ConfigError(f"the actuators {list(names)} name one actuator twice")
@@ -209,7 +223,8 @@ def body_index(model, name) -> int:
     bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
     if bid < 0:
         known = [model.body(i).name for i in range(model.nbody)]
-        raise UnknownNameError(f"no body named {name!r} in the model; bodies: {known}")
+        raise UnknownNameError(f"no body named {name!r} in the model; bodies: "
+                               f"{some_names(known)}")
     return bid
 
 
@@ -274,5 +289,7 @@ def spec_from_dict(raw: dict, folder, where: str = "the plant spec",
                          tuple(raw["actuators"]), float(raw.get("dt", 0.01)),
                          raw.get("substeps"), raw.get("integrator"), dict(raw.get("masses", {})),
                          check_linearize(raw.get("linearize", {}), f"{where} linearize"))
+    except ConfigError as exc:  # a value PlantSpec refused: say which
+        raise ConfigError(f"{where}: {exc}") from None
     except (KeyError, TypeError, ValueError) as exc:
         raise ConfigError(f"{where} needs 'xml', 'joints' and 'actuators' ({exc})") from None

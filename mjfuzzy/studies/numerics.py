@@ -16,7 +16,7 @@ from __future__ import annotations
 import os
 import platform
 
-__all__ = ["PINNED_FLAG", "pinned_env", "is_pinned", "describe_pinning"]
+__all__ = ["PINNED_FLAG", "pinned_env", "is_pinned", "describe_pinning", "path_phrase"]
 
 #: Set in a pinned process's environment.
 PINNED_FLAG = "MJFUZZY_PINNED_NUMERICS"
@@ -53,3 +53,13 @@ def describe_pinning() -> str:
         return "this machine's default floating-point path (not pinned)"
     return ("the pinned floating-point path (numpy without AVX-512 dispatch, OpenBLAS "
             f"Haswell kernels) on {platform.machine()}")
+
+
+def path_phrase(command: str) -> str:
+    """How a generated study names the floating-point path it ran on: the committed
+    docs come from the pinned one (``--update-docs``); a plain run says it is not."""
+    if is_pinned():
+        return "the pinned floating-point path"
+    return (f"this machine's default floating-point path (not pinned: the committed docs come "
+            f"from `mjfuzzy {command} --update-docs` on the pinned path, so their last digits "
+            "may differ)")

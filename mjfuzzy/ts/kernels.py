@@ -196,7 +196,7 @@ if numba is not None:
         return best
 
     @_jit
-    def _ackermann(A, B, coeffs, cond_max, K, ok):
+    def _ackermann(A, B, coeffs, cond_max, K, ok, condout):
         E, r, n, _ = A.shape
         C = np.empty((n, n))
         Ci = np.empty((n, n))
@@ -214,6 +214,7 @@ if numba is not None:
                         C[row, c] = s
                 good = _inverse(C, Ci)
                 cond = _norm1(C) * _norm1(Ci) if good else np.inf
+                condout[e, i] = cond
                 ok[e, i] = good and cond < cond_max
                 if not ok[e, i]:
                     for c in range(n):
@@ -264,7 +265,7 @@ if numba is not None:
         return True
 
     @_jit
-    def _parametric(A, B, lam, F, cond_max, refine_cond, K, ok, fallback):
+    def _parametric(A, B, lam, F, cond_max, refine_cond, K, ok, fallback, condout):
         E, r, n, _ = A.shape
         m = B.shape[3]
         M = np.empty((n, n), np.complex128)
@@ -293,6 +294,7 @@ if numba is not None:
                     fallback[e, i] = True  # singular: the numpy placer decides
                     continue
                 cond = _norm1(V) * _norm1(Vi)
+                condout[e, i] = cond
                 if refine_cond > 0 and not (cond < refine_cond):
                     fallback[e, i] = True  # greedy refinement: the numpy placer
                     continue
@@ -400,16 +402,20 @@ class CompiledController:
                alpha, vanished)
         K = np.empty((E, r, m, n))
         ok = np.zeros((E, r), np.bool_)
+        cond = np.zeros((E, r))
         pl = self.placer
         if m == 1:
-            _ackermann(A, B, pl._coeffs, pl.cond_max, K, ok)
+            _ackermann(A, B, pl._coeffs, pl.cond_max, K, ok, cond)
         else:
             fallback = np.zeros((E, r), np.bool_)
             _parametric(A, B, pl.poles, pl._F.astype(np.complex128), pl.cond_max,
-                        -1.0 if pl.refine_cond is None else pl.refine_cond, K, ok, fallback)
+                        -1.0 if pl.refine_cond is None else pl.refine_cond, K, ok, fallback,
+                        cond)
             if fallback.any():
                 e, i = np.nonzero(fallback)
                 K[e, i], ok[e, i] = _numpy_rows(pl, A, B, e, i)
+                cond[e, i] = 0.0  # the numpy placer verified them already
+        pl.verify(A, B, K, ok, cond)  # the same check as the numpy engine
         Kout = np.empty_like(K)
         U = np.empty((E, m))
         _pdc(alpha, K, Kprev, ok, Y, umax, limited, Kout, U)

@@ -19,6 +19,17 @@ Both are exact in exact arithmetic; numerically, the closed-loop eigenvalues mat
 request to round-off times the conditioning of C or V. A pair whose C or V is singular or
 has a condition number above ``cond_max`` (uncontrollable or nearly so) is reported as
 failed instead of returning a huge or NaN gain.
+
+Between ``verify_cond`` and ``cond_max`` the gain is *verified*: the eigenvalues of
+``A - B K`` are computed and each requested pole must have one within
+:data:`PLACE_TOL` (``PLACE_TOL ** (1/k)`` for a pole of multiplicity k, whose
+eigenvalues are that sensitive by nature). A gain that misses is recomputed by
+``scipy.signal.place_poles`` (a slower, better-conditioned method); the better of the
+two is kept if it meets the tolerance, otherwise the placement counts as failed (``ok``
+False: the loop keeps the previous gain). The tolerance is not tighter because the
+eigenvalues of a closed loop with closely spaced poles are themselves that sensitive:
+even scipy's gain measures ~1e-6 off on such systems. Measured on Gymnasium's double pendulum (controllability
+condition ~3e9): Ackermann's gain missed its poles by 2.4e-4.
 """
 
 from __future__ import annotations
@@ -27,7 +38,24 @@ import numpy as np
 
 from ..errors import PlacementError, PoleError, check_array
 
-__all__ = ["validate_poles", "PolePlacer", "place_poles"]
+__all__ = ["validate_poles", "PolePlacer", "place_poles", "pole_error", "PLACE_TOL"]
+
+#: The largest distance from a requested pole to the nearest closed-loop eigenvalue that
+#: a verified placement may leave (module docstring).
+PLACE_TOL = 1e-5
+
+
+def pole_error(Acl, poles) -> float:
+    """How far the eigenvalues of ``Acl`` are from ``poles``: the largest, over the
+    requested poles, of the distance to the nearest eigenvalue, each raised to the
+    multiplicity k of its pole (so that it compares with ``PLACE_TOL`` for any k)."""
+    ev = np.linalg.eigvals(np.asarray(Acl, float))
+    poles = np.asarray(poles, complex)
+    worst = 0.0
+    for p in poles:
+        k = int(np.sum(np.abs(poles - p) < 1e-12))
+        worst = max(worst, float(np.min(np.abs(ev - p))) ** k)
+    return worst
 
 
 def validate_poles(poles, n: int, m: int = 1) -> np.ndarray:
@@ -101,6 +129,9 @@ class PolePlacer:
         m > 1 only: when V from the unit-vector parameters is worse conditioned than
         this, the parameters are re-chosen greedily for that system (slower, rare).
         ``None`` never refines.
+    verify_cond : float
+        Gains of systems conditioned worse than this are verified against
+        :data:`PLACE_TOL` (module docstring).
 
     Notes
     -----
@@ -109,13 +140,14 @@ class PolePlacer:
     """
 
     def __init__(self, poles, n_inputs: int, cond_max: float = 1e12,
-                 refine_cond: float | None = 1e5):
+                 refine_cond: float | None = 1e5, verify_cond: float = 1e6):
         rows = [np.atleast_1d(np.asarray(p, dtype=complex)) for p in poles]
         n = rows[0].size
         self.n_states = n
         self.n_inputs = int(n_inputs)
         self.cond_max = float(cond_max)
         self.refine_cond = None if refine_cond is None else float(refine_cond)
+        self.verify_cond = float(verify_cond)
         self.poles = np.stack([validate_poles(p, n, self.n_inputs) for p in rows])  # (r, n)
         self.n_rules = self.poles.shape[0]
         if self.n_inputs == 1:
@@ -161,7 +193,33 @@ class PolePlacer:
             check_array("A", A, (self.n_rules, n, n))
         if B.shape[-3:] != (self.n_rules, n, m):
             check_array("B", B, (self.n_rules, n, m))
-        return self._ackermann(A, B) if m == 1 else self._parametric(A, B)
+        K, ok, cond = self._ackermann(A, B) if m == 1 else self._parametric(A, B)
+        self.verify(A, B, K, ok, cond)
+        return K, ok
+
+    def verify(self, A, B, K, ok, cond) -> None:
+        """Verify, in place, the gains of systems with ``cond > verify_cond`` (module
+        docstring): re-placed by scipy where they miss by more than :data:`PLACE_TOL`,
+        ``ok`` False where that misses too."""
+        suspect = ok & (np.asarray(cond) > self.verify_cond)
+        if not suspect.any():
+            return
+        from scipy.signal import place_poles as scipy_place
+
+        for idx in zip(*np.nonzero(suspect), strict=True):
+            Ai, Bi, poles = A[idx], B[idx], self.poles[idx[-1]]
+            err = pole_error(Ai - Bi @ K[idx], poles)
+            if err <= PLACE_TOL:
+                continue
+            try:
+                K2 = scipy_place(Ai, Bi, poles).gain_matrix
+                err2 = pole_error(Ai - Bi @ K2, poles)
+            except (ValueError, np.linalg.LinAlgError):  # e.g. a repeated pole, m = 1
+                K2, err2 = None, np.inf
+            if err2 < err:  # the better of the two
+                K[idx], err = K2, err2
+            if err > PLACE_TOL:
+                K[idx], ok[idx] = 0.0, False
 
     def _inverse(self, M):
         """Inverse of every matrix of a stack and whether it is acceptably conditioned.
@@ -193,7 +251,7 @@ class PolePlacer:
         for k in range(2, n + 1):
             P = np.matmul(P, A) + c[:, k, None, None] * self._eye
         K = np.matmul(Cinv[..., -1:, :], P)  # e_n^T C^-1 phi(A), (..., r, 1, n)
-        return self._finish(K, ok)
+        return (*self._finish(K, ok), cond)
 
     def _parametric(self, A, B):
         lam = self.poles  # (r, n)
@@ -209,9 +267,10 @@ class PolePlacer:
         K = np.real(np.matmul(self._F, Vinv))  # K = F V^-1
         if self.refine_cond is not None and not (cond < self.refine_cond).all():
             bad = ~(cond < self.refine_cond)
+            cond = np.where(bad, np.inf, cond)  # refined: verify those
             for idx in zip(*np.nonzero(bad), strict=True):
                 K[idx], ok[idx] = self._refined(A[idx], B[idx], lam[idx[-1]])
-        return self._finish(K, ok)
+        return (*self._finish(K, ok), cond)
 
     def _refined(self, A, B, lam):
         """Parametric placement with a greedy choice of each eigenvector in its whole

@@ -139,10 +139,11 @@ def check_output(path, option: str = "--out", gif: bool | None = None,
     if gif and path.suffix.lower() != ".gif":
         raise ConfigError(f"--gif writes a gif, but {option} is {path}; end it in .gif or "
                           "drop --gif")
+    path = check_file(path, option)  # lengths, folders, permissions first
     if path.is_file() and not force and not written_by_mjfuzzy(path):
         raise ConfigError(f"{option} {path} exists and mjfuzzy did not write it; give another "
                           f"{option}, or --force to replace it")
-    return check_file(path, option)
+    return path
 
 
 def frame_steps(n_steps: int, dt: float, fps: int) -> np.ndarray:
