@@ -18,6 +18,7 @@ __all__ = [
     "PlacementError",
     "ModelError",
     "RenderError",
+    "ClusterError",
     "check_array",
     "read_text_file",
 ]
@@ -53,6 +54,11 @@ class UnknownNameError(MjfuzzyError, LookupError):
 
 class ModelError(MjfuzzyError, OSError):
     """A model file is missing or cannot be compiled."""
+
+
+class ClusterError(MjfuzzyError, RuntimeError):
+    """The Dask cluster a sweep runs on failed (a lost scheduler, a cell that kills its
+    workers); the cells stored so far are kept."""
 
 
 class RenderError(MjfuzzyError, RuntimeError):

@@ -14,11 +14,13 @@ the store.
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import logging
+import signal
 from pathlib import Path
 
-from ...errors import ConfigError, MjfuzzyError
+from ...errors import ClusterError, ConfigError, MjfuzzyError
 from ...loop.outputs import MARKER, check_dir, exclusive
 from ...loop.progress import progress_bar
 from ...loop.results import package_versions
@@ -153,13 +155,25 @@ def _execute(spec, todo, client, nthread):
         for index, values in todo:
             yield index, _cell(spec.base, meta, values, nthread, index)
         return
-    from dask.distributed import as_completed
+    from concurrent.futures import CancelledError
+
+    from dask.distributed import KilledWorker, as_completed
 
     futures = {client.submit(_cell, spec.base, meta, values, 1, index,
                              key=f"mjfuzzy-cell-{index}-{id(spec)}", pure=False): index
                for index, values in todo}
-    for fut in as_completed(futures):
-        yield futures[fut], fut.result()
+    try:
+        for fut in as_completed(futures):
+            yield futures[fut], fut.result()
+    except MjfuzzyError:
+        raise
+    except (OSError, TimeoutError, asyncio.CancelledError, CancelledError, KilledWorker) as exc:
+        # a lost scheduler (CommClosedError is an OSError), or a cell that killed every
+        # worker it ran on (KilledWorker): the cells stored so far stay; a rerun resumes
+        what = type(exc).__name__
+        text = " ".join(str(exc).split())[:200]
+        raise ClusterError(f"the Dask cluster failed ({what}: {text}); the cells stored so "
+                           "far are kept: rerun the same command to resume") from None
 
 
 def _cell(base, meta, values, nthread, index):
@@ -190,15 +204,45 @@ def _client(workers, scheduler):
         raise ConfigError("--workers/--scheduler need dask[distributed]: pip install "
                           "'dask[distributed]'") from None
     if scheduler is not None:
+        # What --scheduler guarantees: the cells run on that cluster's workers; each stored
+        # cell is written by this process as its result arrives, so a lost worker costs at
+        # most its running cells (Dask reruns them elsewhere) and a lost scheduler ends the
+        # sweep with one line, its stored cells kept for a rerun to resume.
         try:
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError, ValueError, TypeError) as exc:  # ValueError: no URL
             raise ConfigError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") \
                 from None
-        with client:
+        with _quiet_dask(), client:  # a lost scheduler: one line (from _execute), not 40
             yield client
         return
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
-            Client(cluster) as client:
+    # The workers ignore SIGINT (an ignored signal stays ignored across the exec that
+    # starts them): a Ctrl-C at the terminal reaches the whole process group, and only this
+    # process should answer it, with one line. They still stop when the cluster closes.
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    with _quiet_dask(), cluster, Client(cluster) as client:
         yield client
+
+
+@contextlib.contextmanager
+def _quiet_dask():
+    """Silence distributed's loggers while a sweep holds a client: a lost scheduler, a
+    killed worker or a Ctrl-C makes it log reconnect and cancelled-task tracebacks that
+    say nothing the sweep's own one-line message does not (cell errors reach the sweep
+    through the futures, not the logs). Restored afterwards."""
+    names = [n for n in logging.root.manager.loggerDict  # children may set their own
+             if n.split(".")[0] in ("distributed", "tornado", "asyncio")]
+    names += ["distributed", "tornado", "asyncio"]
+    levels = {n: logging.getLogger(n).level for n in names}
+    for n in names:
+        logging.getLogger(n).setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        for n, level in levels.items():
+            logging.getLogger(n).setLevel(level)
