@@ -3,7 +3,7 @@
 Prints one markdown row per model: the lines edited by hand (0: the file is run as
 written), check's verdict, the run's status and settle step, and the largest applied
 input against the actuators' ctrlrange. Run: ``python benchmarks/onboarding.py``
-(about a minute on 2 cores).
+(about two minutes on 2 cores).
 """
 
 from __future__ import annotations
@@ -23,12 +23,15 @@ from mjfuzzy.loop.scenarios import make_plant
 from mjfuzzy.loop.simulate import simulate
 
 ROBOTS = Path(__file__).resolve().parent.parent / "tests" / "robots"
-MODELS = ["dm_control:suite/reacher.xml", "dm_control:suite/point_mass.xml",
+MODELS = ["dm_control:suite/cartpole.xml", "dm_control:suite/acrobot.xml",
+          "dm_control:suite/reacher.xml", "dm_control:suite/point_mass.xml",
           "dm_control:suite/finger.xml", "dm_control:suite/manipulator.xml",
           "dm_control:suite/ball_in_cup.xml", "dm_control:third_party/kinova/jaco_arm.xml",
           "gymnasium:envs/mujoco/assets/reacher.xml", "gymnasium:envs/mujoco/assets/pusher.xml",
+          "gymnasium:envs/mujoco/assets/inverted_pendulum.xml",
+          "gymnasium:envs/mujoco/assets/inverted_double_pendulum.xml",
           *(str(ROBOTS / f"{n}.xml") for n in ("arm2_friction", "arm2_gravity", "arm2_servo",
-                                               "arm2_servo_gear"))]
+                                               "arm2_servo_gear", "slide_two_motors"))]
 
 
 def row(model: str, folder: Path) -> str:
@@ -49,7 +52,10 @@ def row(model: str, folder: Path) -> str:
     warnings = [f for f in findings if f.level == "warning"]
     verdict = (f"{len(errors)} error(s)" if errors else "ok") + \
         (f", {len(warnings)} warning(s)" if warnings else "")
-    tr = simulate(sc, plant, monitor="off")
+    try:
+        tr = simulate(sc, plant, monitor="off")
+    except MjfuzzyError as exc:
+        return f"| {model} | 0 | {verdict} | run refuses: {str(exc)[:80]} | - | - |"
     m = tr.metrics()
     lo, hi = plant.input_limits()
     u = np.abs(tr.arrays["u_applied"]).max(axis=0)

@@ -685,19 +685,32 @@ def cmd_init(args) -> int:
     from .loop.init_file import scenario_text
 
     out = Path(args.out) if args.out else None
+    if out is not None and out.is_dir():
+        raise ConfigError(f"--out {out} is a folder; give the scenario file's name (e.g. "
+                          f"{out / 'robot.toml'})")
     if out is not None and out.exists() and not args.force:
         raise ConfigError(f"{out} exists; give another --out or --force to replace it")
     premises = tuple(p.strip() for p in args.premises.split(",") if p.strip()) \
         if args.premises else None
+    if out is not None and not out.parent.is_dir():
+        raise ConfigError(f"--out {out}: folder {out.parent} does not exist")
+    findings = []
     text = scenario_text(args.model, out, rules=args.rules, bandwidth=args.bandwidth,
-                         premises=premises, te=args.te)
+                         premises=premises, te=args.te, findings=findings)
     if out is None:
         sys.stdout.write(text)
-        return 0
-    if out.parent and not out.parent.is_dir():
-        raise ConfigError(f"--out {out}: folder {out.parent} does not exist")
-    out.write_text(text, encoding="utf-8")
-    print(f"wrote {out}; next: mjfuzzy check {out}", file=sys.stderr)
+    else:
+        from .loop.outputs import staged_file
+
+        with staged_file(out) as tmp:
+            tmp.write_text(text, encoding="utf-8")
+    shown = [f for f in findings if f.level in ("error", "warning")]
+    for f in shown:  # what no default fixed: said here, not only inside the file
+        print(f"mjfuzzy init: check finds: {f.level} {f.topic}: {f.text}", file=sys.stderr)
+    if out is not None:
+        verdict = "it runs unchanged" if not shown else \
+            f"check finds {len(shown)} problem(s) above, also listed in its header"
+        print(f"wrote {out} ({verdict}); next: mjfuzzy check {out}", file=sys.stderr)
     return 0
 
 

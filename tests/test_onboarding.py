@@ -85,7 +85,7 @@ def test_init_lists_every_joint_and_actuator_with_its_kind(tmp_path):
         assert f"#   {model.joint(j).name}" in text
     assert text.count("position servo: u is a setpoint") == 2
     text = scenario_text(resolve_xml("dm_control:suite/finger.xml", Path(".")))
-    assert "unactuated: left out of the state" in text  # the spinner's hinge
+    assert "left out of the state (a separate body" in text  # the spinner's hinge
     assert "frictionloss: left out of the local models" in text
     text = scenario_text(resolve_xml("dm_control:suite/point_mass.xml", Path(".")))
     assert "tendon 't1' over joints ['root_x']" in text
@@ -184,7 +184,7 @@ def test_hold_sets_the_rules_inputs_and_refuses_what_the_limits_cannot_give(tmp_
     tight = tmp_path / "tight.toml"
     tight.write_text(text)
     sc = load_scenario_file(tight)
-    with pytest.raises(ConfigError, match="outside the input limits"):
+    with pytest.raises(ConfigError, match="cannot give within the input limits"):
         with_nominal(sc, make_plant(sc, "mjcf"))
     text = path.read_text().replace('model = "affine"', "")
     bad = tmp_path / "linear_hold.toml"
@@ -384,3 +384,52 @@ def test_python_dash_m_mjfuzzy_is_the_command(tmp_path):
     r = subprocess.run([sys.executable, "-m", "mjfuzzy", "--version"], capture_output=True,
                        text=True, cwd=tmp_path)
     assert r.returncode == 0 and r.stdout.startswith("mjfuzzy ")
+
+
+def test_unactuated_joints_of_the_chain_join_the_state_when_they_are_unstable():
+    import re
+
+    def joints(model):
+        text = scenario_text(resolve_xml(model, Path(".")))
+        return re.findall(r'^joint = "(\w+)"', text, flags=re.M)
+
+    # a pole on an actuated cart: unstable upright, so in the state (else it falls)
+    assert joints("dm_control:suite/cartpole.xml") == ["slider", "hinge_1"]
+    assert joints("dm_control:suite/acrobot.xml") == ["shoulder", "elbow"]
+    # separate bodies (reacher's target) and a manipulator's sprung fingertips: out
+    assert joints("gymnasium:envs/mujoco/assets/reacher.xml") == ["joint0", "joint1"]
+    assert "thumbtip" not in joints("dm_control:suite/manipulator.xml")
+
+
+def test_the_holding_input_respects_each_actuators_range(tmp_path):
+    spec = PlantSpec(ROBOTS / "slide_two_motors.xml", (JointMap("z"),), ("big", "small"), 0.01)
+    eq = holding_input(MujocoPlant(spec), np.zeros(2))
+    # hand: 2 kg x 9.81 = 19.62 N; the even split (9.81 each) exceeds the small motor's 5
+    assert np.isclose(eq.u.sum(), 19.62) and -5 <= eq.u[1] <= 5 and eq.u[0] <= 100
+    path = _file(tmp_path, ROBOTS / "slide_two_motors.xml")
+    assert 'equilibrium = "hold"' in path.read_text()
+    sc, plant = _ready(path)
+    assert np.isclose(sc.u_ops[0].sum(), 19.62) and abs(sc.u_ops[0][1]) <= 5
+
+
+def test_init_reports_what_check_finds_and_refuses_a_model_that_cannot_run(tmp_path):
+    r = _cli("init", str(ROBOTS / "arm2_servo_gear.xml"), "--out", str(tmp_path / "s.toml"),
+             cwd=tmp_path)
+    assert r.returncode == 2 and "non-finite" in r.stderr and not (tmp_path / "s.toml").exists()
+    r = _cli("init", str(ROBOTS / "arm2_friction.xml"), "--out", str(tmp_path),
+             cwd=tmp_path)
+    assert r.returncode == 2 and "is a folder" in r.stderr
+    for bad, msg in ((["--premises", "shoulder"], "give --rules N"),
+                     (["--rules", "2", "--premises", "shoulder,shoulder"], "twice"),
+                     (["--te", "0.003"], "whole multiple")):
+        r = _cli("init", str(ROBOTS / "arm2_friction.xml"), *bad, cwd=tmp_path)
+        assert r.returncode == 2 and msg in r.stderr and len(r.stderr.splitlines()) == 1, bad
+    r = _cli("check", str(ROBOTS / "arm2_friction.xml"), cwd=tmp_path)
+    assert r.returncode == 2 and "mjfuzzy init" in r.stderr
+
+
+def test_rules_grid_has_a_rule_at_the_origin_and_centers_inside_the_range(tmp_path):
+    path = _file(tmp_path, resolve_xml("dm_control:suite/reacher.xml", tmp_path), rules=2)
+    sc, plant = _ready(path)
+    assert np.any(np.all(sc.x_ops == 0, axis=1))
+    assert not [f for f in preflight(sc, plant) if f.topic == "range" and f.level != "note"]

@@ -72,7 +72,7 @@ def _xml_ref(xml: Path, out: Path | None) -> str:
 
 def scenario_text(xml, out=None, rules: int = 1, bandwidth: float = 1.0,
                   premises: tuple[str, ...] | None = None, te: float | None = None,
-                  affine: bool | None = None) -> str:
+                  affine: bool | None = None, findings: list | None = None) -> str:
     """The scenario file for ``xml`` (see the module docstring).
 
     Parameters
@@ -91,14 +91,63 @@ def scenario_text(xml, out=None, rules: int = 1, bandwidth: float = 1.0,
     te : float, optional
         Te (default: the multiple of the model's timestep nearest 0.01 s).
     affine : bool, optional
-        Ask for the affine model with the holding inputs; default: where ``mjfuzzy
-        check`` finds the linear file's origin is not an equilibrium (the same judgement,
-        :func:`~mjfuzzy.loop.preflight.preflight`, on the file written without it).
+        False: the paper's linear model; True: the affine model with the holding inputs
+        (``[init] equilibrium = "hold"``). Default: chosen by what ``mjfuzzy check``
+        (:func:`~mjfuzzy.loop.preflight.preflight`) finds: linear where the origin and
+        every operating point are equilibria; else affine with the holding inputs where
+        that file checks clean; else affine without them (its offsets from the local
+        models).
+    findings : list, optional
+        Filled with ``check``'s findings on the file returned (its errors are also
+        listed in the file's header).
     """
-    if affine is None:
-        affine = _origin_unheld(scenario_text(xml, None, rules, bandwidth, premises, te,
-                                              affine=False))
-    from ..plants.equilibrium import holding_input, is_held
+    mode = {False: "linear", True: "hold", None: None}[affine]
+    if mode is None:
+        for mode in ("linear", "hold", "affine"):
+            found = _check_text(_draft(xml, None, rules, bandwidth, premises, te, mode),
+                                strict=False)
+            if found is not None and not any(
+                    f.level in ("error", "warning") and f.topic == "equilibrium"
+                    or f.level == "error" for f in found):
+                break
+        else:
+            mode = "affine"
+    probe = _check_text(_draft(xml, None, rules, bandwidth, premises, te, mode))
+    if findings is not None:
+        findings[:] = probe
+    problems = [f for f in probe if f.level == "error"]
+    return _draft(xml, out, rules, bandwidth, premises, te, mode, problems)
+
+
+def _check_text(text: str, strict: bool = True):
+    """``check``'s findings on a scenario text. Where it does not load (a hold the limits
+    cannot give, physics that go non-finite): None, or with ``strict`` the error itself
+    (the model is at fault, whatever the file says)."""
+    import tempfile
+
+    from ..errors import MjfuzzyError
+    from .nominal import with_nominal
+    from .preflight import preflight
+    from .scenario_file import load_scenario_file
+    from .scenarios import make_plant
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "probe.toml"
+        path.write_text(text, encoding="utf-8")
+        try:
+            sc = load_scenario_file(path)
+            plant = make_plant(sc, "mjcf")
+            return preflight(with_nominal(sc, plant), plant)
+        except MjfuzzyError as exc:
+            if strict:
+                text = str(exc).replace(f"{path}: ", "")
+                raise type(exc)(text) from None
+            return None
+
+
+def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
+    """The file's text for one model choice (``linear``, ``hold``, ``affine``)."""
+    from ..plants.equilibrium import holding_input
     from ..plants.inventory import actuators_of, joints_of, state_joints
     from ..plants.mjcf import JointMap, PlantSpec, load_model
     from ..plants.mujoco_plant import MujocoPlant
@@ -121,15 +170,28 @@ def scenario_text(xml, out=None, rules: int = 1, bandwidth: float = 1.0,
     step = float(model.opt.timestep)
     if not (math.isfinite(step) and step > 0):
         raise ConfigError(f"{xml}: the model's timestep must be > 0 s; got {step:g}")
-    te = default_te(step) if te is None else float(te)
+    if te is None:
+        te = default_te(step)
+    else:
+        te = float(te)
+        k = te / step
+        if not (math.isfinite(k) and k >= 1 - 1e-9 and abs(k - round(k)) <= 1e-9 * k):
+            raise ConfigError(f"--te must be a whole multiple of the model's timestep "
+                              f"{step:g} s (e.g. {step:g}, {2 * step:g}, {5 * step:g}); got "
+                              f"{te:g}")
+    if premises is not None and rules == 1:
+        raise ConfigError("--premises picks the joints of the rules' grid; give --rules N "
+                          "(N >= 2) with it")
+    if premises is not None and len(set(premises)) != len(premises):
+        raise ConfigError(f"--premises names a joint twice: {list(premises)}")
+    joints = _unstable_only(xml, joints, acts, te, round(te / step))
     n = 2 * len(joints)
     poles = bandwidth_poles(n, bandwidth, te)
 
     offsets, x0 = [], []
     for j in joints:
         lo, hi = j.range if j.range is not None else (-math.inf, math.inf)
-        margin = 0.1 * (hi - lo) if math.isfinite(hi - lo) else 0.0
-        off = 0.0 if lo + margin <= 0 <= hi - margin else 0.5 * (lo + hi)
+        off = _offset(j)
         offsets.append(off)
         size = 0.1 if j.type == "hinge" else 0.05
         if j.range is not None:
@@ -142,16 +204,21 @@ def scenario_text(xml, out=None, rules: int = 1, bandwidth: float = 1.0,
                      tuple(a.label for a in acts), te, round(te / step))
     plant = MujocoPlant(spec)
     eq = holding_input(plant, np.zeros(n))
-    lo, hi = plant.input_limits()
-    gravity = bool(affine)
-    holdable = is_held(eq, plant._vadr) and (eq.u >= lo).all() and (eq.u <= hi).all()
+    dofs = plant._vadr
 
     L = []
     w = L.append
     w(f"# Scenario file for {xml.name}, written by `mjfuzzy init` on "
       f"{datetime.date.today().isoformat()}.")
-    w("# It runs unchanged (`mjfuzzy check FILE`, then `mjfuzzy run FILE`); every key is")
-    w("# documented in docs/scenario-files.md. Edit the map, the rules and the poles to taste.")
+    if problems:
+        w("# `mjfuzzy check` finds problems with it that no default fixes; read them, edit:")
+        for f in problems:
+            w(f"#   {f.topic}: {f.text}")
+        w("# Every key is documented in docs/scenario-files.md.")
+    else:
+        w("# It runs unchanged (`mjfuzzy check FILE`, then `mjfuzzy run FILE`); every key is")
+        w("# documented in docs/scenario-files.md. Edit the map, the rules and the poles to "
+          "taste.")
     w("#")
     w(f"# Model: {model.nq} qpos, {model.nv} dofs, {model.nu} actuator(s); timestep {step:g} s, "
       f"integrator {_integrator(model)}; Te = {te:g} s = {round(te / step)} x timestep.")
@@ -163,7 +230,10 @@ def scenario_text(xml, out=None, rules: int = 1, bandwidth: float = 1.0,
         if not j.one_dof:
             flags.append(f"{j.type} joint: not a state (hinge and slide only)")
         elif j.label not in state:
-            flags.append("unactuated: left out of the state, evolves freely")
+            flags.append("left out of the state (a separate body or a floating base): "
+                         "evolves freely")
+        elif not any(j.label in a.joints for a in acts):
+            flags.append("unactuated, in the state: it moves with the actuated chain")
         if j.frictionloss > 0:
             flags.append("frictionloss: left out of the local models ([linearize])")
         w(f"#   {j.label:18s} {j.type:6s} {rng:26s} damping {_q(j.damping)}, armature "
@@ -182,30 +252,32 @@ def scenario_text(xml, out=None, rules: int = 1, bandwidth: float = 1.0,
         if a.servo:
             flags.append(f"{a.kind} servo: u is a setpoint in the joint's units, not a force")
             if a.gear != 1:
-                flags.append(f"gear {_q(a.gear)} on a servo (inherited from a default?)")
+                flags.append(f"gear {_q(a.gear)} on a servo (inherited from a default?): its "
+                             "force is kp x gear^2; give it gear=\"1\" unless you mean it")
         if a.transmission == "tendon":
             flags.append(f"tendon {a.target!r} over joints {list(a.joints)}")
-        w(f"#   {a.label:18s} {a.kind:8s} gear {_q(a.gear):8s} ctrlrange {rng:18s} "
+        gear = _gear(model, a.index)
+        w(f"#   {a.label:18s} {a.kind:8s} gear {gear:8s} ctrlrange {rng:18s} "
           f"{a.transmission} {a.target}" + (f"  <- {'; '.join(flags)}" if flags else ""))
-    if gravity:
+    if mode != "linear":
         w("#")
-        w(f"# The origin is not an equilibrium: holding it takes generalized force "
-          f"{np.round(eq.needed, 4).tolist()} (mj_inverse).")
-        if holdable:
-            w(f"# The affine model with the holding input u = {np.round(eq.u, 4).tolist()} "
-              "carries it (model, [init] below).")
-        else:
-            w("# The inputs cannot hold it within their ctrlrange: expect the run not to settle; "
-              "move the origin (offsets) or map more actuators.")
+        w("# The origin or an operating point is not an equilibrium: holding the origin takes "
+          f"generalized force {np.round(eq.needed[dofs], 4).tolist()} on the state joints "
+          "(mj_inverse).")
+        w("# The affine model carries the force" + (
+            f"; each rule's input is the one that holds it (the origin: u = "
+            f"{np.round(eq.u, 4).tolist()})." if mode == "hold" else
+            " in its offsets (the holding inputs would lie outside the ctrlrange)."))
     w("")
     w(f'name = "{name}"')
     w(f'description = "{name} ({xml.name}) regulated to the origin, written by mjfuzzy init"')
     w(f"dt = {_q(te)}")
     w("steps = 500")
     w(f"x0 = [{', '.join(_q(v) for v in x0)}{', 0.0' * len(joints)}]   "
-      "# positions (0.1 rad or 0.05 m off), then velocities")
-    if gravity and holdable:
-        w('model = "affine"   # local models with offsets: the force that holds the origin')
+      "# positions a little off (at most 0.1 rad, 0.05 m or a quarter of the range), "
+      "then velocities")
+    if mode != "linear":
+        w('model = "affine"   # local models with offsets: the force that holds each point')
     w("# When a run counts as settled (these are the defaults):")
     w('settle = { tol = 0.02, norm = "max", scale = "x0", hold = 10 }')
     w("")
@@ -222,7 +294,7 @@ def scenario_text(xml, out=None, rules: int = 1, bandwidth: float = 1.0,
         rng = "unlimited" if j.range is None else f"range [{_q(j.range[0])}, {_q(j.range[1])}]"
         w(f'joint = "{j.label}"   # {j.type}, {rng}')
         if off:
-            w(f"offset = {_q(off)}   # 0 is outside or at the edge of the range: the state is "
+            w(f"offset = {off!r}   # 0 is outside or at the edge of the range: the state is "
               "qpos - offset (mid-range)")
     for a in acts:
         w("")
@@ -236,30 +308,52 @@ def scenario_text(xml, out=None, rules: int = 1, bandwidth: float = 1.0,
         if a.ctrlrange is not None:
             w(f"limits = [{_q(a.ctrlrange[0])}, {_q(a.ctrlrange[1])}]   # its ctrlrange")
     L += _rules_text(joints, offsets, rules, premises, poles, bandwidth, te)
-    if gravity and holdable:
+    if mode == "hold":
         w("")
         w("[init]")
         w('equilibrium = "hold"   # each rule\'s input: the one that holds its operating point')
     return "\n".join(L) + "\n"
 
 
-def _origin_unheld(text: str) -> bool:
-    """Whether ``mjfuzzy check`` finds that the scenario ``text`` (linear model) cannot
-    settle at the origin because it is not an equilibrium."""
-    import tempfile
+def _offset(j) -> float:
+    """0, or mid-range where 0 lies outside a joint's range or within 10% of its ends."""
+    lo, hi = j.range if j.range is not None else (-math.inf, math.inf)
+    margin = 0.1 * (hi - lo) if math.isfinite(hi - lo) else 0.0
+    return 0.0 if lo + margin <= 0 <= hi - margin else 0.5 * (lo + hi)
 
-    from .nominal import with_nominal
-    from .preflight import preflight
-    from .scenario_file import load_scenario_file
-    from .scenarios import make_plant
 
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "probe.toml"
-        path.write_text(text, encoding="utf-8")
-        sc = load_scenario_file(path)
-        plant = make_plant(sc, "mjcf")
-        findings = preflight(with_nominal(sc, plant), plant)
-    return any(f.level == "error" and f.topic == "equilibrium" for f in findings)
+def _unstable_only(xml, joints, acts, te, substeps):
+    """The candidate state joints without the unactuated ones that are stable on their
+    own: of the unactuated joints :func:`~mjfuzzy.plants.inventory.state_joints` finds
+    in the actuated chain, keep those that take part in an unstable mode of the free
+    (u = 0) local model at the origin (a pole on a cart); a sprung or hanging passive
+    joint (a finger's tip) would only add a weakly controllable mode."""
+    from ..plants.mjcf import JointMap, PlantSpec
+    from ..plants.mujoco_plant import MujocoPlant
+
+    actuated = {name for a in acts for name in a.joints}
+    passive = [i for i, j in enumerate(joints) if j.label not in actuated]
+    if not passive:
+        return joints
+    spec = PlantSpec(xml, tuple(JointMap(j.label, _offset(j)) for j in joints),
+                     tuple(a.label for a in acts), te, substeps)
+    plant = MujocoPlant(spec)
+    A, _ = plant.linearize(np.zeros(2 * len(joints)), np.zeros(len(acts)))
+    lam, vec = np.linalg.eig(A)
+    k = len(joints)
+    keep = set()
+    for col in np.nonzero(np.abs(lam) > 1 + 1e-6)[0]:
+        v = np.abs(vec[:, col])
+        share = np.maximum(v[:k], v[k:]) / max(float(v.max()), 1e-300)
+        keep.update(i for i in passive if share[i] > 0.1)
+    return [j for i, j in enumerate(joints) if i not in passive or i in keep]
+
+
+def _gear(model, a: int) -> str:
+    """An actuator's gear for a comment: its first entry, or all six where the others
+    matter (a site transmission's gear is a wrench direction)."""
+    g = model.actuator_gear[a]
+    return _q(float(g[0])) if not np.any(g[1:]) else "[" + " ".join(_q(float(v)) for v in g) + "]"
 
 
 def _integrator(model) -> str:
@@ -301,20 +395,23 @@ def _rules_text(joints, offsets, rules, premises, poles, bandwidth, te) -> list[
                 (-math.pi, math.pi) if j.type == "hinge" else (-1.0, 1.0))
             lo, hi = lo - off, hi - off
             centers = np.linspace(lo, hi, rules)
+            centers[np.argmin(np.abs(centers))] = 0.0  # a rule at the origin, the target
             sigma = (hi - lo) / (rules - 1) / 2
             sets[p] = []
             for k, c in enumerate(centers):
                 key = f"{p}_{k + 1}"
-                w(f'{key} = {{ type = "gaussian", center = {_q(c)}, sigma = {_q(sigma)} }}')
+                w(f'{key} = {{ type = "gaussian", center = {float(c)!r}, sigma = '
+                  f'{_q(sigma)} }}')
                 sets[p].append((key, c))
         for p in names:
             w("")
             w("[[premises]]")
             w(f'state = "{p}"')
-            w("sets = [" + ", ".join(f'{{ name = "{k}", mf = "{k}", center = {_q(c)} }}'
+            w("sets = [" + ", ".join(f'{{ name = "{k}", mf = "{k}", center = {float(c)!r} }}'
                                      for k, c in sets[p]) + "]")
         w("")
         w("[layouts.grid]")
         w('rules = "grid"')
-    w(f"poles = [{pole_text}]   # {bandwidth:g} Hz continuous: exp(-2 pi f (1 + 0.05 j) Te)")
+    w(f"poles = [{pole_text}]   # real, from {bandwidth:g} Hz: exp(-2 pi f (1 + 0.05 k) Te), "
+      "k = 0, 1, ...")
     return L

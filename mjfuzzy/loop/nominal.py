@@ -102,13 +102,14 @@ def holding_inputs(scenario, plant) -> np.ndarray:
         lo, hi = np.maximum(lo, -np.asarray(scenario.u_max)), np.minimum(hi, scenario.u_max)
     out = []
     for i, x in enumerate(scenario.x_ops):
-        eq = holding_input(plant, x)
+        eq = holding_input(plant, x, bounds=(lo, hi))
         if not is_held(eq, plant._vadr):
             raise ConfigError(f"[init] equilibrium = 'hold': rule {i + 1}'s operating point "
                               f"{np.round(x, 4).tolist()} needs generalized forces "
                               f"{np.round(eq.needed, 4).tolist()} that the inputs cannot give "
-                              f"(left over: {np.round(eq.residual, 4).tolist()}); move the "
-                              "operating point or map more actuators")
+                              f"within the input limits {np.c_[lo, hi].tolist()} (left over: "
+                              f"{np.round(eq.residual, 4).tolist()}); move the operating point, "
+                              "raise the limits or map more actuators")
         if (eq.u < lo - 1e-12).any() or (eq.u > hi + 1e-12).any():
             raise ConfigError(f"[init] equilibrium = 'hold': rule {i + 1}'s operating point "
                               f"{np.round(x, 4).tolist()} is held by u = "

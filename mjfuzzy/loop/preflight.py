@@ -167,7 +167,14 @@ def _local_models(scenario, plant) -> list[Finding]:
                                "take)", refuse=True))
             continue
         ok, cond, lam = pbh(A, B)
-        if not ok:
+        wild = float(np.max(np.abs(np.linalg.eigvals(A))))
+        if wild > 10:  # a Te-step map whose modes grow 10x per step: not a physical model
+            out.append(Finding("error", topic, f"its local model is numerically unstable (an "
+                               f"eigenvalue of A of size {wild:.3g} per Te step): the physics "
+                               "is stiff at this timestep, e.g. a servo's gain or an inherited "
+                               "gear far too large (see the servo notes), or too few substeps",
+                               ))
+        elif not ok:
             out.append(Finding("error", topic, f"(A, B) is uncontrollable (PBH test fails at "
                                f"eigenvalue {lam:.4g}, condition {cond:.3g}): no gain places "
                                "its poles; map an actuator that reaches this mode"))
@@ -178,6 +185,21 @@ def _local_models(scenario, plant) -> list[Finding]:
         else:
             out.append(Finding("note", topic, f"(A, B) controllable, PBH condition "
                                f"{cond:.3g}"))
+    if not any(f.level == "error" for f in out) and len(A0):
+        from ..errors import MjfuzzyError
+        from ..ts.placement import PolePlacer
+
+        try:  # what the run's first step does: a failure here refuses the run there
+            _, ok = PolePlacer(scenario.poles, B0.shape[-1]).gains(A0, B0)
+        except MjfuzzyError as exc:
+            out.append(Finding("error", "poles", f"{exc}"))
+        else:
+            failed = [i + 1 for i in np.nonzero(~np.asarray(ok))[0]]
+            if failed:
+                out.append(Finding("error", "poles", f"pole placement fails on the initial "
+                                   f"local models of rule(s) {failed} (too ill-conditioned "
+                                   "for these poles): the run refuses to start; try other "
+                                   "poles, fewer state joints or more inputs"))
     return out
 
 
@@ -186,7 +208,8 @@ def _equilibria(scenario, plant, mujoco_plant) -> list[Finding]:
     out = []
     n = plant.n_states
     points = [("the origin", np.zeros(n), np.zeros(plant.n_inputs))]
-    points += [(f"rule {i + 1}'s operating point {np.round(x, 4).tolist()}", x, u)
+    points += [(f"rule {i + 1}'s operating point {np.round(x, 4).tolist()}"
+                + (f" with its input {np.round(u, 4).tolist()}" if np.any(u != 0) else ""), x, u)
                for i, (x, u) in enumerate(zip(scenario.x_ops, scenario.u_ops, strict=True))
                if np.any(x != 0) or np.any(u != 0)]
     affine = scenario.model == "affine"
@@ -223,8 +246,9 @@ def _equilibria(scenario, plant, mujoco_plant) -> list[Finding]:
             held, hold_u = True, None
         offset = _offset(scenario, x, acc, plant.dt)
         zero = offset <= NEGLIGIBLE * band
-        shown += (f"; left alone it would hold the loop ~{offset:.3g} off the point, "
-                  f"{offset / band:.3g} x the settle band {band:.3g}")
+        shown += (f"; left alone it would hold the loop ~{offset:.3g} off the point (max "
+                  f"over the state, in its units), {offset / band:.3g} x the settle band "
+                  f"{band:.3g}")
         if zero:
             out.append(Finding("note", "equilibrium", f"{label} is an equilibrium"
                                + ("" if offset == 0 else f" (its unheld force would move the "
@@ -321,10 +345,17 @@ def _physics_notes(plant) -> list[Finding]:
                                   "include it ([linearize] frictionloss = 'include': a joint "
                                   "at rest looks stuck, its local model is wrong)"),
                                ))
+    inside = {j.name for j in plant.spec.joints}
+    free = [j.label + ("" if j.one_dof else f" ({j.type})") for j in joints.values()
+            if j.label not in inside]
+    if free:
+        out.append(Finding("note", "unmapped", f"joints outside the state evolve freely: "
+                           f"{free[:12]}{' ...' if len(free) > 12 else ''}; a joint that moves "
+                           "with the actuated chain (a pole on a cart) belongs in [[states]]"))
     acts = actuators_of(model)
     for a in (acts[int(i)] for i in plant._act):
         if a.servo:
-            kp, kv = a.gain[0], -a.bias[2]
+            kp, kv = a.gain[0], abs(a.bias[2])
             text = (f"actuator {a.label!r} is a {a.kind} servo (kp {kp:g}, kv {kv:g}): u is a "
                     "setpoint in the joint's units" + (" (rad or m)" if a.kind == "position"
                                                        else " per second") + ", not a force")
@@ -350,6 +381,18 @@ def _thresholds(scenario, plant) -> list[Finding]:
     names = [f"x{i + 1}" for i in range(plant.n_states)]
     given = [f"|{names[i]}| > {b:g}" for i, b in enumerate(bounds) if np.isfinite(b)]
     out = [Finding("note", "settle", text)]
+    if scenario.u_limits is not None and hasattr(plant, "input_limits"):
+        lo, hi = plant.input_limits()
+        lim = np.asarray(scenario.u_limits, float)
+        wider = [i + 1 for i in range(len(lo)) if lim[i, 0] < lo[i] or lim[i, 1] > hi[i]]
+        if wider:
+            out.append(Finding("note", "limits", f"the limits of input(s) {wider} are wider "
+                               f"than the model's ctrlrange {np.c_[lo, hi].tolist()}, which "
+                               "still clips the command"))
+    if rule.hold > scenario.steps + 1:
+        out.append(Finding("warning", "settle", f"settling needs hold = {rule.hold} samples in "
+                           f"the band, more than the run's {scenario.steps + 1}: it can never "
+                           "settle; lower hold or raise steps"))
     out.append(Finding("note", "diverged", ("diverged once " + " or ".join(given)
                                             if given else "diverged only on non-finite "
                                             "states (no bounds)")))

@@ -366,6 +366,9 @@ def get_scenario(name: str, layout: str | None = None) -> Scenario:
     """
     from .scenario_file import load_scenario_file, shipped_scenarios
 
+    if name.lower().endswith(".xml"):  # a model where a scenario file was meant
+        raise ConfigError(f"{name} is an MJCF model, not a scenario file; write one for it "
+                          f"with: mjfuzzy init {name} --out NAME.toml")
     if name.endswith(".toml") or "/" in name:
         return load_scenario_file(name, layout)
     shipped = shipped_scenarios()

@@ -127,5 +127,6 @@ def settle_from(table, where: str = "settle") -> Settle:
     try:
         return Settle(float(tol), norm,
                       table.get("scale", DEFAULT.scale), table.get("hold", DEFAULT.hold))
-    except ConfigError as exc:
-        raise ConfigError(f"{where}: {exc}") from None
+    except ConfigError as exc:  # its text already starts with "settle ..."
+        text = str(exc)
+        raise ConfigError(text if text.startswith(where) else f"{where}: {text}") from None

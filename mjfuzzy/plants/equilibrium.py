@@ -80,16 +80,27 @@ class Equilibrium(NamedTuple):
     needed: np.ndarray  #: (nv,) qfrc_inverse, the force that holds x
 
 
-def holding_input(plant, x, params=None) -> Equilibrium:
-    """The input that holds ``x`` at rest, by least squares on the actuator map.
+def holding_input(plant, x, params=None, bounds=None) -> Equilibrium:
+    """The input that holds ``x`` at rest: the least-squares solution of
+    ``f0 + G u = qfrc_inverse``, the smallest one where several exist, and within
+    ``bounds`` ``(lo, hi)`` (default: the plant's input limits) where that one is not
+    (``scipy.optimize.lsq_linear``: two motors on one joint, one strong and one weak,
+    share the load as their ranges allow, not evenly).
 
     Returns
     -------
     Equilibrium
+        ``u`` inside the bounds whenever some input there holds ``x``.
     """
     f0, G = actuator_map(plant, x, params)
     needed = inverse_force(plant, x, params)
+    lo, hi = plant.input_limits() if bounds is None else bounds
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     u, *_ = np.linalg.lstsq(G, needed - f0, rcond=None)
+    if (u < lo).any() or (u > hi).any():
+        from scipy.optimize import lsq_linear
+
+        u = lsq_linear(G, needed - f0, bounds=(lo, hi), method="bvls").x
     return Equilibrium(u, needed - (f0 + G @ u), needed)
 
 

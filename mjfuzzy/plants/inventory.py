@@ -161,8 +161,25 @@ def actuators_of(model) -> list[ActuatorInfo]:
 
 
 def state_joints(model) -> tuple[list[JointInfo], list[ActuatorInfo]]:
-    """The default state and input map: the 1-dof joints some usable actuator reaches,
-    and those actuators (no activation dynamics), both in model order."""
+    """The default state and input map, both in model order.
+
+    The state: the 1-dof joints some usable actuator (no activation dynamics) reaches,
+    and the unactuated 1-dof joints of the same kinematic tree (a pole on an actuated
+    cart, an acrobot's shoulder): they move with the actuated chain, so leaving them out
+    would hide an unstable mode. A floating base (a root body with two or more joints,
+    as a planar walker's x, z, pitch) and separate bodies (a target, a ball) stay out:
+    they evolve freely. The input: those actuators.
+    """
     acts = [a for a in actuators_of(model) if a.dyntype == "none" and a.joints]
+    joints = joints_of(model)
     reached = {name for a in acts for name in a.joints}
-    return [j for j in joints_of(model) if j.one_dof and j.label in reached], acts
+    by_label = {j.label: j for j in joints}
+    roots = {int(model.body_rootid[model.jnt_bodyid[by_label[n].index]]) for n in reached}
+    per_body = np.bincount(model.jnt_bodyid, minlength=model.nbody)
+
+    def coupled(j: JointInfo) -> bool:
+        body = int(model.jnt_bodyid[j.index])
+        floating = int(model.body_rootid[body]) == body and per_body[body] >= 2
+        return int(model.body_rootid[body]) in roots and not floating
+
+    return [j for j in joints if j.one_dof and (j.label in reached or coupled(j))], acts
