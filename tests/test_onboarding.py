@@ -55,8 +55,10 @@ def _arm(xml="arm2_friction.xml", **lin):
 
 # --------------------------------------------------------------- init -> check -> run
 
-#: Models the project does not ship, each fully actuated in the state init picks.
+#: Models the project does not ship: fully actuated in the state init picks, or with an
+#: unstable unactuated pole that init puts into the state.
 FOREIGN = ["dm_control:suite/reacher.xml", "dm_control:suite/point_mass.xml",
+           "dm_control:suite/cartpole.xml", "gymnasium:envs/mujoco/assets/inverted_pendulum.xml",
            "dm_control:suite/manipulator.xml", "gymnasium:envs/mujoco/assets/reacher.xml",
            str(ROBOTS / "arm2_friction.xml"), str(ROBOTS / "arm2_gravity.xml"),
            str(ROBOTS / "arm2_servo.xml")]
@@ -433,3 +435,22 @@ def test_rules_grid_has_a_rule_at_the_origin_and_centers_inside_the_range(tmp_pa
     sc, plant = _ready(path)
     assert np.any(np.all(sc.x_ops == 0, axis=1))
     assert not [f for f in preflight(sc, plant) if f.topic == "range" and f.level != "note"]
+
+
+def test_an_unactuated_pole_is_balanced_where_gravity_vanishes():
+    import re
+
+    text = scenario_text(resolve_xml("gymnasium:envs/mujoco/assets/inverted_pendulum.xml",
+                                     Path(".")))
+    off = float(re.search(r'joint = "hinge".*\noffset = (\S+)', text).group(1))
+    # hand: the pole is drawn from (0, 0, 0) to (0.001, 0, 0.6): upright is -atan(1/600)
+    assert off == pytest.approx(-np.arctan(0.001 / 0.6), abs=1e-12)
+
+
+def test_check_warns_of_a_contact_at_the_origin(tmp_path):
+    path = _file(tmp_path, resolve_xml("dm_control:suite/finger.xml", tmp_path))
+    sc, plant = _ready(path)
+    found = [f for f in preflight(sc, plant) if f.topic == "contacts"]
+    assert found and found[0].level == "warning" and "fingertip" in found[0].text
+    sc, plant = _ready(_file(tmp_path, resolve_xml("dm_control:suite/reacher.xml", tmp_path)))
+    assert not [f for f in preflight(sc, plant) if f.topic == "contacts"]

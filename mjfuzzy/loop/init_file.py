@@ -199,6 +199,9 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
             if off + size > hi:  # 0 at the top of the range: start below it
                 size = -size
         x0.append(size)
+    balanced = _balance(xml, joints, acts, offsets, te, round(te / step))
+    shifted = {j.label for j, a, b in zip(joints, offsets, balanced, strict=True) if a != b}
+    offsets = balanced
     spec = PlantSpec(xml, tuple(JointMap(j.label, o) for j, o in zip(joints, offsets,
                                                                       strict=True)),
                      tuple(a.label for a in acts), te, round(te / step))
@@ -293,7 +296,10 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
         w("[[states]]")
         rng = "unlimited" if j.range is None else f"range [{_q(j.range[0])}, {_q(j.range[1])}]"
         w(f'joint = "{j.label}"   # {j.type}, {rng}')
-        if off:
+        if j.label in shifted:
+            w(f"offset = {off!r}   # where gravity's torque on this unactuated joint vanishes "
+              "(mj_inverse): the state's origin is its balance")
+        elif off:
             w(f"offset = {off!r}   # 0 is outside or at the edge of the range: the state is "
               "qpos - offset (mid-range)")
     for a in acts:
@@ -347,6 +353,54 @@ def _unstable_only(xml, joints, acts, te, substeps):
         share = np.maximum(v[:k], v[k:]) / max(float(v.max()), 1e-300)
         keep.update(i for i in passive if share[i] > 0.1)
     return [j for i, j in enumerate(joints) if i not in passive or i in keep]
+
+
+def _balance(xml, joints, acts, offsets, te, substeps) -> list[float]:
+    """The offsets with each unactuated state joint moved to where no force is needed to
+    hold it (Newton on ``qfrc_inverse`` of those dofs, the actuated joints at their
+    offsets): no input can hold an unactuated joint off its balance, so the state's
+    origin must be the balance itself (Gymnasium's pole is drawn 1 mm off vertical:
+    upright is qpos -0.00167). Kept as they are where Newton does not converge within
+    0.2 of the start or leaves the joint's range."""
+    from ..plants.equilibrium import inverse_force
+    from ..plants.mjcf import JointMap, PlantSpec
+    from ..plants.mujoco_plant import MujocoPlant
+
+    actuated = {name for a in acts for name in a.joints}
+    free = [i for i, j in enumerate(joints) if j.label not in actuated]
+    if not free:
+        return list(offsets)
+    spec = PlantSpec(xml, tuple(JointMap(j.label) for j in joints),
+                     tuple(a.label for a in acts), te, substeps)
+    plant = MujocoPlant(spec)
+    q = np.array(offsets, float)
+    k = len(joints)
+    dofs = plant._vadr[free]
+
+    def force(qq):
+        return inverse_force(plant, np.concatenate([qq, np.zeros(k)]))[dofs]
+
+    f = force(q)
+    for _ in range(20):
+        if np.max(np.abs(f)) < 1e-10:
+            break
+        J = np.empty((len(free), len(free)))
+        for c, i in enumerate(free):
+            dq = np.zeros(k)
+            dq[i] = 1e-6
+            J[:, c] = (force(q + dq) - force(q - dq)) / 2e-6
+        try:
+            q[free] -= np.linalg.solve(J, f)
+        except np.linalg.LinAlgError:
+            return list(offsets)
+        f = force(q)
+    moved = np.abs(q - np.asarray(offsets)).max()
+    inside = all(j.range is None or j.range[0] <= q[i] <= j.range[1]
+                 for i, j in enumerate(joints))
+    if np.max(np.abs(f)) > 1e-8 or moved > 0.2 or not inside:
+        return list(offsets)
+    return [float(v) if i in free and abs(v - offsets[i]) > 1e-12 else offsets[i]
+            for i, v in enumerate(q)]
 
 
 def _gear(model, a: int) -> str:

@@ -328,6 +328,38 @@ def _share_text(left, G, plant) -> str:
     return f", {100 * float(np.max(r, initial=0.0)):.3g}% of what the inputs can give"
 
 
+def _contacts_at_origin(plant) -> list[str]:
+    """``"geom_a/geom_b"`` of the contacts active with the state at 0 (the true model,
+    the other joints at their reference configuration) that involve a body the state
+    joints move."""
+    import mujoco
+
+    model = plant.model
+    d = mujoco.MjData(model)
+    mujoco.mj_resetData(model, d)
+    plant._write(d, np.zeros(plant.n_states))
+    mujoco.mj_forward(model, d)
+    moved = set()
+    for jid in plant._jid:
+        body = int(model.jnt_bodyid[jid])
+        moved.update(b for b in range(model.nbody) if _descends(model, b, body))
+    out = []
+    for c in d.contact[:d.ncon]:
+        b1, b2 = int(model.geom_bodyid[c.geom1]), int(model.geom_bodyid[c.geom2])
+        if (b1 in moved) != (b2 in moved):  # the moving chain against something else
+            names = [model.geom(g).name or f"#{g}" for g in (c.geom1, c.geom2)]
+            out.append("/".join(names))
+    return out
+
+
+def _descends(model, b: int, root: int) -> bool:
+    while b > 0:
+        if b == root:
+            return True
+        b = int(model.body_parentid[b])
+    return root == 0
+
+
 def _physics_notes(plant) -> list[Finding]:
     from ..plants.inventory import actuators_of, joints_of
 
@@ -345,6 +377,13 @@ def _physics_notes(plant) -> list[Finding]:
                                   "include it ([linearize] frictionloss = 'include': a joint "
                                   "at rest looks stuck, its local model is wrong)"),
                                ))
+    touching = _contacts_at_origin(plant)
+    if touching:
+        out.append(Finding("warning", "contacts", f"at the origin {len(touching)} contact(s) "
+                           f"are active ({touching[:4]}{' ...' if len(touching) > 4 else ''}):"
+                           " the local models leave contacts out ([linearize] contacts), the "
+                           "true plant pushes back, so the loop may not reach the origin; "
+                           "move it (offsets) off the contact"))
     inside = {j.name for j in plant.spec.joints}
     free = [j.label + ("" if j.one_dof else f" ({j.type})") for j in joints.values()
             if j.label not in inside]
