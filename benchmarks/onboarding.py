@@ -36,6 +36,7 @@ MODELS = ["dm_control:suite/cartpole.xml", "dm_control:suite/acrobot.xml",
 
 def row(model: str, folder: Path) -> str:
     xml = resolve_xml(model, folder)
+    model = model.replace(str(ROBOTS.parent.parent) + "/", "")  # shown from the checkout
     path = folder / f"{xml.stem}-{abs(hash(model)) % 10**6}.toml"
     try:
         path.write_text(scenario_text(xml, path), encoding="utf-8")

@@ -130,7 +130,8 @@ def check_size(T, E, n, m, r, monitor, affine) -> None:
     if have is not None and need > 0.8 * have:
         gib = 2.0 ** 30
         raise ConfigError(f"{E} episode(s) x {T} steps need about {need / gib:.3g} GiB for "
-                          f"their arrays and {have / gib:.3g} GiB are available: run fewer "
+                          f"their arrays, more than 80% of the {have / gib:.3g} GiB available "
+                          "(the rest is left for the figures and the system): run fewer "
                           "steps or episodes" + (", or --monitor summary" if monitor == "full"
                                                  else ""))
 
