@@ -79,8 +79,14 @@ MJCF = """<mujoco model="tiny_pendulum">
 """
 
 NOT_UTF8 = b"\xff\xfe\x00bad"
-MJCF_FLAGS = ["--plant", "mjcf", "--joints", "hinge", "--actuators", "motor",
-              "--no-schedule", "--steps", "5"]
+
+
+def mjcf_flags(joints: str = "hinge", mjcf: str = "m.xml") -> list[str]:
+    """``--plant mjcf`` on the pendulum scenario: the model's hinge and motor, 5 steps."""
+    return ["--plant", "mjcf", "--mjcf", mjcf, "--joints", joints, "--actuators", "motor",
+            "--no-schedule", "--steps", "5"]
+
+
 PROGRESS = re.compile(r"\d+%\||[a-z]+/s\]|\ds/[a-z]+\]")
 
 
@@ -110,6 +116,8 @@ class Result:
         The stderr that is counted and quoted.
     left : list of str
         What the command created, then notes (``TRACEBACK``, checks).
+    new : list of str
+        What the command created alone.
     ok : bool or None
         The case's own expectation met (None: the default, exit 2, one line, nothing).
     why : str
@@ -443,7 +451,7 @@ def case27(t):
 
     def check(tmp, rc, err):
         exists = (tmp / run_dir / "summary.json").exists()
-        says = "nothing was left" in err.lower()
+        says = "interrupted; nothing was left" in err  # not "nothing else was left"
         bad = exists and says
         return (f"run folder {'exists' if exists else 'absent'}; message "
                 f"{'SAYS' if says else 'does not say'} 'nothing was left'"), not bad
@@ -461,7 +469,7 @@ def case7(t):
     rows = []
     for num, ts in (("7a", "0"), ("7b", "-0.002")):
         rows.append(simple(num, f'MJCF timestep="{ts}"',
-                           ["run", "pendulum", *MJCF_FLAGS, "--mjcf", "m.xml"],
+                           ["run", "pendulum", *mjcf_flags()],
                            lambda tmp, ts=ts: mjcf(tmp, ts), timeout=t))
     return rows
 
@@ -575,7 +583,7 @@ def case24(t):
         return f"stderr {n} bytes", n < 2000
 
     return [simple("24", "unknown --mass body, 20000 bodies",
-                   ["run", "pendulum", *MJCF_FLAGS, "--mjcf", "m.xml", "--mass", "m=nosuch"],
+                   ["run", "pendulum", *mjcf_flags(), "--mass", "m=nosuch"],
                    lambda tmp: mjcf(tmp, extra=bodies), check, t)]
 
 
@@ -584,7 +592,7 @@ def case25(t):
 
     def setup(tmp):
         make(tmp, "tiny.toml", TINY)
-        prepare(tmp, ["sweep", "tiny.toml", "--out", "DIR", "--no-report"], t)
+        prepare(tmp, ["sweep", "tiny.toml", "--out", "DIR"], t)  # with its report
         os.chmod(tmp / "DIR", 0o555)
         return digest(tmp / "DIR" / "results.zarr")
 
@@ -612,13 +620,14 @@ def case26(t, remaining):
                                why="skipped"))
             continue
         with folder() as tmp:
+            before = snapshot(tmp)
             rc, err, secs = run([cmd, "--out", "R"], tmp, min(t, left))
             text = " ".join(p.read_text(errors="replace") for p in (tmp / "R").glob("*.md"))
             says = ("not pinned" if "not pinned" in text else
                     "pinned" if "pinned" in text else "neither pinned nor not pinned")
             r = Result(num, f"plain `{cmd}`: pinned?", shown([cmd, "--out", "R"]), rc, err,
-                       ok=rc == "0" and says == "not pinned")
-            r.left = [f"{secs:.0f} s; its markdown says: {says}"]
+                       new=created(tmp, before), ok=rc == "0" and says == "not pinned")
+            r.left = [*r.new, f"{secs:.0f} s; its markdown says: {says}"]
             r.why = f"says {says}" if rc == "0" else f"exit {rc}"
             rows.append(r)
     return rows
@@ -664,11 +673,11 @@ def cases(t):
         ("19", lambda: [simple("19", "--out ''", [*run_pendulum, "--out", ""], timeout=t)]),
         ("20", lambda: case20(t)),
         ("21", lambda: [simple("21", "--joints hinge:nan",
-                               ["run", "pendulum", *MJCF_FLAGS, "--mjcf", "m.xml",
-                                "--joints", "hinge:nan"], lambda tmp: mjcf(tmp), timeout=t)]),
+                               ["run", "pendulum", *mjcf_flags("hinge:nan")],
+                               lambda tmp: mjcf(tmp), timeout=t)]),
         ("22", lambda: case22(t)),
         ("23", lambda: [simple("23", "--mjcf a folder",
-                               ["run", "pendulum", *MJCF_FLAGS, "--mjcf", "SOMEDIR"],
+                               ["run", "pendulum", *mjcf_flags(mjcf="SOMEDIR")],
                                lambda tmp: (tmp / "SOMEDIR").mkdir(), timeout=t)]),
         ("24", lambda: case24(t)),
         ("25", lambda: case25(t)),

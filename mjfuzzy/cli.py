@@ -277,7 +277,8 @@ def _build_plant(args):
             raise ConfigError("--mjcf/--plant-spec need --plant mjcf")
         ignored = [f for f in _byo_flags(args) if f != "--schedule-mode"]
         if ignored:
-            raise ConfigError(f"{' '.join(ignored)} apply to your own MJCF (--plant mjcf "
+            raise ConfigError(f"{' '.join(ignored)} appl{'ies' if len(ignored) == 1 else 'y'} "
+                              "to your own MJCF (--plant mjcf "
                               f"--mjcf FILE ...); --plant {args.plant} has its own timing and "
                               "masses: drop them")
         plant = make_plant(sc, args.plant)

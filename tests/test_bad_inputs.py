@@ -51,7 +51,7 @@ CASES = {
     "episodes too many for memory": (["run", "pendulum", "--episodes", "1000000000"],
                                      "GiB for their arrays"),
     "--te without an MJCF plant": (["run", "pendulum", "--te", "0.02"],
-                                   "apply to your own MJCF"),
+                                   "--te applies to your own MJCF"),
     "--substeps and --mass without an MJCF plant": (
         ["run", "arm", "--plant", "mujoco", "--substeps", "2", "--mass", "m1=link1"],
         "--substeps --mass apply to your own MJCF"),

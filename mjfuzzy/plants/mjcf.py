@@ -82,7 +82,7 @@ class PlantSpec:
             repeated = sorted({n for n in names if names.count(n) > 1})
             if repeated:
                 raise ConfigError(f"{what}s may appear once each in a plant spec; "
-                                  f"{repeated} repeat")
+                                  f"repeated: {repeated}")
         bodies = list(self.masses.values())
         shared = sorted({b for b in bodies if bodies.count(b) > 1})
         if shared:

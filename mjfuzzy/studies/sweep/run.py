@@ -211,7 +211,7 @@ def _client(workers, scheduler):
         try:
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError, ValueError, TypeError) as exc:  # ValueError: no URL
-            raise ConfigError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") \
+            raise ConfigError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") \
                 from None
         with _quiet_dask(), client:  # a lost scheduler: one line (from _execute), not 40
             yield client
