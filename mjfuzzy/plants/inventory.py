@@ -123,10 +123,9 @@ def actuator_kind(model, a: int) -> str:
     return "general"
 
 
-def _reached_joints(model, a: int, joints: list[JointInfo]) -> tuple[str, ...]:
-    """The 1-dof joints an actuator's force reaches (its moment arm row, at qpos0)."""
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
+def _reached_joints(model, data, a: int, joints: list[JointInfo]) -> tuple[str, ...]:
+    """The 1-dof joints an actuator's force reaches (its moment arm row in ``data``, at
+    qpos0)."""
     moment = np.zeros(model.nv)
     rownnz, rowadr = data.moment_rownnz[a], data.moment_rowadr[a]
     cols = data.moment_colind[rowadr:rowadr + rownnz]
@@ -137,6 +136,8 @@ def _reached_joints(model, a: int, joints: list[JointInfo]) -> tuple[str, ...]:
 def actuators_of(model) -> list[ActuatorInfo]:
     """Every actuator of the model, in model order."""
     joints = joints_of(model)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)  # the moment arms at the reference configuration
     out = []
     for a in range(model.nu):
         trn = _TRN.get(int(model.actuator_trntype[a]), "undefined")
@@ -156,7 +157,7 @@ def actuators_of(model) -> list[ActuatorInfo]:
             if model.actuator_forcelimited[a] else None,
             tuple(float(v) for v in model.actuator_gainprm[a, :3]),
             tuple(float(v) for v in model.actuator_biasprm[a, :3]), dyn,
-            _reached_joints(model, a, joints)))
+            _reached_joints(model, data, a, joints)))
     return out
 
 
