@@ -454,3 +454,70 @@ def test_check_warns_of_a_contact_at_the_origin(tmp_path):
     assert found and found[0].level == "warning" and "fingertip" in found[0].text
     sc, plant = _ready(_file(tmp_path, resolve_xml("dm_control:suite/reacher.xml", tmp_path)))
     assert not [f for f in preflight(sc, plant) if f.topic == "contacts"]
+
+
+# ------------------------------------------------------- review mends (forcerange, ...)
+
+def _variant(tmp_path, src, name, *pairs) -> Path:
+    text = (ROBOTS / src).read_text()
+    for a, b in pairs:
+        assert a in text
+        text = text.replace(a, b)
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_the_holding_input_of_a_force_capped_servo_uses_its_gain(tmp_path):
+    # the horizontal arm (gravity torques 6.5727, 1.1772 N m by hand) on position servos
+    # with a forcerange above those torques: u = q + tau / kp at q = 0
+    xml = _variant(tmp_path, "arm2_gravity.xml", "servo_fr.xml",
+                   ('<motor name="m1" joint="shoulder"/>',
+                    '<position name="m1" joint="shoulder" kp="40" kv="2" gear="1" '
+                    'forcerange="-10 10"/>'),
+                   ('<motor name="m2" joint="elbow"/>',
+                    '<position name="m2" joint="elbow" kp="20" kv="1" gear="1" '
+                    'forcerange="-5 5"/>'))
+    plant = MujocoPlant(PlantSpec(xml, (JointMap("shoulder"), JointMap("elbow")),
+                                  ("m1", "m2"), 0.01))
+    eq = holding_input(plant, np.zeros(4))
+    assert np.allclose(eq.u, [9.81 * 0.67 / 40, 9.81 * 0.12 / 20], rtol=1e-9)
+    assert np.abs(eq.residual).max() < 1e-9
+
+
+def test_check_errors_where_the_affine_offset_cannot_be_held(tmp_path):
+    # gear 5 with ctrlrange +-1: 5 N m at most, 6.57 N m needed at the shoulder
+    xml = _variant(tmp_path, "arm2_gravity.xml", "weak.xml",
+                   ('<motor gear="50" ctrlrange="-1 1"/>', '<motor gear="5" ctrlrange="-1 1"/>'))
+    findings = []
+    text = scenario_text(xml, tmp_path / "w.toml", findings=findings)
+    errors = [f for f in findings if f.level == "error" and f.topic == "equilibrium"]
+    assert errors and "no input within the input limits" in errors[0].text
+    assert "finds problems" in text.splitlines()[1]  # not "It runs unchanged"
+
+
+def test_hold_with_limits_that_miss_the_ctrlrange_is_one_line(tmp_path):
+    path = _file(tmp_path, ROBOTS / "arm2_gravity.xml")
+    path.write_text(path.read_text().replace("limits = [-1, 1]", "limits = [2, 3]"))
+    sc = load_scenario_file(path)
+    with pytest.raises(ConfigError, match="no room"):
+        with_nominal(sc, make_plant(sc, "mjcf"))
+
+
+def test_model_fields_reach_the_local_models_after_a_linearization():
+    from mjfuzzy.plants.fields import with_fields
+
+    plant = _arm("arm2_gravity.xml")
+    _, B1 = plant.linearize(np.zeros(4), np.zeros(2))  # fills the smooth-model cache
+    with_fields(plant, {"actuator_gear:m1": 100.0})
+    _, B2 = plant.linearize(np.zeros(4), np.zeros(2))
+    assert np.allclose(B2[:, 0], 2 * B1[:, 0], rtol=1e-6)  # gear 50 -> 100
+    assert plant.describe()["actuators"][0]["gear"] == 100.0
+
+
+def test_simulate_refuses_a_hold_that_was_not_resolved(tmp_path):
+    sc, plant = _ready(_file(tmp_path, ROBOTS / "arm2_gravity.xml"))
+    raw = load_scenario_file(_file(tmp_path, ROBOTS / "arm2_gravity.xml"))
+    assert raw.equilibrium == "hold" and sc.equilibrium == "held"
+    with pytest.raises(ConfigError, match="with_nominal"):
+        simulate(raw, make_plant(raw, "mjcf"), steps=2)

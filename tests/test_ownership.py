@@ -119,6 +119,18 @@ def test_no_lock_file_is_left_after_an_error(tmp_path):
     assert not Path(_lock_path(tmp_path / "o")).exists()
 
 
+def test_the_lock_does_not_move_when_parent_folders_appear(tmp_path):
+    target = tmp_path / "a" / "b" / "run"
+    before = _lock_path(target)
+    (tmp_path / "a" / "b").mkdir(parents=True)
+    assert _lock_path(target) == before  # a second writer started later finds the same lock
+    os.symlink(tmp_path / "a", tmp_path / "link")
+    assert _lock_path(tmp_path / "link" / "b" / "run") == before  # and by another spelling
+    with claim(target), pytest.raises(ConfigError, match="being written"), \
+            claim(tmp_path / "link" / "b" / "run"):
+        pass
+
+
 def test_a_huge_sweep_grid_is_refused_before_anything_is_created(tmp_path):
     spec = tmp_path / "huge.toml"
     spec.write_text('scenario = "pendulum"\nsteps = 10\nseeds = 2\n[axes]\n'

@@ -304,6 +304,10 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
     rules = sc0.rules
     n, m, r = bplant.n_states, bplant.n_inputs, rules.n_rules
     check_size(steps, E, n, m, r, monitor, sc0.model == "affine")
+    if any(sc.equilibrium == "hold" for sc in scenarios):  # not resolved into u_ops yet
+        raise ConfigError("equilibrium = 'hold' needs the holding inputs, which "
+                          "mjfuzzy.loop.nominal.with_nominal(scenario, plant) computes on the "
+                          "nominal plant: call it before simulating (the CLI and sweeps do)")
     for i, sc in enumerate(scenarios):
         try:
             check_start(sc, bplant, params=bplant.params[i])

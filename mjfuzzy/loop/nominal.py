@@ -61,8 +61,12 @@ def with_nominal(scenario, plant):
     from ..ts.affine import local_offsets
 
     check_estimates(scenario.estimates)
-    if scenario.equilibrium == "hold" and scenario.ops_u is None:
-        scenario = dataclasses.replace(scenario, ops_u=holding_inputs(scenario, plant))
+    if scenario.equilibrium == "hold":
+        if scenario.ops_u is not None:
+            raise ConfigError("[init] equilibrium = 'hold' sets each rule's input operating "
+                              "point; the layout gives u_ops too: drop one of them")
+        scenario = dataclasses.replace(scenario, ops_u=holding_inputs(scenario, plant),
+                                       equilibrium="held")
     n, m = plant.n_states, plant.n_inputs
     changes = {"nominal_origin": tuple(plant.linearize(np.zeros(n), np.zeros(m)))}
     if scenario.A0 is None and scenario.estimates == "nominal":
@@ -76,6 +80,18 @@ def with_nominal(scenario, plant):
                    "any change the experiment makes to the true plant)"}
         changes["choices"] = choices
     return dataclasses.replace(scenario, **changes)
+
+
+def input_bounds(scenario, plant) -> tuple[np.ndarray, np.ndarray]:
+    """``(lo, hi)`` per input: the plant's own limits (an MJCF's ctrlrange) within the
+    scenario's ``u_limits`` or ``u_max``."""
+    lo, hi = plant.input_limits()
+    if scenario.u_limits is not None:
+        lim = np.asarray(scenario.u_limits, float)
+        lo, hi = np.maximum(lo, lim[:, 0]), np.minimum(hi, lim[:, 1])
+    elif scenario.u_max is not None:
+        lo, hi = np.maximum(lo, -np.asarray(scenario.u_max)), np.minimum(hi, scenario.u_max)
+    return lo, hi
 
 
 def holding_inputs(scenario, plant) -> np.ndarray:
@@ -94,12 +110,7 @@ def holding_inputs(scenario, plant) -> np.ndarray:
     if not hasattr(plant, "smooth_model"):
         raise ConfigError("equilibrium = 'hold' needs a MuJoCo plant (inverse dynamics); "
                           f"{plant.name} has none")
-    lo, hi = plant.input_limits()
-    if scenario.u_limits is not None:
-        lim = np.asarray(scenario.u_limits, float)
-        lo, hi = np.maximum(lo, lim[:, 0]), np.minimum(hi, lim[:, 1])
-    elif scenario.u_max is not None:
-        lo, hi = np.maximum(lo, -np.asarray(scenario.u_max)), np.minimum(hi, scenario.u_max)
+    lo, hi = input_bounds(scenario, plant)
     out = []
     for i, x in enumerate(scenario.x_ops):
         eq = holding_input(plant, x, bounds=(lo, hi))

@@ -258,22 +258,30 @@ def exclusive(folder, what: str = "mjfuzzy", wait: bool | None = None):
 
 
 def _lock_path(target: Path) -> Path:
-    """The lock file of a result ``target`` that may not exist yet: in its nearest
-    existing ancestor folder, named after the target's absolute path."""
+    """The lock file of a result ``target`` that may not exist yet: in one per-user
+    folder of the system's temporary directory, named after the target's resolved path
+    (the real path of its nearest existing ancestor, then the rest). A fixed place: a
+    lock beside the target would move once its parent folders are created, and a killed
+    command's lock file would clutter the user's folders."""
     import hashlib
 
     target = Path(os.path.abspath(target))
-    digest = hashlib.sha1(str(target).encode()).hexdigest()[:16]
-    return _existing_ancestor(target.parent) / f".mjfuzzy-lock-{digest}"
+    base = _existing_ancestor(target)
+    resolved = Path(os.path.realpath(base)) / target.relative_to(base)
+    digest = hashlib.sha1(str(resolved).encode()).hexdigest()[:20]
+    folder = Path(tempfile.gettempdir()) / f"mjfuzzy-locks-{os.getuid()}"
+    folder.mkdir(mode=0o700, exist_ok=True)
+    return folder / f"{digest}.lock"
 
 
 @contextlib.contextmanager
 def claim(target, what: str = "mjfuzzy", wait: bool = False, option: str = "--out"):
     """Own result ``target`` (a folder or a file, existing or not) while the block runs:
     a second mjfuzzy writing the same target is refused with one line naming the holder's
-    pid, or with ``wait`` waits for it. The lock (``fcntl.flock`` on a hidden file in the
-    nearest existing folder) is released on any exit, a kill included, and its file
-    removed.
+    pid, or with ``wait`` waits for it. The lock (``fcntl.flock`` on a file of
+    :func:`_lock_path`'s per-user folder) is released on any exit, a kill included; its
+    file is removed on a normal exit (a killed command's stays in the temporary folder,
+    harmless: the next claim takes it).
 
     Raises
     ------
@@ -290,8 +298,8 @@ def claim(target, what: str = "mjfuzzy", wait: bool = False, option: str = "--ou
         try:
             fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
         except OSError as exc:
-            raise ConfigError(f"cannot write {target} ({path.parent}: {exc.strerror}); choose "
-                              f"another {option}") from None
+            raise ConfigError(f"cannot lock {target} ({path.parent}: {exc.strerror}); set "
+                              "TMPDIR to a writable folder") from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:

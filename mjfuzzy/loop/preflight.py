@@ -1,8 +1,9 @@
 """Everything about a scenario that can be judged without simulating it.
 
-``mjfuzzy check FILE`` prints these findings and exits non-zero on an error; ``run``
-(and every command that simulates) takes the same findings first and refuses the ones
-marked ``refuse`` (x0 outside a joint's range, local models that are not finite).
+``mjfuzzy check FILE`` prints these findings and exits non-zero on an error; ``run``,
+``compare`` and ``video`` take the same findings first and refuse the ones marked
+``refuse`` (x0 outside a joint's range, local models that are not finite); batches and
+sweeps check every start against the joint ranges.
 
 Findings, in order: the timing (Te against the model's timestep); the start (x0 inside
 every joint's range); each rule's local model (finite, controllable by the PBH test,
@@ -220,21 +221,22 @@ def _equilibria(scenario, plant, mujoco_plant) -> list[Finding]:
                 actuator_map,
                 holding_input,
                 is_held,
+                residual,
                 state_acceleration,
             )
+            from .nominal import input_bounds
 
-            eq = holding_input(plant, x)
-            f0, G = actuator_map(plant, x)
+            eq = holding_input(plant, x, bounds=input_bounds(scenario, plant))
+            _, G = actuator_map(plant, x)
             dofs = plant._vadr  # the state joints' dofs; the others evolve freely
             left = np.zeros(plant.model.nv)
-            left[dofs] = (eq.needed - (f0 + G @ u))[dofs]
+            left[dofs] = residual(plant, x, u)[dofs]
             acc = state_acceleration(plant, x, -left)
             shown = (f"needs generalized force {np.round(eq.needed[dofs], 4).tolist()} on the "
                      f"state joints to hold at rest; u = {np.round(u, 4).tolist()} leaves "
                      f"{np.round(left[dofs], 4).tolist()} (mj_inverse)"
                      + _share_text(left, G, plant))
-            held = is_held(eq, plant._vadr)
-            hold_u = eq.u
+            held = is_held(eq, dofs)
         else:
             from ..plants.base import AnalyticPlant
 
@@ -243,7 +245,7 @@ def _equilibria(scenario, plant, mujoco_plant) -> list[Finding]:
             acc = (np.asarray(f) - x)[n // 2:] / plant.dt
             shown = f"accelerates at {np.round(acc, 4).tolist()} under u = " \
                     f"{np.round(u, 4).tolist()} (the model's own one-period map)"
-            held, hold_u = True, None
+            held = True
         offset = _offset(scenario, x, acc, plant.dt)
         zero = offset <= NEGLIGIBLE * band
         shown += (f"; left alone it would hold the loop ~{offset:.3g} off the point (max "
@@ -256,13 +258,12 @@ def _equilibria(scenario, plant, mujoco_plant) -> list[Finding]:
                                   "band)")))
             continue
         origin = label == "the origin"
-        lo, hi = plant.input_limits() if hasattr(plant, "input_limits") else (None, None)
-        if affine and held and hold_u is not None and lo is not None and \
-                ((hold_u < lo).any() or (hold_u > hi).any()):
-            out.append(Finding("error", "equilibrium", f"{label} {shown}; the input that would "
-                               f"hold it, {np.round(hold_u, 4).tolist()}, lies outside the "
-                               f"ctrlrange {np.c_[lo, hi].tolist()}: the arm cannot be held "
-                               "there"))
+        if affine and not held:
+            out.append(Finding("error", "equilibrium", f"{label} {shown}; no input within the "
+                               "input limits (the ctrlrange, the forcerange and the file's "
+                               "limits) holds it, so no offset can cancel it: the loop "
+                               "cannot settle there; give stronger actuators or move the "
+                               "point"))
         elif affine:
             out.append(Finding("note", "equilibrium", f"{label} {shown}; the affine model's "
                                "offset carries it"))

@@ -11,6 +11,7 @@ operating point, which the affine model's offset then carries.
 
 from __future__ import annotations
 
+import copy
 from typing import NamedTuple
 
 import mujoco
@@ -44,32 +45,46 @@ def inverse_force(plant, x, params=None) -> np.ndarray:
     return d.qfrc_inverse.copy()
 
 
-def actuator_map(plant, x, params=None) -> tuple[np.ndarray, np.ndarray]:
-    """``(f0, G)``: the generalized force the plant's inputs give at ``x``,
-    ``qfrc_actuator = f0 + G u`` (nv,), (nv, m). Exact for MuJoCo's fixed-gain actuators
-    (motors and servos: force = gain ctrl + bias(q, qdot)); ctrl is not clamped here."""
-    model = plant.smooth_model(params)
+def _actuator_force(plant, model, x, U, limited: bool) -> list[np.ndarray]:
+    """``qfrc_actuator`` at ``x`` for each input row of ``U``, ctrl never clamped (the
+    caller bounds u); with ``limited`` False the actuators' forcerange is lifted too (a
+    private copy of the model: the map's slope is the gain, not the cap)."""
+    if not limited:
+        model = copy.copy(model)
+        model.actuator_forcelimited[:] = 0
     saved = model.opt.disableflags
     model.opt.disableflags = saved | int(mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL)
     try:
         d = _posed(plant, model, x)
-        cols = []
-        for u in np.vstack([np.zeros(plant.n_inputs), np.eye(plant.n_inputs)]):
+        out = []
+        for u in U:
             d.ctrl[:] = 0.0
             d.ctrl[plant._act] = u
             mujoco.mj_forward(model, d)
-            cols.append(d.qfrc_actuator.copy())
+            out.append(d.qfrc_actuator.copy())
     finally:
         model.opt.disableflags = saved
+    return out
+
+
+def actuator_map(plant, x, params=None) -> tuple[np.ndarray, np.ndarray]:
+    """``(f0, G)``: the generalized force the plant's inputs give at ``x``,
+    ``qfrc_actuator = f0 + G u`` (nv,), (nv, m), without the actuators' forcerange (the
+    map's slope is their gain; :func:`holding_input` checks the cap). Exact for MuJoCo's
+    fixed-gain actuators (motors and servos: force = gain ctrl + bias(q, qdot))."""
+    model = plant.smooth_model(params)
+    cols = _actuator_force(plant, model, x, np.vstack([np.zeros(plant.n_inputs),
+                                                      np.eye(plant.n_inputs)]), False)
     f0 = cols[0]
     return f0, np.stack([c - f0 for c in cols[1:]], axis=-1)
 
 
 def residual(plant, x, u, params=None) -> np.ndarray:
     """What the inputs ``u`` leave unheld at ``x``: ``qfrc_inverse - qfrc_actuator(u)``
-    (nv,); zero where (x, u) is an equilibrium."""
-    f0, G = actuator_map(plant, x, params)
-    return inverse_force(plant, x, params) - (f0 + G @ np.asarray(u, float))
+    (nv,), the actuators' forcerange applied; zero where (x, u) is an equilibrium."""
+    model = plant.smooth_model(params)
+    given = _actuator_force(plant, model, x, [np.asarray(u, float)], True)[0]
+    return inverse_force(plant, x, params) - given
 
 
 class Equilibrium(NamedTuple):
@@ -82,10 +97,11 @@ class Equilibrium(NamedTuple):
 
 def holding_input(plant, x, params=None, bounds=None) -> Equilibrium:
     """The input that holds ``x`` at rest: the least-squares solution of
-    ``f0 + G u = qfrc_inverse``, the smallest one where several exist, and within
-    ``bounds`` ``(lo, hi)`` (default: the plant's input limits) where that one is not
-    (``scipy.optimize.lsq_linear``: two motors on one joint, one strong and one weak,
-    share the load as their ranges allow, not evenly).
+    ``f0 + G u = qfrc_inverse``, the smallest one where several exist if it lies within
+    ``bounds`` ``(lo, hi)`` (default: the plant's input limits), else a bounded
+    least-squares one (``scipy.optimize.lsq_linear``: two motors on one joint, one strong
+    and one weak, share the load as their ranges allow, not evenly). The residual is
+    taken with the actuators' forcerange applied.
 
     Returns
     -------
@@ -96,12 +112,18 @@ def holding_input(plant, x, params=None, bounds=None) -> Equilibrium:
     needed = inverse_force(plant, x, params)
     lo, hi = plant.input_limits() if bounds is None else bounds
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    if (lo >= hi).any():
+        from ..errors import ConfigError
+
+        raise ConfigError(f"the input limits leave no room: {np.c_[lo, hi].tolist()} (the "
+                          "file's limits do not overlap the model's ctrlrange)")
     u, *_ = np.linalg.lstsq(G, needed - f0, rcond=None)
     if (u < lo).any() or (u > hi).any():
         from scipy.optimize import lsq_linear
 
         u = lsq_linear(G, needed - f0, bounds=(lo, hi), method="bvls").x
-    return Equilibrium(u, needed - (f0 + G @ u), needed)
+    # the residual with the forcerange applied: a hold beyond an actuator's cap is none
+    return Equilibrium(u, residual(plant, x, u, params), needed)
 
 
 def is_held(eq: Equilibrium, dofs=None) -> bool:

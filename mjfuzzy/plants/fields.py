@@ -134,5 +134,7 @@ def with_fields(plant, values: dict) -> object:
     plant._refresh_limits()
     plant._base = copy.copy(plant.model)
     plant._models = {}
+    plant._smooth = {}  # the local models' copies carried the old fields
+    plant._actuator_table = None  # a gear or gain field changes what the config records
     plant.reset(np.zeros(plant.n_states))
     return plant

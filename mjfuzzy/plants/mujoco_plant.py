@@ -256,8 +256,8 @@ class MujocoPlant(Plant):
     def smooth_model(self, params=None):
         """The model the local models are taken from: :meth:`model_for` with the
         non-smooth terms the spec excludes (``linearize``: frictionloss, joint limits,
-        contacts) disabled. A private copy, cached per parameter set; the true plant
-        keeps every term."""
+        contacts) disabled, a private copy cached per parameter set; where the spec
+        excludes nothing, :meth:`model_for` itself. The true plant keeps every term."""
         params = self.params if params is None else params
         if not self._smooth_flags:
             return self.model_for(params)
@@ -331,17 +331,25 @@ class MujocoPlant(Plant):
         return jacobians(lambda x, u: self.local_map(x, u, params), x_ops, u_ops,
                          method="central")
 
+    def actuator_table(self) -> list[dict]:
+        """What u drives, per input: the actuator's kind (a force for a motor, a setpoint
+        for a servo), gear, gain, bias, ctrlrange and transmission (computed once; model
+        field changes through :func:`~mjfuzzy.plants.fields.with_fields` reset it)."""
+        if getattr(self, "_actuator_table", None) is None:
+            from .inventory import actuators_of
+
+            acts = actuators_of(self.model)
+            self._actuator_table = [
+                {"name": acts[int(a)].label, "kind": acts[int(a)].kind,
+                 "gear": acts[int(a)].gear, "gain": list(acts[int(a)].gain),
+                 "bias": list(acts[int(a)].bias), "ctrlrange": acts[int(a)].ctrlrange,
+                 "transmission": f"{acts[int(a)].transmission} {acts[int(a)].target}".strip()}
+                for a in self._act]
+        return [dict(t) for t in self._actuator_table]
+
     def describe(self) -> dict:
         d = super().describe()
-        from .inventory import actuators_of
-
-        acts = actuators_of(self.model)
-        d.update({"actuators": [  # what u drives: a force (motor) or a setpoint (servo)
-            {"name": acts[int(a)].label, "kind": acts[int(a)].kind,
-             "gear": acts[int(a)].gear, "gain": list(acts[int(a)].gain),
-             "bias": list(acts[int(a)].bias), "ctrlrange": acts[int(a)].ctrlrange,
-             "transmission": f"{acts[int(a)].transmission} {acts[int(a)].target}".strip()}
-            for a in self._act]})
+        d["actuators"] = self.actuator_table()
         d.update({"spec": self.spec.describe(), "substeps": self.substeps,
                   "timestep": float(self.model.opt.timestep),
                   "integrator": mujoco.mjtIntegrator(self.model.opt.integrator).name})

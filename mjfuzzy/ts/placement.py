@@ -20,7 +20,9 @@ request to round-off times the conditioning of C or V. A pair whose C or V is si
 has a condition number above ``cond_max`` (uncontrollable or nearly so) is reported as
 failed instead of returning a huge or NaN gain.
 
-Between ``verify_cond`` and ``cond_max`` the gain is *verified*: the eigenvalues of
+Between ``verify_cond`` (1e7: a Te = 0.01 s cart-pole's controllability matrix is
+conditioned ~1e6 at every step, and its gains are exact to ~1e-10) and ``cond_max`` the
+gain is *verified*: the eigenvalues of
 ``A - B K`` are computed and each requested pole must have one within
 :data:`PLACE_TOL` (``PLACE_TOL ** (1/k)`` for a pole of multiplicity k, whose
 eigenvalues are that sensitive by nature). A gain that misses is recomputed by
@@ -39,24 +41,38 @@ import numpy as np
 
 from ..errors import PlacementError, PoleError, check_array
 
-__all__ = ["validate_poles", "PolePlacer", "place_poles", "pole_error", "PLACE_TOL"]
+__all__ = ["validate_poles", "PolePlacer", "place_poles", "pole_error", "pole_errors",
+           "PLACE_TOL"]
 
 #: The largest distance from a requested pole to the nearest closed-loop eigenvalue that
 #: a verified placement may leave (module docstring).
 PLACE_TOL = 1e-5
 
 
-def pole_error(Acl, poles) -> float:
-    """How far the eigenvalues of ``Acl`` are from ``poles``: the largest, over the
-    requested poles, of the distance to the nearest eigenvalue, each raised to the
-    multiplicity k of its pole (so that it compares with ``PLACE_TOL`` for any k)."""
-    ev = np.linalg.eigvals(np.asarray(Acl, float))
+def pole_errors(Acl, poles) -> np.ndarray:
+    """How far the eigenvalues of each ``Acl`` are from its ``poles``: the largest, over
+    the requested poles, of the distance to the nearest eigenvalue, each raised to the
+    multiplicity k of its pole (so that it compares with ``PLACE_TOL`` for any k).
+
+    Parameters
+    ----------
+    Acl : array_like, shape (..., n, n)
+    poles : array_like, shape (..., n)
+
+    Returns
+    -------
+    numpy.ndarray, shape (...)
+    """
+    ev = np.linalg.eigvals(np.asarray(Acl, float))  # (..., n)
     poles = np.asarray(poles, complex)
-    worst = 0.0
-    for p in poles:
-        k = int(np.sum(np.abs(poles - p) < 1e-12))
-        worst = max(worst, float(np.min(np.abs(ev - p))) ** k)
-    return worst
+    dist = np.abs(ev[..., None, :] - poles[..., :, None]).min(axis=-1)  # (..., n_poles)
+    mult = (np.abs(poles[..., :, None] - poles[..., None, :]) < 1e-12).sum(axis=-1)
+    return (dist ** mult).max(axis=-1)
+
+
+def pole_error(Acl, poles) -> float:
+    """:func:`pole_errors` of one closed loop."""
+    return float(pole_errors(Acl, poles))
 
 
 def validate_poles(poles, n: int, m: int = 1) -> np.ndarray:
@@ -141,7 +157,7 @@ class PolePlacer:
     """
 
     def __init__(self, poles, n_inputs: int, cond_max: float = 1e12,
-                 refine_cond: float | None = 1e5, verify_cond: float = 1e6):
+                 refine_cond: float | None = 1e5, verify_cond: float = 1e7):
         rows = [np.atleast_1d(np.asarray(p, dtype=complex)) for p in poles]
         n = rows[0].size
         self.n_states = n
@@ -201,26 +217,30 @@ class PolePlacer:
     def verify(self, A, B, K, ok, cond) -> None:
         """Verify, in place, the gains of systems with ``cond > verify_cond`` (module
         docstring): re-placed by scipy where they miss by more than :data:`PLACE_TOL`,
-        ``ok`` False where that misses too."""
+        ``ok`` False where that misses too. The check is one batched eigenvalue call over
+        the suspect systems; scipy runs only on the ones that miss."""
         suspect = ok & (np.asarray(cond) > self.verify_cond)
         if not suspect.any():
             return
+        idx = np.nonzero(suspect)
+        err = pole_errors(A[idx] - B[idx] @ K[idx], self.poles[idx[-1]])
+        miss = err > PLACE_TOL
+        if not miss.any():
+            return
         from scipy.signal import place_poles as scipy_place
 
-        for idx in zip(*np.nonzero(suspect), strict=True):
-            Ai, Bi, poles = A[idx], B[idx], self.poles[idx[-1]]
-            err = pole_error(Ai - Bi @ K[idx], poles)
-            if err <= PLACE_TOL:
-                continue
+        for t in np.nonzero(miss)[0]:
+            at = tuple(i[t] for i in idx)
+            Ai, Bi, poles = A[at], B[at], self.poles[at[-1]]
             try:
                 K2 = scipy_place(Ai, Bi, poles).gain_matrix
                 err2 = pole_error(Ai - Bi @ K2, poles)
             except (ValueError, np.linalg.LinAlgError):  # e.g. a repeated pole, m = 1
                 K2, err2 = None, np.inf
-            if err2 < err:  # the better of the two
-                K[idx], err = K2, err2
-            if err > PLACE_TOL:
-                K[idx], ok[idx] = 0.0, False
+            if err2 < err[t]:  # the better of the two
+                K[at], err[t] = K2, err2
+            if err[t] > PLACE_TOL:
+                K[at], ok[at] = 0.0, False
 
     def _inverse(self, M):
         """Inverse of every matrix of a stack and whether it is acceptably conditioned.

@@ -18,6 +18,7 @@ import asyncio
 import contextlib
 import logging
 import signal
+import threading
 from pathlib import Path
 
 from ...errors import ClusterError, ConfigError, MjfuzzyError
@@ -158,6 +159,7 @@ def _execute(spec, todo, client, nthread):
     from concurrent.futures import CancelledError
 
     from dask.distributed import KilledWorker, as_completed
+    from distributed.comm.core import CommClosedError
 
     futures = {client.submit(_cell, spec.base, meta, values, 1, index,
                              key=f"mjfuzzy-cell-{index}-{id(spec)}", pure=False): index
@@ -167,9 +169,11 @@ def _execute(spec, todo, client, nthread):
             yield futures[fut], fut.result()
     except MjfuzzyError:
         raise
-    except (OSError, TimeoutError, asyncio.CancelledError, CancelledError, KilledWorker) as exc:
-        # a lost scheduler (CommClosedError is an OSError), or a cell that killed every
-        # worker it ran on (KilledWorker): the cells stored so far stay; a rerun resumes
+    except (CommClosedError, asyncio.CancelledError, CancelledError, KilledWorker) as exc:
+        # a lost scheduler (its connection closed, the futures cancelled), or a cell that
+        # killed every worker it ran on (KilledWorker): the cells stored so far stay; a
+        # rerun resumes. A cell's own error (a file missing on a remote worker) is raised
+        # as itself.
         what = type(exc).__name__
         text = " ".join(str(exc).split())[:200]
         raise ClusterError(f"the Dask cluster failed ({what}: {text}); the cells stored so "
@@ -219,12 +223,17 @@ def _client(workers, scheduler):
     # The workers ignore SIGINT (an ignored signal stays ignored across the exec that
     # starts them): a Ctrl-C at the terminal reaches the whole process group, and only this
     # process should answer it, with one line. They still stop when the cluster closes.
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # (signals can be set only from the main thread; elsewhere the workers keep SIGINT.)
+    # A worker the nanny restarts after a crash starts with SIGINT set again: a Ctrl-C
+    # after such a restart may print that worker's traceback too.
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                dashboard_address=None, silence_logs=logging.ERROR)
     finally:
-        signal.signal(signal.SIGINT, previous)
+        if main:
+            signal.signal(signal.SIGINT, previous)
     with _quiet_dask(), cluster, Client(cluster) as client:
         yield client
 
