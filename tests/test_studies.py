@@ -70,3 +70,26 @@ def test_the_reports_verdicts_follow_the_trajectory():
     V23 = np.linspace(1.0, 0.5, 41)
     V23[30] = 2.0  # V2 + V3 rises once
     assert verdicts(hand_made(decaying(), V23=V23))["Proof"] == "did NOT hold"
+
+
+def test_figures_drawn_by_the_pool_are_the_same_bytes(tmp_path):
+    """reproduce draws figures in forked workers beside the simulations: the PNGs must
+    equal the ones drawn in this process."""
+    from mjfuzzy.loop.scenarios import get_scenario, make_plant
+    from mjfuzzy.loop.simulate import simulate
+    from mjfuzzy.studies.reproduce import figure_pool
+    from mjfuzzy.viz.figures import paper_figures
+
+    sc = get_scenario("pendulum")
+    tr = simulate(sc, make_plant(sc, "analytic"), steps=60)
+    here = paper_figures(tr, tmp_path / "here")
+    pool = figure_pool(2)
+    if pool is None:
+        pytest.skip("no fork on this platform")
+    try:
+        there = pool.submit(paper_figures, tr, tmp_path / "there").result(timeout=120)
+    finally:
+        pool.shutdown()
+    assert [p.name for p in here] == [p.name for p in there]
+    for a, b in zip(here, there, strict=True):
+        assert a.read_bytes() == b.read_bytes(), a.name

@@ -17,7 +17,8 @@ from .findings import findings_markdown
 from .numerics import describe_pinning
 from .report import errata_checks, write_report
 
-__all__ = ["reproduce", "RUNS", "run_label", "perturbed_outcomes", "foreign_cartpole"]
+__all__ = ["reproduce", "RUNS", "run_label", "perturbed_outcomes", "foreign_cartpole",
+           "figure_pool"]
 
 #: (scenario, layout) pairs reproduced.
 RUNS = (("pendulum", "paper"), ("arm", "pairs"), ("arm", "grid"))
@@ -88,23 +89,74 @@ def _count_runs(plants) -> int:
             + ("analytic" in plants))
 
 
-def reproduce(out_dir, plants=None, log=print, video=None, progress: bool = False) -> Path:
+def _quiet_worker() -> None:
+    """A figure worker ignores SIGINT: Ctrl-C reaches the whole process group, and the
+    command answers it in one line; the pool is shut down with it."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def figure_pool(workers: int | None = None):
+    """A process pool that draws figures while the runs simulate, or None (draw in this
+    process) where ``workers`` <= 1 or processes cannot be forked. Default: the CPUs, at
+    most 2 (matplotlib's layout and PNG encoding take ~60% of ``reproduce``).
+
+    The workers are forked at once, before any simulation starts threads: ``spawn`` would
+    re-run a calling script that lacks an ``if __name__ == "__main__"`` guard.
+    """
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    workers = min(2, os.cpu_count() or 1) if workers is None else workers
+    if workers <= 1 or "fork" not in multiprocessing.get_all_start_methods():
+        return None
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_quiet_worker,
+                               mp_context=multiprocessing.get_context("fork"))
+    pool.submit(int).result()  # fork every worker now (a fork pool starts them all at once)
+    return pool
+
+
+def reproduce(out_dir, plants=None, log=print, video=None, progress: bool = False,
+              figure_workers: int | None = None) -> Path:
     """Run every paper scenario on each plant kind, save runs and figures, write the report
     and ``findings.md`` (what the README quotes).
 
     ``video = (folder, VideoOptions)`` also renders each paper example on MuJoCo (the
     default rule layout) with the analytic run as its ghost. ``progress``: a bar over the
-    runs (on stderr, once the work takes more than ~2 s).
+    runs (on stderr, once the work takes more than ~2 s). ``figure_workers``: processes
+    that draw the figures beside the simulations (:func:`figure_pool`; 0 or 1: none). The
+    figures are the same bytes either way.
 
     Returns
     -------
     pathlib.Path
         The report's path.
     """
-    from ..loop.progress import progress_bar
-
     out = Path(out_dir)
     plants = list(PAPER_PLANTS) if plants is None else plants
+    pool = figure_pool(figure_workers)
+    try:
+        return _reproduce(out, plants, log, video, progress, pool)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _drawn(pool, fn, *args):
+    """``fn(*args)`` now, or a future of it on ``pool``."""
+    return fn(*args) if pool is None else pool.submit(fn, *args)
+
+
+def _done(value):
+    """A drawn figure's paths (waiting for the pool's future where it is one)."""
+    return value.result() if hasattr(value, "result") else value
+
+
+def _reproduce(out, plants, log, video, progress, pool) -> Path:
+    from ..loop.progress import progress_bar
+
     runs, figures, ensembles = {}, {}, {}
     with progress_bar(_count_runs(plants), "reproduce", unit="run", enabled=progress) as bar:
         tick = lambda n=1: bar.update(n)  # noqa: E731
@@ -115,7 +167,7 @@ def reproduce(out_dir, plants=None, log=print, video=None, progress: bool = Fals
                 tick()
                 d = out / f"{name}-{layout}-{kind}"
                 tr.save(d)
-                figures[run_label((name, layout, kind))] = paper_figures(tr, d)
+                figures[run_label((name, layout, kind))] = _drawn(pool, paper_figures, tr, d)
                 runs[(name, layout, kind)] = tr
                 log(f"{run_label((name, layout, kind))}: {describe_outcome(tr.metrics())}")
                 if name == "pendulum":
@@ -136,14 +188,15 @@ def reproduce(out_dir, plants=None, log=print, video=None, progress: bool = Fals
                         tick()
                     ensembles[(name, layout, kind)] = perturbed_outcomes(sc, kind, tick=tick)
         foreign = foreign_cartpole(tick) if "mujoco" in plants else None
-    sections = []
+    sections, overlays = [], []
     if "analytic" in plants and "mujoco" in plants:
         for name, layout in RUNS:
             a, b = runs[(name, layout, "analytic")], runs[(name, layout, "mujoco")]
             md = markdown_table(difference_table(a, b), ("analytic", "mujoco"),
                                 names=a.config["plant"]["states"])
-            fig = overlay({"analytic": a, "mujoco": b}, out / f"compare-{name}-{layout}.png",
-                          f"{name}/{layout}: analytic (Euler) vs MuJoCo")
+            fig = out / f"compare-{name}-{layout}.png"
+            overlays.append(_drawn(pool, overlay, {"analytic": a, "mujoco": b}, fig,
+                                   f"{name}/{layout}: analytic (Euler) vs MuJoCo"))
             sections.append(f"### {name}/{layout}\n\n{md}\n\n![overlay]({fig.name})\n")
         (out / "findings.md").write_text(
             "# Findings\n\nGenerated by `mjfuzzy reproduce` (mjfuzzy/studies/findings.py) on "
@@ -158,5 +211,8 @@ def reproduce(out_dir, plants=None, log=print, video=None, progress: bool = Fals
                               opts, ghost=runs.get((name, layout, "analytic")),
                               show_progress=progress, option="--video")
             log(f"video: {path}")
+    figures = {k: _done(v) for k, v in figures.items()}
+    for v in overlays:
+        _done(v)
     return write_report(out, runs, figures, comparison="\n".join(sections) or None,
                         ensembles=ensembles, label=run_label)
