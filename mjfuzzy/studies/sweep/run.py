@@ -229,8 +229,10 @@ def _client(workers, scheduler):
     main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
+        # silence_logs reaches the worker processes: a worker whose heartbeat fails while
+        # the cluster closes (after Ctrl-C, a lost scheduler) logs an ERROR traceback there
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=None, silence_logs=logging.CRITICAL)
     finally:
         if main:
             signal.signal(signal.SIGINT, previous)
