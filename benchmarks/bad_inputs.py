@@ -38,6 +38,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from mjfuzzy.loop.outputs import _lock_path
+
 TINY = """name = "tiny"
 scenario = "pendulum"
 steps = 20
@@ -217,21 +219,13 @@ def opens_zarr(path: Path) -> str:
 def run(args, cwd: Path, timeout: float, **kw) -> tuple[str, str, float]:
     """Run the CLI; (exit or 'timeout', stderr, seconds)."""
     t0 = time.monotonic()
-    proc = subprocess.Popen([*MJFUZZY, *map(str, args)], cwd=cwd, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, start_new_session=True, **kw)
-    try:
-        _, err = proc.communicate(timeout=timeout)
-        rc = str(proc.returncode)
-    except subprocess.TimeoutExpired:
-        kill_group(proc)
-        _, err = proc.communicate()
-        rc = "timeout"
-    return rc, err.decode(errors="replace"), time.monotonic() - t0
+    rc, err = finish(start(args, cwd, **kw), timeout)
+    return rc, err, time.monotonic() - t0
 
 
-def start(args, cwd: Path) -> subprocess.Popen:
+def start(args, cwd: Path, **kw) -> subprocess.Popen:
     return subprocess.Popen([*MJFUZZY, *map(str, args)], cwd=cwd, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, start_new_session=True)
+                            stderr=subprocess.PIPE, start_new_session=True, **kw)
 
 
 def finish(proc: subprocess.Popen, timeout: float) -> tuple[str, str]:
@@ -385,9 +379,8 @@ def case5(t):
         with folder() as tmp:
             before = snapshot(tmp)
             holder = start(first, tmp)
-            # the holder's claim: a hidden lock file next to o (or o itself once made)
-            wait_for(lambda: any(p.name.startswith(".mjfuzzy-lock") for p in tmp.iterdir())
-                     or (tmp / "o").exists(), 20)
+            # the holder's claim: its lock file (in the per-user lock folder), or o itself
+            wait_for(lambda: _lock_path(tmp / "o").exists() or (tmp / "o").exists(), 20)
             time.sleep(0.5)
             rc, err, secs = run(second + extra, tmp, t)
             still = holder.poll() is None

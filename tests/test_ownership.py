@@ -29,16 +29,23 @@ def _hold(target, ready, release):
 
 
 @pytest.fixture
-def held(tmp_path):
-    """A child process holding ``tmp_path / 'o'`` until the test ends."""
+def holder(tmp_path):
+    """``(process, release)``: a child process holding ``tmp_path / 'o'`` until
+    ``release.set()`` or the test's end."""
     ctx = mp.get_context("spawn")
     ready, release = ctx.Event(), ctx.Event()
     p = ctx.Process(target=_hold, args=(tmp_path / "o", ready, release))
     p.start()
     assert ready.wait(60)
-    yield p
+    yield p, release
     release.set()
     p.join(60)
+
+
+@pytest.fixture
+def held(holder):
+    """The holding child process (see :func:`holder`)."""
+    return holder[0]
 
 
 def _cli(*args, cwd):
@@ -56,12 +63,8 @@ def test_a_second_writer_is_refused_naming_the_holder_and_nothing_is_written(tmp
     assert r.returncode == 2 and f"pid {held.pid}" in r.stderr  # a batch too
 
 
-def test_wait_waits_for_the_holder_then_writes(tmp_path):
-    ctx = mp.get_context("spawn")
-    ready, release = ctx.Event(), ctx.Event()
-    p = ctx.Process(target=_hold, args=(tmp_path / "o", ready, release))
-    p.start()
-    assert ready.wait(60)
+def test_wait_waits_for_the_holder_then_writes(tmp_path, holder):
+    p, release = holder
     proc = subprocess.Popen([*CLI, "run", "pendulum", "--steps", "5", "--no-figures", "--out",
                              "o", "--wait"], cwd=tmp_path, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
