@@ -191,7 +191,7 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
     offsets, x0 = [], []
     for j in joints:
         lo, hi = j.range if j.range is not None else (-math.inf, math.inf)
-        off = _offset(j)
+        off = _range_offset(j)
         offsets.append(off)
         size = 0.1 if j.type == "hinge" else 0.05
         if j.range is not None:
@@ -321,7 +321,7 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
     return "\n".join(L) + "\n"
 
 
-def _offset(j) -> float:
+def _range_offset(j) -> float:
     """0, or mid-range where 0 lies outside a joint's range or within 10% of its ends."""
     lo, hi = j.range if j.range is not None else (-math.inf, math.inf)
     margin = 0.1 * (hi - lo) if math.isfinite(hi - lo) else 0.0
@@ -341,7 +341,7 @@ def _unstable_only(xml, joints, acts, te, substeps):
     passive = [i for i, j in enumerate(joints) if j.label not in actuated]
     if not passive:
         return joints
-    spec = PlantSpec(xml, tuple(JointMap(j.label, _offset(j)) for j in joints),
+    spec = PlantSpec(xml, tuple(JointMap(j.label, _range_offset(j)) for j in joints),
                      tuple(a.label for a in acts), te, substeps)
     plant = MujocoPlant(spec)
     A, _ = plant.linearize(np.zeros(2 * len(joints)), np.zeros(len(acts)))

@@ -54,18 +54,19 @@ def _existing_ancestor(path: Path) -> Path:
     return p
 
 
-def _probe(folder: Path, target: Path, option: str) -> None:
-    """Create and delete a file in ``folder`` (os.access is wrong for root on /proc)."""
+def _probe(folder: Path, target: Path, option: str, fix: str | None = None) -> None:
+    """Create and delete a file in ``folder`` (os.access is wrong for root on /proc);
+    ``fix``: what the refusal advises (default: another ``option``)."""
+    fix = f"choose another {option}" if fix is None else fix
     if not folder.is_dir():
-        raise ConfigError(f"cannot write {target}: {folder} is not a folder; choose another "
-                          f"{option}")
+        raise ConfigError(f"cannot write {target}: {folder} is not a folder; {fix}")
     try:
         fd, name = tempfile.mkstemp(prefix=".mjfuzzy-probe-", dir=folder)
         os.close(fd)
         os.unlink(name)
     except OSError as exc:
-        raise ConfigError(f"cannot write {target} ({folder}: {exc.strerror}); choose "
-                          f"another {option}") from None
+        raise ConfigError(f"cannot write {target} ({folder}: {exc.strerror}); {fix}") \
+            from None
 
 
 #: A sweep's store (``studies.sweep.store.STORE_NAME``): a folder that holds one is a

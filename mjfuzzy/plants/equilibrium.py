@@ -90,7 +90,7 @@ def residual(plant, x, u, params=None) -> np.ndarray:
 class Equilibrium(NamedTuple):
     """What :func:`holding_input` finds at a state."""
 
-    u: np.ndarray  #: (m,) the holding input, not clipped to ctrlrange
+    u: np.ndarray  #: (m,) the holding input, within the bounds where some input there holds x
     residual: np.ndarray  #: (nv,) the force no input can give (zero where x can be held)
     needed: np.ndarray  #: (nv,) qfrc_inverse, the force that holds x
 

@@ -321,16 +321,11 @@ def _num(v) -> str:
 
 def sweep_report(folder) -> list[Path]:
     """Redraw a sweep folder's figures and report from its store (into that folder)."""
-    import os
-    import tempfile
+    from ...loop.outputs import _probe
 
     ds = open_sweep(folder)
-    try:  # the report goes beside the store: a read-only folder is one line, up front
-        fd, name = tempfile.mkstemp(prefix=".mjfuzzy-probe-", dir=folder)
-        os.close(fd)
-        os.unlink(name)
-    except OSError as exc:
-        raise ConfigError(f"cannot write the report into {folder} ({exc.strerror}): "
-                          "sweep-report writes beside the sweep's store; make the folder "
-                          "writable, or copy it somewhere writable and report there") from None
+    # the report goes beside the store: a read-only folder is one line, up front
+    _probe(Path(folder), Path(folder) / "report.md", "", fix="sweep-report writes beside "
+           "the sweep's store; make the folder writable, or copy it somewhere writable and "
+           "report there")
     return write_report(ds, folder)
