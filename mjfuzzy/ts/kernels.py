@@ -116,34 +116,38 @@ if numba is not None:
         return min(max(min(up, down), 0.0), 1.0)
 
     @_jit
-    def _alpha(Y, premises, code, par, flips, n_sets, index, floor, alpha, vanished):
-        E = Y.shape[0]
+    def alpha_row(y, premises, code, par, flips, n_sets, index, floor, mu, alpha):
+        """Normalized weights of one measured state ``y`` into ``alpha`` (eqs. 4-5);
+        True where they all vanished (alpha set uniform). ``mu``: (P, S) work array."""
         r, P = index.shape
-        S = code.shape[1]
-        mu = np.empty((P, S))
-        for e in range(E):
-            for j in range(P):
-                z = Y[e, premises[j]]
-                for s in range(n_sets[j]):
-                    v = _mf(code[j, s], par[j, s], z)
-                    for _ in range(flips[j, s]):
-                        v = 1.0 - v
-                    mu[j, s] = v
-            tot = 0.0
+        for j in range(P):
+            z = y[premises[j]]
+            for s in range(n_sets[j]):
+                v = _mf(code[j, s], par[j, s], z)
+                for _ in range(flips[j, s]):
+                    v = 1.0 - v
+                mu[j, s] = v
+        tot = 0.0
+        for i in range(r):
+            w = mu[0, index[i, 0]]
+            for j in range(1, P):
+                w = w * mu[j, index[i, j]]
+            alpha[i] = w
+            tot += w
+        if tot <= floor:
             for i in range(r):
-                w = mu[0, index[i, 0]]
-                for j in range(1, P):
-                    w = w * mu[j, index[i, j]]
-                alpha[e, i] = w
-                tot += w
-            if tot <= floor:
-                vanished[e] = True
-                for i in range(r):
-                    alpha[e, i] = 1.0 / r
-            else:
-                vanished[e] = False
-                for i in range(r):
-                    alpha[e, i] = alpha[e, i] / tot
+                alpha[i] = 1.0 / r
+            return True
+        for i in range(r):
+            alpha[i] = alpha[i] / tot
+        return False
+
+    @_jit
+    def _alpha(Y, premises, code, par, flips, n_sets, index, floor, alpha, vanished):
+        mu = np.empty((premises.shape[0], code.shape[1]))
+        for e in range(Y.shape[0]):
+            vanished[e] = alpha_row(Y[e], premises, code, par, flips, n_sets, index, floor,
+                                    mu, alpha[e])
 
     @_jit
     def _pivot(a, c):
@@ -196,46 +200,51 @@ if numba is not None:
         return best
 
     @_jit
-    def _ackermann(A, B, coeffs, cond_max, K, ok, condout):
-        E, r, n, _ = A.shape
-        C = np.empty((n, n))
-        Ci = np.empty((n, n))
-        P = np.empty((n, n))
-        T = np.empty((n, n))
-        for e in range(E):
-            for i in range(r):
-                for row in range(n):
-                    C[row, 0] = B[e, i, row, 0]
-                for c in range(1, n):
-                    for row in range(n):
-                        s = 0.0
-                        for q in range(n):
-                            s += A[e, i, row, q] * C[q, c - 1]
-                        C[row, c] = s
-                good = _inverse(C, Ci)
-                cond = _norm1(C) * _norm1(Ci) if good else np.inf
-                condout[e, i] = cond
-                ok[e, i] = good and cond < cond_max
-                if not ok[e, i]:
-                    for c in range(n):
-                        K[e, i, 0, c] = 0.0
-                    continue
-                for row in range(n):  # P = A + c1 I, then P = P A + ck I
-                    for c in range(n):
-                        P[row, c] = A[e, i, row, c] + (coeffs[i, 1] if row == c else 0.0)
-                for k in range(2, n + 1):
-                    for row in range(n):
-                        for c in range(n):
-                            s = 0.0
-                            for q in range(n):
-                                s += P[row, q] * A[e, i, q, c]
-                            T[row, c] = s + (coeffs[i, k] if row == c else 0.0)
-                    P[:, :] = T
+    def ackermann_sys(A, B, coeffs, cond_max, K, C, Ci, P, T):
+        """Ackermann's formula for one single-input system into ``K`` (1, n) (eq. 7);
+        (ok, cond of the controllability matrix). C, Ci, P, T: (n, n) work arrays."""
+        n = A.shape[0]
+        for row in range(n):
+            C[row, 0] = B[row, 0]
+        for c in range(1, n):
+            for row in range(n):
+                s = 0.0
+                for q in range(n):
+                    s += A[row, q] * C[q, c - 1]
+                C[row, c] = s
+        good = _inverse(C, Ci)
+        cond = _norm1(C) * _norm1(Ci) if good else np.inf
+        ok = good and cond < cond_max
+        if not ok:
+            for c in range(n):
+                K[0, c] = 0.0
+            return ok, cond
+        for row in range(n):  # P = A + c1 I, then P = P A + ck I
+            for c in range(n):
+                P[row, c] = A[row, c] + (coeffs[1] if row == c else 0.0)
+        for k in range(2, n + 1):
+            for row in range(n):
                 for c in range(n):
                     s = 0.0
                     for q in range(n):
-                        s += Ci[n - 1, q] * P[q, c]
-                    K[e, i, 0, c] = s
+                        s += P[row, q] * A[q, c]
+                    T[row, c] = s + (coeffs[k] if row == c else 0.0)
+            P[:, :] = T
+        for c in range(n):
+            s = 0.0
+            for q in range(n):
+                s += Ci[n - 1, q] * P[q, c]
+            K[0, c] = s
+        return ok, cond
+
+    @_jit
+    def _ackermann(A, B, coeffs, cond_max, K, ok, condout):
+        E, r, n, _ = A.shape
+        C, Ci, P, T = np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
+        for e in range(E):
+            for i in range(r):
+                ok[e, i], condout[e, i] = ackermann_sys(A[e, i], B[e, i], coeffs[i], cond_max,
+                                                        K[e, i], C, Ci, P, T)
 
     @_jit
     def _solve(M, b, x):
@@ -265,9 +274,41 @@ if numba is not None:
         return True
 
     @_jit
+    def parametric_sys(A, B, lam, F, cond_max, refine_cond, K, M, rhs, v, V, Vi):
+        """Parametric eigenstructure assignment for one system into ``K`` (m, n) (eq. 7);
+        (ok, fallback, cond): ``fallback`` where the numpy placer must decide (a singular
+        A - lambda I or V, or V worse conditioned than ``refine_cond``). M, V, Vi: (n, n),
+        rhs, v: (n,) complex work arrays."""
+        n, m = B.shape
+        for j in range(n):
+            for row in range(n):
+                for c in range(n):
+                    M[row, c] = A[row, c] - (lam[j] if row == c else 0.0)
+                s = 0.0
+                for q in range(m):
+                    s += B[row, q] * F[q, j]
+                rhs[row] = s
+            if not _solve(M, rhs, v):
+                return False, True, 0.0
+            for row in range(n):
+                V[row, j] = v[row]
+        if not _inverse(V, Vi):
+            return False, True, 0.0
+        cond = _norm1(V) * _norm1(Vi)
+        if refine_cond > 0 and not (cond < refine_cond):
+            return False, True, cond
+        ok = cond < cond_max
+        for q in range(m):
+            for c in range(n):
+                s = 0j
+                for j in range(n):
+                    s += F[q, j] * Vi[j, c]
+                K[q, c] = s.real if ok else 0.0
+        return ok, False, cond
+
+    @_jit
     def _parametric(A, B, lam, F, cond_max, refine_cond, K, ok, fallback, condout):
         E, r, n, _ = A.shape
-        m = B.shape[3]
         M = np.empty((n, n), np.complex128)
         rhs = np.empty(n, np.complex128)
         v = np.empty(n, np.complex128)
@@ -275,94 +316,86 @@ if numba is not None:
         Vi = np.empty((n, n), np.complex128)
         for e in range(E):
             for i in range(r):
-                fallback[e, i] = False
-                solved = True
-                for j in range(n):
-                    for row in range(n):
-                        for c in range(n):
-                            M[row, c] = A[e, i, row, c] - (lam[i, j] if row == c else 0.0)
-                        s = 0.0
-                        for q in range(m):
-                            s += B[e, i, row, q] * F[i, q, j]
-                        rhs[row] = s
-                    if not _solve(M, rhs, v):
-                        solved = False
-                        break
-                    for row in range(n):
-                        V[row, j] = v[row]
-                if not solved or not _inverse(V, Vi):
-                    fallback[e, i] = True  # singular: the numpy placer decides
-                    continue
-                cond = _norm1(V) * _norm1(Vi)
-                condout[e, i] = cond
-                if refine_cond > 0 and not (cond < refine_cond):
-                    fallback[e, i] = True  # greedy refinement: the numpy placer
-                    continue
-                ok[e, i] = cond < cond_max
-                for q in range(m):
-                    for c in range(n):
-                        s = 0j
-                        for j in range(n):
-                            s += F[i, q, j] * Vi[j, c]
-                        K[e, i, q, c] = s.real if ok[e, i] else 0.0
+                good, fallback[e, i], cond = parametric_sys(A[e, i], B[e, i], lam[i], F[i],
+                                                            cond_max, refine_cond, K[e, i], M,
+                                                            rhs, v, V, Vi)
+                if not fallback[e, i]:
+                    ok[e, i], condout[e, i] = good, cond
+                elif cond > 0.0:
+                    condout[e, i] = cond
 
     @_jit
-    def _pdc(alpha, K, Kprev, ok, Y, umax, limited, Kout, U):
-        E, r, m, n = K.shape
-        for e in range(E):
-            for i in range(r):
-                src = K if ok[e, i] else Kprev
-                for q in range(m):
-                    for c in range(n):
-                        Kout[e, i, q, c] = src[e, i, q, c]
+    def pdc_row(alpha, K, Kprev, ok, y, lo, hi, limited, Kout, u):
+        """The PDC law for one episode (eq. 8) into ``u``, clipped to [lo, hi] where
+        ``limited``; ``Kout``: K_i, or the previous K_i where placement failed."""
+        r, m, n = K.shape
+        for i in range(r):
+            src = K if ok[i] else Kprev
             for q in range(m):
-                s = 0.0
                 for c in range(n):
-                    kb = 0.0
-                    for i in range(r):
-                        kb += alpha[e, i] * Kout[e, i, q, c]
-                    s += kb * Y[e, c]
-                u = -s
-                if limited:
-                    u = min(max(u, -umax[e, q]), umax[e, q])
-                U[e, q] = u
+                    Kout[i, q, c] = src[i, q, c]
+        for q in range(m):
+            s = 0.0
+            for c in range(n):
+                kb = 0.0
+                for i in range(r):
+                    kb += alpha[i] * Kout[i, q, c]
+                s += kb * y[c]
+            v = -s
+            if limited:
+                v = min(max(v, lo[q]), hi[q])
+            u[q] = v
+
+    @_jit
+    def _pdc(alpha, K, Kprev, ok, Y, lo, hi, limited, Kout, U):
+        for e in range(K.shape[0]):
+            pdc_row(alpha[e], K[e], Kprev[e], ok[e], Y[e], lo[e], hi[e], limited, Kout[e],
+                    U[e])
+
+    @_jit
+    def estimate_row(alpha, A, B, y, u, yn, delta, tiny, xh, err, An, Bn):
+        """The estimator for one episode (eqs. 12-15): x_hat, e into ``xh``, ``err``, the
+        updated estimates into ``An``, ``Bn`` (which may be ``A``, ``B``); (eps, excited)."""
+        r, n, _ = A.shape
+        m = B.shape[2]
+        for row in range(n):  # the association of numpy's alpha @ (A @ x + B @ u)
+            s = 0.0
+            for i in range(r):
+                ta = 0.0
+                for c in range(n):
+                    ta += A[i, row, c] * y[c]
+                tb = 0.0
+                for q in range(m):
+                    tb += B[i, row, q] * u[q]
+                s += alpha[i] * (ta + tb)
+            xh[row] = s
+            err[row] = s - yn[row]
+        a2 = 0.0
+        for i in range(r):
+            a2 += alpha[i] * alpha[i]
+        xx = 0.0
+        for c in range(n):
+            xx += y[c] * y[c]
+        uu = 0.0
+        for q in range(m):
+            uu += u[q] * u[q]
+        den = a2 * (xx + uu)
+        exc = den > tiny
+        eps = delta / den if exc else 0.0
+        for i in range(r):
+            g = eps * alpha[i]
+            for row in range(n):
+                for c in range(n):
+                    An[i, row, c] = A[i, row, c] - g * (err[row] * y[c])
+                for q in range(m):
+                    Bn[i, row, q] = B[i, row, q] - g * (err[row] * u[q])
+        return eps, exc
 
     @_jit
     def _estimate(alpha, A, B, Y, U, Yn, delta, tiny, xh, err, eps, exc, An, Bn):
-        E, r, n, _ = A.shape
-        m = B.shape[3]
-        for e in range(E):
-            for row in range(n):  # the association of numpy's alpha @ (A @ x + B @ u)
-                s = 0.0
-                for i in range(r):
-                    ta = 0.0
-                    for c in range(n):
-                        ta += A[e, i, row, c] * Y[e, c]
-                    tb = 0.0
-                    for q in range(m):
-                        tb += B[e, i, row, q] * U[e, q]
-                    s += alpha[e, i] * (ta + tb)
-                xh[e, row] = s
-                err[e, row] = s - Yn[e, row]
-            a2 = 0.0
-            for i in range(r):
-                a2 += alpha[e, i] * alpha[e, i]
-            xx = 0.0
-            for c in range(n):
-                xx += Y[e, c] * Y[e, c]
-            uu = 0.0
-            for q in range(m):
-                uu += U[e, q] * U[e, q]
-            den = a2 * (xx + uu)
-            exc[e] = den > tiny
-            eps[e] = delta[e] / den if exc[e] else 0.0
-            for i in range(r):
-                g = eps[e] * alpha[e, i]
-                for row in range(n):
-                    for c in range(n):
-                        An[e, i, row, c] = A[e, i, row, c] - g * (err[e, row] * Y[e, c])
-                    for q in range(m):
-                        Bn[e, i, row, q] = B[e, i, row, q] - g * (err[e, row] * U[e, q])
+        for e in range(A.shape[0]):
+            eps[e], exc[e] = estimate_row(alpha[e], A[e], B[e], Y[e], U[e], Yn[e], delta[e],
+                                          tiny, xh[e], err[e], An[e], Bn[e])
 
 
 class CompiledController:
@@ -418,7 +451,7 @@ class CompiledController:
         pl.verify(A, B, K, ok, cond)  # the same check as the numpy engine
         Kout = np.empty_like(K)
         U = np.empty((E, m))
-        _pdc(alpha, K, Kprev, ok, Y, umax, limited, Kout, U)
+        _pdc(alpha, K, Kprev, ok, Y, -umax, umax, limited, Kout, U)
         return alpha, vanished, Kout, ok, U
 
     def estimator(self, alpha, A, B, Y, U, Yn, delta):
