@@ -1,21 +1,23 @@
-"""Benchmark: batched closed loops against the physics alone and against sequential runs.
+"""Benchmark: closed loops against the physics alone, on the default engine and on the
+numpy reference, all in one run on this machine (threads printed).
 
-All in one run, on this machine, with the threads printed:
-
-* R1 ``batch_vs_physics``: E MuJoCo arm episodes (1000 steps), closed loop with
-  ``monitor="summary"``, divided by the physics alone on the same batch (the same
+* R1 ``batch_vs_physics``: E MuJoCo arm episodes, closed loop with ``monitor="summary"``
+  (``simulate_batch``), divided by the physics alone on the same batch (the same
   ``mujoco.batch.Batch``, the same threads, the loop's inputs replayed);
-* R2 ``single_vs_physics``: one MuJoCo arm episode, closed loop (``simulate``), divided by
-  raw ``mj_step`` for the same substeps with the same inputs;
+* R2 ``single_vs_physics``: one MuJoCo arm episode, closed loop (``simulate`` on a plant
+  built beforehand, so its setup -- initial models, configuration, monitor -- counts and
+  the MJCF load does not), divided by raw ``mj_step`` for the same substeps with the same
+  inputs;
+* the same two with the monitor off, and on ``engine="numpy"`` (the reference);
 * R3 ``speedup_vs_sequential``: batched episodes/s over sequential ``simulate`` episodes/s;
-* E ``episodes_per_s``: batched episodes per second;
-* the choice of engine: the physics alone through ``mujoco.batch`` and through one
-  ``mujoco.rollout`` call per Te, same episodes and threads;
+* the physics alone through ``mujoco.batch`` and through one ``mujoco.rollout`` per Te;
 * memory per episode of a batch result, per monitor mode;
-* the same with ``engine="numba"`` (the compiled controller step), and its first-call
-  compile time in a fresh process with an empty cache.
+* the compiled engine's first-call compile time in a fresh process with an empty cache,
+  and the time to load its cache in a new process.
 
-Medians over repeats. The last line is machine-readable.
+Every timing is the median of ``--repeats`` runs, the variants interleaved (this machine
+is shared: a ratio is taken between medians of the same run). The last line is
+machine-readable.
 
     python benchmarks/batch.py [--episodes 1024] [--steps 1000] [--threads 0] [--quick]
 """
@@ -98,15 +100,23 @@ def replay_rollout(starts, U, threads):
 
 
 def raw_mj_step(sc, U):
+    """Raw ``mj_step`` for the same substeps with the recorded inputs, the scenario's
+    parameter changes made where the loop made them (untimed), so that the physics follows
+    the loop's trajectory."""
     plant = make_plant(sc, "mujoco")
-    m, d = plant.model, mujoco.MjData(plant.model)
-    d.qpos[plant._qadr] = sc.x0[:2]
+    plant.reset(np.asarray(sc.x0, float))
+    m, d = plant.model, plant.data
     act, sub = plant._act, plant.substeps
-    t0 = time.perf_counter()
+    changes = dict(sc.schedule)
+    total = 0.0
     for k in range(U.shape[0]):
+        if k in changes:
+            plant.set_params(**changes[k])
+        t0 = time.perf_counter()
         d.ctrl[act] = U[k]
         mujoco.mj_step(m, d, sub)
-    return time.perf_counter() - t0
+        total += time.perf_counter() - t0
+    return total
 
 
 def compile_time() -> float:
@@ -116,7 +126,7 @@ def compile_time() -> float:
             "from mjfuzzy.loop.simulate import simulate\n"
             "def go():\n    t0 = time.perf_counter()\n"
             "    for n in ('pendulum', 'arm'):\n"
-            "        simulate(get_scenario(n), steps=20, engine='numba', monitor='off')\n"
+            "        simulate(get_scenario(n), steps=20, engine='numba', monitor='summary')\n"
             "    return time.perf_counter() - t0\n"
             "first = go(); again = go(); print(first - again)")
     with tempfile.TemporaryDirectory() as cache:
@@ -126,6 +136,36 @@ def compile_time() -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
+def cache_load_time() -> float:
+    """Seconds a new process spends on its first compiled-engine episode beyond its
+    second one (numba's import and its cache load), with the cache already filled."""
+    code = ("import time\nfrom mjfuzzy.loop.scenarios import get_scenario, make_plant\n"
+            "from mjfuzzy.loop.simulate import simulate\nsc = get_scenario('arm')\n"
+            "def go():\n    p = make_plant(sc, 'mujoco'); t0 = time.perf_counter()\n"
+            "    simulate(sc, p, steps=5, monitor='summary')\n"
+            "    return time.perf_counter() - t0\n"
+            "first = go(); print(first - go())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def interleaved(fns: dict, repeats: int) -> dict:
+    """Median seconds of each ``fns[name]()`` (which returns its own timing), the names
+    taken in turn ``repeats`` times."""
+    times = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            times[name].append(fn())
+    return {name: statistics.median(ts) for name, ts in times.items()}
+
+
+def timed(fn):
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=1024)
@@ -133,51 +173,78 @@ def main():
     ap.add_argument("--threads", type=int, default=0, help="MuJoCo threads (0: all CPUs)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--sequential", type=int, default=8, help="sequential episodes timed")
-    ap.add_argument("--quick", action="store_true", help="128 episodes, 300 steps, 1 repeat")
+    ap.add_argument("--quick", action="store_true",
+                    help="128 episodes, 300 steps (one episode: 1000), 3 repeats")
     args = ap.parse_args()
+    single_steps = args.steps
     if args.quick:
-        args.episodes, args.steps, args.repeats, args.sequential = 128, 300, 1, 4
+        args.episodes, args.steps, args.repeats, args.sequential = 128, 300, 3, 4
+        single_steps = 1000
     threads = args.threads or os.cpu_count()
     cpu = platform.processor() or platform.machine()
     print(f"machine: {platform.node()} {cpu}, {os.cpu_count()} CPUs; MuJoCo {mujoco.__version__}"
-          f"; threads {threads}; {args.episodes} arm episodes x {args.steps} steps")
+          f"; threads {threads}; {args.episodes} arm episodes x {args.steps} steps; one "
+          f"episode {single_steps} steps; medians of {args.repeats}")
     sc = get_scenario("arm")
     starts = perturbed(sc, args.episodes, 1e-4, seed=0, states=[0, 1])
-
-    t_loop, batch = median_time(lambda: simulate_batch(starts, "mujoco", steps=args.steps,
-                                                       monitor="summary", nthread=threads),
-                                args.repeats)
+    engine = simulate_batch(starts[:2], "mujoco", steps=5).configs[0]["engine"]
+    simulate_batch(starts[:64], "mujoco", steps=5)  # warm: the threaded batch path
+    print(f"default engine: auto -> {engine}")
+    print(f"compiled engine: first-call compile {compile_time():.1f} s in a fresh process "
+          f"(empty cache); a new process loads the cache in {cache_load_time():.2f} s")
+    batch = simulate_batch(starts, "mujoco", steps=args.steps, monitor="summary",
+                           nthread=threads)
     U = batch.arrays["u_applied"]
-    t_phys = statistics.median(replay_batch(starts, U, threads) for _ in range(args.repeats))
-    t_roll = statistics.median(replay_rollout(starts, U, threads) for _ in range(args.repeats))
-    t_off, _ = median_time(lambda: simulate_batch(starts, "mujoco", steps=args.steps,
-                                                  monitor="off", nthread=threads),
-                           args.repeats)
-    es = args.episodes * args.steps
-    print(f"batch closed loop, monitor=summary: {t_loop:7.2f} s ({t_loop / es * 1e6:6.2f} us "
-          "per episode-step)")
-    print(f"batch closed loop, monitor=off    : {t_off:7.2f} s ({t_off / es * 1e6:6.2f} us "
-          "per episode-step)")
-    print(f"physics alone, mujoco.batch       : {t_phys:7.2f} s ({t_phys / es * 1e6:6.2f} us "
-          "per episode-step)")
-    print(f"physics alone, rollout per Te     : {t_roll:7.2f} s ({t_roll / es * 1e6:6.2f} us "
-          f"per episode-step; {t_roll / t_phys:.2f}x mujoco.batch)")
-    R1 = t_loop / t_phys
-    print(f"R1 closed loop (summary) / physics: {R1:.2f}x (target <= 1.3); with the monitor "
-          f"off: {t_off / t_phys:.2f}x")
+    tr = simulate(sc, make_plant(sc, "mujoco"), steps=single_steps, monitor="summary")
+    U1 = tr.u_applied
 
-    t_single, tr = median_time(lambda: simulate(sc, make_plant(sc, "mujoco"), steps=args.steps,
-                                                monitor="summary"), args.repeats)
-    t_raw = statistics.median(raw_mj_step(sc, tr.u_applied) for _ in range(args.repeats))
-    R2 = t_single / t_raw
-    print(f"one episode: closed loop {t_single / args.steps * 1e6:.1f} us/step, raw mj_step "
-          f"{t_raw / args.steps * 1e6:.1f} us/step; R2 = {R2:.2f}x (target <= 2)")
+    def batch_run(monitor, eng):
+        return lambda: timed(lambda: simulate_batch(starts, "mujoco", steps=args.steps,
+                                                    monitor=monitor, nthread=threads,
+                                                    engine=eng))
+
+    def single_run(monitor, eng):
+        def run():
+            plant = make_plant(sc, "mujoco")  # the MJCF load is not timed
+            return timed(lambda: simulate(sc, plant, steps=single_steps, monitor=monitor,
+                                          engine=eng))
+        return run
+
+    t = interleaved({
+        "phys": lambda: replay_batch(starts, U, threads),
+        "roll": lambda: replay_rollout(starts, U, threads),
+        "raw": lambda: raw_mj_step(sc, U1),
+        "batch": batch_run("summary", "auto"), "batch_off": batch_run("off", "auto"),
+        "one": single_run("summary", "auto"), "one_off": single_run("off", "auto"),
+        "np_batch": batch_run("summary", "numpy"), "np_batch_off": batch_run("off", "numpy"),
+        "np_one": single_run("summary", "numpy"), "np_one_off": single_run("off", "numpy"),
+    }, args.repeats)
+    es = args.episodes * args.steps
+
+    def per(key):
+        return f"{t[key]:7.2f} s ({t[key] / es * 1e6:6.2f} us per episode-step)"
+    print(f"physics alone, mujoco.batch       : {per('phys')}")
+    print(f"physics alone, rollout per Te     : {per('roll')}; {t['roll'] / t['phys']:.2f}x "
+          "mujoco.batch")
+    for label, pre in ((f"default ({engine})", ""), ("numpy (reference)", "np_")):
+        print(f"{label}:")
+        print(f"  batch closed loop, monitor=summary: {per(pre + 'batch')}")
+        print(f"  batch closed loop, monitor=off    : {per(pre + 'batch_off')}")
+        print(f"  R1 closed loop (summary) / physics: {t[pre + 'batch'] / t['phys']:.2f}x "
+              f"(target <= 1.3); monitor off: {t[pre + 'batch_off'] / t['phys']:.2f}x")
+        one, off = t[pre + "one"] / single_steps * 1e6, t[pre + "one_off"] / single_steps * 1e6
+        raw = t["raw"] / single_steps * 1e6
+        print(f"  one episode: {one:.1f} us/step (monitor off {off:.1f}), raw mj_step "
+              f"{raw:.1f} us/step; R2 = {t[pre + 'one'] / t['raw']:.2f}x (target <= 2); "
+              f"monitor off: {t[pre + 'one_off'] / t['raw']:.2f}x")
+    R1, R2 = t["batch"] / t["phys"], t["one"] / t["raw"]
+    R1n, R2n = t["np_batch"] / t["phys"], t["np_one"] / t["raw"]
 
     seq = starts[:args.sequential]
-    t_seq, _ = median_time(lambda: [simulate(s, make_plant(s, "mujoco"), steps=args.steps,
-                                             monitor="summary") for s in seq], 1)
+    t_seq = timed(lambda: [simulate(s, make_plant(s, "mujoco"), steps=args.steps,
+                                    monitor="summary") for s in seq])
     seq_eps = len(seq) / t_seq
-    E = args.episodes / t_loop
+    E = args.episodes / t["batch"]
     R3 = E / seq_eps
     print(f"sequential simulate: {seq_eps:.2f} episodes/s; batched: {E:.2f} episodes/s; "
           f"R3 = {R3:.1f}x")
@@ -186,32 +253,9 @@ def main():
                            nthread=threads)
         print(f"memory per episode, monitor={mon:7s}: {b.nbytes() / 16 / 1e6:.2f} MB "
               f"({args.steps} steps)")
-
-    print(f"numba engine: first-call compile {compile_time():.1f} s (fresh cache)")
-    for warm in (starts[:1], starts[:2]):  # compiled in this process, both signatures
-        simulate_batch(warm, "mujoco", steps=5, engine="numba")
-    simulate(sc, make_plant(sc, "mujoco"), steps=5, engine="numba")
-    tn_loop, _ = median_time(lambda: simulate_batch(starts, "mujoco", steps=args.steps,
-                                                    monitor="summary", nthread=threads,
-                                                    engine="numba"), args.repeats)
-    tn_off, _ = median_time(lambda: simulate_batch(starts, "mujoco", steps=args.steps,
-                                                   monitor="off", nthread=threads,
-                                                   engine="numba"), args.repeats)
-    tn_single, _ = median_time(lambda: simulate(sc, make_plant(sc, "mujoco"), steps=args.steps,
-                                                monitor="summary", engine="numba"),
-                               args.repeats)
-    tn_single_off, _ = median_time(lambda: simulate(sc, make_plant(sc, "mujoco"),
-                                                    steps=args.steps, monitor="off",
-                                                    engine="numba"), args.repeats)
-    R1n, R2n = tn_loop / t_phys, tn_single / t_raw
-    print(f"numba: batch summary {tn_loop / es * 1e6:.2f}, off {tn_off / es * 1e6:.2f} us per "
-          f"episode-step; R1 = {R1n:.2f}x (off: {tn_off / t_phys:.2f}x); one episode "
-          f"{tn_single / args.steps * 1e6:.1f} us/step (off: "
-          f"{tn_single_off / args.steps * 1e6:.1f}); R2 = {R2n:.2f}x (off: "
-          f"{tn_single_off / t_raw:.2f}x)")
     print(f"batch_vs_physics={R1:.2f} single_vs_physics={R2:.2f} "
           f"speedup_vs_sequential={R3:.1f} episodes_per_s={E:.1f} "
-          f"numba_batch_vs_physics={R1n:.2f} numba_single_vs_physics={R2n:.2f}")
+          f"numpy_batch_vs_physics={R1n:.2f} numpy_single_vs_physics={R2n:.2f}")
 
 
 if __name__ == "__main__":

@@ -296,7 +296,7 @@ def _nominal(sc, plant):
     return with_nominal(sc, plant)
 
 
-def _simulate(sc, plant, steps, label, monitor="full", engine="numpy", placer=None):
+def _simulate(sc, plant, steps, label, monitor="full", engine="auto", placer=None):
     """One run, with a progress bar once it takes more than ~2 s."""
     from .loop.progress import progress_bar
     from .loop.simulate import simulate
@@ -317,7 +317,8 @@ def _placer(args, sc, plant):
                 raise ConfigError(f"--{opt.replace('_', '-')} applies to --design lmi")
         return None
     if args.engine == "numba":
-        raise ConfigError("--design lmi runs on the numpy engine; drop --engine numba")
+        raise ConfigError("--design lmi runs on the numpy engine; drop --engine numba (auto "
+                          "picks numpy for it)")
     from .ts.lmi import LmiDesigner
 
     rate = args.lmi_rate
@@ -785,10 +786,13 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--estimates", choices=("nominal", "true"),
                         help="where the controller's models come from: the nominal model "
                              "(default) or the true plant (an oracle start)")
-        sp.add_argument("--engine", default="numpy", choices=("numpy", "numba"),
-                        help="the controller's math: numpy calls (the reference, default) or "
-                             "compiled by numba (equal to round-off, about 2x faster for one "
-                             "episode; the first run compiles for ~8 s, later runs use a cache)")
+        sp.add_argument("--engine", default="auto", choices=("auto", "numpy", "numba"),
+                        help="the loop's math: compiled by numba (numba: equal to the "
+                             "reference to round-off, 4-5x faster; the first run after an "
+                             "install compiles for ~20 s, later runs load a cache in <1 s), "
+                             "numpy calls (numpy: the reference), or auto (default): numba "
+                             "where the run has a compiled version (the PDC controllers, "
+                             "linear model, paper's eps), else numpy")
 
     def video_options(sp, flag=True):
         g = sp.add_argument_group("video (offscreen, MUJOCO_GL=egl by default)")

@@ -41,7 +41,7 @@ def make_batch_plant(scenarios: Sequence[Scenario], kind="analytic", nthread: in
 
 def simulate_batch(scenarios: Sequence[Scenario] | Scenario, kind="analytic", *,
                    steps: int | None = None, monitor: str = "full", nthread: int = 0,
-                   placer=None, progress=None, engine: str = "numpy") -> BatchTrajectory:
+                   placer=None, progress=None, engine: str = "auto") -> BatchTrajectory:
     """Run episodes in lock-step.
 
     Parameters
@@ -56,7 +56,7 @@ def simulate_batch(scenarios: Sequence[Scenario] | Scenario, kind="analytic", *,
     monitor : {"full", "summary", "off"}
     nthread : int
         MuJoCo threads (0: all CPUs); the results do not depend on it.
-    engine : {"numpy", "numba"}
+    engine : {"auto", "numpy", "numba"}
         See :func:`~mjfuzzy.loop.simulate.simulate`.
 
     Returns

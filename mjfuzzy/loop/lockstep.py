@@ -262,12 +262,56 @@ def _rows_guarded(fn, n_rows):
 
 
 #: ``numpy``: the package's numpy functions (the reference); ``numba``: the same math
-#: compiled (:mod:`mjfuzzy.ts.kernels`), equal to round-off.
-ENGINES = ("numpy", "numba")
+#: compiled (:mod:`mjfuzzy.loop.compiled`), equal to round-off; ``auto`` (the default):
+#: ``numba`` where the run has a compiled version, else ``numpy`` (the configuration
+#: records which ran).
+ENGINES = ("auto", "numpy", "numba")
+
+
+def compiled_reason(scenarios, placer) -> str | None:
+    """Why the runs ``scenarios`` (one controller) have no compiled version, or None."""
+    from ..ts import kernels
+
+    sc0 = scenarios[0]
+    if not kernels.available():
+        return "numba is not installed"
+    if sc0.controller not in PDC_CONTROLLERS:
+        return f"controller {sc0.controller!r} runs on the numpy engine"
+    if sc0.model == "affine":
+        return "--model affine runs on the numpy engine"
+    if any(sc.eps_form != "paper" or sc.dead_zone > 0 for sc in scenarios):
+        return "--eps-form and --dead-zone run on the numpy engine"
+    if placer is not None and type(placer) is not PolePlacer:
+        return "a placer other than mjfuzzy's PolePlacer runs on the numpy engine"
+    try:
+        kernels.CompiledRules(sc0.rules)
+    except ConfigError:
+        return "a membership function without a compiled version runs on the numpy engine"
+    return None
+
+
+def resolve_engine(engine: str, scenarios, placer=None) -> str:
+    """The engine a run uses: ``auto`` as ``numba`` where :func:`compiled_reason` finds
+    nothing against it, else ``numpy``; ``numba`` where it cannot run is refused.
+
+    Raises
+    ------
+    ConfigError
+        An unknown engine, or ``numba`` for a run without a compiled version.
+    """
+    if engine not in ENGINES:
+        raise ConfigError(f"engine must be one of {list(ENGINES)}; got {engine!r}")
+    if engine == "numpy":
+        return engine
+    why = compiled_reason(scenarios, placer)
+    if engine == "numba" and why is not None:
+        raise ConfigError(f"{why}; drop --engine numba (the default, auto, picks numpy "
+                          "there)")
+    return "numpy" if why is not None else "numba"
 
 
 def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
-                 progress=None, monitor: str = "full", engine: str = "numpy") -> BatchTrajectory:
+                 progress=None, monitor: str = "full", engine: str = "auto") -> BatchTrajectory:
     """Run ``len(scenarios)`` episodes on the batch plant ``bplant`` for ``steps`` periods.
 
     Parameters
@@ -280,7 +324,8 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
     progress : callable, optional
         ``progress(k, steps)`` every 100 steps and at the end.
     monitor : {"full", "summary", "off"}
-    engine : {"numpy", "numba"}
+    engine : {"auto", "numpy", "numba"}
+        :data:`ENGINES`; ``config["engine"]`` says which ran.
 
     Returns
     -------
@@ -313,27 +358,23 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
             check_start(sc, bplant, params=bplant.params[i])
         except ConfigError as exc:
             raise ConfigError(f"episode {i}: {exc}" if E > 1 else str(exc)) from None
-    placer = PolePlacer(sc0.poles, m) if placer is None else placer
     name = sc0.controller
-    ctl = make_controller(name)  # None: the PDC family, run here
     pdc, adapt, oracle = name in PDC_CONTROLLERS, name == "adaptive", name == "oracle"
-    if not pdc and (engine == "numba" or sc0.model == "affine"):
-        raise ConfigError(f"controller {name!r} runs on the numpy engine with the linear model; "
-                          "drop --engine numba and --model affine")
+    if not pdc and sc0.model == "affine":
+        raise ConfigError(f"controller {name!r} runs with the linear model; drop --model "
+                          "affine")
+    engine = resolve_engine(engine, scenarios, placer)
+    placer = PolePlacer(sc0.poles, m) if placer is None else placer
+    ctl = make_controller(name)  # None: the PDC family, run here
     affine = sc0.model == "affine"
-    if affine and engine == "numba":
-        raise ConfigError("--model affine runs on the numpy engine; drop --engine numba")
     robust = any(sc.eps_form != "paper" or sc.dead_zone > 0 for sc in scenarios)
-    if robust and engine == "numba":
-        raise ConfigError("--eps-form and --dead-zone run on the numpy engine; drop --engine "
-                          "numba")
     zones = np.array([float(sc.dead_zone) for sc in scenarios])
     regular = np.array([sc.eps_form == "regularized" for sc in scenarios])
-    cc = None
+    fused = None
     if engine == "numba":
-        from ..ts.kernels import CompiledController
+        from .compiled import FusedController
 
-        cc = CompiledController(rules, placer)
+        fused = FusedController(rules, placer, E)
     x_ops, u_ops = sc0.x_ops, sc0.u_ops
     schedules = [ParamSchedule(sc.schedule) for sc in scenarios]
     change_steps = {k for s in schedules for k in s.changes}
@@ -341,11 +382,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
     bounds = np.stack([np.broadcast_to(run_bounds(sc, bplant), (n,)) for sc in scenarios])
     u_lo, u_hi = _input_limits(scenarios, bplant, m)
     limited = bool(np.isfinite(u_lo).any() or np.isfinite(u_hi).any())
-    symmetric = bool(np.array_equal(-u_lo, u_hi))
-    if limited and not symmetric and engine == "numba":
-        raise ConfigError("asymmetric input limits run on the numpy engine; drop --engine "
-                          "numba")
-    u_max = u_hi  # the compiled engine's symmetric limit
+    u_max = u_hi
     delays = np.array([int(sc.delay) for sc in scenarios])
     measure = _Noise(scenarios, n)
 
@@ -412,36 +449,40 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
             record_event(events[i], k, kind, text)
             active[i] = False
 
+    def changes(k, rows):
+        """The scheduled parameter changes of step k on the episodes ``rows``."""
+        for i in rows:
+            change = schedules[i].at(k)
+            if change:
+                p = dataclasses.replace(bplant.params[i], **change)
+                bplant.set_params(i, p)
+                if oracle:  # the oracle knows the true plant at once
+                    A[i], B[i] = truth(p)
+                    if affine:
+                        Doff[i] = _true_offsets(bplant, p, A[i], B[i], x_ops, u_ops)
+                param_versions[i].append(p)
+                version[k:, i] = len(param_versions[i]) - 1
+                record_event(events[i], k, "params_changed", change)
+        if hasattr(placer, "invalidate"):  # e.g. an LMI design: redesign now
+            placer.invalidate()
+
     # Numerical overflow anywhere in a step (e.g. from x0 = (0, 1e308)) ends that
     # episode as diverged, instead of spreading inf/NaN through its arrays.
     with np.errstate(over="raise", invalid="raise", divide="raise"):
-        for k in range(T):
-            if k in change_steps:
-                for i in rows:
-                    change = schedules[i].at(k)
-                    if change:
-                        p = dataclasses.replace(bplant.params[i], **change)
-                        bplant.set_params(i, p)
-                        if oracle:  # the oracle knows the true plant at once
-                            A[i], B[i] = truth(p)
-                            if affine:
-                                Doff[i] = _true_offsets(bplant, p, A[i], B[i], x_ops, u_ops)
-                        param_versions[i].append(p)
-                        version[k:, i] = len(param_versions[i]) - 1
-                        record_event(events[i], k, "params_changed", change)
-                if hasattr(placer, "invalidate"):  # e.g. an LMI design: redesign now
-                    placer.invalidate()
-            Ya, Aa, Ba = Y[sel], A[sel], B[sel]
-            Da = Doff[sel] if affine else None
-            Kp, ua, ul = K_prev[sel], u_max[sel], u_lo[sel]
+        if fused is not None:
+            with fused:
+                _fused_steps(fused, T, S, A, B, K_prev, Y, u_lo, u_hi, limited, delays,
+                             measure, D, bounds, bplant, QP, events, status, diverged, active,
+                             taken, progress, adapt, change_steps, changes)
+        else:
+            for k in range(T):
+                if k in change_steps:
+                    changes(k, rows)
+                Ya, Aa, Ba = Y[sel], A[sel], B[sel]
+                Da = Doff[sel] if affine else None
+                Kp, ua, ul = K_prev[sel], u_max[sel], u_lo[sel]
 
-            def controller(j, Ya=Ya, Aa=Aa, Ba=Ba, Kp=Kp, ua=ua, Da=Da, ul=ul):
-                if cc is not None:
-                    out = cc.controller(Ya[j], Aa[j], Ba[j], Kp[j], ua[j], False)
-                    if not np.isfinite(out[4]).all():  # numba does not raise on overflow
-                        raise FloatingPointError("non-finite control (compiled engine)")
-                    alpha, vanished, K, ok, u = out
-                else:
+                def controller(j, Ya=Ya, Aa=Aa, Ba=Ba, Kp=Kp, ua=ua, Da=Da, ul=ul):
                     alpha, vanished = rules.alpha(Ya[j])
                     K, ok = placer.gains(Aa[j], Ba[j])
                     if not ok.all():
@@ -450,116 +491,109 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                     if affine:  # the input that makes each rule's model hold the origin
                         u = u + np.einsum("...i,...im->...m", alpha,
                                           offset_inputs(Ba[j], Da[j])[0])
-                return alpha, vanished, K, ok, (np.clip(u, ul[j], ua[j]) if limited else u), u
-            if ctl is None:
-                out, bad = _rows_guarded(controller, len(rows))
-            else:  # called once a step (it may keep state): non-finite rows stop
-                out, bad = _external(ctl, name, k, rows, Ya, r, m, n,
-                                     (ul, ua) if limited else None)
-            if bad:
-                stop({j: f"controller at k={k}: {t}" for j, t in bad.items()}, k, "overflow")
-                keep = np.array([j for j in range(len(rows)) if j not in bad], dtype=int)
-                rows, Ya, Aa, Ba = rows[keep], Ya[keep], Aa[keep], Ba[keep]
-                Da = Da[keep] if affine else None
-                sel = rows
-                if not rows.size:
-                    break
-            alpha, vanished, K, ok, U, Ucmd = out
-            if vanished.any():
-                for j in np.nonzero(vanished)[0]:
-                    record_event(events[rows[j]], k, "weights_vanished",
-                                 "all rule weights ~0; alpha set uniform")
-            if not ok.all():
-                S["placed"][k, sel] = ok
-                for j in np.nonzero(~ok.all(axis=-1))[0]:
-                    record_event(events[rows[j]], k, "placement_failed",
-                                 f"rules {np.nonzero(~ok[j])[0].tolist()} uncontrollable or "
-                                 "ill-conditioned; previous gain kept")
-            Up = _delayed(U, S["u"], delays[sel], rows, k) if delays.any() else U
-            Xn, errors = bplant.step(Up, rows)
-            for i, text in errors.items():
-                record_event(events[i], k, "plant_error", text)
-            Yn = measure(Xn, rows)
-            dk = D[k, sel]
+                    return alpha, vanished, K, ok, (np.clip(u, ul[j], ua[j]) if limited else u), u
+                if ctl is None:
+                    out, bad = _rows_guarded(controller, len(rows))
+                else:  # called once a step (it may keep state): non-finite rows stop
+                    out, bad = _external(ctl, name, k, rows, Ya, r, m, n,
+                                         (ul, ua) if limited else None)
+                if bad:
+                    stop({j: f"controller at k={k}: {t}" for j, t in bad.items()}, k, "overflow")
+                    keep = np.array([j for j in range(len(rows)) if j not in bad], dtype=int)
+                    rows, Ya, Aa, Ba = rows[keep], Ya[keep], Aa[keep], Ba[keep]
+                    Da = Da[keep] if affine else None
+                    sel = rows
+                    if not rows.size:
+                        break
+                alpha, vanished, K, ok, U, Ucmd = out
+                if vanished.any():
+                    for j in np.nonzero(vanished)[0]:
+                        record_event(events[rows[j]], k, "weights_vanished",
+                                     "all rule weights ~0; alpha set uniform")
+                if not ok.all():
+                    S["placed"][k, sel] = ok
+                    for j in np.nonzero(~ok.all(axis=-1))[0]:
+                        record_event(events[rows[j]], k, "placement_failed",
+                                     f"rules {np.nonzero(~ok[j])[0].tolist()} uncontrollable or "
+                                     "ill-conditioned; previous gain kept")
+                Up = _delayed(U, S["u"], delays[sel], rows, k) if delays.any() else U
+                Xn, errors = bplant.step(Up, rows)
+                for i, text in errors.items():
+                    record_event(events[i], k, "plant_error", text)
+                Yn = measure(Xn, rows)
+                dk = D[k, sel]
 
-            def estimator(j, Ya=Ya, Aa=Aa, Ba=Ba, U=U, Yn=Yn, dk=dk, alpha=alpha, Da=Da,
-                          rg=regular[sel], zn=zones[sel]):
-                if not adapt:  # fixed, oracle: the models' predictions, no update
-                    return _no_update(pdc, affine, j, alpha, Aa, Ba, Da, Ya, U, Yn)
-                if cc is not None:
-                    out = cc.estimator(alpha[j], Aa[j], Ba[j], Ya[j], U[j], Yn[j], dk[j])
-                    fine = np.isfinite(out[4]).all(axis=(-3, -2, -1)) \
-                        & np.isfinite(out[5]).all(axis=(-3, -2, -1))
-                    if not (fine | ~np.isfinite(Yn[j]).all(axis=-1)).all():
-                        raise FloatingPointError("non-finite estimate (compiled engine)")
-                    return (*out, None)
-                xh = predict_next_state(alpha[j], Aa[j], Ba[j], Ya[j], U[j])
-                if affine:
-                    xh = xh + predict_offsets(alpha[j], Da[j])
-                e = prediction_error(xh, Yn[j])
-                gain = affine_gain if affine else adaptation_gain
-                eps, exc = gain(dk[j], alpha[j], Ya[j], U[j])
-                if robust:  # beyond the paper: eq. (15) regularized, and a dead zone
-                    reg = rg[j]
-                    if reg.any():
-                        eps_r, _ = regularized_gain(dk[j], alpha[j], Ya[j], U[j])
-                        eps, exc = np.where(reg, eps_r, eps), exc | reg
-                    eps = dead_zone(eps, e, zn[j])
-                An, Bn = update_consequents(Aa[j], Ba[j], eps, alpha[j], e, Ya[j], U[j])
-                Dn = update_offsets(Da[j], eps, alpha[j], e) if affine else None
-                return xh, e, eps, exc, An, Bn, Dn
-            est, bad_est = _rows_guarded(estimator, len(rows))
-            if bad_est:
-                keep = np.array([j for j in range(len(rows)) if j not in bad_est], dtype=int)
-                xh, e = np.full((len(rows), n), np.nan), np.full((len(rows), n), np.nan)
-                eps, exc = np.zeros(len(rows)), np.ones(len(rows), bool)
-                An, Bn = Aa.copy(), Ba.copy()
-                Dn = Da.copy() if affine else None
-                if keep.size:
-                    xh[keep], e[keep], eps[keep], exc[keep], An[keep], Bn[keep] = est[:6]
+                def estimator(j, Ya=Ya, Aa=Aa, Ba=Ba, U=U, Yn=Yn, dk=dk, alpha=alpha, Da=Da,
+                              rg=regular[sel], zn=zones[sel]):
+                    if not adapt:  # fixed, oracle: the models' predictions, no update
+                        return _no_update(pdc, affine, j, alpha, Aa, Ba, Da, Ya, U, Yn)
+                    xh = predict_next_state(alpha[j], Aa[j], Ba[j], Ya[j], U[j])
                     if affine:
-                        Dn[keep] = est[6]
-                for j, t in bad_est.items():
-                    record_event(events[rows[j]], k, "overflow", f"estimator at k={k}: {t}")
-            else:
-                xh, e, eps, exc, An, Bn, Dn = est
-            if not exc.all():
-                for j in np.nonzero(~exc)[0]:
-                    record_event(events[rows[j]], k, "no_excitation",
-                                 "x'x + u'u = 0: eps undefined, no update (eq. 15)")
-            S["x"][k + 1, sel], S["y"][k + 1, sel], S["x_hat"][k + 1, sel] = Xn, Yn, xh
-            S["e"][k, sel], S["u"][k, sel], S["alpha"][k, sel] = e, U, alpha
-            S["u_cmd"][k, sel] = Ucmd
-            S["u_applied"][k, sel] = bplant.applied_input(Up, rows)
-            S["A_hat"][k + 1, sel], S["B_hat"][k + 1, sel], S["K"][k, sel] = An, Bn, K
-            S["eps"][k, sel], S["delta"][k, sel], S["excited"][k, sel] = \
-                eps, (dk if adapt else 0.0), exc
-            if QP is not None:
-                QP[k + 1, sel] = bplant.physics_qpos(rows)
-            if ctl is not None and hasattr(ctl, "observe"):
-                ctl.observe(k, rows, Ya, U, Yn)
-            A[sel], B[sel], K_prev[sel], Y[sel] = An, Bn, K, Yn
-            if affine:
-                S["d_hat"][k + 1, sel] = Dn
-                Doff[sel] = Dn
-            taken[sel] = k + 1
-            # NaN fails the bound test (no floating-point flag); inf needs isfinite.
-            out_of = ~((np.abs(Xn) <= bounds[sel]).all(axis=-1) & np.isfinite(Xn).all(axis=-1))
-            if bad_est:
-                out_of[list(bad_est)] = True
-            if out_of.any():
-                for j in np.nonzero(out_of)[0]:
-                    i = rows[j]
-                    status[i], diverged[i] = "diverged", k + 1
-                    record_event(events[i], k + 1, "diverged",
-                                 "state non-finite or beyond the bounds "
-                                 f"{bounds[i].tolist()}: {Xn[j].tolist()}")
-                    active[i] = False
-                rows = sel = all_rows[active]
-                if not rows.size:
-                    break
-            if progress is not None and (k + 1) % 100 == 0:
-                progress(k + 1, steps)
+                        xh = xh + predict_offsets(alpha[j], Da[j])
+                    e = prediction_error(xh, Yn[j])
+                    gain = affine_gain if affine else adaptation_gain
+                    eps, exc = gain(dk[j], alpha[j], Ya[j], U[j])
+                    if robust:  # beyond the paper: eq. (15) regularized, and a dead zone
+                        reg = rg[j]
+                        if reg.any():
+                            eps_r, _ = regularized_gain(dk[j], alpha[j], Ya[j], U[j])
+                            eps, exc = np.where(reg, eps_r, eps), exc | reg
+                        eps = dead_zone(eps, e, zn[j])
+                    An, Bn = update_consequents(Aa[j], Ba[j], eps, alpha[j], e, Ya[j], U[j])
+                    Dn = update_offsets(Da[j], eps, alpha[j], e) if affine else None
+                    return xh, e, eps, exc, An, Bn, Dn
+                est, bad_est = _rows_guarded(estimator, len(rows))
+                if bad_est:
+                    keep = np.array([j for j in range(len(rows)) if j not in bad_est], dtype=int)
+                    xh, e = np.full((len(rows), n), np.nan), np.full((len(rows), n), np.nan)
+                    eps, exc = np.zeros(len(rows)), np.ones(len(rows), bool)
+                    An, Bn = Aa.copy(), Ba.copy()
+                    Dn = Da.copy() if affine else None
+                    if keep.size:
+                        xh[keep], e[keep], eps[keep], exc[keep], An[keep], Bn[keep] = est[:6]
+                        if affine:
+                            Dn[keep] = est[6]
+                    for j, t in bad_est.items():
+                        record_event(events[rows[j]], k, "overflow", f"estimator at k={k}: {t}")
+                else:
+                    xh, e, eps, exc, An, Bn, Dn = est
+                if not exc.all():
+                    for j in np.nonzero(~exc)[0]:
+                        record_event(events[rows[j]], k, "no_excitation",
+                                     "x'x + u'u = 0: eps undefined, no update (eq. 15)")
+                S["x"][k + 1, sel], S["y"][k + 1, sel], S["x_hat"][k + 1, sel] = Xn, Yn, xh
+                S["e"][k, sel], S["u"][k, sel], S["alpha"][k, sel] = e, U, alpha
+                S["u_cmd"][k, sel] = Ucmd
+                S["u_applied"][k, sel] = bplant.applied_input(Up, rows)
+                S["A_hat"][k + 1, sel], S["B_hat"][k + 1, sel], S["K"][k, sel] = An, Bn, K
+                S["eps"][k, sel], S["delta"][k, sel], S["excited"][k, sel] = \
+                    eps, (dk if adapt else 0.0), exc
+                if QP is not None:
+                    QP[k + 1, sel] = bplant.physics_qpos(rows)
+                if ctl is not None and hasattr(ctl, "observe"):
+                    ctl.observe(k, rows, Ya, U, Yn)
+                A[sel], B[sel], K_prev[sel], Y[sel] = An, Bn, K, Yn
+                if affine:
+                    S["d_hat"][k + 1, sel] = Dn
+                    Doff[sel] = Dn
+                taken[sel] = k + 1
+                # NaN fails the bound test (no floating-point flag); inf needs isfinite.
+                out_of = ~((np.abs(Xn) <= bounds[sel]).all(axis=-1) & np.isfinite(Xn).all(axis=-1))
+                if bad_est:
+                    out_of[list(bad_est)] = True
+                if out_of.any():
+                    for j in np.nonzero(out_of)[0]:
+                        i = rows[j]
+                        status[i], diverged[i] = "diverged", k + 1
+                        record_event(events[i], k + 1, "diverged",
+                                     "state non-finite or beyond the bounds "
+                                     f"{bounds[i].tolist()}: {Xn[j].tolist()}")
+                        active[i] = False
+                    rows = sel = all_rows[active]
+                    if not rows.size:
+                        break
+                if progress is not None and (k + 1) % 100 == 0:
+                    progress(k + 1, steps)
     if progress is not None:
         progress(int(taken.max()), steps)
 
@@ -575,12 +609,12 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
               for key in _KEYS + (("d_hat",) if affine else ())}
     if QP is not None:
         arrays["qpos"] = np.moveaxis(QP, 0, 1)
-    params_at = [[param_versions[i][v] for v in version[:, i]] for i in range(E)]
+    models = _Truth(param_versions, version, truth)
     summaries = None
     if monitor == "full":
-        arrays.update(_monitor(arrays, params_at, truth))
+        arrays.update(_monitor(arrays, models, taken, engine))
     elif monitor == "summary":
-        summaries = _monitor_summaries(arrays, params_at, truth, taken)
+        summaries = _monitor_summaries(arrays, models, taken, engine)
     design = placer.describe() if hasattr(placer, "describe") else {"kind": "custom"}
     controller = describe_controller(ctl, name)
     for c in configs:
@@ -589,6 +623,86 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
         c["controller"] = controller
     return BatchTrajectory(arrays, configs, status, diverged, events, taken.tolist(),
                            monitor=monitor, monitor_summaries=summaries)
+
+
+def _fused_steps(fc, T, S, A, B, K_prev, Y, u_lo, u_hi, limited, delays, measure, D, bounds,
+                 bplant, QP, events, status, diverged, active, taken, progress, adapt,
+                 change_steps, changes) -> None:
+    """The loop's steps on the compiled engine (:mod:`mjfuzzy.loop.compiled`): the same
+    steps, events and stops as the numpy loop above, two compiled calls per step."""
+    from .compiled import BAD_COMMAND, NEEDS_NUMPY, estimate_step
+
+    rows = np.nonzero(active)[0]
+    lo, hi = np.ascontiguousarray(u_lo, float), np.ascontiguousarray(u_hi, float)
+    est_out = (S["alpha"], S["u"], S["K"], S["x"], S["y"], S["x_hat"], S["e"], S["eps"],
+               S["delta"], S["excited"], S["A_hat"], S["B_hat"], fc.bad, fc.out_of)
+    delayed = bool(delays.any())
+    S_u, S_applied, excited = S["u"], S["u_applied"], S["excited"]
+    sel = slice(None) if rows.size == len(active) else rows  # a view while all run
+    for k in range(T):
+        if k in change_steps:
+            changes(k, rows)
+        if fc.control(k, rows, Y, A, B, K_prev, lo, hi, limited, S):
+            nr = len(rows)
+            if (fc.flags[:nr] == NEEDS_NUMPY).any():
+                fc.finish(k, rows, A, B, K_prev, Y, lo, hi, limited, S)
+            bad = fc.flags[:nr] == BAD_COMMAND
+            for j in np.nonzero(bad)[0]:  # numba does not raise on overflow
+                i = rows[j]
+                status[i], diverged[i] = "diverged", k
+                record_event(events[i], k, "overflow",
+                             f"controller at k={k}: non-finite control (compiled engine)")
+                active[i] = False
+                for key in ("alpha", "K", "u", "u_cmd"):
+                    S[key][k, i] = np.nan
+                S["placed"][k, i] = True
+            vanished, ok = fc.vanished[:nr][~bad], fc.ok[:nr][~bad]
+            if bad.any():
+                rows = sel = rows[~bad]
+                if not rows.size:
+                    break
+            for j in np.nonzero(vanished)[0]:
+                record_event(events[rows[j]], k, "weights_vanished",
+                             "all rule weights ~0; alpha set uniform")
+            for j in np.nonzero(~ok.all(axis=-1))[0]:
+                record_event(events[rows[j]], k, "placement_failed",
+                             f"rules {np.nonzero(~ok[j])[0].tolist()} uncontrollable or "
+                             "ill-conditioned; previous gain kept")
+        U = S_u[k, sel]
+        Up = _delayed(U, S_u, delays[sel], rows, k) if delayed else U
+        Xn, errors = bplant.step(Up, rows)
+        for i, text in errors.items():
+            record_event(events[i], k, "plant_error", text)
+        Yn = measure(Xn, rows)
+        S_applied[k, sel] = bplant.applied_input(Up, rows)
+        rare = estimate_step(k, rows, adapt, Y, np.ascontiguousarray(Yn, float),
+                             np.ascontiguousarray(Xn, float), A, B, K_prev, D[k], fc.tiny,
+                             bounds, *est_out)
+        if QP is not None:
+            QP[k + 1, sel] = bplant.physics_qpos(rows)
+        taken[sel] = k + 1
+        if rare:
+            nr = len(rows)
+            for j in np.nonzero(fc.bad[:nr])[0]:
+                record_event(events[rows[j]], k, "overflow",
+                             f"estimator at k={k}: non-finite estimate (compiled engine)")
+            for j in np.nonzero(~excited[k, rows])[0]:
+                record_event(events[rows[j]], k, "no_excitation",
+                             "x'x + u'u = 0: eps undefined, no update (eq. 15)")
+            out_of = fc.out_of[:nr]
+            for j in np.nonzero(out_of)[0]:
+                i = rows[j]
+                status[i], diverged[i] = "diverged", k + 1
+                record_event(events[i], k + 1, "diverged",
+                             "state non-finite or beyond the bounds "
+                             f"{bounds[i].tolist()}: {Xn[j].tolist()}")
+                active[i] = False
+            if out_of.any():
+                rows = sel = rows[~out_of]
+                if not rows.size:
+                    break
+        if progress is not None and (k + 1) % 100 == 0:
+            progress(k + 1, T)
 
 
 def _external(ctl, name, k, episodes, Y, r, m, n, limits=None):
@@ -670,41 +784,60 @@ def _joint_limits(bplant, QP, taken, status, events) -> list[dict]:
     return out
 
 
-def _true_models(params_at, truth, T):
-    """The plant's own local models with the parameters in force at each k (E, T+1, ...)."""
-    At = np.stack([np.stack([truth(p)[0] for p in ps[:T + 1]]) for ps in params_at])
-    Bt = np.stack([np.stack([truth(p)[1] for p in ps[:T + 1]]) for ps in params_at])
-    return At, Bt
+class _Truth:
+    """The plant's own local models with the parameters in force at each step: each
+    episode's parameter versions (a few) linearized once, then gathered by the step's
+    version index."""
+
+    def __init__(self, param_versions, version, truth):
+        self.version = version  # (T + 1, E)
+        self.tables = [(np.stack([truth(p)[0] for p in ps]), np.stack([truth(p)[1] for p in ps]))
+                       for ps in param_versions]
+
+    def models(self, episodes: slice, T: int):
+        """A_true (E', T+1, r, n, n), B_true (E', T+1, r, n, m) of ``episodes``."""
+        idx = range(len(self.tables))[episodes]
+        At = np.stack([self.tables[i][0][self.version[:T + 1, i]] for i in idx])
+        Bt = np.stack([self.tables[i][1][self.version[:T + 1, i]] for i in idx])
+        return At, Bt
 
 
-def _monitor(a: dict, params_at, truth) -> dict:
-    """Stability quantities over the whole trajectories (eqs. 10, 16-22)."""
+def _monitor(a: dict, truth: _Truth, taken, engine: str = "numpy",
+             episodes: slice = slice(None)) -> dict:
+    """Stability quantities over the whole trajectories (eqs. 10, 16-22) of ``episodes``:
+    the numpy functions on the numpy engine (the reference), the compiled
+    ``lambda_max`` (:mod:`mjfuzzy.ts.eigen`, equal to round-off) on the compiled one."""
     T = a["u"].shape[1]
     with np.errstate(all="ignore"):
-        G = closed_loop_matrices(a["A_hat"][:, :T], a["B_hat"][:, :T], a["K"])
-        lam_rho, lam_norm = lambda_max(G)
+        if engine == "numba":
+            from ..ts.eigen import lambda_max_compiled
+
+            lam_rho, lam_norm = lambda_max_compiled(a["A_hat"][:, :T], a["B_hat"][:, :T],
+                                                    a["K"], taken)
+        else:
+            G = closed_loop_matrices(a["A_hat"][:, :T], a["B_hat"][:, :T], a["K"])
+            lam_rho, lam_norm = lambda_max(G)
         sum_rho, _ = condition_22(a["alpha"], lam_rho)
         sum_norm, _ = condition_22(a["alpha"], lam_norm)
-    A_true, B_true = _true_models(params_at, truth, T)
+    A_true, B_true = truth.models(episodes, T)
     with np.errstate(all="ignore"):
         V1, V2, V3 = lyapunov_terms(a["x"], a["A_hat"], a["B_hat"], A_true, B_true)
     return {"lam_rho": lam_rho, "lam_norm": lam_norm, "sum_rho": sum_rho, "sum_norm": sum_norm,
             "V1": V1, "V2": V2, "V3": V3, "V": V1 + V2 + V3, "A_true": A_true, "B_true": B_true}
 
 
-def _monitor_summaries(a: dict, params_at, truth, taken, chunk: int = 64) -> list[dict]:
+def _monitor_summaries(a: dict, truth: _Truth, taken, engine: str = "numpy",
+                       chunk: int = 64) -> list[dict]:
     """What the metrics need of the monitor, per episode, in chunks of episodes (the
     per-step arrays of one chunk at a time)."""
     out = []
     E = a["u"].shape[0]
     for s in range(0, E, chunk):
         part = {k: v[s:s + chunk] for k, v in a.items()}
-        mon = _monitor(part, params_at[s:s + chunk], truth)
+        mon = _monitor(part, truth, taken[s:s + chunk], engine, slice(s, s + chunk))
         for j in range(mon["V"].shape[0]):
             t = int(taken[s + j])
             out.append(monitor_summary({k: mon[k][j, :t + 1] if k.startswith("V")
                                         else mon[k][j, :t] for k in
                                         ("sum_rho", "sum_norm", "V", "V2", "V3")}))
     return out
-
-

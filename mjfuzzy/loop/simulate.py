@@ -135,7 +135,7 @@ def scenario_config(scenario: Scenario, plant, params=None) -> dict:
 
 
 def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer=None,
-             progress=None, monitor: str = "full", engine: str = "numpy") -> Trajectory:
+             progress=None, monitor: str = "full", engine: str = "auto") -> Trajectory:
     """Run the adaptive T-S closed loop for ``steps`` periods.
 
     Parameters
@@ -154,9 +154,12 @@ def simulate(scenario: Scenario, plant=None, *, steps: int | None = None, placer
     monitor : {"full", "summary", "off"}
         The stability monitor's per-step arrays, only its numbers in the metrics, or
         nothing.
-    engine : {"numpy", "numba"}
-        The controller's math as numpy calls (the reference) or compiled by numba
-        (:mod:`mjfuzzy.ts.kernels`; equal to round-off, several times faster).
+    engine : {"auto", "numpy", "numba"}
+        The loop's math as numpy calls (``numpy``, the reference), compiled by numba
+        (``numba``, :mod:`mjfuzzy.loop.compiled`; equal to the reference to round-off,
+        4-5x faster), or ``auto`` (default): ``numba`` where the run has a compiled
+        version, else ``numpy`` (:func:`~mjfuzzy.loop.lockstep.resolve_engine`).
+        ``config["engine"]`` records the one that ran.
 
     Returns
     -------

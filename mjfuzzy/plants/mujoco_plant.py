@@ -75,6 +75,14 @@ def bind_masses(masses: dict, base_model):
     return bind
 
 
+def _as_slice(ix):
+    """``ix`` (int indices) as the equal slice where they are consecutive, else as is."""
+    ix = np.asarray(ix, int)
+    if ix.size and np.array_equal(ix, np.arange(ix[0], ix[0] + ix.size)):
+        return slice(int(ix[0]), int(ix[0]) + ix.size)
+    return ix
+
+
 class MujocoPlant(Plant):
     """An MJCF model as a sampled plant ``x(k+1) = f(x(k), u(k))``.
 
@@ -139,6 +147,13 @@ class MujocoPlant(Plant):
         self._sign2 = np.concatenate([self._sign, self._sign])
         self._offset2 = np.concatenate([self._offset, np.zeros_like(self._offset)])
         self._plain = bool((self._sign == 1).all() and (self._offset == 0).all())
+        # The data's arrays as views kept once, and contiguous addresses as slices: a step
+        # reads and writes them through basic indexing (each property access and fancy
+        # index costs ~0.5 us, a tenth of a step's physics).
+        d = self.data
+        self._views = (d.qpos, d.qvel, d.ctrl)
+        self._qix, self._vix, self._aix = (_as_slice(ix) for ix in
+                                           (self._qadr, self._vadr, self._act))
         self.n_states = 2 * len(spec.joints)
         self.n_inputs = len(spec.actuators)
         self.name = name
@@ -176,8 +191,13 @@ class MujocoPlant(Plant):
     def _read(self, d) -> np.ndarray:
         k = len(self._qadr)
         x = np.empty(self.n_states)
-        x[:k] = d.qpos[self._qadr]
-        x[k:] = d.qvel[self._vadr]
+        if d is self.data:
+            qpos, qvel, _ = self._views
+            x[:k] = qpos[self._qix]
+            x[k:] = qvel[self._vix]
+        else:
+            x[:k] = d.qpos[self._qadr]
+            x[k:] = d.qvel[self._vadr]
         if self._plain:  # sign 1, offset 0: the joints are the state (no arithmetic)
             return x
         return self._sign2 * (x - self._offset2)
@@ -216,10 +236,10 @@ class MujocoPlant(Plant):
         d = self.data
         warnings = self._warnings  # a live view of d.warning.number
         before = warnings[_BAD_IDX]
-        d.ctrl[self._act] = u
+        self._views[2][self._aix] = u
         mujoco.mj_step(self.model, d, self.substeps)
         after = warnings[_BAD_IDX]
-        if (after != before).any():
+        if after.tobytes() != before.tobytes():  # 0.3 us; (after != before).any() 2 us
             names = [w.name for w, b, a in zip(_BAD, before, after, strict=True) if a != b]
             said = " ".join(take_messages())
             raise FloatingPointError(f"MuJoCo warning {', '.join(names)} at t = {d.time:.4f} s "

@@ -66,7 +66,7 @@ def markdown_table(table: dict, labels=("analytic", "mujoco"), names=None) -> st
 
 
 def compare(scenario: Scenario, out_dir, kinds=("analytic", "mujoco"), steps=None,
-            figures: bool = True, progress=None, engine: str = "numpy") -> dict:
+            figures: bool = True, progress=None, engine: str = "auto") -> dict:
     """Run ``scenario`` on two plant kinds; save both runs, overlay figures and the table.
 
     ``progress(n)`` is called with the number of steps just simulated (for a bar).

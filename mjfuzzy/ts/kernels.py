@@ -274,6 +274,13 @@ if numba is not None:
         return True
 
     @_jit
+    def _same_column(F, a, b):
+        for q in range(F.shape[0]):
+            if F[q, a] != F[q, b]:
+                return False
+        return True
+
+    @_jit
     def parametric_sys(A, B, lam, F, cond_max, refine_cond, K, M, rhs, v, V, Vi):
         """Parametric eigenstructure assignment for one system into ``K`` (m, n) (eq. 7);
         (ok, fallback, cond): ``fallback`` where the numpy placer must decide (a singular
@@ -281,6 +288,13 @@ if numba is not None:
         rhs, v: (n,) complex work arrays."""
         n, m = B.shape
         for j in range(n):
+            if j > 0 and lam[j].imag != 0.0 and lam[j] == np.conj(lam[j - 1]) \
+                    and _same_column(F, j - 1, j):
+                # the pole's conjugate with the same parameter: the same system conjugated,
+                # whose elimination (pivots by |a|) gives the conjugate bit for bit
+                for row in range(n):
+                    V[row, j] = np.conj(V[row, j - 1])
+                continue
             for row in range(n):
                 for c in range(n):
                     M[row, c] = A[row, c] - (lam[j] if row == c else 0.0)

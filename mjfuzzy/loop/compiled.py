@@ -1,0 +1,281 @@
+"""The compiled engine's closed loop: each step of Fig. 1 as two compiled calls that read
+and write the loop's arrays in place, with Python only for the plant and for what is rare.
+
+Why: with the numpy engine one step is ~200 small numpy calls; compiling the math alone
+(:class:`~mjfuzzy.ts.kernels.CompiledController`) still left ~60 Python-level calls per step
+around it (argument conversion, the per-row guards, fourteen array writes), which cost
+three times the compiled math (``python benchmarks/batch.py``). Here, per step:
+
+1. :func:`control_step` -- for every running episode: alpha (eqs. 4-5), the gains
+   (eq. 7), the PDC command and its saturation (eq. 8), written into the loop's arrays at k;
+2. the plant advances (Python: MuJoCo or the analytic model);
+3. :func:`estimate_step` -- x_hat, e, eps and the updated estimates (eqs. 12-15), the new
+   state written at k + 1, and the bound test.
+
+The kernels call the same per-system functions as :class:`CompiledController`
+(:mod:`mjfuzzy.ts.kernels`), so the results equal that engine's; they come back to Python
+only where the numpy placer must decide (a singular or ill-conditioned system, a gain to
+verify: the same rules as the numpy engine), and to record events.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from ..ts import kernels
+from ..ts.kernels import CompiledRules, _numpy_rows
+
+__all__ = ["FusedController", "control_step", "estimate_step"]
+
+#: Per-row flags of :func:`control_step`.
+NEEDS_NUMPY, BAD_COMMAND = 1, 2
+
+if kernels.numba is not None:
+    _jit = kernels._jit
+    alpha_row, ackermann_sys, parametric_sys = (kernels.alpha_row, kernels.ackermann_sys,
+                                                kernels.parametric_sys)
+    pdc_row, estimate_row = kernels.pdc_row, kernels.estimate_row
+
+    @_jit
+    def control_step(k, rows, Y, A, B, Kprev, lo, hi, limited,
+                     premises, code, par, flips, n_sets, index, floor,
+                     coeffs, lam, F, cond_max, refine_cond, verify_cond,
+                     alpha_s, K_s, u_s, ucmd_s, placed_s, vanished, Kraw, ok, cond, fallback,
+                     flags):
+        """Steps 2-4 of the loop for the episodes ``rows`` (indices into the E episodes).
+
+        Writes alpha, K (the previous K_i where placement failed), u (clipped) and u_cmd at
+        k for rows whose gains need nothing more; ``flags[j]`` is NEEDS_NUMPY where the
+        numpy placer must finish row j (a fallback, or a gain to verify: :func:`finish`
+        does it), BAD_COMMAND where its command is not finite. Returns whether any row
+        is flagged, vanished or failed a placement.
+        """
+        r = index.shape[0]
+        n = Y.shape[1]
+        m = Kprev.shape[2]
+        mu = np.empty((premises.shape[0], code.shape[1]))
+        C, Ci, P, T = np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
+        M = np.empty((n, n), np.complex128)
+        rhs = np.empty(n, np.complex128)
+        v = np.empty(n, np.complex128)
+        V = np.empty((n, n), np.complex128)
+        Vi = np.empty((n, n), np.complex128)
+        ucmd = np.empty(m)
+        rare = False
+        for j in range(rows.shape[0]):
+            e = rows[j]
+            vanished[j] = alpha_row(Y[e], premises, code, par, flips, n_sets, index, floor,
+                                    mu, alpha_s[k, e])
+            rare = rare or vanished[j]
+            need = False
+            for i in range(r):
+                if m == 1:
+                    ok[j, i], cond[j, i] = ackermann_sys(A[e, i], B[e, i], coeffs[i], cond_max,
+                                                         Kraw[j, i], C, Ci, P, T)
+                    fallback[j, i] = False
+                else:
+                    ok[j, i], fallback[j, i], cond[j, i] = parametric_sys(
+                        A[e, i], B[e, i], lam[i], F[i], cond_max, refine_cond, Kraw[j, i],
+                        M, rhs, v, V, Vi)
+                if fallback[j, i] or (ok[j, i] and cond[j, i] > verify_cond):
+                    need = True
+                placed_s[k, e, i] = ok[j, i]
+                rare = rare or not ok[j, i]
+            flags[j] = 0
+            if need:
+                flags[j] = NEEDS_NUMPY
+                rare = True
+                continue
+            if _command(k, e, j, alpha_s, Kraw, Kprev, ok, Y, lo, hi, limited, K_s, u_s,
+                        ucmd_s, ucmd):
+                flags[j] = BAD_COMMAND
+                rare = True
+        return rare
+
+    @_jit
+    def _command(k, e, j, alpha_s, Kraw, Kprev, ok, Y, lo, hi, limited, K_s, u_s, ucmd_s,
+                 ucmd):
+        """The PDC command of row j into the loop's arrays; True if it is not finite."""
+        m = ucmd.shape[0]
+        pdc_row(alpha_s[k, e], Kraw[j], Kprev[e], ok[j], Y[e], lo[e], hi[e], False, K_s[k, e],
+                ucmd)
+        bad = False
+        for q in range(m):
+            ucmd_s[k, e, q] = ucmd[q]
+            u = min(max(ucmd[q], lo[e, q]), hi[e, q]) if limited else ucmd[q]
+            u_s[k, e, q] = u
+            if not np.isfinite(ucmd[q]):
+                bad = True
+        return bad
+
+    @_jit
+    def command_rows(k, rows, js, alpha_s, Kraw, Kprev, ok, Y, lo, hi, limited, K_s, u_s,
+                     ucmd_s, flags):
+        """The PDC command of the rows ``js`` (after the numpy placer finished them)."""
+        ucmd = np.empty(Kprev.shape[2])
+        for j in js:
+            flags[j] = BAD_COMMAND if _command(k, rows[j], j, alpha_s, Kraw, Kprev, ok, Y, lo,
+                                               hi, limited, K_s, u_s, ucmd_s, ucmd) else 0
+
+    @_jit
+    def estimate_step(k, rows, adapt, Y, Yn, Xn, A, B, Kprev, delta, tiny, bounds,
+                      alpha_s, u_s, K_s, x_s, y_s, xh_s, e_s, eps_s, delta_s, exc_s, Ah_s,
+                      Bh_s, bad, out_of):
+        """Step 6 for the rows ``rows`` (their new state ``Xn``, measured ``Yn``, one row
+        each): eqs. 12-15 (the prediction only where not ``adapt``), the loop's arrays at
+        k and k + 1, the estimates, gains and measured state carried to the next step.
+
+        ``bad[j]``: the estimates of row j overflowed from a finite measurement (its
+        update is dropped, x_hat and e are NaN); ``out_of[j]``: its state is not finite or
+        beyond ``bounds`` (or ``bad``). Returns whether any row was not excited, bad or
+        out of bounds.
+        """
+        r, n = A.shape[1], A.shape[2]
+        m = B.shape[3]
+        An, Bn = np.empty((r, n, n)), np.empty((r, n, m))
+        xh, err = np.empty(n), np.empty(n)
+        rare = False
+        for j in range(rows.shape[0]):
+            e = rows[j]
+            eps, exc = estimate_row(alpha_s[k, e], A[e], B[e], Y[e], u_s[k, e], Yn[j],
+                                    delta[e] if adapt else 0.0, tiny, xh, err, An, Bn)
+            if not adapt:
+                eps, exc = 0.0, True
+            fine = True
+            if adapt:
+                yfinite = True
+                for c in range(n):
+                    yfinite = yfinite and np.isfinite(Yn[j, c])
+                if yfinite:
+                    for i in range(r):
+                        for row in range(n):
+                            for c in range(n):
+                                fine = fine and np.isfinite(An[i, row, c])
+                            for q in range(m):
+                                fine = fine and np.isfinite(Bn[i, row, q])
+            bad[j] = not fine
+            within = True
+            for c in range(n):
+                x_s[k + 1, e, c] = Xn[j, c]
+                y_s[k + 1, e, c] = Yn[j, c]
+                xh_s[k + 1, e, c] = xh[c] if fine else np.nan
+                e_s[k, e, c] = err[c] if fine else np.nan
+                within = within and np.isfinite(Xn[j, c]) and abs(Xn[j, c]) <= bounds[e, c]
+                Y[e, c] = Yn[j, c]
+            out_of[j] = not within or not fine
+            eps_s[k, e] = eps if fine else 0.0
+            delta_s[k, e] = delta[e] if adapt else 0.0
+            exc_s[k, e] = exc or not fine
+            for i in range(r):
+                for row in range(n):
+                    for c in range(n):
+                        if adapt and fine:
+                            A[e, i, row, c] = An[i, row, c]
+                        Ah_s[k + 1, e, i, row, c] = A[e, i, row, c]
+                    for q in range(m):
+                        if adapt and fine:
+                            B[e, i, row, q] = Bn[i, row, q]
+                        Bh_s[k + 1, e, i, row, q] = B[e, i, row, q]
+                    for q in range(m):
+                        Kprev[e, i, q, row] = K_s[k, e, i, q, row]
+            rare = rare or bad[j] or out_of[j] or not exc_s[k, e]
+        return rare
+
+
+#: Batches of at least this many running episodes split the controller's step across
+#: threads (the physics' threads are idle meanwhile); below it a thread hand-off costs more
+#: than it saves.
+PARALLEL_ROWS = 32
+
+
+def cpu_threads() -> int:
+    """CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover (not Linux)
+        return os.cpu_count() or 1
+
+
+class FusedController:
+    """A rule base and a :class:`~mjfuzzy.ts.placement.PolePlacer` as the arguments of
+    :func:`control_step`, with its per-row work arrays for up to E rows; a context manager
+    (it owns the threads that split big batches)."""
+
+    def __init__(self, rules, placer, E: int):
+        from ..ts.fuzzy import WEIGHT_FLOOR
+
+        kernels.CompiledController(rules, placer)  # the same refusals (numba, placer, sets)
+        cr = CompiledRules(rules)
+        self.placer = placer
+        r, n, m = rules.n_rules, placer.n_states, placer.n_inputs
+        single = m == 1
+        self.rule_args = (cr.premises, cr.code, cr.par, cr.flips, cr.n_sets, cr.index,
+                          float(WEIGHT_FLOOR))
+        coeffs = placer._coeffs if single else np.zeros((r, n + 1))
+        F = np.zeros((r, 1, n), complex) if single else placer._F.astype(np.complex128)
+        refine = -1.0 if placer.refine_cond is None else placer.refine_cond
+        self.placer_args = (coeffs, placer.poles, F, placer.cond_max, refine,
+                            placer.verify_cond)
+        self.vanished = np.zeros(E, np.bool_)
+        self.Kraw = np.zeros((E, r, m, n))
+        self.ok = np.zeros((E, r), np.bool_)
+        self.cond = np.zeros((E, r))
+        self.fallback = np.zeros((E, r), np.bool_)
+        self.flags = np.zeros(E, np.int64)
+        self.bad = np.zeros(E, np.bool_)
+        self.out_of = np.zeros(E, np.bool_)
+        self.tiny = float(np.finfo(float).tiny)
+        threads = min(cpu_threads(), 8)
+        self._pool = ThreadPoolExecutor(threads - 1) if threads > 1 and E >= PARALLEL_ROWS \
+            else None
+        self._threads = threads
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if self._pool is not None:
+            self._pool.shutdown()
+
+    def control(self, k, rows, Y, A, B, Kprev, lo, hi, limited, S) -> bool:
+        """:func:`control_step` on ``rows``, split in contiguous parts across threads
+        where there are many (each part writes its own rows: the results do not depend
+        on the split)."""
+        tail = (S["alpha"], S["K"], S["u"], S["u_cmd"], S["placed"])
+        if self._pool is None or len(rows) < PARALLEL_ROWS:
+            return control_step(k, rows, Y, A, B, Kprev, lo, hi, limited, *self.rule_args,
+                                *self.placer_args, *tail, self.vanished, self.Kraw, self.ok,
+                                self.cond, self.fallback, self.flags)
+        nr, parts = len(rows), self._threads
+        cuts = [nr * t // parts for t in range(parts + 1)]
+
+        def part(a, b):
+            return control_step(k, rows[a:b], Y, A, B, Kprev, lo, hi, limited,
+                                *self.rule_args, *self.placer_args, *tail, self.vanished[a:b],
+                                self.Kraw[a:b], self.ok[a:b], self.cond[a:b],
+                                self.fallback[a:b], self.flags[a:b])
+        # the first part on this thread: a worker's wake-up costs ~100 us on a VM
+        futures = [self._pool.submit(part, cuts[t], cuts[t + 1]) for t in range(1, parts)]
+        rare = part(cuts[0], cuts[1])
+        return any([f.result() for f in futures]) or rare
+
+    def finish(self, k, rows, A, B, Kprev, Y, lo, hi, limited, S) -> None:
+        """The rows :func:`control_step` flagged NEEDS_NUMPY: the numpy placer's fallback
+        and verification (as :class:`~mjfuzzy.ts.kernels.CompiledController` does), then
+        their commands."""
+        js = np.nonzero(self.flags[:len(rows)] == NEEDS_NUMPY)[0]
+        e = rows[js]
+        Ks, ok, cond = self.Kraw[js], self.ok[js], self.cond[js]
+        fb = self.fallback[js]
+        if fb.any():
+            t, i = np.nonzero(fb)
+            Ks[t, i], ok[t, i] = _numpy_rows(self.placer, A[e], B[e], t, i)
+            cond[t, i] = 0.0  # the numpy placer verified them already
+        self.placer.verify(A[e], B[e], Ks, ok, cond)
+        self.Kraw[js], self.ok[js] = Ks, ok
+        S["placed"][k, e] = ok
+        command_rows(k, rows, js, S["alpha"], self.Kraw, Kprev, self.ok, Y, lo, hi, limited,
+                     S["K"], S["u"], S["u_cmd"], self.flags)
