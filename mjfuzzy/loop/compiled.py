@@ -20,7 +20,10 @@ verify: the same rules as the numpy engine), and to record events.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
+import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -121,12 +124,13 @@ if kernels.numba is not None:
                                                hi, limited, K_s, u_s, ucmd_s, ucmd) else 0
 
     @_jit
-    def estimate_step(k, rows, adapt, Y, Yn, Xn, A, B, Kprev, delta, tiny, bounds,
+    def estimate_step(k, rows, Yn, Xn, adapt, Y, A, B, Kprev, D, tiny, bounds,
                       alpha_s, u_s, K_s, x_s, y_s, xh_s, e_s, eps_s, delta_s, exc_s, Ah_s,
                       Bh_s, bad, out_of):
         """Step 6 for the rows ``rows`` (their new state ``Xn``, measured ``Yn``, one row
-        each): eqs. 12-15 (the prediction only where not ``adapt``), the loop's arrays at
-        k and k + 1, the estimates, gains and measured state carried to the next step.
+        each; delta ``D[k]``): eqs. 12-15 (the prediction only where not ``adapt``), the
+        loop's arrays at k and k + 1, the estimates, gains and measured state carried to
+        the next step.
 
         ``bad[j]``: the estimates of row j overflowed from a finite measurement (its
         update is dropped, x_hat and e are NaN); ``out_of[j]``: its state is not finite or
@@ -141,7 +145,7 @@ if kernels.numba is not None:
         for j in range(rows.shape[0]):
             e = rows[j]
             eps, exc = estimate_row(alpha_s[k, e], A[e], B[e], Y[e], u_s[k, e], Yn[j],
-                                    delta[e] if adapt else 0.0, tiny, xh, err, An, Bn)
+                                    D[k, e] if adapt else 0.0, tiny, xh, err, An, Bn)
             if not adapt:
                 eps, exc = 0.0, True
             fine = True
@@ -167,7 +171,7 @@ if kernels.numba is not None:
                 Y[e, c] = Yn[j, c]
             out_of[j] = not within or not fine
             eps_s[k, e] = eps if fine else 0.0
-            delta_s[k, e] = delta[e] if adapt else 0.0
+            delta_s[k, e] = D[k, e] if adapt else 0.0
             exc_s[k, e] = exc or not fine
             for i in range(r):
                 for row in range(n):
@@ -228,6 +232,7 @@ class FusedController:
         self.bad = np.zeros(E, np.bool_)
         self.out_of = np.zeros(E, np.bool_)
         self.tiny = float(np.finfo(float).tiny)
+        self._seed = None
         threads = min(cpu_threads(), 8)
         self._pool = ThreadPoolExecutor(threads - 1) if threads > 1 and E >= PARALLEL_ROWS \
             else None
@@ -240,15 +245,34 @@ class FusedController:
         if self._pool is not None:
             self._pool.shutdown()
 
-    def control(self, k, rows, Y, A, B, Kprev, lo, hi, limited, S) -> bool:
-        """:func:`control_step` on ``rows``, split in contiguous parts across threads
-        where there are many (each part writes its own rows: the results do not depend
-        on the split)."""
-        tail = (S["alpha"], S["K"], S["u"], S["u_cmd"], S["placed"])
+    def seed(self, A, B, K, ok) -> None:
+        """The numpy placer's gains of the initial estimates (the loop's setup computes
+        them): step 0's fallbacks reuse them instead of placing the same systems again."""
+        self._seed = (A.copy(), B.copy(), K.copy(), ok.copy())
+
+    def bind(self, Y, A, B, Kprev, lo, hi, limited, S) -> None:
+        """The arrays of a run (the same objects every step): :meth:`control` passes them
+        without rebuilding its argument list."""
+        self._args = (Y, A, B, Kprev, lo, hi, limited, *self.rule_args, *self.placer_args,
+                      S["alpha"], S["K"], S["u"], S["u_cmd"], S["placed"], self.vanished,
+                      self.Kraw, self.ok, self.cond, self.fallback, self.flags)
+        self._bound = (Y, A, B, Kprev, lo, hi, limited, S)
+
+    def bind_estimator(self, adapt, Y, A, B, Kprev, D, bounds, S) -> None:
+        """The same for :func:`estimate_step` (``estimate_args``)."""
+        self.estimate_args = (adapt, Y, A, B, Kprev, D, self.tiny, bounds, S["alpha"],
+                              S["u"], S["K"], S["x"], S["y"], S["x_hat"], S["e"], S["eps"],
+                              S["delta"], S["excited"], S["A_hat"], S["B_hat"], self.bad,
+                              self.out_of)
+
+    def control(self, k, rows) -> bool:
+        """:func:`control_step` on ``rows`` with the arrays of :meth:`bind`, split in
+        contiguous parts across threads where there are many (each part writes its own
+        rows: the results do not depend on the split)."""
         if self._pool is None or len(rows) < PARALLEL_ROWS:
-            return control_step(k, rows, Y, A, B, Kprev, lo, hi, limited, *self.rule_args,
-                                *self.placer_args, *tail, self.vanished, self.Kraw, self.ok,
-                                self.cond, self.fallback, self.flags)
+            return control_step(k, rows, *self._args)
+        Y, A, B, Kprev, lo, hi, limited, S = self._bound
+        tail = (S["alpha"], S["K"], S["u"], S["u_cmd"], S["placed"])
         nr, parts = len(rows), self._threads
         cuts = [nr * t // parts for t in range(parts + 1)]
 
@@ -272,10 +296,110 @@ class FusedController:
         fb = self.fallback[js]
         if fb.any():
             t, i = np.nonzero(fb)
-            Ks[t, i], ok[t, i] = _numpy_rows(self.placer, A[e], B[e], t, i)
+            if k == 0 and self._seed is not None and \
+                    np.array_equal(A[e], self._seed[0][e]) and \
+                    np.array_equal(B[e], self._seed[1][e]):
+                # the estimates the loop's setup placed with the numpy placer, unchanged:
+                # its gains are what _numpy_rows would compute again
+                Ks[t, i], ok[t, i] = self._seed[2][e[t], i], self._seed[3][e[t], i]
+            else:
+                Ks[t, i], ok[t, i] = _numpy_rows(self.placer, A[e], B[e], t, i)
             cond[t, i] = 0.0  # the numpy placer verified them already
         self.placer.verify(A[e], B[e], Ks, ok, cond)
         self.Kraw[js], self.ok[js] = Ks, ok
         S["placed"][k, e] = ok
         command_rows(k, rows, js, S["alpha"], self.Kraw, Kprev, self.ok, Y, lo, hi, limited,
                      S["K"], S["u"], S["u_cmd"], self.flags)
+
+
+class MonitorPipe:
+    """The stability monitor's eigenvalue part (:func:`~mjfuzzy.ts.eigen.lambda_max_steps`)
+    computed during the loop: each chunk of finished steps goes to a background thread
+    (a compiled call without the GIL), which one episode's loop leaves a CPU for; what is
+    left at the end is computed then. The steps a chunk reads are final when it is sent.
+
+    Use as a context manager; :meth:`result` gives rho, norm (E, T, r).
+    """
+
+    def __init__(self, S, T: int, chunk: int | None = None):
+        from ..ts.eigen import lambda_max_steps
+
+        self._fn = lambda_max_steps
+        self.S = S
+        E, r = S["alpha"].shape[1:]
+        self.rho = np.full((T, E, r), np.nan)
+        self.nrm = np.full((T, E, r), np.nan)
+        # ~0.5 ms of work a chunk or more: large against a thread hand-off (~0.1 ms), and
+        # little left to compute after the last step
+        self.chunk = chunk or max(8, 256 // max(E * r * r, 1))
+        self.done = 0
+        self._futures = []
+        self._failed = []
+        self._pool = ThreadPoolExecutor(1) if cpu_threads() > 1 else None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+
+    def _run(self, t0, t1):
+        S = self.S
+        return t0, self._fn(S["A_hat"], S["B_hat"], S["K"], t0, t1, self.rho, self.nrm)
+
+    def feed(self, k: int) -> None:
+        """Steps before ``k`` are final."""
+        if self._pool is not None and k - self.done >= self.chunk:
+            self._futures.append(self._pool.submit(self._run, self.done, k))
+            self.done = k
+
+    def result(self, steps: int):
+        """rho, norm (E, T, r) after ``steps`` steps (QR failures redone by numpy)."""
+        parts = [f.result() for f in self._futures]
+        if steps > self.done:
+            parts.append(self._run(self.done, steps))
+        rho, nrm = np.moveaxis(self.rho, 0, 1), np.moveaxis(self.nrm, 0, 1)
+        for t0, failed in parts:
+            t, e = np.nonzero(failed)
+            if t.size:
+                from ..ts.stability import closed_loop_matrices, lambda_max
+
+                S = self.S
+                with np.errstate(all="ignore"):
+                    G = closed_loop_matrices(S["A_hat"][t0 + t, e], S["B_hat"][t0 + t, e],
+                                             S["K"][t0 + t, e])
+                    rho[e, t0 + t] = lambda_max(G)[0]
+        return np.ascontiguousarray(rho), np.ascontiguousarray(nrm)
+
+
+@contextlib.contextmanager
+def deferred_interrupt():
+    """Hold Ctrl-C (SIGINT) until the block ends, then raise it: numba compiles and loads
+    its cache inside ctypes callbacks, where a KeyboardInterrupt prints a traceback and is
+    lost. Only on the main thread (elsewhere signals are not delivered)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got = []
+    old = signal.signal(signal.SIGINT, lambda signum, frame: got.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+    if got:
+        raise KeyboardInterrupt
+
+
+def warm(fc, Y, pipe) -> None:
+    """Compile (or load from the cache) the kernels for the loop's argument types by
+    calling them on no rows, with Ctrl-C held (:func:`deferred_interrupt`); the first run
+    after an install compiles for ~20 s, later processes load the cache in < 1 s."""
+    none = np.zeros(0, np.int64)
+    n = Y.shape[1]
+    with deferred_interrupt():
+        fc.control(0, none)
+        empty = np.zeros((0, n))
+        estimate_step(0, none, empty, empty, *fc.estimate_args)
+        if pipe is not None:
+            pipe._run(0, 0)

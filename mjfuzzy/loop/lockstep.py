@@ -29,6 +29,7 @@ and errors are NaN, their eps and delta 0.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 
@@ -413,6 +414,12 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
         raise PlacementError(f"the initial estimates of rules {rules_bad}"
                              + (f" (episode {bad[0]})" if E > 1 else "")
                              + " are uncontrollable; give controllable A0, B0")
+    if fused is not None and ctl is None:
+        fused.seed(A, B, K_prev, ok)
+    monitored = monitor != "off" and ctl is None
+    if monitored:  # the monitor's true models, taken while each parameter set is live
+        for p in bplant.params:  # (a live model needs no private copy: 2 ms -> 1.3 ms)
+            truth(p)
 
     T = steps
     S = _allocate(T, E, n, m, r)
@@ -456,6 +463,8 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
             if change:
                 p = dataclasses.replace(bplant.params[i], **change)
                 bplant.set_params(i, p)
+                if monitored or oracle:  # (the same models as later, found cheaper now)
+                    truth(p)
                 if oracle:  # the oracle knows the true plant at once
                     A[i], B[i] = truth(p)
                     if affine:
@@ -468,12 +477,21 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
 
     # Numerical overflow anywhere in a step (e.g. from x0 = (0, 1e308)) ends that
     # episode as diverged, instead of spreading inf/NaN through its arrays.
+    lam = None  # the compiled engine's monitor eigenvalues, computed during the loop
     with np.errstate(over="raise", invalid="raise", divide="raise"):
         if fused is not None:
-            with fused:
+            with contextlib.ExitStack() as stack:
+                stack.enter_context(fused)
+                pipe = None
+                if monitored:
+                    from .compiled import MonitorPipe
+
+                    pipe = stack.enter_context(MonitorPipe(S, T))
                 _fused_steps(fused, T, S, A, B, K_prev, Y, u_lo, u_hi, limited, delays,
                              measure, D, bounds, bplant, QP, events, status, diverged, active,
-                             taken, progress, adapt, change_steps, changes)
+                             taken, progress, adapt, change_steps, changes, pipe)
+                if pipe is not None:
+                    lam = pipe.result(T)
         else:
             for k in range(T):
                 if k in change_steps:
@@ -609,12 +627,12 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
               for key in _KEYS + (("d_hat",) if affine else ())}
     if QP is not None:
         arrays["qpos"] = np.moveaxis(QP, 0, 1)
-    models = _Truth(param_versions, version, truth)
+    models = _Truth(param_versions, version, truth) if monitor != "off" else None
     summaries = None
     if monitor == "full":
-        arrays.update(_monitor(arrays, models, taken, engine))
+        arrays.update(_monitor(arrays, models, taken, engine, lam=lam))
     elif monitor == "summary":
-        summaries = _monitor_summaries(arrays, models, taken, engine)
+        summaries = _monitor_summaries(arrays, models, taken, engine, lam=lam)
     design = placer.describe() if hasattr(placer, "describe") else {"kind": "custom"}
     controller = describe_controller(ctl, name)
     for c in configs:
@@ -627,22 +645,24 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
 
 def _fused_steps(fc, T, S, A, B, K_prev, Y, u_lo, u_hi, limited, delays, measure, D, bounds,
                  bplant, QP, events, status, diverged, active, taken, progress, adapt,
-                 change_steps, changes) -> None:
+                 change_steps, changes, pipe=None) -> None:
     """The loop's steps on the compiled engine (:mod:`mjfuzzy.loop.compiled`): the same
     steps, events and stops as the numpy loop above, two compiled calls per step."""
-    from .compiled import BAD_COMMAND, NEEDS_NUMPY, estimate_step
+    from .compiled import BAD_COMMAND, NEEDS_NUMPY, estimate_step, warm
 
     rows = np.nonzero(active)[0]
     lo, hi = np.ascontiguousarray(u_lo, float), np.ascontiguousarray(u_hi, float)
-    est_out = (S["alpha"], S["u"], S["K"], S["x"], S["y"], S["x_hat"], S["e"], S["eps"],
-               S["delta"], S["excited"], S["A_hat"], S["B_hat"], fc.bad, fc.out_of)
+    fc.bind(Y, A, B, K_prev, lo, hi, limited, S)
+    fc.bind_estimator(adapt, Y, A, B, K_prev, np.ascontiguousarray(D, float), bounds, S)
+    est_args = fc.estimate_args
+    warm(fc, Y, pipe)
     delayed = bool(delays.any())
     S_u, S_applied, excited = S["u"], S["u_applied"], S["excited"]
     sel = slice(None) if rows.size == len(active) else rows  # a view while all run
     for k in range(T):
         if k in change_steps:
             changes(k, rows)
-        if fc.control(k, rows, Y, A, B, K_prev, lo, hi, limited, S):
+        if fc.control(k, rows):
             nr = len(rows)
             if (fc.flags[:nr] == NEEDS_NUMPY).any():
                 fc.finish(k, rows, A, B, K_prev, Y, lo, hi, limited, S)
@@ -675,9 +695,8 @@ def _fused_steps(fc, T, S, A, B, K_prev, Y, u_lo, u_hi, limited, delays, measure
             record_event(events[i], k, "plant_error", text)
         Yn = measure(Xn, rows)
         S_applied[k, sel] = bplant.applied_input(Up, rows)
-        rare = estimate_step(k, rows, adapt, Y, np.ascontiguousarray(Yn, float),
-                             np.ascontiguousarray(Xn, float), A, B, K_prev, D[k], fc.tiny,
-                             bounds, *est_out)
+        rare = estimate_step(k, rows, np.ascontiguousarray(Yn, float),
+                             np.ascontiguousarray(Xn, float), *est_args)
         if QP is not None:
             QP[k + 1, sel] = bplant.physics_qpos(rows)
         taken[sel] = k + 1
@@ -701,6 +720,8 @@ def _fused_steps(fc, T, S, A, B, K_prev, Y, u_lo, u_hi, limited, delays, measure
                 rows = sel = rows[~out_of]
                 if not rows.size:
                     break
+        if pipe is not None:
+            pipe.feed(k + 1)
         if progress is not None and (k + 1) % 100 == 0:
             progress(k + 1, T)
 
@@ -803,13 +824,16 @@ class _Truth:
 
 
 def _monitor(a: dict, truth: _Truth, taken, engine: str = "numpy",
-             episodes: slice = slice(None)) -> dict:
+             episodes: slice = slice(None), lam=None) -> dict:
     """Stability quantities over the whole trajectories (eqs. 10, 16-22) of ``episodes``:
     the numpy functions on the numpy engine (the reference), the compiled
-    ``lambda_max`` (:mod:`mjfuzzy.ts.eigen`, equal to round-off) on the compiled one."""
+    ``lambda_max`` (:mod:`mjfuzzy.ts.eigen`, equal to round-off) on the compiled one, or
+    ``lam = (rho, norm)`` of all episodes where the loop computed them already."""
     T = a["u"].shape[1]
     with np.errstate(all="ignore"):
-        if engine == "numba":
+        if lam is not None:
+            lam_rho, lam_norm = lam[0][episodes], lam[1][episodes]
+        elif engine == "numba":
             from ..ts.eigen import lambda_max_compiled
 
             lam_rho, lam_norm = lambda_max_compiled(a["A_hat"][:, :T], a["B_hat"][:, :T],
@@ -827,14 +851,14 @@ def _monitor(a: dict, truth: _Truth, taken, engine: str = "numpy",
 
 
 def _monitor_summaries(a: dict, truth: _Truth, taken, engine: str = "numpy",
-                       chunk: int = 64) -> list[dict]:
+                       chunk: int = 64, lam=None) -> list[dict]:
     """What the metrics need of the monitor, per episode, in chunks of episodes (the
     per-step arrays of one chunk at a time)."""
     out = []
     E = a["u"].shape[0]
     for s in range(0, E, chunk):
         part = {k: v[s:s + chunk] for k, v in a.items()}
-        mon = _monitor(part, truth, taken[s:s + chunk], engine, slice(s, s + chunk))
+        mon = _monitor(part, truth, taken[s:s + chunk], engine, slice(s, s + chunk), lam)
         for j in range(mon["V"].shape[0]):
             t = int(taken[s + j])
             out.append(monitor_summary({k: mon[k][j, :t + 1] if k.startswith("V")

@@ -319,61 +319,84 @@ if numba is not None:
         return best
 
     @_jit
+    def _lam_one(A, B, K, rho, nrm, G, W, S, v, wr, wi, d, off):
+        """rho[i], nrm[i] of one step's G_ij = A_i - B_i K_j (A (r, n, n), B (r, n, m),
+        K (r, m, n)): NaN where a G_ij is not finite; True if the QR iteration failed."""
+        r, n, _ = A.shape
+        m = B.shape[2]
+        failed = False
+        for i in range(r):
+            best_r = 0.0
+            best_n = 0.0
+            bad = False
+            fail = False
+            for j in range(r):
+                finite = True
+                for a in range(n):
+                    for b in range(n):
+                        s = 0.0
+                        for q in range(m):
+                            s += B[i, a, q] * K[j, q, b]
+                        g = A[i, a, b] - s
+                        G[a, b] = g
+                        finite = finite and np.isfinite(g)
+                if not finite:
+                    bad = True
+                    continue
+                for a in range(n):
+                    for b in range(n):
+                        W[a, b] = G[a, b]
+                        s = 0.0
+                        for q in range(n):
+                            s += G[q, a] * G[q, b]
+                        S[a, b] = s
+                rad = _radius(W, v, wr, wi)
+                if rad != rad:
+                    fail = True
+                elif rad > best_r:
+                    best_r = rad
+                nr = np.sqrt(max(_sym_max_eig(S, d, off, v), 0.0))
+                if nr > best_n:
+                    best_n = nr
+            rho[i] = np.nan if bad or fail else best_r
+            nrm[i] = np.nan if bad else best_n
+            failed = failed or fail
+        return failed
+
+    @_jit
     def _lambda_max(A, B, K, taken, rho, nrm):
         """``rho``, ``nrm`` (E, T, r): max over j of the spectral radius and 2-norm of
         G_ij = A_i - B_i K_j (eq. 10) at every step t < taken[e]; NaN where a G_ij is not
         finite (as :func:`~mjfuzzy.ts.stability.lambda_max`), and rho NaN plus a True in
-        the returned mask where the QR iteration failed."""
+        the returned mask (E, T) where the QR iteration failed."""
         E, T, r, n, _ = A.shape
-        m = B.shape[4]
-        G = np.empty((n, n))
-        W = np.empty((n, n))
-        S = np.empty((n, n))
-        v, wr, wi = np.empty(n), np.empty(n), np.empty(n)
-        d, off = np.empty(n), np.empty(n)
-        failed = np.zeros((E, T, r), np.bool_)
+        G, W, S = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
+        v, wr, wi, d, off = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+        failed = np.zeros((E, T), np.bool_)
         for e in range(E):
             for t in range(T):
                 if t >= taken[e]:
-                    for i in range(r):
-                        rho[e, t, i] = np.nan
-                        nrm[e, t, i] = np.nan
+                    rho[e, t, :] = np.nan
+                    nrm[e, t, :] = np.nan
                     continue
-                for i in range(r):
-                    best_r = 0.0
-                    best_n = 0.0
-                    bad = False
-                    for j in range(r):
-                        finite = True
-                        for a in range(n):
-                            for b in range(n):
-                                s = 0.0
-                                for q in range(m):
-                                    s += B[e, t, i, a, q] * K[e, t, j, q, b]
-                                g = A[e, t, i, a, b] - s
-                                G[a, b] = g
-                                finite = finite and np.isfinite(g)
-                        if not finite:
-                            bad = True
-                            continue
-                        for a in range(n):
-                            for b in range(n):
-                                W[a, b] = G[a, b]
-                                s = 0.0
-                                for q in range(n):
-                                    s += G[q, a] * G[q, b]
-                                S[a, b] = s
-                        rad = _radius(W, v, wr, wi)
-                        if rad != rad:
-                            failed[e, t, i] = True
-                        elif rad > best_r:
-                            best_r = rad
-                        lam = _sym_max_eig(S, d, off, v)
-                        nr = np.sqrt(max(lam, 0.0))
-                        if nr > best_n:
-                            best_n = nr
-                    rho[e, t, i] = np.nan if bad or failed[e, t, i] else best_r
-                    nrm[e, t, i] = np.nan if bad else best_n
+                failed[e, t] = _lam_one(A[e, t], B[e, t], K[e, t], rho[e, t], nrm[e, t], G,
+                                        W, S, v, wr, wi, d, off)
+        return failed
+
+    @_jit
+    def lambda_max_steps(A_s, B_s, K_s, t0, t1, rho, nrm):
+        """The same on the loop's time-first arrays (A_s (T+1, E, r, n, n), K_s (T, E, r,
+        m, n)) for the steps t0 <= t < t1, into rho, nrm (T, E, r); returns the
+        (t1 - t0, E) mask of failed QR iterations. Steps an episode did not run are NaN in
+        A_s, so they come out NaN."""
+        E, n = A_s.shape[1], A_s.shape[3]
+        G, W, S = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
+        v, wr, wi, d, off = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+        failed = np.zeros((t1 - t0, E), np.bool_)
+        for t in range(t0, t1):
+            for e in range(E):
+                failed[t - t0, e] = _lam_one(A_s[t, e], B_s[t, e], K_s[t, e], rho[t, e],
+                                             nrm[t, e], G, W, S, v, wr, wi, d, off)
         return failed
 
 
@@ -413,11 +436,11 @@ def lambda_max_compiled(A, B, K, taken=None, threads: int | None = None):
         with ThreadPoolExecutor(parts - 1) as pool:  # the first part on this thread
             futures = [pool.submit(part, cuts[t], cuts[t + 1]) for t in range(1, parts)]
             failed = np.concatenate([part(cuts[0], cuts[1])] + [f.result() for f in futures])
-    failed = failed.reshape(E, T, -1)
+    failed = failed.reshape(E, T)
     if failed.any():
         from .stability import closed_loop_matrices, lambda_max
 
-        e, t = np.nonzero(failed.any(axis=-1))
+        e, t = np.nonzero(failed)
         with np.errstate(all="ignore"):
             rho[e, t] = lambda_max(closed_loop_matrices(A[e, t], B[e, t], K[e, t]))[0]
     return rho, nrm

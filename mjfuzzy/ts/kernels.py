@@ -482,10 +482,9 @@ class CompiledController:
 
 
 def _numpy_rows(placer, A, B, e, i):
-    """The numpy placer on single systems (episode e, rule i) of the stacks."""
-    Kf = np.empty((len(e), B.shape[3], A.shape[2]))
-    okf = np.empty(len(e), bool)
-    for t, (ee, ii) in enumerate(zip(e, i, strict=True)):
-        K1, ok1 = placer.gains(A[ee][None], B[ee][None])
-        Kf[t], okf[t] = K1[0, ii], ok1[0, ii]
-    return Kf, okf
+    """The numpy placer on single systems (episode e, rule i) of the stacks: one call on
+    the episodes concerned (each system is placed on its own, so the results are those of
+    separate calls)."""
+    eu, back = np.unique(e, return_inverse=True)
+    K1, ok1 = placer.gains(A[eu], B[eu])
+    return K1[back, i], ok1[back, i]

@@ -289,8 +289,12 @@ class PolePlacer:
         if self.refine_cond is not None and not (cond < self.refine_cond).all():
             bad = ~(cond < self.refine_cond)
             cond = np.where(bad, np.inf, cond)  # refined: verify those
+            done = {}  # a batch's episodes often share a system (their initial estimates)
             for idx in zip(*np.nonzero(bad), strict=True):
-                K[idx], ok[idx] = self._refined(A[idx], B[idx], lam[idx[-1]])
+                key = (A[idx].tobytes(), B[idx].tobytes(), idx[-1])
+                if key not in done:
+                    done[key] = self._refined(A[idx], B[idx], lam[idx[-1]])
+                K[idx], ok[idx] = done[key]
         return (*self._finish(K, ok), cond)
 
     def _refined(self, A, B, lam):
