@@ -306,7 +306,7 @@ def test_episodes_run_under_a_baseline_controller(tmp_path):
 def test_the_compiled_engine_runs_the_fixed_and_oracle_pdc(name):
     # catches: the numba path still updating the estimates of a non-adaptive PDC
     sc = get_scenario("arm", "grid").replace(controller=name, u_max=500.0)
-    a = _run(sc, steps=150)
+    a = _run(sc, steps=150, engine="numpy")
     b = _run(sc, steps=150, engine="numba")
     np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-9)
     np.testing.assert_array_equal(b.A_hat, a.A_hat)  # never updated: exactly the same
@@ -314,9 +314,11 @@ def test_the_compiled_engine_runs_the_fixed_and_oracle_pdc(name):
 
 def test_controllers_outside_the_pdc_refuse_the_compiled_engine_and_affine_model():
     sc = get_scenario("pendulum").replace(controller="lqr")
-    for kw, over in (({"engine": "numba"}, {}), ({}, {"model": "affine"})):
-        with pytest.raises(ConfigError, match="numpy engine with the linear model"):
-            _run(sc.replace(**over), steps=5, **kw)
+    with pytest.raises(ConfigError, match="runs on the numpy engine; drop --engine numba"):
+        _run(sc, steps=5, engine="numba")
+    with pytest.raises(ConfigError, match="runs with the linear model; drop --model affine"):
+        _run(sc.replace(model="affine"), steps=5)
+    assert _run(sc, steps=5).config["engine"] == "numpy"  # auto: the numpy engine
 
 
 @pytest.mark.parametrize("args,stability", [

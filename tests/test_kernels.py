@@ -99,7 +99,7 @@ def test_estimator_equals_numpy():
 def test_closed_loops_equal_numpy(name, layout):
     sc = get_scenario(name, layout)
     for kind in ("analytic", "mujoco"):
-        a = simulate(sc, make_plant(sc, kind))
+        a = simulate(sc, make_plant(sc, kind), engine="numpy")
         b = simulate(sc, make_plant(sc, kind), engine="numba")
         assert (a.status, a.diverged_step) == (b.status, b.diverged_step)
         upto = None if name == "pendulum" else 51  # the arm amplifies round-off
@@ -127,7 +127,7 @@ def test_what_the_numba_engine_cannot_compile_is_a_clear_error():
     class Odd(PolePlacer):
         pass
 
-    with pytest.raises(ConfigError, match="PolePlacer only"):
+    with pytest.raises(ConfigError, match="other than mjfuzzy's PolePlacer runs on the numpy"):
         simulate(sc, engine="numba", placer=Odd(sc.poles, 1))
     with pytest.raises(ConfigError, match="engine must be one of"):
         simulate(sc, engine="fortran")

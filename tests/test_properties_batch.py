@@ -57,7 +57,7 @@ def _episode(draw, base, engine, controller, rail=False):
                    noise_std=draw(st.sampled_from([0.0, 0.0, 1e-4, 3e-3])),
                    delay=draw(st.integers(0, 2)),
                    delta=draw(st.floats(0.2, 1.8)))
-    limit = draw(st.sampled_from(["none", "sym", "asym"] if numpy_only else ["none", "sym"]))
+    limit = draw(st.sampled_from(["none", "sym", "asym"]))
     if limit == "sym":
         changes["u_max"] = draw(st.floats(50.0, 2000.0))
     elif limit == "asym":

@@ -495,7 +495,7 @@ def test_a_second_writer_on_a_sweep_folder_is_refused_while_the_first_runs(tmp_p
     # two sweeps on one --out duplicated every cell (or died with a traceback), and
     # --force while another wrote killed it: the folder has one writer at a time
     spec = spec_file(tmp_path, "m = { linspace = [1.0, 4.0, 24] }",
-                     base=BASE.replace("steps = 120", "steps = 300").replace("seeds = 2",
+                     base=BASE.replace("steps = 120", "steps = 900").replace("seeds = 2",
                                                                             "seeds = 8"))
     out = tmp_path / "sw"
     first = subprocess.Popen([sys.executable, "-m", "mjfuzzy.cli", "sweep", str(spec),

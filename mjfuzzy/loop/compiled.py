@@ -203,6 +203,78 @@ def cpu_threads() -> int:
         return os.cpu_count() or 1
 
 
+if kernels.numba is not None:
+
+    @_jit
+    def mujoco_estimate_step(k, qpos, qvel, qadr, vadr, sign2, offset2, plain, warn, bad_idx,
+                             wlast, plo, phi, plimited, applied_s, QP, Xn, rows, adapt, Y, A,
+                             B, Kprev, D, tiny, bounds, alpha_s, u_s, K_s, x_s, y_s, xh_s, e_s,
+                             eps_s, delta_s, exc_s, Ah_s, Bh_s, bad, out_of):
+        """One MuJoCo episode without noise or delay, after its ``mj_step``: what
+        :meth:`~mjfuzzy.plants.mujoco_plant.MujocoPlant.step` does after the physics (the
+        bad-value warnings' counters against ``wlast``, the state read from qpos, qvel
+        with the plant's sign and offset), the input it applied (its ctrlrange), its qpos
+        recorded at k + 1, then :func:`estimate_step` with y = x. Returns 2 where a
+        warning's counter moved (nothing else done), else 1 where :func:`estimate_step`
+        found something rare, else 0."""
+        for i in range(bad_idx.shape[0]):
+            if warn[bad_idx[i]] != wlast[i]:
+                return 2
+        nq = qadr.shape[0]
+        for c in range(nq):
+            Xn[0, c] = qpos[qadr[c]]
+            Xn[0, nq + c] = qvel[vadr[c]]
+        if not plain:
+            for c in range(2 * nq):
+                Xn[0, c] = sign2[c] * (Xn[0, c] - offset2[c])
+        e = rows[0]
+        for q in range(u_s.shape[2]):
+            u = u_s[k, e, q]
+            applied_s[k, e, q] = min(max(u, plo[q]), phi[q]) if plimited else u
+        for c in range(qpos.shape[0]):
+            QP[k + 1, e, c] = qpos[c]
+        rare = estimate_step(k, rows, Xn, Xn, adapt, Y, A, B, Kprev, D, tiny, bounds, alpha_s,
+                             u_s, K_s, x_s, y_s, xh_s, e_s, eps_s, delta_s, exc_s, Ah_s, Bh_s,
+                             bad, out_of)
+        return 1 if rare else 0
+
+
+class SingleMujoco:
+    """The plant side of one MuJoCo episode without noise or delay, in the compiled loop:
+    the command written to ``d.ctrl``, ``mj_step`` called here, and the rest of
+    :meth:`~mjfuzzy.plants.mujoco_plant.MujocoPlant.step` in :func:`mujoco_estimate_step`
+    (the same arithmetic: the results equal the general path's bit for bit)."""
+
+    def __init__(self, proto, S, QP):
+        from ..plants.mujoco_plant import _BAD_IDX
+
+        self.proto = proto
+        self.model, self.data, self.substeps = proto.model, proto.data, proto.substeps
+        qpos, qvel, self.ctrl = proto._views
+        self.aix = proto._aix
+        self.bad_idx = _BAD_IDX.astype(np.int64)
+        self.wlast = proto._warnings[self.bad_idx].astype(np.int64)
+        plo, phi = proto.input_limits()
+        self.Xn = np.empty((1, proto.n_states))
+        self.args = (qpos, qvel, np.asarray(proto._qadr, np.int64),
+                     np.asarray(proto._vadr, np.int64), np.asarray(proto._sign2, float),
+                     np.asarray(proto._offset2, float), bool(proto._plain), proto._warnings,
+                     self.bad_idx, self.wlast, np.asarray(plo, float), np.asarray(phi, float),
+                     bool(proto._limited), S["u_applied"], QP, self.Xn)
+
+    def error(self):
+        """The plant error of a step whose warnings moved (``code`` 2), as
+        :class:`~mjfuzzy.plants.batch.SingleBatch` reports it; the counters rebased."""
+        after = self.proto._warnings[self.bad_idx].astype(np.int64)
+        text = self.proto.warning_message(self.wlast, after)
+        self.wlast[:] = after
+        return text
+
+    def finish(self, x) -> None:
+        """The plant's ``state`` after the run: its last state read (``x``)."""
+        self.proto.state = np.array(x, float)
+
+
 class FusedController:
     """A rule base and a :class:`~mjfuzzy.ts.placement.PolePlacer` as the arguments of
     :func:`control_step`, with its per-row work arrays for up to E rows; a context manager

@@ -37,6 +37,8 @@ import numpy as np
 
 from ..errors import ConfigError, PlacementError
 from ..plants.base import ParamSchedule
+from ..plants.batch import SingleBatch
+from ..plants.mujoco_plant import MujocoPlant
 from ..ts.affine import (
     affine_gain,
     local_offsets,
@@ -658,6 +660,14 @@ def _fused_steps(fc, T, S, A, B, K_prev, Y, u_lo, u_hi, limited, delays, measure
     warm(fc, Y, pipe)
     delayed = bool(delays.any())
     S_u, S_applied, excited = S["u"], S["u_applied"], S["excited"]
+    single = None
+    if isinstance(bplant, SingleBatch) and isinstance(bplant.proto, MujocoPlant) \
+            and not delayed and not measure.any and QP is not None:
+        from mujoco import mj_step
+
+        from .compiled import SingleMujoco, mujoco_estimate_step
+
+        single = SingleMujoco(bplant.proto, S, QP)
     sel = slice(None) if rows.size == len(active) else rows  # a view while all run
     for k in range(T):
         if k in change_steps:
@@ -688,17 +698,29 @@ def _fused_steps(fc, T, S, A, B, K_prev, Y, u_lo, u_hi, limited, delays, measure
                 record_event(events[rows[j]], k, "placement_failed",
                              f"rules {np.nonzero(~ok[j])[0].tolist()} uncontrollable or "
                              "ill-conditioned; previous gain kept")
-        U = S_u[k, sel]
-        Up = _delayed(U, S_u, delays[sel], rows, k) if delayed else U
-        Xn, errors = bplant.step(Up, rows)
-        for i, text in errors.items():
-            record_event(events[i], k, "plant_error", text)
-        Yn = measure(Xn, rows)
-        S_applied[k, sel] = bplant.applied_input(Up, rows)
-        rare = estimate_step(k, rows, np.ascontiguousarray(Yn, float),
-                             np.ascontiguousarray(Xn, float), *est_args)
-        if QP is not None:
-            QP[k + 1, sel] = bplant.physics_qpos(rows)
+        code = -1
+        if single is not None:  # one MuJoCo episode: the plant's step in the kernel
+            single.ctrl[single.aix] = S_u[k, 0]
+            mj_step(single.model, single.data, single.substeps)
+            code = mujoco_estimate_step(k, *single.args, rows, *est_args)
+            Xn = single.Xn
+        if code < 0 or code == 2:  # the general path (or the step of a MuJoCo warning)
+            U = S_u[k, sel]
+            Up = _delayed(U, S_u, delays[sel], rows, k) if delayed else U
+            if code == 2:
+                Xn, errors = np.full((1, Y.shape[1]), np.nan), {0: single.error()}
+            else:
+                Xn, errors = bplant.step(Up, rows)
+            for i, text in errors.items():
+                record_event(events[i], k, "plant_error", text)
+            Yn = measure(Xn, rows)
+            S_applied[k, sel] = bplant.applied_input(Up, rows)
+            rare = estimate_step(k, rows, np.ascontiguousarray(Yn, float),
+                                 np.ascontiguousarray(Xn, float), *est_args)
+            if QP is not None:
+                QP[k + 1, sel] = bplant.physics_qpos(rows)
+        else:
+            rare = code == 1
         taken[sel] = k + 1
         if rare:
             nr = len(rows)
@@ -724,6 +746,9 @@ def _fused_steps(fc, T, S, A, B, K_prev, Y, u_lo, u_hi, limited, delays, measure
             pipe.feed(k + 1)
         if progress is not None and (k + 1) % 100 == 0:
             progress(k + 1, T)
+    if single is not None:  # the state it last read, as MujocoPlant.step keeps it
+        x = S["x"][taken[0], 0]
+        single.finish(x if np.isfinite(x).all() else S["x"][max(taken[0] - 1, 0), 0])
 
 
 def _external(ctl, name, k, episodes, Y, r, m, n, limits=None):

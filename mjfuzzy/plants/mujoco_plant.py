@@ -240,13 +240,18 @@ class MujocoPlant(Plant):
         mujoco.mj_step(self.model, d, self.substeps)
         after = warnings[_BAD_IDX]
         if after.tobytes() != before.tobytes():  # 0.3 us; (after != before).any() 2 us
-            names = [w.name for w, b, a in zip(_BAD, before, after, strict=True) if a != b]
-            said = " ".join(take_messages())
-            raise FloatingPointError(f"MuJoCo warning {', '.join(names)} at t = {d.time:.4f} s "
-                                     "(non-finite or huge value; MuJoCo reset the state or "
-                                     "zeroed the control)" + (f": {said}" if said else ""))
+            raise FloatingPointError(self.warning_message(before, after))
         self.state = self._read(d)
         return self.state.copy()
+
+    def warning_message(self, before, after) -> str:
+        """What :meth:`step` says of the bad-value warnings whose counters (the entries of
+        ``d.warning.number`` at :data:`BAD_WARNINGS`) went from ``before`` to ``after``."""
+        names = [w.name for w, b, a in zip(_BAD, before, after, strict=True) if a != b]
+        said = " ".join(take_messages())
+        return (f"MuJoCo warning {', '.join(names)} at t = {self.data.time:.4f} s (non-finite "
+                "or huge value; MuJoCo reset the state or zeroed the control)"
+                + (f": {said}" if said else ""))
 
     def physics_qpos(self) -> np.ndarray:
         """MuJoCo's qpos (all joints, the ones outside the state included)."""

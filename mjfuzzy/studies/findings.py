@@ -174,13 +174,19 @@ def findings_markdown(runs: dict, ensembles: dict, foreign: dict | None, errata:
             f"|u| = {lo['metrics']['max_abs_u']:g}); from {hi['x0']} rad it "
             f"{when(hi['metrics'])}, and {cart(hi)}; the pole ends at "
             f"{hi['metrics']['final_x'][0]:.2g} rad.")
-    rows = []
+    rows, split = [], False
     for (_s, lay, k), e in ensembles.items():
-        rows.append(f"{lay} on {k}: {_ens(e)}")
+        ref = e.get("reference")
+        same = ref is None or ref["engine"] == e["engine"] or _ens(ref) == _ens(e)
+        split = split or not same
+        rows.append(f"{lay} on {k}: {_ens(e)}" + ("" if same else
+                                                  f" ({ref['engine']} engine: {_ens(ref)})"))
     e0 = next(iter(ensembles.values()))
     out.append(
         f"- **The arm's loop is fragile.** From {e0['runs']} starts within {e0['scale']:g} "
-        f"rad of x0: " + "; ".join(rows) + ".")
+        f"rad of x0, on the {e0['engine']} engine: " + "; ".join(rows) + "."
+        + (" Where the numpy engine (the same math, equal to round-off) counts otherwise, "
+           "the outcome from these starts is decided by round-off." if split else ""))
     return "\n\n".join(out) + "\n"
 
 

@@ -131,7 +131,7 @@ def write_report(out_dir, runs: dict, figures: dict, comparison: str | None = No
                      f"{ens['settled']} settled, {ens['bounded']} kept moving near the origin, "
                      f"{len(ens['diverged'])} diverged"
                      + (f" (at k = {sorted(ens['diverged'])})" if ens["diverged"] else "")
-                     + " |")
+                     + _reference_counts(ens) + " |")
     lines += ["", "## Errata (eq. 28, m=2, M=8, l=0.5, g=9.8, Te=0.01)", "",
               "| where | A21 | B2 |", "|---|---|---|"]
     e = errata_checks()[0]
@@ -174,3 +174,14 @@ def write_report(out_dir, runs: dict, figures: dict, comparison: str | None = No
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def _reference_counts(ens) -> str:
+    """The numpy engine's counts of a sensitivity run where they differ from the default
+    engine's (the outcome then turns on round-off)."""
+    ref = ens.get("reference")
+    if ref is None or all(ref[k] == ens[k] for k in ("settled", "bounded", "diverged")):
+        return ""
+    return (f"; on the {ref['engine']} engine (equal to round-off): {ref['settled']} settled, "
+            f"{ref['bounded']} kept moving, {len(ref['diverged'])} diverged"
+            + (f" (at k = {sorted(ref['diverged'])})" if ref["diverged"] else ""))

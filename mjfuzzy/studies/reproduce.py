@@ -28,9 +28,21 @@ ENSEMBLE = 10
 
 def perturbed_outcomes(sc, kind, n=ENSEMBLE, scale=1e-4, seed=0, tick=None) -> dict:
     """The arm from ``n`` starts within ``scale`` rad of x0 (in q), run as one batch: how
-    many diverge or settle."""
-    batch = simulate_batch(perturbed(sc, n, scale, seed, states=[0, 1]), kind)
-    out = {"runs": n, "scale": scale, "diverged": [], "settled": 0, "bounded": 0}
+    many diverge or settle, on the default engine and (``"reference"``) on the numpy one:
+    the two compute the same math to round-off, so where their counts differ the
+    outcome from these starts is decided by round-off."""
+    starts = perturbed(sc, n, scale, seed, states=[0, 1])
+    out = _outcomes(simulate_batch(starts, kind))
+    out.update(runs=n, scale=scale,
+               reference=_outcomes(simulate_batch(starts, kind, engine="numpy")))
+    if tick is not None:
+        tick(n)
+    return out
+
+
+def _outcomes(batch) -> dict:
+    out = {"diverged": [], "settled": 0, "bounded": 0,
+           "engine": batch.configs[0]["engine"]}
     for m in batch.metrics():
         if m["status"] == "diverged":
             out["diverged"].append(m["diverged_step"])
@@ -38,8 +50,6 @@ def perturbed_outcomes(sc, kind, n=ENSEMBLE, scale=1e-4, seed=0, tick=None) -> d
             out["settled"] += 1
         else:
             out["bounded"] += 1
-    if tick is not None:
-        tick(n)
     return out
 
 
