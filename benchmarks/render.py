@@ -1,9 +1,16 @@
-"""Benchmark: a 10 s, 30 fps, 640x480 video rendered and encoded, fast vs default visuals.
+"""Benchmark: a 10 s, 30 fps, 640x480 video rendered and encoded, fast vs default visuals,
+and where the time goes.
 
 The arm's 1000-step MuJoCo run (10 s of simulated time) is simulated once; then the
 video is rendered offscreen (MUJOCO_GL, EGL by default) and encoded to H.264 with
 ``quality="fast"`` (no shadows, reflections, skybox or multisampling) and with the
-model's full visuals, in the same run. Prints medians and their ratio.
+model's full visuals, in the same run. Prints medians and their ratio, then the parts
+of the fast video timed alone: the OpenGL work per frame (``mjr_render`` and the
+readback that waits for it) with the renderer's threads as they are and with one
+(``LP_NUM_THREADS=1``, a subprocess: what a frame costs in CPU), the text overlay, and
+the encoder on frames already rendered. On a software renderer (llvmpipe) the OpenGL
+work already runs on every CPU, so frames rendered in parallel processes cannot be
+faster; the CPU floor printed is (OpenGL CPU + encoder) / CPUs.
 
     python benchmarks/render.py [--repeats 3]
 """
@@ -11,7 +18,10 @@ model's full visuals, in the same run. Prints medians and their ratio.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -44,6 +54,63 @@ def main():
                   f"({res[quality] / n * 1e3:5.1f} ms/frame, {reps} runs, {size:.0f} KB)")
     print(f"ratio default visuals / fast: {res['full'] / res['fast']:.1f}x "
           f"(target: fast <= 3 s; measured {res['fast']:.2f} s)")
+    profile(tr, n)
+
+
+GL_CODE = """
+import os, statistics, time, numpy as np
+from mjfuzzy.loop.scenarios import get_scenario, make_plant
+from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.viz.video import Renderer, scene_model, trajectory_qpos
+sc = get_scenario("arm"); tr = simulate(sc, make_plant(sc, "mujoco"), steps=300)
+r = Renderer(scene_model(tr), (640, 480), "fast")
+q = trajectory_qpos(tr, r.model.nq)
+ts = []
+for i in range(120):
+    t0 = time.perf_counter(); r.frame(q[i]); ts.append(time.perf_counter() - t0)
+print(statistics.median(ts))
+"""
+
+
+def gl_frame_ms(threads: str | None) -> float:
+    """Median ms of one fast 640x480 frame (render + readback), in a subprocess with
+    ``LP_NUM_THREADS`` set to ``threads`` (None: the renderer's default)."""
+    env = dict(os.environ)
+    env.setdefault("MUJOCO_GL", "egl")
+    if threads is not None:
+        env["LP_NUM_THREADS"] = threads
+    out = subprocess.run([sys.executable, "-c", GL_CODE], env=env, capture_output=True,
+                         text=True, check=True)
+    return float(out.stdout.strip().splitlines()[-1]) * 1e3
+
+
+def profile(tr, n):
+    """The fast video's parts timed alone, and the CPU floor they imply."""
+    from mjfuzzy.viz.video import (
+        _overlay_lines,
+        _TextOverlay,
+        params_history,
+        render_frames,
+        write_video,
+    )
+
+    gl, gl1 = gl_frame_ms(None), gl_frame_ms("1")
+    frames = list(render_frames(tr, VideoOptions(quality="fast", overlay=False)))
+    text, hist = _TextOverlay(480), params_history(tr)
+    t0 = time.perf_counter()
+    for i, k in enumerate(frame_steps(tr.n_steps, tr.config["dt"], 30)):
+        text.draw(frames[i], _overlay_lines(tr, int(k), hist))
+    overlay = time.perf_counter() - t0
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        write_video(iter(frames), Path(tmp) / "v.mp4", 30)
+        encode = time.perf_counter() - t0
+    cpus = os.cpu_count() or 1
+    floor = (gl1 * n / 1e3 + encode) / cpus
+    print(f"profile (fast): OpenGL {gl:.1f} ms/frame as run ({gl1:.1f} ms on one thread: "
+          f"{gl1 * n / 1e3:.2f} CPU-s for {n} frames); overlay {overlay / n * 1e3:.1f} "
+          f"ms/frame; encoder alone {encode:.2f} s; CPU floor (OpenGL on one thread + "
+          f"encoder) / {cpus} CPUs = {floor:.2f} s")
 
 
 if __name__ == "__main__":

@@ -231,3 +231,32 @@ def test_each_decoded_frame_shows_its_own_step_and_time(runs, tmp_path):
             assert d[1] < min(d[0], d[2]), (i, k, d)
     finally:
         r.close()
+
+
+def test_the_writer_thread_keeps_frame_order_and_reports_a_dead_encoder():
+    # catches: frames reordered or dropped between the renderer and ffmpeg, and a
+    # producer that blocks for ever once ffmpeg has gone (Ctrl-C reaches it first)
+    from mjfuzzy.viz.video import WRITE_AHEAD, _write_behind
+
+    class Sink:
+        def __init__(self, fail_at=None):
+            self.got, self.fail_at = [], fail_at
+
+        def add_image(self, f):
+            if self.fail_at is not None and len(self.got) == self.fail_at:
+                raise BrokenPipeError("ffmpeg went away")
+            self.got.append(int(f[0, 0]))
+
+    frames = [np.full((2, 2), i) for i in range(3 * WRITE_AHEAD)]
+    ok = Sink()
+    _write_behind(ok, iter(frames))
+    assert ok.got == list(range(3 * WRITE_AHEAD))
+    pulled = []
+
+    def produce():
+        for f in frames:
+            pulled.append(1)
+            yield f
+    with pytest.raises(BrokenPipeError, match="went away"):
+        _write_behind(Sink(fail_at=2), produce())
+    assert len(pulled) < len(frames)  # it stopped rendering soon after the failure

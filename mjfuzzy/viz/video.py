@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import queue
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -738,8 +740,7 @@ def write_video(frames, path, fps: int) -> Path:
     try:
         with mediapy.VideoWriter(path, shape=shape, fps=fps, **kwargs) as w:
             w.add_image(first)
-            for f in it:
-                w.add_image(f)
+            _write_behind(w, it)
     except (RuntimeError, BrokenPipeError) as exc:
         # Ctrl-C reaches ffmpeg too; mediapy's close then raises RuntimeError("") over the
         # KeyboardInterrupt. Give the interrupt back; any other ffmpeg failure is one line.
@@ -753,6 +754,42 @@ def write_video(frames, path, fps: int) -> Path:
     if gif:
         _mark_gif(path)
     return path
+
+
+#: Frames rendered ahead of the encoder (640x480: 0.9 MB each).
+WRITE_AHEAD = 8
+
+
+def _write_behind(writer, frames) -> None:
+    """Hand ``frames`` (rendered as they are pulled, on this thread) to ``writer`` (the
+    ffmpeg pipe) from a second thread through a bounded queue: a write blocks until
+    ffmpeg reads (the pipe holds 64 KB of a 0.9 MB frame), so rendering and encoding
+    took turns; now they overlap (``python benchmarks/render.py``). The writer's error
+    (ffmpeg gone: Ctrl-C reaches it too) is raised here after the queue is closed."""
+    q = queue.Queue(maxsize=WRITE_AHEAD)
+    failed = []
+
+    def drain():
+        try:
+            while (f := q.get()) is not None:
+                writer.add_image(f)
+        except BaseException as exc:  # noqa: BLE001 - re-raised on the caller's thread
+            failed.append(exc)
+            while q.get() is not None:  # let the producer finish without blocking
+                pass
+
+    t = threading.Thread(target=drain, name="mjfuzzy-video-writer", daemon=True)
+    t.start()
+    try:
+        for f in frames:
+            if failed:
+                break
+            q.put(f)
+    finally:
+        q.put(None)
+        t.join()
+    if failed:
+        raise failed[0]
 
 
 def _mark_gif(path: Path) -> None:
