@@ -1,10 +1,11 @@
 """Benchmark: one arm episode (1000 steps, 2 rules), mjfuzzy's placement vs control.place.
 
-Both loops are the same ``mjfuzzy.loop.simulate`` call; only the pole placement differs:
-mjfuzzy's closed-form :class:`~mjfuzzy.ts.placement.PolePlacer` against python-control's
-``place`` called for every rule at every step. Prints medians over repeats, the ratio,
-and a per-step breakdown (placement, estimator, plant, monitor, the rest), all measured
-in this run.
+Both loops are the same ``mjfuzzy.loop.simulate`` call on the numpy engine (whose parts
+can be timed one by one); only the pole placement differs: mjfuzzy's closed-form
+:class:`~mjfuzzy.ts.placement.PolePlacer` against python-control's ``place`` called for
+every rule at every step. Prints medians over repeats, the ratio, a per-step breakdown
+(placement, estimator, plant, monitor, the rest), and the default (compiled) engine's
+episode, all measured in this run.
 
     python benchmarks/closed_loop.py [--steps 1000] [--repeats 7] [--baseline-repeats 3]
 """
@@ -62,7 +63,7 @@ PARTS = {(ls, "predict_next_state"): "estimator", (ls, "prediction_error"): "est
          (ls, "pdc_control"): "pdc", (ls, "_monitor"): "monitor"}
 
 
-def episode(sc, placer, steps, kind="analytic"):
+def episode(sc, placer, steps, kind="analytic", engine="numpy"):
     """One timed episode; returns (total seconds, {part: seconds}, trajectory)."""
     clock = Clock()
     plant = make_plant(sc, kind)
@@ -73,7 +74,7 @@ def episode(sc, placer, steps, kind="analytic"):
         setattr(mod, name, clock.wrap(part, saved[(mod, name)]))
     try:
         t0 = time.perf_counter()
-        tr = sim.simulate(sc, plant, steps=steps, placer=placer)
+        tr = sim.simulate(sc, plant, steps=steps, placer=placer, engine=engine)
         total = time.perf_counter() - t0
     finally:
         for (mod, name), fn in saved.items():
@@ -108,6 +109,15 @@ def main():
                                  args.steps, args.baseline_repeats)
     n_ours, n_base = tr.n_steps, tr_b.n_steps
     per_ours, per_base = ours / n_ours, base / n_base
+    fast = []
+    for _ in range(args.repeats):
+        plant = make_plant(sc)
+        t0 = time.perf_counter()
+        sim.simulate(sc, plant, steps=args.steps)
+        fast.append(time.perf_counter() - t0)
+    per_fast = statistics.median(fast) / n_ours
+    print(f"default engine (compiled), the same episode: {per_fast * 1e6:.1f} us/step "
+          f"({per_ours / per_fast:.1f}x faster than the numpy engine's)")
     print(f"ratio per step, whole loop (control.place / mjfuzzy): {per_base / per_ours:.1f}x")
     print(f"ratio per step, placement only: "
           f"{(base_parts['placement'] / n_base) / (ours_parts['placement'] / n_ours):.1f}x")

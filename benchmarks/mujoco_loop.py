@@ -2,8 +2,9 @@
 
 * physics only: the 1000 Te steps of the MuJoCo arm (5 RK4 substeps each) replaying the
   inputs the closed loop applied, through the same plant object;
-* closed loop: the whole adaptive T-S loop on that plant (``mjfuzzy.loop.simulate``), with a
-  per-step breakdown (physics, placement, estimator, monitor, the rest);
+* closed loop: the whole adaptive T-S loop on that plant (``mjfuzzy.loop.simulate``) on the
+  numpy engine, with a per-step breakdown (physics, placement, estimator, monitor, the
+  rest), and on the default (compiled) engine as a whole;
 * MJCF local models: the Te-step Jacobians at the rule operating points (eq. 6), per rule.
 
 Medians over repeats; ratios are computed within this run.
@@ -21,6 +22,7 @@ import numpy as np
 from closed_loop import episode  # same folder (run from benchmarks/ or with it on sys.path)
 
 from mjfuzzy.loop.scenarios import get_scenario, make_plant
+from mjfuzzy.loop.simulate import simulate
 from mjfuzzy.ts.placement import PolePlacer
 
 
@@ -55,6 +57,17 @@ def main():
     print(f"closed loop  : median {loop * 1e3:8.1f} ms ({loop / n * 1e6:6.1f} us/step); "
           + ", ".join(f"{k} {v / n * 1e6:.1f}" for k, v in parts.items()) + " us/step")
     print(f"ratio closed loop / physics only: {loop / ph:.2f}x (target <= 3x)")
+    fast = []
+    for _ in range(args.repeats):
+        plant = make_plant(sc, "mujoco")
+        t0 = time.perf_counter()
+        simulate(sc, plant)
+        fast.append(time.perf_counter() - t0)
+    fl = statistics.median(fast)
+    engine = simulate(sc, make_plant(sc, "mujoco"), steps=2).config["engine"]
+    print(f"closed loop, default engine ({engine}): median {fl * 1e3:8.1f} ms "
+          f"({fl / n * 1e6:6.1f} us/step); {fl / ph:.2f}x the physics only (through the "
+          "plant object)")
     plant = make_plant(sc, "mujoco")
     x_ops, u_ops = sc.rules.operating_points(), sc.u_ops
     ts = []
