@@ -220,3 +220,62 @@ def test_ctrl_c_is_held_during_a_compile_and_raised_after():
             reached.append("after the signal")
     assert reached == ["after the signal"]
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_compiled_monitor_scales_huge_and_tiny_matrices():
+    # catches: G^T G overflowing (|G| > 1e77) or underflowing (|G| < 1e-77) to a norm of 0
+    # or a wrong radius with no failure flagged (review of the first version)
+    rng = np.random.default_rng(11)
+    base = rng.standard_normal((6, 4, 4))
+    for scale in (1e78, 1e150, 1e-80, 1e-170):
+        M = base * scale
+        np.testing.assert_allclose(norm2(M), np.linalg.norm(M, 2, axis=(-2, -1)), rtol=1e-12)
+        np.testing.assert_allclose(spectral_radius(M), np.abs(np.linalg.eigvals(M)).max(-1),
+                                   rtol=1e-11)
+    S = base[:, :3, :3] * 1e100
+    np.testing.assert_allclose(norm2(S), np.linalg.norm(S, 2, axis=(-2, -1)), rtol=1e-12)
+
+
+def test_a_numpy_placement_that_overflows_stops_only_its_row(monkeypatch):
+    # catches: a FloatingPointError in the numpy placer's fallback (finish) aborting the
+    # whole batch instead of stopping that episode as an overflow, as the numpy loop does
+    import mjfuzzy.loop.compiled as compiled
+
+    sc = get_scenario("arm")
+    starts = perturbed(sc, 3, 1e-3, seed=4, states=[0, 1])
+    real = compiled._numpy_rows
+    target = {}
+
+    def flaky(placer, A, B, t, i):
+        if target.get("A") is None:
+            target["A"] = A[1].copy()  # the second flagged episode of the first call
+        if any(np.array_equal(a, target["A"]) for a in A):
+            raise FloatingPointError("overflow encountered in matmul")
+        return real(placer, A, B, t, i)
+    monkeypatch.setattr(compiled, "_numpy_rows", flaky)
+    batch = simulate_batch(starts, "analytic", steps=15)  # all three need it at k = 11
+    kinds = [[e["kind"] for e in ev] for ev in batch.events]
+    hit = [i for i, k in enumerate(kinds) if "overflow" in k]
+    assert len(hit) == 1, kinds
+    ev = [e for e in batch.events[hit[0]] if e["kind"] == "overflow"][0]
+    assert ev["detail"] == f"controller at k={ev['k']}: overflow encountered in matmul"
+    assert batch.status[hit[0]] == "diverged" and batch.diverged[hit[0]] == ev["k"]
+    for i in (i for i in range(3) if i != hit[0]):  # the others as if alone
+        alone = simulate(starts[i], steps=15)
+        np.testing.assert_array_equal(batch.episode(i).x, alone.x)
+
+
+def test_ctrl_c_held_respects_an_ignored_or_custom_handler():
+    old = signal.getsignal(signal.SIGINT)
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        with deferred_interrupt():  # ignored stays ignored
+            os.kill(os.getpid(), signal.SIGINT)
+        seen = []
+        signal.signal(signal.SIGINT, lambda s, f: seen.append(s))
+        with deferred_interrupt():
+            os.kill(os.getpid(), signal.SIGINT)
+            assert seen == []  # held
+        assert seen == [signal.SIGINT]  # then given to the handler that was there
+    finally:
+        signal.signal(signal.SIGINT, old)

@@ -149,17 +149,19 @@ if kernels.numba is not None:
             if not adapt:
                 eps, exc = 0.0, True
             fine = True
-            if adapt:
-                yfinite = True
+            yfinite = True
+            for c in range(n):
+                yfinite = yfinite and np.isfinite(Yn[j, c])
+            if yfinite and adapt:
+                for i in range(r):
+                    for row in range(n):
+                        for c in range(n):
+                            fine = fine and np.isfinite(An[i, row, c])
+                        for q in range(m):
+                            fine = fine and np.isfinite(Bn[i, row, q])
+            elif yfinite:  # no update: the prediction itself (numpy raises there)
                 for c in range(n):
-                    yfinite = yfinite and np.isfinite(Yn[j, c])
-                if yfinite:
-                    for i in range(r):
-                        for row in range(n):
-                            for c in range(n):
-                                fine = fine and np.isfinite(An[i, row, c])
-                            for q in range(m):
-                                fine = fine and np.isfinite(Bn[i, row, q])
+                    fine = fine and np.isfinite(xh[c])
             bad[j] = not fine
             within = True
             for c in range(n):
@@ -305,6 +307,7 @@ class FusedController:
         self.out_of = np.zeros(E, np.bool_)
         self.tiny = float(np.finfo(float).tiny)
         self._seed = None
+        self.bad_text = {}
         threads = min(cpu_threads(), 8)
         self._pool = ThreadPoolExecutor(threads - 1) if threads > 1 and E >= PARALLEL_ROWS \
             else None
@@ -358,11 +361,31 @@ class FusedController:
         rare = part(cuts[0], cuts[1])
         return any([f.result() for f in futures]) or rare
 
-    def finish(self, k, rows, A, B, Kprev, Y, lo, hi, limited, S) -> None:
+    def finish(self, k, rows, A, B, S) -> None:
         """The rows :func:`control_step` flagged NEEDS_NUMPY: the numpy placer's fallback
         and verification (as :class:`~mjfuzzy.ts.kernels.CompiledController` does), then
-        their commands."""
+        their commands. A row whose numpy placement overflows is flagged BAD_COMMAND with
+        the error in ``bad_text`` (numpy's loop stops it as an overflow too)."""
         js = np.nonzero(self.flags[:len(rows)] == NEEDS_NUMPY)[0]
+        try:
+            self._finish(k, rows, js, A, B, S)
+        except FloatingPointError:  # numpy overflowed: the rows one by one, as numpy's loop
+            for j in js:
+                try:
+                    self._finish(k, rows, js[js == j], A, B, S)
+                except FloatingPointError as exc:
+                    self.flags[j] = BAD_COMMAND
+                    self.bad_text[j] = str(exc)
+            js = js[self.flags[js] != BAD_COMMAND]
+        self.command(k, rows, js)
+
+    def command(self, k, rows, js) -> None:
+        """The PDC command of the rows ``js`` of ``rows`` (after :meth:`finish`)."""
+        Y, A, B, Kprev, lo, hi, limited, S = self._bound
+        command_rows(k, rows, js, S["alpha"], self.Kraw, Kprev, self.ok, Y, lo, hi, limited,
+                     S["K"], S["u"], S["u_cmd"], self.flags)
+
+    def _finish(self, k, rows, js, A, B, S) -> None:
         e = rows[js]
         Ks, ok, cond = self.Kraw[js], self.ok[js], self.cond[js]
         fb = self.fallback[js]
@@ -380,8 +403,6 @@ class FusedController:
         self.placer.verify(A[e], B[e], Ks, ok, cond)
         self.Kraw[js], self.ok[js] = Ks, ok
         S["placed"][k, e] = ok
-        command_rows(k, rows, js, S["alpha"], self.Kraw, Kprev, self.ok, Y, lo, hi, limited,
-                     S["K"], S["u"], S["u_cmd"], self.flags)
 
 
 class MonitorPipe:
@@ -441,7 +462,7 @@ class MonitorPipe:
                 with np.errstate(all="ignore"):
                     G = closed_loop_matrices(S["A_hat"][t0 + t, e], S["B_hat"][t0 + t, e],
                                              S["K"][t0 + t, e])
-                    rho[e, t0 + t] = lambda_max(G)[0]
+                    rho[e, t0 + t], nrm[e, t0 + t] = lambda_max(G)
         return np.ascontiguousarray(rho), np.ascontiguousarray(nrm)
 
 
@@ -453,17 +474,24 @@ def deferred_interrupt():
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    old = signal.getsignal(signal.SIGINT)
+    if old in (signal.SIG_IGN, None):  # ignored (a worker, nohup), or not Python's
+        yield
+        return
     got = []
-    old = signal.signal(signal.SIGINT, lambda signum, frame: got.append(signum))
+    signal.signal(signal.SIGINT, lambda signum, frame: got.append(frame))
     try:
         yield
     finally:
         signal.signal(signal.SIGINT, old)
     if got:
-        raise KeyboardInterrupt
+        if callable(old) and old is not signal.default_int_handler:
+            old(signal.SIGINT, got[0])  # the handler that was there decides
+        else:
+            raise KeyboardInterrupt
 
 
-def warm(fc, Y, pipe) -> None:
+def warm(fc, Y, pipe, single=None) -> None:
     """Compile (or load from the cache) the kernels for the loop's argument types by
     calling them on no rows, with Ctrl-C held (:func:`deferred_interrupt`); the first run
     after an install compiles for ~20 s, later processes load the cache in < 1 s."""
@@ -471,7 +499,12 @@ def warm(fc, Y, pipe) -> None:
     n = Y.shape[1]
     with deferred_interrupt():
         fc.control(0, none)
+        fc.command(0, none, none)
         empty = np.zeros((0, n))
         estimate_step(0, none, empty, empty, *fc.estimate_args)
         if pipe is not None:
             pipe._run(0, 0)
+        if single is not None:  # a moved warning counter returns at once (code 2)
+            args = list(single.args)
+            args[9] = single.wlast + 1
+            mujoco_estimate_step(0, *args, none, *fc.estimate_args)

@@ -109,6 +109,8 @@ def array_bytes(T: int, E: int, n: int, m: int, r: int, monitor: str = "full",
     per_step += r * n if affine else 0
     if monitor == "full":  # lam_rho, lam_norm, sums, V terms, A_true, B_true
         per_step += 2 * r + 6 + r * n * n + r * n * m
+    if monitor != "off":  # the compiled engine's monitor arrays while the loop runs
+        per_step += 2 * r
     return int((T + 1) * E * (8 * per_step + r + 1))  # + the bool arrays
 
 
@@ -494,6 +496,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                              taken, progress, adapt, change_steps, changes, pipe)
                 if pipe is not None:
                     lam = pipe.result(T)
+            pipe = None  # its time-first arrays: freed before the results are assembled
         else:
             for k in range(T):
                 if k in change_steps:
@@ -657,31 +660,33 @@ def _fused_steps(fc, T, S, A, B, K_prev, Y, u_lo, u_hi, limited, delays, measure
     fc.bind(Y, A, B, K_prev, lo, hi, limited, S)
     fc.bind_estimator(adapt, Y, A, B, K_prev, np.ascontiguousarray(D, float), bounds, S)
     est_args = fc.estimate_args
-    warm(fc, Y, pipe)
     delayed = bool(delays.any())
     S_u, S_applied, excited = S["u"], S["u_applied"], S["excited"]
     single = None
-    if isinstance(bplant, SingleBatch) and isinstance(bplant.proto, MujocoPlant) \
+    # (the exact class: a subclass may step, clip or record otherwise)
+    if type(bplant) is SingleBatch and type(bplant.proto) is MujocoPlant \
             and not delayed and not measure.any and QP is not None:
         from mujoco import mj_step
 
         from .compiled import SingleMujoco, mujoco_estimate_step
 
         single = SingleMujoco(bplant.proto, S, QP)
+    warm(fc, Y, pipe, single)
     sel = slice(None) if rows.size == len(active) else rows  # a view while all run
     for k in range(T):
         if k in change_steps:
             changes(k, rows)
         if fc.control(k, rows):
             nr = len(rows)
+            fc.bad_text.clear()
             if (fc.flags[:nr] == NEEDS_NUMPY).any():
-                fc.finish(k, rows, A, B, K_prev, Y, lo, hi, limited, S)
+                fc.finish(k, rows, A, B, S)
             bad = fc.flags[:nr] == BAD_COMMAND
             for j in np.nonzero(bad)[0]:  # numba does not raise on overflow
                 i = rows[j]
                 status[i], diverged[i] = "diverged", k
-                record_event(events[i], k, "overflow",
-                             f"controller at k={k}: non-finite control (compiled engine)")
+                text = fc.bad_text.get(j, "non-finite control (compiled engine)")
+                record_event(events[i], k, "overflow", f"controller at k={k}: {text}")
                 active[i] = False
                 for key in ("alpha", "K", "u", "u_cmd"):
                     S[key][k, i] = np.nan

@@ -32,7 +32,8 @@ MONITOR_METRICS = ("cond22_rho_fraction", "cond22_norm_fraction", "max_sum_rho",
 def package_versions() -> dict:
     """Versions of mjfuzzy and the libraries that shape its numbers."""
     out = {"python": platform.python_version()}
-    for pkg in ("mjfuzzy", "numpy", "scipy", "mujoco", "dm-control", "control", "matplotlib"):
+    for pkg in ("mjfuzzy", "numpy", "scipy", "numba", "mujoco", "dm-control", "control",
+                "matplotlib"):
         try:
             out[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:

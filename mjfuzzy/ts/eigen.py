@@ -11,9 +11,10 @@ exact), Householder reduction to Hessenberg form (``dgehrd``) and the Francis
 double-shift QR iteration (``dlahqr``, as in EISPACK's ``hqr``); the 2-norm as the square
 root of the largest eigenvalue of G^T G by cyclic Jacobi rotations (what numpy's
 ``eigvalsh`` path computes, to round-off). All are backward stable, so the results equal
-numpy's to round-off of ||G|| (``tests/test_eigen.py``), not bit for bit. A matrix the QR
-iteration does not finish in 30 iterations per eigenvalue is reported (NaN) and left to
-numpy by the caller.
+numpy's to round-off of ||G|| (``tests/test_fast_engine.py``), not bit for bit. Each G is
+scaled by a power of 2 first (exact), so neither G^T G nor the iteration overflows or
+underflows. A matrix an iteration does not finish in 30 steps per eigenvalue is reported
+(NaN) and left to numpy by the caller.
 """
 
 from __future__ import annotations
@@ -321,7 +322,8 @@ if numba is not None:
     @_jit
     def _lam_one(A, B, K, rho, nrm, G, W, S, v, wr, wi, d, off):
         """rho[i], nrm[i] of one step's G_ij = A_i - B_i K_j (A (r, n, n), B (r, n, m),
-        K (r, m, n)): NaN where a G_ij is not finite; True if the QR iteration failed."""
+        K (r, m, n)): NaN where a G_ij is not finite; True (both NaN) if an iteration
+        failed, for the caller to redo with numpy."""
         r, n, _ = A.shape
         m = B.shape[2]
         failed = False
@@ -343,23 +345,34 @@ if numba is not None:
                 if not finite:
                     bad = True
                     continue
+                # scaled by a power of 2 (exact) so that G^T G and the QR's sums neither
+                # overflow nor underflow, as LAPACK rescales: the results are scaled back
+                big = 0.0
                 for a in range(n):
                     for b in range(n):
-                        W[a, b] = G[a, b]
+                        big = max(big, abs(G[a, b]))
+                scale = 1.0 if big == 0.0 else 2.0 ** -np.floor(np.log2(big))
+                for a in range(n):
+                    for b in range(n):
+                        W[a, b] = G[a, b] * scale
+                for a in range(n):
+                    for b in range(n):
                         s = 0.0
                         for q in range(n):
-                            s += G[q, a] * G[q, b]
+                            s += W[q, a] * W[q, b]
                         S[a, b] = s
-                rad = _radius(W, v, wr, wi)
-                if rad != rad:
+                rad = _radius(W, v, wr, wi) / scale
+                lam = _sym_max_eig(S, d, off, v)
+                if rad != rad or lam != lam:
                     fail = True
-                elif rad > best_r:
+                    continue
+                if rad > best_r:
                     best_r = rad
-                nr = np.sqrt(max(_sym_max_eig(S, d, off, v), 0.0))
+                nr = np.sqrt(max(lam, 0.0)) / scale
                 if nr > best_n:
                     best_n = nr
             rho[i] = np.nan if bad or fail else best_r
-            nrm[i] = np.nan if bad else best_n
+            nrm[i] = np.nan if bad or fail else best_n
             failed = failed or fail
         return failed
 
@@ -442,7 +455,7 @@ def lambda_max_compiled(A, B, K, taken=None, threads: int | None = None):
 
         e, t = np.nonzero(failed)
         with np.errstate(all="ignore"):
-            rho[e, t] = lambda_max(closed_loop_matrices(A[e, t], B[e, t], K[e, t]))[0]
+            rho[e, t], nrm[e, t] = lambda_max(closed_loop_matrices(A[e, t], B[e, t], K[e, t]))
     return rho, nrm
 
 

@@ -765,7 +765,9 @@ def _write_behind(writer, frames) -> None:
     ffmpeg pipe) from a second thread through a bounded queue: a write blocks until
     ffmpeg reads (the pipe holds 64 KB of a 0.9 MB frame), so rendering and encoding
     took turns; now they overlap (``python benchmarks/render.py``). The writer's error
-    (ffmpeg gone: Ctrl-C reaches it too) is raised here after the queue is closed."""
+    (ffmpeg gone: Ctrl-C reaches it too) is raised here after the queue is closed. Each
+    frame must be its own array (up to :data:`WRITE_AHEAD` wait in the queue):
+    :func:`render_frames` yields fresh ones."""
     q = queue.Queue(maxsize=WRITE_AHEAD)
     failed = []
 
