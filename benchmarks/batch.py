@@ -166,6 +166,48 @@ def timed(fn):
     return time.perf_counter() - t0
 
 
+def breakdown(starts, U, steps, threads, repeats) -> None:
+    """What bounds R1, each part timed alone on the same batch (medians): the physics on
+    one thread against all; the compiled controller step per episode-step; the compiled
+    monitor and LAPACK (numpy) per closed-loop matrix G_ij."""
+    from mjfuzzy.loop.compiled import FusedController, control_step
+    from mjfuzzy.loop.lockstep import _allocate
+    from mjfuzzy.ts.eigen import lambda_max_compiled
+    from mjfuzzy.ts.placement import PolePlacer
+
+    one = statistics.median(replay_batch(starts, U, 1) for _ in range(repeats))
+    allt = statistics.median(replay_batch(starts, U, threads) for _ in range(repeats))
+    batch = simulate_batch(starts, "mujoco", steps=steps, monitor="off")
+    A, B, K = batch.arrays["A_hat"], batch.arrays["B_hat"], batch.arrays["K"]
+    E, T, r = K.shape[0], K.shape[1], K.shape[2]
+    sc = starts[0]
+    n, m = A.shape[-1], B.shape[-1]
+    fc = FusedController(sc.rules, PolePlacer(sc.poles, m), E)
+    S = _allocate(2, E, n, m, r)
+    rows = np.arange(E)
+    lo, hi = np.full((E, m), -np.inf), np.full((E, m), np.inf)
+    Y = np.ascontiguousarray(batch.arrays["y"][:, T // 2])
+    At, Bt = np.ascontiguousarray(A[:, T // 2]), np.ascontiguousarray(B[:, T // 2])
+    Kp = np.ascontiguousarray(K[:, T // 2])
+    args = (Y, At, Bt, Kp, lo, hi, False, *fc.rule_args, *fc.placer_args, S["alpha"],
+            S["K"], S["u"], S["u_cmd"], S["placed"], fc.vanished, fc.Kraw, fc.ok, fc.cond,
+            fc.fallback, fc.flags)
+    ctl = statistics.median(timed(lambda: control_step(0, rows, *args)) for _ in range(20))
+    nG = E * T * r * r
+    mon = statistics.median(timed(lambda: lambda_max_compiled(A[:, :T], B[:, :T], K,
+                                                              threads=1))
+                            for _ in range(repeats))
+    G = A[:8, :T, :, None] - np.matmul(B[:8, :T, :, None], K[:8, :T, None])
+    G = G.reshape(-1, n, n)
+    lap = statistics.median(timed(lambda: (np.linalg.eigvals(G), np.linalg.eigvalsh(
+        np.swapaxes(G, -1, -2) @ G))) for _ in range(repeats)) / len(G)
+    print(f"what bounds R1: physics on 1 thread {one / allt:.2f}x its {threads}-thread time "
+          f"({one / (E * steps) * 1e6:.1f} CPU-us per episode-step); the compiled "
+          f"controller step {ctl / E * 1e6:.2f} CPU-us per episode-step (2 placements); the "
+          f"compiled monitor {mon / nG * 1e6:.2f} CPU-us per G_ij (radius + 2-norm; "
+          f"{r * r} G_ij per episode-step), numpy/LAPACK {lap * 1e6:.2f}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=1024)
@@ -248,6 +290,7 @@ def main():
     R3 = E / seq_eps
     print(f"sequential simulate: {seq_eps:.2f} episodes/s; batched: {E:.2f} episodes/s; "
           f"R3 = {R3:.1f}x")
+    breakdown(starts, U, args.steps, threads, args.repeats)
     for mon in ("full", "summary", "off"):
         b = simulate_batch(starts[:16], "mujoco", steps=args.steps, monitor=mon,
                            nthread=threads)
