@@ -21,7 +21,6 @@ verify: the same rules as the numpy engine), and to record events.
 from __future__ import annotations
 
 import contextlib
-import os
 import signal
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -29,7 +28,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from ..ts import kernels
-from ..ts.kernels import CompiledRules, _numpy_rows
+from ..ts.kernels import CompiledRules, _numpy_rows, cpu_threads
 
 __all__ = ["FusedController", "control_step", "estimate_step"]
 
@@ -195,14 +194,6 @@ if kernels.numba is not None:
 #: threads (the physics' threads are idle meanwhile); below it a thread hand-off costs more
 #: than it saves.
 PARALLEL_ROWS = 32
-
-
-def cpu_threads() -> int:
-    """CPUs this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):  # pragma: no cover (not Linux)
-        return os.cpu_count() or 1
 
 
 if kernels.numba is not None:

@@ -605,13 +605,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                 if bad_est:
                     out_of[list(bad_est)] = True
                 if out_of.any():
-                    for j in np.nonzero(out_of)[0]:
-                        i = rows[j]
-                        status[i], diverged[i] = "diverged", k + 1
-                        record_event(events[i], k + 1, "diverged",
-                                     "state non-finite or beyond the bounds "
-                                     f"{bounds[i].tolist()}: {Xn[j].tolist()}")
-                        active[i] = False
+                    _diverge(out_of, rows, k, Xn, bounds, status, diverged, events, active)
                     rows = sel = all_rows[active]
                     if not rows.size:
                         break
@@ -646,6 +640,17 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
         c["controller"] = controller
     return BatchTrajectory(arrays, configs, status, diverged, events, taken.tolist(),
                            monitor=monitor, monitor_summaries=summaries)
+
+
+def _diverge(out_of, rows, k, Xn, bounds, status, diverged, events, active) -> None:
+    """The rows ``out_of`` (a mask over ``rows``) left their bounds or went non-finite at
+    k + 1: status, step, a ``diverged`` event with the state, and no longer active."""
+    for j in np.nonzero(out_of)[0]:
+        i = rows[j]
+        status[i], diverged[i] = "diverged", k + 1
+        record_event(events[i], k + 1, "diverged", "state non-finite or beyond the bounds "
+                     f"{bounds[i].tolist()}: {Xn[j].tolist()}")
+        active[i] = False
 
 
 def _fused_steps(fc, T, S, A, B, K_prev, Y, u_lo, u_hi, limited, delays, measure, D, bounds,
@@ -736,13 +741,7 @@ def _fused_steps(fc, T, S, A, B, K_prev, Y, u_lo, u_hi, limited, delays, measure
                 record_event(events[rows[j]], k, "no_excitation",
                              "x'x + u'u = 0: eps undefined, no update (eq. 15)")
             out_of = fc.out_of[:nr]
-            for j in np.nonzero(out_of)[0]:
-                i = rows[j]
-                status[i], diverged[i] = "diverged", k + 1
-                record_event(events[i], k + 1, "diverged",
-                             "state non-finite or beyond the bounds "
-                             f"{bounds[i].tolist()}: {Xn[j].tolist()}")
-                active[i] = False
+            _diverge(out_of, rows, k, Xn, bounds, status, diverged, events, active)
             if out_of.any():
                 rows = sel = rows[~out_of]
                 if not rows.size:

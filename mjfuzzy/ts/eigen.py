@@ -19,11 +19,9 @@ underflows. A matrix an iteration does not finish in 30 steps per eigenvalue is 
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
-from .kernels import numba
+from .kernels import cpu_threads, numba
 
 __all__ = ["spectral_radius", "norm2", "lambda_max_compiled"]
 
@@ -435,7 +433,7 @@ def lambda_max_compiled(A, B, K, taken=None, threads: int | None = None):
     # step t of episode e is valid where t < taken[e]: as one "episode" of one step each
     valid = (np.arange(T)[None, :] < taken[:, None]).reshape(N).astype(np.int64)
     outs = (rho.reshape(N, 1, -1), nrm.reshape(N, 1, -1))
-    parts = _threads() if threads is None else max(1, int(threads))
+    parts = cpu_threads() if threads is None else max(1, int(threads))
     parts = min(parts, max(1, N // 256))  # a hand-off costs ~100 us: >= 256 steps a part
     cuts = [N * t // parts for t in range(parts + 1)]
 
@@ -459,26 +457,21 @@ def lambda_max_compiled(A, B, K, taken=None, threads: int | None = None):
     return rho, nrm
 
 
-def _threads() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):  # pragma: no cover (not Linux)
-        return os.cpu_count() or 1
+def _each(M):
+    """rho and norm of each matrix of a stack (..., n, n): ``lambda_max_compiled`` with
+    B = 0 (so G = A)."""
+    M = np.asarray(M, float)
+    flat = M.reshape(-1, 1, 1, *M.shape[-2:])
+    n, N = M.shape[-1], flat.shape[0]
+    rho, nrm = lambda_max_compiled(flat, np.zeros((N, 1, 1, n, 1)), np.zeros((N, 1, 1, 1, n)))
+    return rho.reshape(M.shape[:-2]), nrm.reshape(M.shape[:-2])
 
 
 def spectral_radius(M) -> np.ndarray:
     """max |eig(M)| of each matrix of a stack (..., n, n), compiled (tests, benchmarks)."""
-    M = np.asarray(M, float)
-    flat = M.reshape(-1, 1, 1, *M.shape[-2:])
-    eye = np.zeros((flat.shape[0], 1, 1, M.shape[-1], 1))
-    rho, _ = lambda_max_compiled(flat, eye, np.zeros((flat.shape[0], 1, 1, 1, M.shape[-1])))
-    return rho.reshape(M.shape[:-2])
+    return _each(M)[0]
 
 
 def norm2(M) -> np.ndarray:
     """||M||_2 of each matrix of a stack (..., n, n), compiled (tests, benchmarks)."""
-    M = np.asarray(M, float)
-    flat = M.reshape(-1, 1, 1, *M.shape[-2:])
-    eye = np.zeros((flat.shape[0], 1, 1, M.shape[-1], 1))
-    _, nrm = lambda_max_compiled(flat, eye, np.zeros((flat.shape[0], 1, 1, 1, M.shape[-1])))
-    return nrm.reshape(M.shape[:-2])
+    return _each(M)[1]

@@ -24,6 +24,8 @@ Compiled on first use with ``cache=True`` (the compile time is printed by
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from ..errors import ConfigError
@@ -42,6 +44,14 @@ _CODES = {Gaussian: 0, Sigmoid: 1, SigmoidBand: 2, Triangular: 3, Trapezoidal: 4
 def available() -> bool:
     """Whether numba is installed."""
     return numba is not None
+
+
+def cpu_threads() -> int:
+    """CPUs this process may run on (the compiled engine's thread splits)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover (not Linux)
+        return os.cpu_count() or 1
 
 
 def _encode(mf):
