@@ -521,3 +521,12 @@ def test_simulate_refuses_a_hold_that_was_not_resolved(tmp_path):
     assert raw.equilibrium == "hold" and sc.equilibrium == "held"
     with pytest.raises(ConfigError, match="with_nominal"):
         simulate(raw, make_plant(raw, "mjcf"), steps=2)
+
+
+def test_init_writes_the_current_file_format(tmp_path):
+    # catches: a file written by init without the format it was written for
+    from mjfuzzy.loop.fileformat import FORMAT
+
+    text = _file_path(ROBOTS / "arm2_friction.xml").read_text()
+    lines = [ln for ln in text.splitlines() if ln.startswith("format")]
+    assert lines and lines[0].split("#")[0].strip() == f"format = {FORMAT}"

@@ -343,3 +343,30 @@ def test_an_actuator_with_activation_dynamics_is_refused(tmp_path, capsys):
     rc = main(["run", str(tmp_path / "a.toml"), "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
     assert rc == 2 and "activation dynamics (dyntype filter)" in err and err.count("\n") == 1
+
+
+def test_format_1_is_the_default_and_a_newer_format_is_one_line(tmp_path):
+    # catches: a file written for a later format read with its new keys as mistakes (or
+    # silently half-read), and files without the key (all before it) no longer reading
+    import subprocess
+    import sys
+
+    from mjfuzzy.loop.fileformat import FORMAT
+
+    text = shipped_scenarios()["pendulum"].read_text()
+    plain = load_scenario_file(shipped_scenarios()["pendulum"])
+    stated = tmp_path / "stated.toml"
+    stated.write_text(f"format = {FORMAT}\n" + text)
+    assert load_scenario_file(stated).summary() == plain.summary()
+    newer = tmp_path / "newer.toml"
+    newer.write_text(f"format = {FORMAT + 1}\nnew_key = 1\n" + text)
+    r = subprocess.run([sys.executable, "-m", "mjfuzzy.cli", "run", str(newer), "--steps", "2",
+                        "--out", str(tmp_path / "o")], capture_output=True, text=True)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert f"written for format = {FORMAT + 1}" in r.stderr and "upgrade mjfuzzy" in r.stderr
+    assert not (tmp_path / "o").exists()
+    for bad in ("0", '"1"', "1.5", "true"):
+        p = tmp_path / "bad.toml"
+        p.write_text(f"format = {bad}\n" + text)
+        with pytest.raises(ConfigError, match="format must be a whole number >= 1"):
+            load_scenario_file(p)

@@ -518,3 +518,21 @@ def test_a_second_writer_on_a_sweep_folder_is_refused_while_the_first_runs(tmp_p
         assert first.wait(timeout=300) == 0, first.stderr.read()
     fresh = run_sweep(spec, tmp_path / "fresh", progress=False, report=False)
     assert_same(run_sweep(spec, out, progress=False, report=False), fresh)
+
+
+def test_a_sweep_for_a_newer_format_is_one_line_and_format_1_is_the_default(tmp_path):
+    # catches: a spec written for a later format judged key by key (its new keys reported
+    # as mistakes), and a stated format = 1 read otherwise than no format at all
+    from mjfuzzy.loop.fileformat import FORMAT
+
+    plain = resolve(spec_file(tmp_path, "m = [1.0, 2.0]", name="a.toml"))
+    stated = resolve(spec_file(tmp_path, "m = [1.0, 2.0]", base=f"format = {FORMAT}\n" + BASE,
+                               name="b.toml"))
+    assert stated.describe() == plain.describe()
+    newer = spec_file(tmp_path, "m = [1.0, 2.0]", base=f"format = {FORMAT + 1}\nnovel = 1\n"
+                      + BASE, name="c.toml")
+    r = subprocess.run([sys.executable, "-m", "mjfuzzy.cli", "sweep", str(newer), "--out",
+                        str(tmp_path / "o")], capture_output=True, text=True)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert f"written for format = {FORMAT + 1}" in r.stderr
+    assert not (tmp_path / "o").exists()

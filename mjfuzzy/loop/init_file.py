@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
+from .fileformat import FORMAT
 
 __all__ = ["scenario_text", "default_te", "bandwidth_poles", "MAX_RULES"]
 
@@ -272,6 +273,7 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
             f"{np.round(eq.u, 4).tolist()})." if mode == "hold" else
             " in its offsets (the holding inputs would lie outside the ctrlrange)."))
     w("")
+    w(f"format = {FORMAT}   # the scenario-file format this was written for")
     w(f'name = "{name}"')
     w(f'description = "{name} ({xml.name}) regulated to the origin, written by mjfuzzy init"')
     w(f"dt = {_q(te)}")

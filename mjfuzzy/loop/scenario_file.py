@@ -24,16 +24,17 @@ from ..errors import ConfigError, MjfuzzyError, ModelError, UnknownNameError, re
 from ..ts import membership as mfs
 from ..ts.fuzzy import FuzzySet, RuleBase
 from ..ts.placement import validate_poles
+from .fileformat import check_format
 from .scenarios import PLANT_CLASSES, Scenario
 from .settling import settle_from
 
 __all__ = ["load_scenario_file", "scenarios_dir", "shipped_scenarios", "MEMBERSHIP_TYPES",
            "resolve_xml", "parse_number"]
 
-_TOP = ("name", "description", "headline", "dt", "steps", "delta", "x0", "model", "eps_form",
-        "dead_zone", "noise", "seed", "delay", "u_max", "layout", "plant", "params", "states",
-        "inputs", "membership", "premises", "layouts", "poles", "init", "schedule", "choices",
-        "estimates", "controller", "settle", "linearize")
+_TOP = ("format", "name", "description", "headline", "dt", "steps", "delta", "x0", "model",
+        "eps_form", "dead_zone", "noise", "seed", "delay", "u_max", "layout", "plant", "params",
+        "states", "inputs", "membership", "premises", "layouts", "poles", "init", "schedule",
+        "choices", "estimates", "controller", "settle", "linearize")
 
 #: ``type`` of a membership function -> (class, its parameters).
 MEMBERSHIP_TYPES = {
@@ -213,6 +214,7 @@ class _Reader:
     """One file's contents, read section by section (each method one section)."""
 
     def __init__(self, raw: dict, path: Path):
+        check_format(raw, "the scenario file")  # before its keys: a newer file has new ones
         _keys(raw, _TOP, "the file", required=("name", "plant", "premises", "layouts"))
         self.raw, self.path, self.folder = raw, path, path.parent
         self.dt = parse_number(raw.get("dt", 0.01), "dt")

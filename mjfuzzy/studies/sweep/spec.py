@@ -33,10 +33,11 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import ConfigError, MjfuzzyError, UnknownNameError, read_text_file
+from ...loop.fileformat import check_format
 
 __all__ = ["SweepSpec", "Axis", "resolve", "load_spec", "AXIS_KINDS", "cell_key"]
 
-_TOP_KEYS = {"name", "description", "scenario", "layout", "plant", "steps", "seeds",
+_TOP_KEYS = {"format", "name", "description", "scenario", "layout", "plant", "steps", "seeds",
              "x0_spread", "seed", "axes", "design", "estimates", "controller", "settle"}
 _PLANT_KEYS = {"xml", "joints", "actuators", "dt", "substeps", "integrator", "masses", "bounds"}
 
@@ -169,6 +170,7 @@ def resolve(source) -> SweepSpec:
         The first problem found, in one line.
     """
     raw, folder = load_spec(source)
+    check_format(raw, "the sweep")  # before its keys: a newer file has new ones
     unknown = sorted(set(raw) - _TOP_KEYS)
     if unknown:
         raise ConfigError(f"unknown key(s) {unknown} in the sweep; known: {sorted(_TOP_KEYS)}")
