@@ -28,7 +28,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from ..ts import kernels
-from ..ts.kernels import CompiledRules, _numpy_rows, cpu_threads
+from ..ts.kernels import _numpy_rows, cpu_threads
 
 __all__ = ["FusedController", "control_step", "estimate_step"]
 
@@ -276,8 +276,8 @@ class FusedController:
     def __init__(self, rules, placer, E: int):
         from ..ts.fuzzy import WEIGHT_FLOOR
 
-        kernels.CompiledController(rules, placer)  # the same refusals (numba, placer, sets)
-        cr = CompiledRules(rules)
+        # the same refusals (numba, placer, membership functions), and its rule arrays
+        cr = kernels.CompiledController(rules, placer).rules
         self.placer = placer
         r, n, m = rules.n_rules, placer.n_states, placer.n_inputs
         single = m == 1
@@ -447,13 +447,11 @@ class MonitorPipe:
         for t0, failed in parts:
             t, e = np.nonzero(failed)
             if t.size:
-                from ..ts.stability import closed_loop_matrices, lambda_max
+                from ..ts.eigen import numpy_lambda_max
 
                 S = self.S
-                with np.errstate(all="ignore"):
-                    G = closed_loop_matrices(S["A_hat"][t0 + t, e], S["B_hat"][t0 + t, e],
-                                             S["K"][t0 + t, e])
-                    rho[e, t0 + t], nrm[e, t0 + t] = lambda_max(G)
+                rho[e, t0 + t], nrm[e, t0 + t] = numpy_lambda_max(
+                    S["A_hat"][t0 + t, e], S["B_hat"][t0 + t, e], S["K"][t0 + t, e])
         return np.ascontiguousarray(rho), np.ascontiguousarray(nrm)
 
 

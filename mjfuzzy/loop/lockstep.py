@@ -387,7 +387,6 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
     bounds = np.stack([np.broadcast_to(run_bounds(sc, bplant), (n,)) for sc in scenarios])
     u_lo, u_hi = _input_limits(scenarios, bplant, m)
     limited = bool(np.isfinite(u_lo).any() or np.isfinite(u_hi).any())
-    u_max = u_hi
     delays = np.array([int(sc.delay) for sc in scenarios])
     measure = _Noise(scenarios, n)
 
@@ -468,9 +467,9 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                 p = dataclasses.replace(bplant.params[i], **change)
                 bplant.set_params(i, p)
                 if monitored or oracle:  # (the same models as later, found cheaper now)
-                    truth(p)
+                    At, Bt = truth(p)
                 if oracle:  # the oracle knows the true plant at once
-                    A[i], B[i] = truth(p)
+                    A[i], B[i] = At, Bt
                     if affine:
                         Doff[i] = _true_offsets(bplant, p, A[i], B[i], x_ops, u_ops)
                 param_versions[i].append(p)
@@ -503,7 +502,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                     changes(k, rows)
                 Ya, Aa, Ba = Y[sel], A[sel], B[sel]
                 Da = Doff[sel] if affine else None
-                Kp, ua, ul = K_prev[sel], u_max[sel], u_lo[sel]
+                Kp, ua, ul = K_prev[sel], u_hi[sel], u_lo[sel]
 
                 def controller(j, Ya=Ya, Aa=Aa, Ba=Ba, Kp=Kp, ua=ua, Da=Da, ul=ul):
                     alpha, vanished = rules.alpha(Ya[j])

@@ -23,7 +23,7 @@ import numpy as np
 
 from .kernels import cpu_threads, numba
 
-__all__ = ["spectral_radius", "norm2", "lambda_max_compiled"]
+__all__ = ["spectral_radius", "norm2", "lambda_max_compiled", "numpy_lambda_max"]
 
 if numba is not None:
     _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -449,12 +449,19 @@ def lambda_max_compiled(A, B, K, taken=None, threads: int | None = None):
             failed = np.concatenate([part(cuts[0], cuts[1])] + [f.result() for f in futures])
     failed = failed.reshape(E, T)
     if failed.any():
-        from .stability import closed_loop_matrices, lambda_max
-
         e, t = np.nonzero(failed)
-        with np.errstate(all="ignore"):
-            rho[e, t], nrm[e, t] = lambda_max(closed_loop_matrices(A[e, t], B[e, t], K[e, t]))
+        rho[e, t], nrm[e, t] = numpy_lambda_max(A[e, t], B[e, t], K[e, t])
     return rho, nrm
+
+
+def numpy_lambda_max(A, B, K):
+    """The numpy monitor's rho, norm (:func:`~mjfuzzy.ts.stability.lambda_max`) of
+    stacked steps A (..., r, n, n), B (..., r, n, m), K (..., r, m, n): where a compiled
+    iteration failed."""
+    from .stability import closed_loop_matrices, lambda_max
+
+    with np.errstate(all="ignore"):
+        return lambda_max(closed_loop_matrices(A, B, K))
 
 
 def _each(M):
