@@ -978,6 +978,13 @@ def main(argv=None) -> int:
     3 ``run --strict`` and the run did not settle, 130 interrupted (Ctrl-C; no partial
     file is left under a final name), 141 the output's reader closed the pipe.
     """
+    try:  # every command imports MuJoCo: a MUJOCO_GL that cannot load is one line
+        from .plants.gl import import_mujoco
+
+        import_mujoco()
+    except MjfuzzyError as exc:
+        sys.stderr.write(f"mjfuzzy: error: {exc}\n")
+        return 2
     parser = build_parser()
     args = parser.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
@@ -989,12 +996,6 @@ def main(argv=None) -> int:
     _Interrupt.seen = False
     previous = signal.signal(signal.SIGINT, _Interrupt())
     try:
-        if args.command in ("video", "compare", "reproduce") or getattr(args, "plant",
-                                                                       "analytic") \
-                != "analytic" or getattr(args, "video", False):
-            from .viz.video import import_mujoco
-
-            import_mujoco()  # a broken MUJOCO_GL fails here, in one line
         from .loop.outputs import owning
 
         with owning(getattr(args, "wait", False), args.command):  # one writer per target

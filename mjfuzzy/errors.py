@@ -7,6 +7,8 @@ expected, what came, and how to fix it, in one line.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 __all__ = [
@@ -121,7 +123,6 @@ def read_text_file(path, what: str, missing=None) -> str:
     ModelError or ConfigError
         Not found, a folder, not UTF-8, or unreadable.
     """
-    from pathlib import Path
 
     p = Path(path)
     try:

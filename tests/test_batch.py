@@ -151,6 +151,9 @@ def test_bad_batches_are_one_line_errors():
         simulate_batch([sc, sc.replace(x0=(np.nan, 0.0))])
     with pytest.raises(ConfigError, match="--x0-spread needs 1 or 2"):
         perturbed(sc, 2, [0.1, 0.1, 0.1])
+    for states in ([2], [-1], [0.5]):  # was an IndexError (or a silent wrap-around)
+        with pytest.raises(ConfigError, match=r"indices 0\.\.1 of x0"):
+            perturbed(sc, 2, 0.1, states=states)
 
 
 def _cli(*args, cwd):

@@ -213,13 +213,19 @@ def test_the_placer_places_duplicate_systems_once_with_the_same_bits():
 
 # ----------------------------------------------------------------------- Ctrl-C
 def test_ctrl_c_is_held_during_a_compile_and_raised_after():
-    reached = []
-    with pytest.raises(KeyboardInterrupt):
-        with deferred_interrupt():
-            os.kill(os.getpid(), signal.SIGINT)
-            reached.append("after the signal")
-    assert reached == ["after the signal"]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    # Python's own handler, as in a terminal (a job started in the background with '&'
+    # inherits SIGINT ignored, and deferred_interrupt then rightly leaves it alone)
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        reached = []
+        with pytest.raises(KeyboardInterrupt):
+            with deferred_interrupt():
+                os.kill(os.getpid(), signal.SIGINT)
+                reached.append("after the signal")
+        assert reached == ["after the signal"]
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def test_compiled_monitor_scales_huge_and_tiny_matrices():

@@ -22,12 +22,13 @@ FORBIDDEN = {
 }
 
 
-def imported_modules(path: Path) -> set[str]:
-    """Absolute names of every module ``path`` imports (relative imports resolved)."""
+def imported_modules(path: Path, text: str | None = None) -> set[str]:
+    """Absolute names of every module ``path`` imports (relative imports resolved); its
+    source is ``text`` where given."""
     rel = path.relative_to(PKG.parent).with_suffix("")
     package = list(rel.parts[:-1])
     names = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in ast.walk(ast.parse(path.read_text() if text is None else text)):
         if isinstance(node, ast.Import):
             names.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom):
@@ -56,15 +57,109 @@ def test_layer_imports_only_downward(layer):
     assert _violations(layer) == []
 
 
-def test_the_checker_sees_relative_and_lazy_imports(tmp_path):
+def test_the_checker_sees_relative_and_lazy_imports():
     # The checker itself: a function-level relative import two levels up is resolved.
-    src = PKG / "loop" / "simulate.py"
-    names = imported_modules(src)
-    assert "mjfuzzy.ts.estimator" in names and "mjfuzzy.plants.base" in names
-    video = imported_modules(PKG / "viz" / "video.py")
-    assert "mjfuzzy.plants.mujoco_models" in video  # imported inside a function
+    text = ("from .scenarios import Scenario\n"
+            "def f():\n    from ..ts import estimator\n    from ..plants.base import Plant\n")
+    names = imported_modules(PKG / "loop" / "example.py", text)
+    assert {"mjfuzzy.loop.scenarios", "mjfuzzy.ts.estimator", "mjfuzzy.plants.base"} <= names
 
 
 def test_every_module_lives_in_a_layer():
     top = sorted(p.name for p in PKG.glob("*.py"))
     assert top == ["__init__.py", "__main__.py", "cli.py", "errors.py"]
+
+
+def _module_graph() -> dict[str, set[str]]:
+    """Every mjfuzzy module -> the mjfuzzy modules it imports (lazy imports included)."""
+    mods = {}
+    for p in PKG.rglob("*.py"):
+        name = ".".join(p.relative_to(PKG.parent).with_suffix("").parts)
+        mods[name.removesuffix(".__init__")] = p
+    graph = {}
+    for name, p in mods.items():
+        deps = set()
+        for imp in imported_modules(p):
+            parts = imp.split(".")
+            for k in range(len(parts), 0, -1):  # the longest prefix that is a module
+                cand = ".".join(parts[:k])
+                if cand in mods:
+                    if cand != name:
+                        deps.add(cand)
+                    break
+        graph[name] = deps
+    return graph
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan)."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_module_imports_itself_through_others():
+    assert _cycles(_module_graph()) == []
+
+
+def test_the_cycle_finder_finds_a_lazy_circle():
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
+    assert _cycles(graph) == [["a", "b", "c"]]
+
+
+#: Third-party modules a library function may import when called (each with the reason on
+#: its line or the line above, starting "deferred:"): heavy, optional, or platform-bound.
+DEFERRABLE = {"control", "scipy", "fcntl", "numpy", "dm_control", "xarray", "zarr", "dask",
+              "distributed", "cvxpy", "mujoco", "OpenGL", "imageio_ffmpeg", "mediapy", "PIL",
+              "matplotlib"}
+
+
+def test_function_level_imports_only_defer_heavy_dependencies_and_say_why():
+    bad = []
+    for path in sorted(PKG.rglob("*.py")):
+        if path.relative_to(PKG).parts[0] in ("cli.py", "cli"):
+            continue  # the commands import what they run when they run
+        lines = path.read_text().splitlines()
+        for node in ast.walk(ast.parse("\n".join(lines))):
+            if not isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                continue
+            for sub in ast.walk(node):
+                if not isinstance(sub, ast.Import | ast.ImportFrom):
+                    continue
+                mod = sub.names[0].name if isinstance(sub, ast.Import) else sub.module or ""
+                if isinstance(sub, ast.ImportFrom) and sub.level:
+                    mod = "mjfuzzy"
+                said = "deferred:" in lines[sub.end_lineno - 1]
+                above = sub.lineno - 2  # or above it, over a block of imports
+                while not said and above >= 0:
+                    said = "deferred:" in lines[above]
+                    if not lines[above].strip().startswith(("import ", "from ")):
+                        break
+                    above -= 1
+                if mod.split(".")[0] not in DEFERRABLE or not said:
+                    bad.append(f"{path.relative_to(PKG)}:{sub.lineno} {ast.unparse(sub)}")
+    assert bad == []

@@ -495,8 +495,8 @@ def test_a_second_writer_on_a_sweep_folder_is_refused_while_the_first_runs(tmp_p
     # two sweeps on one --out duplicated every cell (or died with a traceback), and
     # --force while another wrote killed it: the folder has one writer at a time
     spec = spec_file(tmp_path, "m = { linspace = [1.0, 4.0, 24] }",
-                     base=BASE.replace("steps = 120", "steps = 900").replace("seeds = 2",
-                                                                            "seeds = 8"))
+                     base=BASE.replace("steps = 120", "steps = 300").replace("seeds = 2",
+                                                                            "seeds = 4"))
     out = tmp_path / "sw"
     first = subprocess.Popen([sys.executable, "-m", "mjfuzzy.cli", "sweep", str(spec),
                               "--out", str(out), "--no-report"], stdout=subprocess.DEVNULL,
@@ -506,6 +506,7 @@ def test_a_second_writer_on_a_sweep_folder_is_refused_while_the_first_runs(tmp_p
         while not (out / "results.zarr").exists() and time.time() < deadline:
             time.sleep(0.05)
         assert first.poll() is None, "the first sweep ended before the test could race it"
+        first.send_signal(signal.SIGSTOP)  # held while it writes: the race, every time
         for extra in ([], ["--force"]):
             r = subprocess.run([sys.executable, "-m", "mjfuzzy.cli", "sweep", str(spec),
                                 "--out", str(out), "--no-report", *extra],
@@ -515,6 +516,7 @@ def test_a_second_writer_on_a_sweep_folder_is_refused_while_the_first_runs(tmp_p
             assert len(lines) == 1 and "being written by another sweep (pid" in lines[0]
             assert str(first.pid) in lines[0]
     finally:
+        first.send_signal(signal.SIGCONT)
         assert first.wait(timeout=300) == 0, first.stderr.read()
     fresh = run_sweep(spec, tmp_path / "fresh", progress=False, report=False)
     assert_same(run_sweep(spec, out, progress=False, report=False), fresh)

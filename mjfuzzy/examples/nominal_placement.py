@@ -29,7 +29,7 @@ class NominalPlacement:
     """u = -K x, K placed once per episode on the nominal model linearized at the origin."""
 
     def reset(self, context) -> None:
-        import control
+        import control  # deferred: python-control: ~0.4 s to import, only for this reference
 
         poles = np.asarray(context.poles[0], complex)
         self.K = np.stack([np.atleast_2d(control.place(A, B, poles))

@@ -16,6 +16,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..plants.base import AnalyticPlant
 from ..plants.batch import AnalyticBatch, MujocoBatch
+from ..plants.mujoco_plant import MujocoPlant
 from .lockstep import run_lockstep
 from .results import BatchTrajectory
 from .scenarios import Scenario, make_plant
@@ -31,7 +32,6 @@ def make_batch_plant(scenarios: Sequence[Scenario], kind="analytic", nthread: in
     params = [sc.params for sc in scenarios]
     if isinstance(proto, AnalyticPlant):
         return AnalyticBatch(proto, params)
-    from ..plants.mujoco_plant import MujocoPlant
 
     if isinstance(proto, MujocoPlant):
         return MujocoBatch(proto, params, nthread=nthread)
@@ -79,12 +79,16 @@ def perturbed(scenario: Scenario, n: int, spread, seed: int = 0, states=None) ->
     Raises
     ------
     ConfigError
-        n < 1, or a spread that is negative, not finite or of the wrong length.
+        n < 1, a state index outside x0, or a spread that is negative, not finite or of
+        the wrong length.
     """
     if n < 1:
         raise ConfigError(f"--episodes must be >= 1; got {n}")
     x0 = np.asarray(scenario.x0, float)
     idx = np.arange(x0.size) if states is None else np.asarray(states)
+    if idx.dtype.kind not in "iu" or ((idx < 0) | (idx >= x0.size)).any():
+        raise ConfigError(f"states to perturb must be indices 0..{x0.size - 1} of x0 "
+                          f"({x0.size} states); got {np.asarray(states).tolist()}")
     spread = np.broadcast_to(np.asarray(spread, float), idx.shape) \
         if np.ndim(spread) == 0 or len(np.atleast_1d(spread)) == idx.size else None
     if spread is None:

@@ -13,7 +13,7 @@ from pathlib import Path
 from ..errors import ConfigError
 from ..plants.mjcf import PlantSpec
 from ..plants.mujoco_plant import MujocoPlant
-from .scenarios import Scenario, with_init
+from .scenario import Scenario, plant_init
 
 __all__ = ["mjcf_plant", "adapt_scenario", "SCHEDULE_MODES"]
 
@@ -69,8 +69,7 @@ def adapt_scenario(scenario: Scenario, plant: MujocoPlant, keep_schedule: bool =
     if schedule_mode == "relative":
         schedule = {k: {name: getattr(plant.params, name) * v / getattr(scenario.params, name)
                         for name, v in ch.items()} for k, ch in schedule.items()}
-    adapted = with_init(scenario.replace(params=plant.params, schedule=schedule, dt=plant.dt),
-                        "plant")
+    adapted = plant_init(scenario.replace(params=plant.params, schedule=schedule, dt=plant.dt))
     if schedule and keep_schedule:
         text = ("the scenario's changes as ratios of the model's own masses (" +
                 ", ".join(f"{name} x{v / getattr(plant.params, name):.3g}"

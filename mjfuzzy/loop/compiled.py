@@ -27,8 +27,14 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from ..plants.mujoco_plant import _BAD_IDX
 from ..ts import kernels
+from ..ts.eigen import lambda_max_steps, numpy_lambda_max
+from ..ts.fuzzy import WEIGHT_FLOOR
 from ..ts.kernels import _numpy_rows, cpu_threads
+from ..ts.summary import summary_steps
+from .layout import episode_first
+from .results import PrunedLambda
 
 __all__ = ["FusedController", "control_step", "estimate_step"]
 
@@ -239,7 +245,6 @@ class SingleMujoco:
     (the same arithmetic: the results equal the general path's bit for bit)."""
 
     def __init__(self, proto, S, QP):
-        from ..plants.mujoco_plant import _BAD_IDX
 
         self.proto = proto
         self.model, self.data, self.substeps = proto.model, proto.data, proto.substeps
@@ -274,7 +279,6 @@ class FusedController:
     (it owns the threads that split big batches)."""
 
     def __init__(self, rules, placer, E: int):
-        from ..ts.fuzzy import WEIGHT_FLOOR
 
         # the same refusals (numba, placer, membership functions), and its rule arrays
         cr = kernels.CompiledController(rules, placer).rules
@@ -397,28 +401,41 @@ class FusedController:
 
 
 class MonitorPipe:
-    """The stability monitor's eigenvalue part (:func:`~mjfuzzy.ts.eigen.lambda_max_steps`)
-    computed during the loop: each chunk of finished steps goes to a background thread
-    (a compiled call without the GIL), which one episode's loop leaves a CPU for; what is
-    left at the end is computed then. The steps a chunk reads are final when it is sent.
+    """The stability monitor's eigenvalue part computed during the loop: each chunk of
+    finished steps goes to a background thread (a compiled call without the GIL), which
+    one episode's loop leaves a CPU for; what is left at the end is computed then. The
+    steps a chunk reads are final when it is sent. The chunks run in order, one at a
+    time.
 
-    Use as a context manager; :meth:`result` gives rho, norm (E, T, r).
+    ``summary=False``: every step (:func:`~mjfuzzy.ts.eigen.lambda_max_steps`);
+    :meth:`result` gives rho, norm (E, T, r). ``summary=True``: only the steps the
+    summary's numbers depend on (:func:`~mjfuzzy.ts.summary.summary_steps`); :meth:`result`
+    gives a :class:`~mjfuzzy.loop.results.PrunedLambda`.
+
+    Use as a context manager.
     """
 
-    def __init__(self, S, T: int, chunk: int | None = None):
-        from ..ts.eigen import lambda_max_steps
-
-        self._fn = lambda_max_steps
+    def __init__(self, S, T: int, chunk: int | None = None, summary: bool = False):
         self.S = S
+        self.summary = summary
         E, r = S["alpha"].shape[1:]
         self.rho = np.full((T, E, r), np.nan)
         self.nrm = np.full((T, E, r), np.nan)
+        if summary:
+
+            self._fn = summary_steps
+            self.exact = np.zeros((T, E), np.bool_)
+            self.best = np.full((E, 2), -np.inf)
+            self.below = np.zeros((T, E, 2), np.bool_)
+        else:
+
+            self._fn = lambda_max_steps
         # ~0.5 ms of work a chunk or more: large against a thread hand-off (~0.1 ms), and
-        # little left to compute after the last step
-        self.chunk = chunk or max(8, 256 // max(E * r * r, 1))
+        # little left to compute after the last step (the summary's steps cost ~1/4)
+        work = 1024 if summary else 256
+        self.chunk = chunk or max(8, work // max(E * r * r, 1))
         self.done = 0
         self._futures = []
-        self._failed = []
         self._pool = ThreadPoolExecutor(1) if cpu_threads() > 1 else None
 
     def __enter__(self):
@@ -430,6 +447,9 @@ class MonitorPipe:
 
     def _run(self, t0, t1):
         S = self.S
+        if self.summary:
+            return t0, self._fn(S["A_hat"], S["B_hat"], S["K"], S["alpha"], t0, t1,
+                                self.rho, self.nrm, self.exact, self.best, self.below)
         return t0, self._fn(S["A_hat"], S["B_hat"], S["K"], t0, t1, self.rho, self.nrm)
 
     def feed(self, k: int) -> None:
@@ -439,20 +459,23 @@ class MonitorPipe:
             self.done = k
 
     def result(self, steps: int):
-        """rho, norm (E, T, r) after ``steps`` steps (QR failures redone by numpy)."""
+        """The monitor's eigenvalues after ``steps`` steps (QR failures redone by
+        numpy)."""
         parts = [f.result() for f in self._futures]
         if steps > self.done:
             parts.append(self._run(self.done, steps))
-        rho, nrm = np.moveaxis(self.rho, 0, 1), np.moveaxis(self.nrm, 0, 1)
+        rho, nrm = self.rho, self.nrm
         for t0, failed in parts:
             t, e = np.nonzero(failed)
             if t.size:
-                from ..ts.eigen import numpy_lambda_max
 
                 S = self.S
-                rho[e, t0 + t], nrm[e, t0 + t] = numpy_lambda_max(
+                rho[t0 + t, e], nrm[t0 + t, e] = numpy_lambda_max(
                     S["A_hat"][t0 + t, e], S["B_hat"][t0 + t, e], S["K"][t0 + t, e])
-        return np.ascontiguousarray(rho), np.ascontiguousarray(nrm)
+        if self.summary:
+            return PrunedLambda(episode_first(rho), episode_first(nrm),
+                                episode_first(self.exact), episode_first(self.below))
+        return episode_first(rho), episode_first(nrm)
 
 
 @contextlib.contextmanager

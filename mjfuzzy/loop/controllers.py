@@ -118,6 +118,7 @@ def lqr_gain(A, B, Q, R) -> np.ndarray:
     PlacementError
         The Riccati equation has no stabilizing solution (e.g. (A, B) not stabilizable).
     """
+    # deferred: scipy's submodules: ~0.1-0.3 s each to import, only on this path
     from scipy.linalg import solve_discrete_are
 
     A, B = np.asarray(A, float), np.asarray(B, float)

@@ -8,6 +8,7 @@ before anything else in it is judged, so that its new keys are not reported as m
 
 from __future__ import annotations
 
+from .. import __version__
 from ..errors import ConfigError
 
 __all__ = ["FORMAT", "check_format"]
@@ -24,7 +25,6 @@ def check_format(raw: dict, what: str) -> int:
     ConfigError
         ``format`` is not a whole number >= 1, or is newer than :data:`FORMAT`.
     """
-    from .. import __version__
 
     value = raw.get("format", 1)
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:

@@ -17,12 +17,23 @@ from __future__ import annotations
 
 import datetime
 import math
+import os
+import tempfile
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, MjfuzzyError
+from ..plants.equilibrium import holding_input, inverse_force
+from ..plants.inventory import actuators_of, joints_of, state_joints
+from ..plants.mjcf import JointMap, PlantSpec, load_model
+from ..plants.mujoco_plant import MujocoPlant
 from .fileformat import FORMAT
+from .nominal import with_nominal
+from .preflight import preflight
+from .scenario_file import load_scenario_file
+from .scenarios import make_plant
 
 __all__ = ["scenario_text", "default_te", "bandwidth_poles", "MAX_RULES"]
 
@@ -57,7 +68,6 @@ def _xml_ref(xml: Path, out: Path | None) -> str:
     """The model's path as the file should write it: ``PACKAGE:PATH`` inside an installed
     Python package (``dm_control:suite/reacher.xml``), else relative to the file's folder
     when that is short, else absolute."""
-    import os
 
     xml = xml.resolve()
     parts = xml.parts
@@ -124,13 +134,7 @@ def _check_text(text: str, strict: bool = True):
     """``check``'s findings on a scenario text. Where it does not load (a hold the limits
     cannot give, physics that go non-finite): None, or with ``strict`` the error itself
     (the model is at fault, whatever the file says)."""
-    import tempfile
 
-    from ..errors import MjfuzzyError
-    from .nominal import with_nominal
-    from .preflight import preflight
-    from .scenario_file import load_scenario_file
-    from .scenarios import make_plant
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "probe.toml"
@@ -148,10 +152,6 @@ def _check_text(text: str, strict: bool = True):
 
 def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
     """The file's text for one model choice (``linear``, ``hold``, ``affine``)."""
-    from ..plants.equilibrium import holding_input
-    from ..plants.inventory import actuators_of, joints_of, state_joints
-    from ..plants.mjcf import JointMap, PlantSpec, load_model
-    from ..plants.mujoco_plant import MujocoPlant
 
     xml = Path(xml)
     model = load_model(xml)
@@ -336,8 +336,6 @@ def _unstable_only(xml, joints, acts, te, substeps):
     in the actuated chain, keep those that take part in an unstable mode of the free
     (u = 0) local model at the origin (a pole on a cart); a sprung or hanging passive
     joint (a finger's tip) would only add a weakly controllable mode."""
-    from ..plants.mjcf import JointMap, PlantSpec
-    from ..plants.mujoco_plant import MujocoPlant
 
     actuated = {name for a in acts for name in a.joints}
     passive = [i for i, j in enumerate(joints) if j.label not in actuated]
@@ -364,9 +362,6 @@ def _balance(xml, joints, acts, offsets, te, substeps) -> list[float]:
     origin must be the balance itself (Gymnasium's pole is drawn 1 mm off vertical:
     upright is qpos -0.00167). Kept as they are where Newton does not converge within
     0.2 of the start or leaves the joint's range."""
-    from ..plants.equilibrium import inverse_force
-    from ..plants.mjcf import JointMap, PlantSpec
-    from ..plants.mujoco_plant import MujocoPlant
 
     actuated = {name for a in acts for name in a.joints}
     free = [i for i, j in enumerate(joints) if j.label not in actuated]
@@ -413,7 +408,6 @@ def _gear(model, a: int) -> str:
 
 
 def _integrator(model) -> str:
-    import mujoco
 
     return mujoco.mjtIntegrator(model.opt.integrator).name[6:]
 

@@ -33,12 +33,15 @@ import contextlib
 import dataclasses
 import os
 
+import mujoco
 import numpy as np
+from mujoco import mj_step
 
 from ..errors import ConfigError, PlacementError
 from ..plants.base import ParamSchedule
 from ..plants.batch import SingleBatch
 from ..plants.mujoco_plant import MujocoPlant
+from ..ts import kernels
 from ..ts.affine import (
     affine_gain,
     local_offsets,
@@ -46,6 +49,7 @@ from ..ts.affine import (
     predict_offsets,
     update_offsets,
 )
+from ..ts.eigen import lambda_max_compiled
 from ..ts.estimator import (
     DeltaSchedule,
     adaptation_gain,
@@ -58,9 +62,21 @@ from ..ts.estimator import (
 from ..ts.pdc import pdc_control
 from ..ts.placement import PolePlacer
 from ..ts.stability import closed_loop_matrices, condition_22, lambda_max, lyapunov_terms
+from ..ts.summary import lyapunov_summary_steps
+from .compiled import (
+    BAD_COMMAND,
+    NEEDS_NUMPY,
+    FusedController,
+    MonitorPipe,
+    SingleMujoco,
+    estimate_step,
+    mujoco_estimate_step,
+    warm,
+)
 from .controllers import PDC_CONTROLLERS, context_for, make_controller
 from .controllers import describe as describe_controller
-from .results import BatchTrajectory, monitor_summary
+from .results import BatchTrajectory, PrunedLambda, cond22_summary, lyapunov_summary
+from .run_config import check_start, run_bounds, scenario_config
 from .scenarios import Scenario
 
 __all__ = ["run_lockstep", "MONITORS", "record_event", "array_bytes", "available_memory",
@@ -275,7 +291,6 @@ ENGINES = ("auto", "numpy", "numba")
 
 def compiled_reason(scenarios, placer) -> str | None:
     """Why the runs ``scenarios`` (one controller) have no compiled version, or None."""
-    from ..ts import kernels
 
     sc0 = scenarios[0]
     if not kernels.available():
@@ -336,8 +351,6 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
     -------
     BatchTrajectory
     """
-    from .simulate import check_start, run_bounds, scenario_config
-
     if monitor not in MONITORS:
         raise ConfigError(f"monitor must be one of {list(MONITORS)}; got {monitor!r}")
     if engine not in ENGINES:
@@ -377,7 +390,6 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
     regular = np.array([sc.eps_form == "regularized" for sc in scenarios])
     fused = None
     if engine == "numba":
-        from .compiled import FusedController
 
         fused = FusedController(rules, placer, E)
     x_ops, u_ops = sc0.x_ops, sc0.u_ops
@@ -487,9 +499,9 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                 stack.enter_context(fused)
                 pipe = None
                 if monitored:
-                    from .compiled import MonitorPipe
 
-                    pipe = stack.enter_context(MonitorPipe(S, T))
+                    pipe = stack.enter_context(MonitorPipe(S, T,
+                                                           summary=monitor == "summary"))
                 _fused_steps(fused, T, S, A, B, K_prev, Y, u_lo, u_hi, limited, delays,
                              measure, D, bounds, bplant, QP, events, status, diverged, active,
                              taken, progress, adapt, change_steps, changes, pipe)
@@ -621,8 +633,7 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
     if ctl is not None:  # no T-S model: no estimates to show
         S["A_hat"][:], S["B_hat"][:] = np.nan, np.nan
         monitor = "off"
-    arrays = {key: np.ascontiguousarray(np.moveaxis(S.pop(key), 0, 1))
-              for key in _KEYS + (("d_hat",) if affine else ())}
+    arrays = {key: np.moveaxis(S.pop(key), 0, 1) for key in _KEYS + (("d_hat",) if affine else ())}
     if QP is not None:
         arrays["qpos"] = np.moveaxis(QP, 0, 1)
     models = _Truth(param_versions, version, truth) if monitor != "off" else None
@@ -657,7 +668,6 @@ def _fused_steps(fc, T, S, A, B, K_prev, Y, u_lo, u_hi, limited, delays, measure
                  change_steps, changes, pipe=None) -> None:
     """The loop's steps on the compiled engine (:mod:`mjfuzzy.loop.compiled`): the same
     steps, events and stops as the numpy loop above, two compiled calls per step."""
-    from .compiled import BAD_COMMAND, NEEDS_NUMPY, estimate_step, warm
 
     rows = np.nonzero(active)[0]
     lo, hi = np.ascontiguousarray(u_lo, float), np.ascontiguousarray(u_hi, float)
@@ -670,9 +680,7 @@ def _fused_steps(fc, T, S, A, B, K_prev, Y, u_lo, u_hi, limited, delays, measure
     # (the exact class: a subclass may step, clip or record otherwise)
     if type(bplant) is SingleBatch and type(bplant.proto) is MujocoPlant \
             and not delayed and not measure.any and QP is not None:
-        from mujoco import mj_step
 
-        from .compiled import SingleMujoco, mujoco_estimate_step
 
         single = SingleMujoco(bplant.proto, S, QP)
     warm(fc, Y, pipe, single)
@@ -802,7 +810,6 @@ def _joint_limits(bplant, QP, taken, status, events) -> list[dict]:
     status ``limit`` (a ``joint_limit`` event at the first such step; a diverged run
     stays diverged). Returns, per episode, each hinge or slide outside the state with
     its largest excursion from where it started (``metrics()["unmapped_excursion"]``)."""
-    import mujoco
 
     model = getattr(bplant.proto, "model", None)
     mapped = set(np.atleast_1d(getattr(bplant.proto, "_qadr", [])).tolist())
@@ -862,7 +869,6 @@ def _monitor(a: dict, truth: _Truth, taken, engine: str = "numpy",
         if lam is not None:
             lam_rho, lam_norm = lam[0][episodes], lam[1][episodes]
         elif engine == "numba":
-            from ..ts.eigen import lambda_max_compiled
 
             lam_rho, lam_norm = lambda_max_compiled(a["A_hat"][:, :T], a["B_hat"][:, :T],
                                                     a["K"], taken)
@@ -871,25 +877,47 @@ def _monitor(a: dict, truth: _Truth, taken, engine: str = "numpy",
             lam_rho, lam_norm = lambda_max(G)
         sum_rho, _ = condition_22(a["alpha"], lam_rho)
         sum_norm, _ = condition_22(a["alpha"], lam_norm)
+    return {"lam_rho": lam_rho, "lam_norm": lam_norm, "sum_rho": sum_rho, "sum_norm": sum_norm,
+            **_lyapunov(a, truth, episodes)}
+
+
+def _lyapunov(a: dict, truth: _Truth, episodes: slice) -> dict:
+    """The Lyapunov terms V1, V2, V3, V of eqs. 16-21 of ``episodes``, and the true models
+    they use."""
+    T = a["u"].shape[1]
     A_true, B_true = truth.models(episodes, T)
     with np.errstate(all="ignore"):
         V1, V2, V3 = lyapunov_terms(a["x"], a["A_hat"], a["B_hat"], A_true, B_true)
-    return {"lam_rho": lam_rho, "lam_norm": lam_norm, "sum_rho": sum_rho, "sum_norm": sum_norm,
-            "V1": V1, "V2": V2, "V3": V3, "V": V1 + V2 + V3, "A_true": A_true, "B_true": B_true}
+    return {"V1": V1, "V2": V2, "V3": V3, "V": V1 + V2 + V3, "A_true": A_true, "B_true": B_true}
 
 
 def _monitor_summaries(a: dict, truth: _Truth, taken, engine: str = "numpy",
                        chunk: int = 64, lam=None) -> list[dict]:
     """What the metrics need of the monitor, per episode, in chunks of episodes (the
-    per-step arrays of one chunk at a time)."""
-    out = []
+    per-step arrays of one chunk at a time). ``lam`` may be a
+    :class:`~mjfuzzy.loop.results.PrunedLambda` (the compiled summary monitor's): eq. 22's
+    numbers then come from it and the Lyapunov function's from one compiled pass
+    (:func:`~mjfuzzy.ts.summary.lyapunov_summary_steps`), with no per-step arrays."""
     E = a["u"].shape[0]
+    if isinstance(lam, PrunedLambda):
+
+        V = np.empty((E, 3))
+        first = np.cumsum([0] + [len(tb[0]) for tb in truth.tables[:-1]])
+        At = np.concatenate([tb[0] for tb in truth.tables])
+        Bt = np.concatenate([tb[1] for tb in truth.tables])
+        tf = {k: np.moveaxis(a[k], 0, 1) for k in ("x", "A_hat", "B_hat")}  # time first
+        lyapunov_summary_steps(tf["x"], tf["A_hat"], tf["B_hat"], At, Bt,
+                               first.astype(np.int64), truth.version,
+                               np.asarray(taken, np.int64), V)
+        return [{**lam.cond22(e, a["alpha"][e], int(taken[e])), "V_first": float(V[e, 0]),
+                 "V_last": float(V[e, 1]), "V23_increase_steps": int(V[e, 2])}
+                for e in range(E)]
+    out = []
     for s in range(0, E, chunk):
         part = {k: v[s:s + chunk] for k, v in a.items()}
         mon = _monitor(part, truth, taken[s:s + chunk], engine, slice(s, s + chunk), lam)
         for j in range(mon["V"].shape[0]):
             t = int(taken[s + j])
-            out.append(monitor_summary({k: mon[k][j, :t + 1] if k.startswith("V")
-                                        else mon[k][j, :t] for k in
-                                        ("sum_rho", "sum_norm", "V", "V2", "V3")}))
+            out.append({**cond22_summary(mon["sum_rho"][j, :t], mon["sum_norm"][j, :t]),
+                        **lyapunov_summary(*(mon[k][j, :t + 1] for k in ("V", "V2", "V3")))})
     return out

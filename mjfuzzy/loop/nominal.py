@@ -23,6 +23,9 @@ import dataclasses
 import numpy as np
 
 from ..errors import ConfigError
+from ..plants.base import AnalyticPlant
+from ..plants.equilibrium import holding_input, is_held
+from ..ts.affine import local_offsets
 
 __all__ = ["ESTIMATES", "with_nominal", "check_estimates"]
 
@@ -58,7 +61,6 @@ def with_nominal(scenario, plant):
         where the scenario has none (``init = "plant"``), and ``nominal_origin``: the
         nominal model linearized at x = 0, u = 0 (the LQR's model).
     """
-    from ..ts.affine import local_offsets
 
     check_estimates(scenario.estimates)
     if scenario.equilibrium == "hold":
@@ -105,7 +107,6 @@ def holding_inputs(scenario, plant) -> np.ndarray:
         The plant has no inverse dynamics (not MuJoCo), an operating point needs a force
         the inputs cannot give, or its holding input lies outside the input limits.
     """
-    from ..plants.equilibrium import holding_input, is_held
 
     if not hasattr(plant, "smooth_model"):
         raise ConfigError("equilibrium = 'hold' needs a MuJoCo plant (inverse dynamics); "
@@ -131,7 +132,6 @@ def holding_inputs(scenario, plant) -> np.ndarray:
 
 
 def _step_map(plant):
-    from ..plants.base import AnalyticPlant
 
     if isinstance(plant, AnalyticPlant):
         return lambda x, u: plant.transition(x, u, plant.params, plant.dt)

@@ -14,8 +14,10 @@ is empty: ``--out ~`` cannot wipe a home folder.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import shutil
+import sys
 import tempfile
 from pathlib import Path
 
@@ -231,7 +233,7 @@ def exclusive(folder, what: str = "mjfuzzy", wait: bool | None = None):
     folder = Path(folder)
     path = folder / LOCK
     try:
-        import fcntl
+        import fcntl  # deferred: POSIX only: elsewhere no lock
     except ImportError:  # pragma: no cover - not POSIX: no lock
         yield
         return
@@ -246,8 +248,6 @@ def exclusive(folder, what: str = "mjfuzzy", wait: bool | None = None):
                 raise ConfigError(f"{folder} is being written by another {what} (pid "
                                   f"{holder}); wait for it (--wait), or give another --out") \
                     from None
-            import sys
-
             print(f"mjfuzzy: waiting for pid {holder} to finish writing {folder} ...",
                   file=sys.stderr, flush=True)
             fcntl.flock(fd, fcntl.LOCK_EX)
@@ -264,7 +264,6 @@ def _lock_path(target: Path) -> Path:
     (the real path of its nearest existing ancestor, then the rest). A fixed place: a
     lock beside the target would move once its parent folders are created, and a killed
     command's lock file would clutter the user's folders."""
-    import hashlib
 
     target = Path(os.path.abspath(target))
     base = _existing_ancestor(target)
@@ -290,7 +289,7 @@ def claim(target, what: str = "mjfuzzy", wait: bool = False, option: str = "--ou
         Another process holds ``target`` (and ``wait`` is False).
     """
     try:
-        import fcntl
+        import fcntl  # deferred: POSIX only: elsewhere no lock
     except ImportError:  # pragma: no cover - not POSIX: no lock
         yield
         return
@@ -310,8 +309,6 @@ def claim(target, what: str = "mjfuzzy", wait: bool = False, option: str = "--ou
                 raise ConfigError(f"{target} is being written by another {what} (pid "
                                   f"{holder}); wait for it (--wait), or give another "
                                   f"{option}") from None
-            import sys
-
             print(f"mjfuzzy: waiting for pid {holder} to finish writing {target} ...",
                   file=sys.stderr, flush=True)
             try:

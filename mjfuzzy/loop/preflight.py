@@ -17,9 +17,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, MjfuzzyError
+from ..plants.base import AnalyticPlant
+from ..plants.equilibrium import actuator_map, holding_input, is_held, residual, state_acceleration
+from ..plants.inventory import actuators_of, joints_of
+from ..ts.placement import PolePlacer, place_poles
+from .nominal import input_bounds
 from .settling import settle_from
 from .simulate import run_bounds
 
@@ -107,7 +113,6 @@ def refuse_problems(findings, where: str = "") -> None:
 # ----------------------------------------------------------------------------- sections
 
 def _timing(plant) -> list[Finding]:
-    import mujoco
 
     m = plant.model
     name = mujoco.mjtIntegrator(m.opt.integrator).name[6:]
@@ -187,8 +192,6 @@ def _local_models(scenario, plant) -> list[Finding]:
             out.append(Finding("note", topic, f"(A, B) controllable, PBH condition "
                                f"{cond:.3g}"))
     if not any(f.level == "error" for f in out) and len(A0):
-        from ..errors import MjfuzzyError
-        from ..ts.placement import PolePlacer
 
         try:  # what the run's first step does: a failure here refuses the run there
             _, ok = PolePlacer(scenario.poles, B0.shape[-1]).gains(A0, B0)
@@ -217,14 +220,6 @@ def _equilibria(scenario, plant, mujoco_plant) -> list[Finding]:
     band = settle_from(scenario.settle).band(np.asarray(scenario.x0, float))
     for label, x, u in points:
         if mujoco_plant:
-            from ..plants.equilibrium import (
-                actuator_map,
-                holding_input,
-                is_held,
-                residual,
-                state_acceleration,
-            )
-            from .nominal import input_bounds
 
             eq = holding_input(plant, x, bounds=input_bounds(scenario, plant))
             _, G = actuator_map(plant, x)
@@ -238,7 +233,6 @@ def _equilibria(scenario, plant, mujoco_plant) -> list[Finding]:
                      + _share_text(left, G, plant))
             held = is_held(eq, dofs)
         else:
-            from ..plants.base import AnalyticPlant
 
             f = plant.transition(x, u, plant.params, plant.dt) \
                 if isinstance(plant, AnalyticPlant) else plant.transition(x, u)
@@ -291,8 +285,6 @@ def _offset(scenario, x, acc, dt) -> float:
     rules' blended ``A_i - B_i K_i`` (the gains placed on A0, B0) and ``d`` the
     acceleration's effect over one period (``acc Te^2 / 2`` on the positions, ``acc Te``
     on the velocities). inf where the closed loop cannot be formed."""
-    from ..errors import MjfuzzyError
-    from ..ts.placement import place_poles
 
     acc = np.asarray(acc, float)
     if not np.any(acc):
@@ -333,7 +325,6 @@ def _contacts_at_origin(plant) -> list[str]:
     """``"geom_a/geom_b"`` of the contacts active with the state at 0 (the true model,
     the other joints at their reference configuration) that involve a body the state
     joints move."""
-    import mujoco
 
     model = plant.model
     d = mujoco.MjData(model)
@@ -362,7 +353,6 @@ def _descends(model, b: int, root: int) -> bool:
 
 
 def _physics_notes(plant) -> list[Finding]:
-    from ..plants.inventory import actuators_of, joints_of
 
     out = []
     model = plant.model

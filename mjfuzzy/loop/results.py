@@ -76,19 +76,63 @@ def saturation(a: dict) -> dict:
 def monitor_summary(a: dict) -> dict:
     """The monitor's numbers in the metrics, from its per-step arrays ``sum_rho``,
     ``sum_norm`` (N,) and ``V``, ``V2``, ``V3`` (N+1,) of one episode."""
-    sum_rho, sum_norm, V = a["sum_rho"], a["sum_norm"], a["V"]
-    V23 = a["V2"] + a["V3"]
-    dv = np.diff(V23)
+    return {**cond22_summary(a["sum_rho"], a["sum_norm"]),
+            **lyapunov_summary(a["V"], a["V2"], a["V3"])}
+
+
+def cond22_summary(sum_rho, sum_norm) -> dict:
+    """Eq. 22 in the metrics: the share of steps at which ``sum_i alpha_i lambda_i,max``
+    is < 1 and its largest value, for the spectral radius and the 2-norm (None for a run
+    of no steps)."""
     some = sum_rho.size > 0
     return {
         "cond22_rho_fraction": float(np.mean(sum_rho < 1.0)) if some else None,
         "cond22_norm_fraction": float(np.mean(sum_norm < 1.0)) if some else None,
         "max_sum_rho": float(np.nanmax(sum_rho)) if some else None,
         "max_sum_norm": float(np.nanmax(sum_norm)) if some else None,
+    }
+
+
+def lyapunov_summary(V, V2, V3) -> dict:
+    """The Lyapunov function of eqs. 16-21 in the metrics: first and last value, and the
+    steps at which V2 + V3 increased."""
+    V23 = V2 + V3
+    dv = np.diff(V23)
+    return {
         "V_first": float(V[0]) if V.size else None,
         "V_last": float(V[-1]) if V.size else None,
         "V23_increase_steps": int(np.sum(dv > 1e-12 * (1 + np.abs(V23[:-1])))),
     }
+
+
+@dataclass
+class PrunedLambda:
+    """What the summary monitor computed (:func:`mjfuzzy.ts.summary.summary_steps`):
+    ``lambda_i,max`` (rho, norm (E, T, r)) only at the ``exact`` steps (E, T), and the
+    other steps that its bounds put below 1, ``below`` (E, T, 2) (radius, norm)."""
+
+    rho: np.ndarray
+    norm: np.ndarray
+    exact: np.ndarray
+    below: np.ndarray
+
+    def cond22(self, e: int, alpha, steps: int) -> dict:
+        """:func:`cond22_summary` of episode ``e`` (its ``alpha`` (T, r)) over its first
+        ``steps`` steps: equal to the full monitor's, since every step that could
+        change the share or the maximum was computed exactly."""
+        if steps == 0:
+            return cond22_summary(np.zeros(0), np.zeros(0))
+        te = np.nonzero(self.exact[e, :steps])[0]  # never empty: step 0 is exact
+        with np.errstate(all="ignore"):
+            s_rho = np.sum(alpha[te] * self.rho[e, te], axis=-1)
+            s_norm = np.sum(alpha[te] * self.norm[e, te], axis=-1)
+        out = {}
+        for key, sums, w in (("rho", s_rho, 0), ("norm", s_norm, 1)):
+            out[f"cond22_{key}_fraction"] = float(
+                (int(np.sum(self.below[e, :steps, w])) + int(np.sum(sums < 1.0))) / steps)
+            out[f"max_sum_{key}"] = float(np.nanmax(sums))
+        return {k: out[k] for k in ("cond22_rho_fraction", "cond22_norm_fraction",
+                                    "max_sum_rho", "max_sum_norm")}
 
 
 #: What ``metrics()["status"]`` says of a run.

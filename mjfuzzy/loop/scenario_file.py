@@ -18,14 +18,30 @@ import re
 import tomllib
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from ..errors import ConfigError, MjfuzzyError, ModelError, UnknownNameError, read_text_file
+from ..plants import ArmParams, PendulumParams
+from ..plants.inventory import actuators_of
+from ..plants.mjcf import (
+    JointMap,
+    PlantSpec,
+    actuator_indices,
+    check_linearize,
+    joint_indices,
+    load_model,
+    some_names,
+)
+from ..plants.mujoco_plant import mass_params_for
 from ..ts import membership as mfs
+from ..ts.estimator import DeltaSchedule
 from ..ts.fuzzy import FuzzySet, RuleBase
 from ..ts.placement import validate_poles
+from .controllers import check_controller, check_weights, replace_weights
 from .fileformat import check_format
-from .scenarios import PLANT_CLASSES, Scenario
+from .nominal import check_estimates
+from .scenario import PLANT_CLASSES, Scenario, analytic_init
 from .settling import settle_from
 
 __all__ = ["load_scenario_file", "scenarios_dir", "shipped_scenarios", "MEMBERSHIP_TYPES",
@@ -281,9 +297,7 @@ class _Reader:
                               "input is the affine model's offset (the linear T-S model drops "
                               "it); add model = \"affine\" at the top of the file")
         if init == "analytic":
-            from .scenarios import with_init
-
-            sc = dataclasses.replace(with_init(sc, "analytic"), choices=sc.choices)
+            sc = dataclasses.replace(analytic_init(sc), choices=sc.choices)
         if sc.noise_std < 0:
             raise ConfigError(f"noise must be >= 0; got {sc.noise_std}")
         return sc
@@ -313,8 +327,6 @@ class _Reader:
         if "params" in self.raw:
             raise ConfigError("[params] sets the paper's models' parameters; an xml plant "
                               "takes its own from the model ([plant] masses names bodies)")
-        from ..plants.mjcf import JointMap, PlantSpec, load_model
-        from ..plants.mujoco_plant import mass_params_for
 
         xml = resolve_xml(_str(plant["xml"], "[plant] xml"), self.folder)
         model = load_model(xml)
@@ -343,19 +355,16 @@ class _Reader:
         substeps = plant.get("substeps")
         if substeps is not None:
             _int(substeps, "[plant] substeps", 1)
-        from ..plants.mjcf import check_linearize
 
         spec = PlantSpec(xml, tuple(joints), actuators, self.dt, substeps,
                          plant.get("integrator"), dict(masses),
                          check_linearize(self.raw.get("linearize", {})))
-        from ..plants.mjcf import actuator_indices, joint_indices
 
         joint_indices(model, spec.joints)  # unknown joints and actuators, named here
         actuator_indices(model, spec.actuators)
         return "mjcf", mass_params_for(model, spec.masses), spec, model
 
     def _system_params(self, system):
-        from ..plants import ArmParams, PendulumParams
 
         cls = {"pendulum": PendulumParams, "arm": ArmParams}[system]
         given = self.raw.get("params", {})
@@ -364,7 +373,6 @@ class _Reader:
         return cls(**{k: parse_number(v, f"params.{k}") for k, v in given.items()})
 
     def _actuator(self, model, i, table) -> str:
-        import mujoco
 
         where = f"[[inputs]] {i + 1}"
         _keys(table, ("actuator", "index", "joint", "limits", "name"), where)
@@ -377,7 +385,6 @@ class _Reader:
         if how == ["index"]:
             return f"#{_int(table['index'], f'{where} index')}"
         joint = _str(table["joint"], f"{where} joint")
-        from ..plants.mjcf import some_names
 
         jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
         if jid < 0:
@@ -388,7 +395,6 @@ class _Reader:
             raise ConfigError(f"{where}: the model has no actuators at all, so nothing drives "
                               f"joint {joint!r}; add an <actuator> (e.g. <motor joint="
                               f"\"{joint}\" gear=\"1\" ctrlrange=\"-1 1\"/>) to the MJCF")
-        from ..plants.inventory import actuators_of
 
         # an actuator drives the joint if its force reaches that joint only: a joint
         # transmission, or a tendon over that one joint (dm_control's point_mass)
@@ -624,8 +630,6 @@ class _Reader:
 
     def _controller(self, sc):
         """Top-level ``estimates`` and the ``[controller]`` table (name, Q, R)."""
-        from .controllers import check_controller, check_weights, replace_weights
-        from .nominal import check_estimates
 
         estimates = check_estimates(self.raw.get("estimates", "nominal"))
         table = self.raw.get("controller", {})
@@ -650,7 +654,6 @@ class _Reader:
             delta = out
         else:
             delta = parse_number(value, "delta")
-        from ..ts.estimator import DeltaSchedule
 
         DeltaSchedule(delta)
         return delta

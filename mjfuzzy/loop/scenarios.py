@@ -13,239 +13,31 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import ConfigError, UnknownNameError
-from ..plants import ArmPlant, ParamSchedule, PendulumPlant
-from ..ts.fuzzy import RuleBase
+from ..plants import ParamSchedule
+from ..plants.mujoco_models import arm_plant, cartpole_plant
+from .byo import mjcf_plant
+from .scenario import (
+    INIT_CHOICES,
+    PLANT_CLASSES,
+    Scenario,
+    analytic_init,
+    analytic_plant,
+    plant_init,
+    record_init_choice,
+)
+from .scenario_file import load_scenario_file, shipped_scenarios
 
-__all__ = ["Scenario", "get_scenario", "scenario_names",
+__all__ = ["Scenario", "PLANT_CLASSES", "get_scenario", "scenario_names",
            "paper_pendulum_matrices", "make_plant", "PLANT_KINDS", "PAPER_PLANTS",
            "register_plant_kind", "with_init", "INIT_CHOICES"]
 
 
-@dataclass(frozen=True)
-class Scenario:
-    """A fully specified closed-loop experiment.
-
-    Attributes
-    ----------
-    name : str
-    description : str
-        What the system is (the parameters and their schedule are described by
-        :meth:`summary`, from the values actually in force).
-    system : str
-        Model family (``"pendulum"`` or ``"arm"``); selects the plant classes.
-    params : dataclass
-        Initial physical parameters.
-    schedule : dict
-        ``{k: {param: value}}`` changes applied at step k.
-    dt : float
-        Sampling period Te (s).
-    rules : RuleBase
-    layout : str
-        Name of the rule layout.
-    poles : tuple
-        Requested closed-loop poles of each rule, shape (r, n).
-    A0, B0 : numpy.ndarray or None
-        Initial estimates (r, n, n) and (r, n, m); ``None`` = the plant's own
-        linearization at the rule operating points (eq. 6), e.g. the MJCF's Te-step
-        Jacobians on a MuJoCo plant.
-    init : str
-        Where A0, B0 come from: ``"paper"`` (printed matrices), ``"analytic"`` (the Euler
-        model's Jacobians) or ``"plant"`` (the plant's own, ``A0 = None``).
-    delta : float or dict
-        Adaptation gain delta or a schedule ``{k: delta}``.
-    x0 : tuple
-        Initial state.
-    steps : int
-        Default run length.
-    u_max : float, tuple or None
-        Actuator limit |u_j| <= u_max (None = no saturation, the paper's setting). The
-        plant's own limits (an MJCF actuator's ctrlrange) always apply too: the command
-        is clipped to them, so the estimator learns from what the plant applies.
-    u_limits : tuple or None
-        Asymmetric limits per input, ``((lo, hi), ...)``; instead of ``u_max``.
-    noise_std : float
-        Standard deviation of additive measurement noise (0 = none).
-    seed : int
-        Seed of the noise generator.
-    model : str
-        ``"linear"`` (the paper's T-S model) or ``"affine"`` (local models with offsets
-        d_i, estimated too, and the PDC offset that holds the origin; see
-        :mod:`mjfuzzy.ts.affine`).
-    D0 : numpy.ndarray or None
-        Initial offsets (r, n) of the affine model: the local models' own with
-        ``init="analytic"``; None: zeros where A0, B0 are given (the paper prints none),
-        the plant's own where they are not.
-    eps_form : str
-        The step of eq. (15): ``"paper"`` or ``"regularized"`` (``1 + x'x + u'u``; see
-        :func:`mjfuzzy.ts.estimator.regularized_gain`).
-    dead_zone : float
-        No update while ``max_j |e_j| <= dead_zone`` (0: the paper's law).
-    delay : int
-        Input delay in control periods: the command computed at step k reaches the plant
-        at step k + delay (zero before the first one arrives). The controller does not
-        know it: its estimator is fed the command it computed (a mismatch factor the
-        paper does not model; 0 = the paper's setting).
-    bounds : tuple or None
-        ``|x_i| > bounds[i]`` ends a run as diverged (e.g. the pole past horizontal);
-        applies to every plant, your own MJCF included. None: the plant's own bounds.
-    choices : dict
-        What this scenario decided where the paper is silent, and why.
-    headline : tuple of str
-        Parameters shown by :meth:`summary` even when the schedule leaves them alone.
-    ops_x, ops_u : numpy.ndarray or None
-        Operating points of the rules, (r, n) and (r, m) (eq. 6); None: the premise sets'
-        centers with the other states at 0, and u = 0.
-    plant_spec : PlantSpec or None
-        The MJCF plant of a scenario file with an ``xml`` plant (``system = "mjcf"``).
-    source : str or None
-        The scenario file it was read from.
-    state_names : tuple of str
-        Names of the positions (velocities follow), as the file gives them.
-    n_inputs : int or None
-        Input size m (None: the paper's model's).
-    layouts : tuple of str
-        The rule layouts its file defines, the default first.
-    controller : str
-        Which controller runs (:mod:`mjfuzzy.loop.controllers`): ``"adaptive"`` (the
-        paper's law), ``"fixed"``, ``"oracle"``, ``"lqr"`` or ``"python:MODULE:CLASS"``.
-    estimates : str
-        ``"nominal"``: the controller's models come from the nominal model (the
-        scenario's plant with its own parameters); ``"true"``: the initial estimates are
-        the true plant's own local models (an oracle start). See
-        :mod:`mjfuzzy.loop.nominal`.
-    lqr_Q, lqr_R : tuple or None
-        The LQR's weights (nested tuples; None: identity).
-    nominal_origin : tuple or None
-        ``(A, B)`` of the nominal model linearized at the origin, fixed by
-        :func:`~mjfuzzy.loop.nominal.with_nominal`; None: the running plant's own.
-    settle : Settle or None
-        When a run counts as settled (:mod:`mjfuzzy.loop.settling`); None: the default.
-    equilibrium : str
-        ``"none"``: the rules' input operating points are the file's (zero by default);
-        ``"hold"``: the input that holds each rule's operating point at rest (an MJCF
-        plant's inverse dynamics), set by :func:`~mjfuzzy.loop.nominal.with_nominal`.
-    """
-
-    name: str
-    description: str
-    system: str
-    params: object
-    schedule: dict
-    dt: float
-    rules: RuleBase
-    layout: str
-    poles: tuple
-    A0: np.ndarray | None
-    B0: np.ndarray | None
-    init: str
-    delta: float | dict
-    x0: tuple
-    steps: int
-    u_max: float | tuple | None = None
-    u_limits: tuple | None = None
-    noise_std: float = 0.0
-    seed: int = 0
-    delay: int = 0
-    model: str = "linear"
-    D0: np.ndarray | None = None
-    eps_form: str = "paper"
-    dead_zone: float = 0.0
-    bounds: tuple | None = None
-    choices: dict = field(default_factory=dict)
-    headline: tuple = ()
-    ops_x: np.ndarray | None = None
-    ops_u: np.ndarray | None = None
-    plant_spec: object | None = None
-    source: str | None = None
-    state_names: tuple = ()
-    n_inputs: int | None = None
-    layouts: tuple = ()
-    controller: str = "adaptive"
-    estimates: str = "nominal"
-    lqr_Q: tuple | None = None
-    lqr_R: tuple | None = None
-    nominal_origin: tuple | None = None
-    settle: object | None = None
-    equilibrium: str = "none"
-
-    def replace(self, **changes) -> Scenario:
-        """A copy with fields changed (e.g. ``delta=0.5``).
-
-        A changed field that ``choices`` explains (delta, x0, the schedule, noise, the
-        actuator limit) gets its explanation replaced by "set by the user: VALUE", so the
-        saved provenance never describes a default that was not used.
-        """
-        new = dataclasses.replace(self, **changes)
-        choices = dict(new.choices)
-        for key, what in _USER_SET.items():
-            if key in changes and not _same(changes[key], getattr(self, key)):
-                choices[what] = f"set by the user: {_show(changes[key])}"
-        return dataclasses.replace(new, choices=choices)
-
-    def summary(self) -> str:
-        """One line: the system, its initial parameters and its schedule (or none)."""
-        shown = [f.name for f in dataclasses.fields(self.params)
-                 if f.name in {n for ch in self.schedule.values() for n in ch}
-                 or f.name in self.headline]
-        units = {f.name: f.metadata.get("unit", "") for f in dataclasses.fields(self.params)}
-
-        def show(n, v):
-            return f"{n}={v:g}" + (f" {units[n]}" if units.get(n) else "")
-        parts = [", ".join(show(n, getattr(self.params, n)) for n in shown)] if shown else []
-        for k, ch in sorted(self.schedule.items()):
-            parts.append(f"from k={k}: " + ", ".join(show(n, v) for n, v in ch.items()))
-        if not self.schedule:
-            parts.append("no parameter change")
-        return f"{self.description}: {'; '.join(parts)}"
-
-    @property
-    def u_ops(self) -> np.ndarray:
-        """Input operating point of every rule, shape (r, m) (zero: the paper's form)."""
-        if self.ops_u is not None:
-            return np.asarray(self.ops_u, float)
-        m = self.n_inputs if self.n_inputs is not None else PLANT_CLASSES[self.system].n_inputs
-        return np.zeros((self.rules.n_rules, m))
-
-    @property
-    def x_ops(self) -> np.ndarray:
-        """State operating point of every rule, shape (r, n) (eq. 6): the file's, else the
-        premise sets' centers with the other states at 0."""
-        if self.ops_x is not None:
-            return np.asarray(self.ops_x, float)
-        return self.rules.operating_points()
-
-
-#: Scenario fields whose ``choices`` entry (value) explains the preset's default.
-_USER_SET = {"delta": "delta", "x0": "x0", "schedule": "schedule", "noise_std": "noise",
-             "u_max": "u_max", "u_limits": "u_limits", "seed": "seed", "delay": "delay",
-             "model": "model", "eps_form": "eps_form", "dead_zone": "dead_zone",
-             "controller": "controller", "estimates": "estimates", "settle": "settle"}
-
-
-def _same(a, b) -> bool:
-    try:
-        return bool(np.array_equal(np.asarray(a, dtype=object), np.asarray(b, dtype=object))) \
-            if not isinstance(a, dict) else a == b
-    except (TypeError, ValueError):
-        return a == b
-
-
-def _show(value) -> str:
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{k}: {v}" for k, v in sorted(value.items())) + "}" \
-            if value else "none"
-    return str(value)
-
-
 def scenario_names() -> list[str]:
     """Names of the shipped scenario files (``scenarios/NAME.toml``), the paper's first."""
-    from .scenario_file import shipped_scenarios
-
     return list(shipped_scenarios())
 
 
@@ -255,26 +47,13 @@ def paper_pendulum_matrices() -> tuple[np.ndarray, np.ndarray]:
     return sc.A0, sc.B0
 
 
-PLANT_CLASSES = {"pendulum": PendulumPlant, "arm": ArmPlant}
-
-
-def _analytic(scenario: Scenario):
-    if scenario.system not in PLANT_CLASSES:
-        raise ConfigError(f"scenario {scenario.name!r} runs on its own MJCF model (--plant "
-                          "mjcf); the paper's Euler models are the pendulum and the arm")
-    return PLANT_CLASSES[scenario.system](scenario.params, dt=scenario.dt)
-
-
 #: Plant kinds: ``kind -> factory(scenario) -> Plant``.
-PLANT_KINDS: dict[str, Callable] = {"analytic": _analytic}
+PLANT_KINDS: dict[str, Callable] = {"analytic": analytic_plant}
 
 
 def register_plant_kind(kind: str, factory: Callable) -> None:
     """Make ``--plant KIND`` build plants with ``factory(scenario)``."""
     PLANT_KINDS[kind] = factory
-
-
-INIT_CHOICES = ("scenario", "paper", "analytic", "plant")
 
 
 def with_init(scenario: Scenario, init: str) -> Scenario:
@@ -294,33 +73,17 @@ def with_init(scenario: Scenario, init: str) -> Scenario:
             raise ConfigError("the paper prints initial A_i, B_i only for the pendulum; use "
                               "--init analytic or plant for the arm")
         A_paper, B_paper = paper_pendulum_matrices()
-        return _init_choice(scenario.replace(A0=A_paper, B0=B_paper,
+        return record_init_choice(scenario.replace(A0=A_paper, B0=B_paper,
                                              D0=None, init="paper"),
                             "the paper's printed A_i, B_i (--init paper)")
     if init == "analytic":
-        from ..ts.affine import local_offsets
-
-        plant = _analytic(scenario)
-        x_ops, u_ops = scenario.x_ops, scenario.u_ops
-        A0, B0 = plant.linearize(x_ops, u_ops)
-        D0 = local_offsets(lambda x, u: plant.transition(x, u, plant.params, plant.dt), A0, B0,
-                           x_ops, u_ops)
-        return _init_choice(scenario.replace(A0=A0, B0=B0, D0=D0, init="analytic"),
-                            "the Euler model's Jacobians (eq. 6) at the rule operating points "
-                            "with the initial parameters, u0 = 0 (--init analytic)")
+        return analytic_init(scenario)
     if init == "plant":
-        return _init_choice(scenario.replace(A0=None, B0=None, D0=None, init="plant"),
-                            "the running plant's own Te-step Jacobians (eq. 6) at the rule "
-                            "operating points with the initial parameters (--init plant)")
+        return plant_init(scenario)
     raise ConfigError(f"--init must be one of {list(INIT_CHOICES)}; got {init!r}")
 
 
-def _init_choice(scenario: Scenario, text: str) -> Scenario:
-    return dataclasses.replace(scenario, choices={**scenario.choices, "A0, B0": text})
-
-
 def _mujoco(scenario: Scenario):
-    from ..plants.mujoco_models import arm_plant, cartpole_plant
 
     if scenario.system not in PLANT_CLASSES:
         raise ConfigError(f"--plant mujoco runs the bundled models of the paper's examples; "
@@ -333,8 +96,6 @@ PLANT_KINDS["mujoco"] = _mujoco
 
 
 def _file_mjcf(scenario: Scenario):
-    from .byo import mjcf_plant
-
     if scenario.plant_spec is None:
         raise ConfigError(f"scenario {scenario.name!r} has no MJCF plant of its own; give "
                           "--mjcf/--plant-spec, or --plant analytic or mujoco")
@@ -364,8 +125,6 @@ def get_scenario(name: str, layout: str | None = None) -> Scenario:
     UnknownNameError
         Unknown scenario or layout.
     """
-    from .scenario_file import load_scenario_file, shipped_scenarios
-
     if name.lower().endswith(".xml"):  # a model where a scenario file was meant
         raise ConfigError(f"{name} is an MJCF model, not a scenario file; write one for it "
                           f"with: mjfuzzy init {name} --out NAME.toml")

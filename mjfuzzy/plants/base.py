@@ -14,6 +14,7 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from ..errors import ConfigError, check_array
+from .linearize import jacobians
 
 __all__ = ["Plant", "AnalyticPlant", "ParamSchedule", "param_table", "param_field"]
 
@@ -166,7 +167,6 @@ class AnalyticPlant(Plant):
         return self.state.copy()
 
     def linearize(self, x_ops, u_ops, params=None):
-        from .linearize import jacobians
 
         p = self.params if params is None else params
         return jacobians(lambda x, u: self.transition(x, u, p, self.dt), x_ops, u_ops,

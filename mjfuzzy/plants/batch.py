@@ -26,10 +26,13 @@ from __future__ import annotations
 
 import dataclasses
 
+import mujoco.batch
 import numpy as np
 
 from ..errors import ConfigError
 from .base import AnalyticPlant, Plant
+from .mjlog import take_messages
+from .mujoco_plant import BAD_WARNINGS
 
 __all__ = ["stack_params", "AnalyticBatch", "MujocoBatch", "SingleBatch"]
 
@@ -183,9 +186,7 @@ class MujocoBatch(_Rows):
     """
 
     def __init__(self, proto, params: list, nthread: int = 0):
-        import mujoco.batch
 
-        from .mujoco_plant import BAD_WARNINGS
 
         super().__init__(proto, params)
         self._models = [proto.model_for(p) for p in self.params]
@@ -225,9 +226,7 @@ class MujocoBatch(_Rows):
         self._dirty = True  # handed to the batch once, before the next step
 
     def step(self, U, ids):
-        import mujoco.batch
 
-        from .mjlog import take_messages
 
         if self._dirty:
             self.batch.set_models(self._models)

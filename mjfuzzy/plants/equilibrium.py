@@ -17,6 +17,8 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
+from ..errors import ConfigError
+
 __all__ = ["inverse_force", "actuator_map", "residual", "holding_input", "Equilibrium",
            "is_held", "HOLD_RTOL", "state_acceleration"]
 
@@ -113,12 +115,12 @@ def holding_input(plant, x, params=None, bounds=None) -> Equilibrium:
     lo, hi = plant.input_limits() if bounds is None else bounds
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     if (lo >= hi).any():
-        from ..errors import ConfigError
 
         raise ConfigError(f"the input limits leave no room: {np.c_[lo, hi].tolist()} (the "
                           "file's limits do not overlap the model's ctrlrange)")
     u, *_ = np.linalg.lstsq(G, needed - f0, rcond=None)
     if (u < lo).any() or (u > hi).any():
+        # deferred: scipy's submodules: ~0.1-0.3 s each to import, only on this path
         from scipy.optimize import lsq_linear
 
         u = lsq_linear(G, needed - f0, bounds=(lo, hi), method="bvls").x

@@ -21,6 +21,7 @@ from mujoco import rollout
 
 from ..errors import ConfigError, ModelError, check_array
 from .base import Plant, param_field
+from .inventory import actuators_of
 from .linearize import jacobians
 from .mjcf import (
     INTEGRATORS,
@@ -361,7 +362,6 @@ class MujocoPlant(Plant):
         for a servo), gear, gain, bias, ctrlrange and transmission (computed once; model
         field changes through :func:`~mjfuzzy.plants.fields.with_fields` reset it)."""
         if getattr(self, "_actuator_table", None) is None:
-            from .inventory import actuators_of
 
             acts = actuators_of(self.model)
             self._actuator_table = [

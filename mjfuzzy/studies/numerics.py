@@ -24,6 +24,7 @@ PINNED_FLAG = "MJFUZZY_PINNED_NUMERICS"
 
 def _avx512_features() -> list[str]:
     """numpy's dispatch targets above AVX2 that this machine has."""
+    # deferred: a private numpy module: only when asked
     from numpy._core._multiarray_umath import __cpu_features__
 
     return sorted(k for k, v in __cpu_features__.items()

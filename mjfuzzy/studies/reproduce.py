@@ -3,15 +3,23 @@
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
+import os
+import signal
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from ..loop.batch import perturbed, simulate_batch
+from ..loop.byo import adapt_scenario, mjcf_plant
+from ..loop.progress import progress_bar
 from ..loop.results import describe_outcome
 from ..loop.scenarios import PAPER_PLANTS, get_scenario, make_plant
 from ..loop.simulate import simulate
+from ..plants.mjcf import JointMap, PlantSpec
 from ..viz.figures import overlay, paper_figures
+from ..viz.video import make_video
 from .compare import difference_table, markdown_table
 from .findings import findings_markdown
 from .numerics import describe_pinning
@@ -61,11 +69,9 @@ def foreign_cartpole(tick=None) -> dict | None:
     """The pendulum scenario on dm_control's suite cart-pole (no schedule), from a small
     and a large start; None if dm_control's model is not installed."""
     try:
-        import dm_control
+        import dm_control  # deferred: dm_control: ~1 s to import, only for its bundled models
     except ImportError:  # pragma: no cover - dm_control is a dependency
         return None
-    from ..loop.byo import adapt_scenario, mjcf_plant
-    from ..plants.mjcf import JointMap, PlantSpec
 
     xml = Path(dm_control.__file__).parent / "suite" / "cartpole.xml"
     out = {}
@@ -102,7 +108,6 @@ def _count_runs(plants) -> int:
 def _quiet_worker() -> None:
     """A figure worker ignores SIGINT: Ctrl-C reaches the whole process group, and the
     command answers it in one line; the pool is shut down with it."""
-    import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
@@ -115,9 +120,6 @@ def figure_pool(workers: int | None = None):
     The workers are forked at once, before any simulation starts threads: ``spawn`` would
     re-run a calling script that lacks an ``if __name__ == "__main__"`` guard.
     """
-    import multiprocessing
-    import os
-    from concurrent.futures import ProcessPoolExecutor
 
     workers = min(2, os.cpu_count() or 1) if workers is None else workers
     if workers <= 1 or "fork" not in multiprocessing.get_all_start_methods():
@@ -165,7 +167,6 @@ def _done(value):
 
 
 def _reproduce(out, plants, log, video, progress, pool) -> Path:
-    from ..loop.progress import progress_bar
 
     runs, figures, ensembles = {}, {}, {}
     with progress_bar(_count_runs(plants), "reproduce", unit="run", enabled=progress) as bar:
@@ -213,7 +214,6 @@ def _reproduce(out, plants, log, video, progress, pool) -> Path:
             f"{describe_pinning()}; the README quotes this text.\n\n"
             + findings_markdown(runs, ensembles, foreign, errata_checks()[0]))
     if video is not None and "mujoco" in plants:
-        from ..viz.video import make_video
 
         folder, opts = video
         for name, layout in (("pendulum", "paper"), ("arm", "pairs")):

@@ -5,14 +5,19 @@ rewrites and a test regenerates)."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..loop.byo import adapt_scenario, mjcf_plant
 from ..loop.results import when
+from ..loop.scenario_file import resolve_xml
 from ..loop.scenarios import get_scenario, make_plant
 from ..loop.simulate import simulate
+from ..plants.assets import model_path
+from ..plants.mjcf import JointMap, PlantSpec
 from .numerics import path_phrase
 
 __all__ = ["ROBOT_RUNS", "RobotRun", "robot_runs", "robots_markdown"]
@@ -32,7 +37,7 @@ class RobotRun:
 
 
 def _suite(name: str) -> str:
-    import dm_control
+    import dm_control  # deferred: dm_control: ~1 s to import, only for its bundled models
 
     return str(Path(dm_control.__file__).parent / "suite" / name)
 
@@ -75,9 +80,7 @@ def _build(run: RobotRun):
     if run.changes:
         sc = sc.replace(**dict(run.changes))
     if run.offsets:
-        import dataclasses
 
-        from ..plants.mjcf import JointMap
 
         new = dict(run.offsets)
         joints = tuple(JointMap(j.name, new.get(j.name, j.offset), j.sign)
@@ -86,10 +89,6 @@ def _build(run: RobotRun):
                                                                     joints=joints))
     if run.plant is None:
         return sc, make_plant(sc, "mjcf")
-    from ..loop.byo import adapt_scenario, mjcf_plant
-    from ..loop.scenario_file import resolve_xml
-    from ..plants.assets import model_path
-    from ..plants.mjcf import JointMap, PlantSpec
 
     xml = (model_path(run.plant["bundled"]) if "bundled" in run.plant  # checkout or wheel
            else resolve_xml(run.plant["xml"], Path.cwd()))

@@ -19,9 +19,12 @@ underflows. A matrix an iteration does not finish in 30 steps per eigenvalue is 
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 
 from .kernels import cpu_threads, numba
+from .stability import closed_loop_matrices, lambda_max
 
 __all__ = ["spectral_radius", "norm2", "lambda_max_compiled", "numpy_lambda_max"]
 
@@ -442,7 +445,6 @@ def lambda_max_compiled(A, B, K, taken=None, threads: int | None = None):
     if parts == 1:
         failed = part(0, N)
     else:
-        from concurrent.futures import ThreadPoolExecutor
 
         with ThreadPoolExecutor(parts - 1) as pool:  # the first part on this thread
             futures = [pool.submit(part, cuts[t], cuts[t + 1]) for t in range(1, parts)]
@@ -458,7 +460,6 @@ def numpy_lambda_max(A, B, K):
     """The numpy monitor's rho, norm (:func:`~mjfuzzy.ts.stability.lambda_max`) of
     stacked steps A (..., r, n, n), B (..., r, n, m), K (..., r, m, n): where a compiled
     iteration failed."""
-    from .stability import closed_loop_matrices, lambda_max
 
     with np.errstate(all="ignore"):
         return lambda_max(closed_loop_matrices(A, B, K))

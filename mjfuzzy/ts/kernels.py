@@ -29,7 +29,9 @@ import os
 import numpy as np
 
 from ..errors import ConfigError
+from .fuzzy import WEIGHT_FLOOR
 from .membership import Complement, Gaussian, Sigmoid, SigmoidBand, Trapezoidal, Triangular
+from .placement import PolePlacer
 
 try:  # numba is a dependency, but the numpy path must work without it
     import numba
@@ -432,8 +434,6 @@ class CompiledController:
     """
 
     def __init__(self, rules, placer):
-        from .fuzzy import WEIGHT_FLOOR
-        from .placement import PolePlacer
 
         if numba is None:
             raise ConfigError("engine='numba' needs numba (pip install numba)")

@@ -25,6 +25,7 @@ answer that fails the re-check is not a certificate.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -85,9 +86,8 @@ def closed_loop_pairs(A, B, K, active=None) -> list[np.ndarray]:
 
 
 def _solve(problem, solvers):
-    import warnings
 
-    import cvxpy as cp
+    import cvxpy as cp  # deferred: cvxpy: optional, ~1 s to import, only for LMI designs
 
     last = "no solver"
     for name in solvers:
@@ -116,7 +116,7 @@ def _recheck(P, Gs, rho) -> float:
 
 def _feasible_at(Gs, rho, solvers):
     """P >= I with rho^2 P - G' P G >= EPS I for every G, or None."""
-    import cvxpy as cp
+    import cvxpy as cp  # deferred: cvxpy: optional, ~1 s to import, only for LMI designs
 
     n = Gs[0].shape[0]
     P = cp.Variable((n, n), symmetric=True)
@@ -188,6 +188,7 @@ def certify(A, B, K, active=None, *, tol: float = 1e-3, solvers=SOLVERS) -> Cert
 
 def _balance(Gs) -> np.ndarray:
     """Diagonal scaling (powers of 2) that balances the rows and columns of sum |G|."""
+    # deferred: scipy's submodules: ~0.1-0.3 s each to import, only on this path
     from scipy.linalg import matrix_balance
 
     S = sum(np.abs(G) for G in Gs)
@@ -224,7 +225,7 @@ def design_gains(A, B, *, rate: float | None = None, disk: tuple | None = None,
         False where no solver found gains (K is then zeros).
     status : str
     """
-    import cvxpy as cp
+    import cvxpy as cp  # deferred: cvxpy: optional, ~1 s to import, only for LMI designs
 
     A, B = np.asarray(A, float), np.asarray(B, float)
     r, n, m = B.shape

@@ -227,6 +227,7 @@ class PolePlacer:
         miss = err > PLACE_TOL
         if not miss.any():
             return
+        # deferred: scipy's submodules: ~0.1-0.3 s each to import, only on this path
         from scipy.signal import place_poles as scipy_place
 
         for t in np.nonzero(miss)[0]:

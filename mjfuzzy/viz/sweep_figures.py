@@ -14,6 +14,8 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
+import warnings
+
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
@@ -93,7 +95,6 @@ def line_plot(ds, axis: str, path, title: str = "") -> Path:
     xs = np.arange(len(vals)) if vals.dtype.kind in "OUS" else vals.astype(float)
     S = settle.values
     with np.errstate(all="ignore"):
-        import warnings
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows: no settled run

@@ -30,30 +30,20 @@ import numpy as np
 from ..errors import ConfigError, RenderError, UnknownNameError
 from ..loop.outputs import check_file, staged_file
 from ..loop.progress import progress_bar
+from ..plants import ArmParams, PendulumParams
 from ..plants.assets import model_path
+from ..plants.gl import GL_HINT, import_mujoco
+from ..plants.mjcf import load_model
+from ..plants.mujoco_models import variant_for
+from ..plants.pendulum import cart_positions
 
 __all__ = ["VideoOptions", "Renderer", "render_frames", "write_video", "make_video",
            "check_output", "frame_steps", "scene_model", "read_video", "bundled_scene",
            "View", "default_view", "motion_plane"]
 
-GL_HINT = ("set MUJOCO_GL=egl (Debian packages libegl1 libegl-mesa0 libgl1-mesa-dri) or "
-           "MUJOCO_GL=osmesa (Debian package libosmesa6)")
 #: Colour of the ghost (the analytic run): pale and translucent over the MuJoCo model.
 GHOST_RGBA = (0.85, 1.0, 0.85, 0.28)
 SOFTWARE_GL = ("llvmpipe", "softpipe", "swrast", "software")
-
-
-def import_mujoco():
-    """Import MuJoCo, turning an unusable MUJOCO_GL backend into a one-line error."""
-    try:
-        import mujoco
-    except Exception as exc:  # noqa: BLE001 - MuJoCo raises several kinds here
-        msg = " ".join(str(exc).split()) or type(exc).__name__
-        raise RenderError(f"MuJoCo could not load the OpenGL backend MUJOCO_GL="
-                          f"{os.environ.get('MUJOCO_GL')!r} ({msg}); {GL_HINT}") from None
-    from ..plants import mjlog  # noqa: F401 - MuJoCo's warnings go to logging
-
-    return mujoco
 
 
 @dataclass(frozen=True)
@@ -186,8 +176,6 @@ def scene_model(traj):
     spec = traj.config["plant"].get("spec")
     if spec and traj.config["plant"]["name"].startswith("mjcf:"):
         return scene_path(traj)
-    from ..plants import ArmParams, PendulumParams
-    from ..plants.mujoco_models import variant_for
 
     system = "pendulum" if traj.config["scenario"] == "pendulum" else "arm"
     values = {k: v["value"] for k, v in traj.config["params"].items()}
@@ -204,7 +192,6 @@ def trajectory_qpos(traj, nq: int) -> np.ndarray:
         return traj.arrays["qpos"]
     x = traj.arrays["x"]
     if traj.config["scenario"] == "pendulum":
-        from ..plants.pendulum import PendulumParams, cart_positions
 
         hist = [PendulumParams(**p) for p in params_history(traj)]
         s = cart_positions(x, traj.arrays["u"], hist, traj.config["dt"])
@@ -444,7 +431,6 @@ class Renderer:
 
     def __init__(self, scene, size, quality="auto", camera=None):
         mujoco = import_mujoco()
-        from ..plants.mjcf import load_model
 
         self.mujoco = mujoco
         self.model = scene if isinstance(scene, mujoco.MjModel) else load_model(scene)
@@ -547,7 +533,7 @@ def probe_gl() -> str:
     try:
         ctx = mujoco.GLContext(16, 16)
         ctx.make_current()
-        from OpenGL import GL
+        from OpenGL import GL  # deferred: the renderer's GL calls: only when rendering
 
         name = GL.glGetString(GL.GL_RENDERER)
         ctx.free()
@@ -566,7 +552,7 @@ class _TextOverlay:
     """
 
     def __init__(self, height: int):
-        from PIL import ImageFont
+        from PIL import ImageFont  # deferred: the overlay's fonts: only when rendering
 
         try:
             self.font = ImageFont.load_default(size=max(12, height // 30))
@@ -577,7 +563,7 @@ class _TextOverlay:
 
     def _mask(self, line):
         if line not in self._cache:
-            from PIL import Image, ImageDraw
+            from PIL import Image, ImageDraw  # deferred: the overlay's fonts: only when rendering
 
             left, top, right, bottom = self.font.getbbox(line or " ")
             img = Image.new("L", (right + 2, bottom + 2), 0)
@@ -617,9 +603,10 @@ class _PlotPanel:
     """x, x_hat and u drawn once; each frame only moves a cursor (cheap)."""
 
     def __init__(self, traj, height):
-        import matplotlib
+        import matplotlib  # deferred: matplotlib: ~0.5 s to import, only for the plot panel
 
         matplotlib.use("Agg")
+        # deferred: matplotlib: ~0.5 s to import, only for the plot panel
         import matplotlib.pyplot as plt
 
         n, m = traj.x.shape[1], traj.u.shape[1]
@@ -706,8 +693,8 @@ def render_frames(traj, options: VideoOptions = VideoOptions(), ghost=None, prog
 
 
 def _use_bundled_ffmpeg():
-    import imageio_ffmpeg
-    import mediapy
+    import imageio_ffmpeg  # deferred: the encoder: only when writing a video
+    import mediapy  # deferred: the encoder: only when writing a video
 
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())  # no system ffmpeg needed
     return mediapy

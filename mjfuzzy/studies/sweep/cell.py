@@ -11,10 +11,18 @@ import dataclasses
 
 import numpy as np
 
+from ...errors import ConfigError
+from ...loop.batch import make_batch_plant, perturbed
+from ...loop.byo import adapt_scenario, mjcf_plant
+from ...loop.lockstep import run_lockstep
+from ...loop.nominal import with_nominal
 from ...loop.scenarios import Scenario, get_scenario, make_plant, with_init
+from ...loop.settling import settle_from
+from ...plants.fields import resolve_field, with_fields
+from ...plants.mjcf import spec_from_dict
 
-__all__ = ["base_scenario", "proto_plant", "build_cell", "run_cell", "episode_metrics",
-           "cell_summary", "EPISODE_VARS", "CELL_VARS", "STATUS_CODES"]
+__all__ = ["base_scenario", "proto_plant", "scaled_params", "build_cell", "run_cell",
+           "episode_metrics", "cell_summary", "EPISODE_VARS", "CELL_VARS", "STATUS_CODES"]
 
 #: ``status`` in the store: an episode's status (``loop.results.run_status``; -1: not run).
 STATUS_CODES = {"settled": 0, "bounded": 1, "diverged": 2, "limit": 3}
@@ -62,7 +70,6 @@ def base_scenario(base: dict, layout: str | None = None) -> Scenario:
     """The sweep's scenario (for your own MJCF: adapted to its state, input and masses)."""
     sc = get_scenario(base["scenario"], layout or base.get("layout"))
     if isinstance(base["plant"], dict):
-        from ...loop.byo import adapt_scenario
 
         sc = adapt_scenario(sc, proto_plant(base, sc, params=False), where="sweep")
     return sc
@@ -75,8 +82,6 @@ def proto_plant(base: dict, scenario: Scenario, plant_dt: float | None = None,
     (default: the scenario's Te), holding model ``fields``."""
     kind = base["plant"]
     if isinstance(kind, dict):
-        from ...loop.byo import mjcf_plant
-        from ...plants.mjcf import spec_from_dict
 
         spec = spec_from_dict(kind, ".", "[plant]", extra=("bounds", "xml_sha256"))
         if plant_dt is not None:
@@ -90,10 +95,26 @@ def proto_plant(base: dict, scenario: Scenario, plant_dt: float | None = None,
         at = scenario if plant_dt is None else dataclasses.replace(scenario, dt=plant_dt)
         plant = make_plant(at, kind)
     if fields:
-        from ...plants.fields import with_fields
 
         with_fields(plant, fields)
     return plant
+
+
+def scaled_params(sc, name, v, scale):
+    """The scenario's parameters and schedule with parameter ``name`` set to ``v`` (or
+    scaled by it) everywhere: initially and in every scheduled change."""
+    if scale and not v > 0:
+        raise ConfigError(f"a scale must be > 0; got {v!r}")
+    base = getattr(sc.params, name)
+    params = dataclasses.replace(sc.params, **{name: base * v if scale else float(v)})
+    schedule = {}
+    for k, ch in sc.schedule.items():
+        ch = dict(ch)
+        if name in ch:
+            ch[name] = ch[name] * v if scale else float(v)
+            dataclasses.replace(params, **{name: ch[name]})  # checks the value
+        schedule[k] = ch
+    return params, schedule
 
 
 def build_cell(base: dict, axes: dict, values: dict):
@@ -113,9 +134,6 @@ def build_cell(base: dict, axes: dict, values: dict):
     episodes : list of Scenario
     proto : Plant
     """
-    from ...loop.batch import perturbed
-    from ...loop.nominal import with_nominal
-    from .spec import _scaled_params
 
     sc = base_scenario(base, values.get("layout"))
     init = values.get("init", "scenario")
@@ -124,7 +142,6 @@ def build_cell(base: dict, axes: dict, values: dict):
     sc = sc.replace(controller=values.get("controller", base.get("controller", sc.controller)),
                     estimates=base.get("estimates", "nominal"))
     if "settle" in base:  # the sweep file's settle, over the scenario file's
-        from ...loop.settling import settle_from
 
         sc = sc.replace(settle=settle_from(base["settle"]))
     # What the controller is given comes from the nominal plant (the base's, before any
@@ -134,7 +151,7 @@ def build_cell(base: dict, axes: dict, values: dict):
     for name, v in values.items():
         kind, scale = axes[name]["kind"], axes[name]["scale"]
         if kind == "param":
-            params, schedule = _scaled_params(sc, name, v, scale)
+            params, schedule = scaled_params(sc, name, v, scale)
             sc = sc.replace(params=params, schedule=schedule)
         elif kind == "field":
             fields[name] = ("scale", v) if scale else v
@@ -151,7 +168,6 @@ def build_cell(base: dict, axes: dict, values: dict):
             plant_dt = float(v)
         # "controller", "layout" and "init" were applied above
     if any(isinstance(v, tuple) for v in fields.values()):
-        from ...plants.fields import resolve_field
 
         model = proto_plant(base, sc, plant_dt).model
         fields = {t: (v[1] * resolve_field(model, t).read(model) if isinstance(v, tuple) else v)
@@ -197,8 +213,6 @@ def episode_metrics(traj) -> dict:
 def run_cell(base: dict, axes: dict, values: dict, nthread: int = 0) -> dict:
     """Run one cell: ``{variable: array (seeds,)}`` for :data:`EPISODE_VARS` and a scalar
     for each of :data:`CELL_VARS`."""
-    from ...loop.batch import make_batch_plant
-    from ...loop.lockstep import run_lockstep
 
     episodes, proto = build_cell(base, axes, values)
     bplant = make_batch_plant(episodes, proto, nthread=nthread)

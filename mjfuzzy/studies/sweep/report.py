@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import ConfigError
-from ...loop.outputs import staged_file
+from ...loop.outputs import _probe, staged_file
+from ...viz.sweep_figures import heatmap, line_plot, paired_heatmap, scatter_plot, tick_labels
 from .cell import CELL_VARS, STATUS_CODES
 from .stats import INTERVAL_VARS, cell_intervals, paired_difference
 from .store import STORE_NAME
@@ -127,7 +128,7 @@ def open_sweep(folder):
     if not path.is_dir():
         raise ConfigError(f"{folder} holds no sweep ({STORE_NAME} not found); run "
                           "'mjfuzzy sweep SPEC --out DIR' first")
-    import xarray as xr
+    import xarray as xr  # deferred: xarray: ~0.5 s to import, only for sweeps
 
     try:
         with xr.open_zarr(str(path), mask_and_scale=False) as ds:
@@ -177,7 +178,6 @@ def _scalar(v):
 
 def write_report(ds, out) -> list[Path]:
     """Figures and ``report.md`` of a sweep into folder ``out``; returns the files."""
-    from ...viz.sweep_figures import heatmap, line_plot, paired_heatmap, scatter_plot
 
     out = Path(out)
     spec = json.loads(ds.attrs["spec"])
@@ -310,7 +310,6 @@ def _paired_markdown(ds) -> list[str]:
 
 
 def _labels(values) -> list[str]:
-    from ...viz.sweep_figures import tick_labels
 
     return tick_labels(values, digits=4)
 
@@ -321,7 +320,6 @@ def _num(v) -> str:
 
 def sweep_report(folder) -> list[Path]:
     """Redraw a sweep folder's figures and report from its store (into that folder)."""
-    from ...loop.outputs import _probe
 
     ds = open_sweep(folder)
     # the report goes beside the store: a read-only folder is one line, up front

@@ -19,12 +19,14 @@ import contextlib
 import logging
 import signal
 import threading
+from concurrent.futures import CancelledError
 from pathlib import Path
 
 from ...errors import ClusterError, ConfigError, MjfuzzyError
 from ...loop.outputs import MARKER, check_dir, exclusive
 from ...loop.progress import progress_bar
 from ...loop.results import package_versions
+from ...plants.mjlog import LOGGER
 from .cell import run_cell
 from .report import cell_stats, write_report
 from .spec import SweepSpec, resolve
@@ -156,8 +158,8 @@ def _execute(spec, todo, client, nthread):
         for index, values in todo:
             yield index, _cell(spec.base, meta, values, nthread, index)
         return
-    from concurrent.futures import CancelledError
 
+    # deferred: dask.distributed: ~1 s to import, only for sweeps
     from dask.distributed import KilledWorker, as_completed
     from distributed.comm.core import CommClosedError
 
@@ -183,7 +185,6 @@ def _execute(spec, todo, client, nthread):
 def _cell(base, meta, values, nthread, index):
     """One cell; MuJoCo's warnings of diverging episodes are not printed (each one ends its
     episode as diverged, which the store records)."""
-    from ...plants.mjlog import LOGGER
 
     level = LOGGER.level
     LOGGER.setLevel(logging.ERROR)
@@ -203,6 +204,7 @@ def _client(workers, scheduler):
         yield None
         return
     try:
+        # deferred: dask.distributed: ~1 s to import, only for sweeps
         from dask.distributed import Client, LocalCluster
     except ImportError:  # pragma: no cover - a dependency
         raise ConfigError("--workers/--scheduler need dask[distributed]: pip install "

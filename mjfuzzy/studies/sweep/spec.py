@@ -33,7 +33,16 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import ConfigError, MjfuzzyError, UnknownNameError, read_text_file
+from ...loop.controllers import check_controller
 from ...loop.fileformat import check_format
+from ...loop.lockstep import check_size
+from ...loop.nominal import check_estimates
+from ...loop.preflight import outside_ranges
+from ...loop.scenarios import get_scenario, scenario_names, with_init
+from ...loop.settling import settle_from
+from ...plants.fields import check_field_value, resolve_field
+from ...plants.mjcf import spec_from_dict
+from .cell import base_scenario, proto_plant, scaled_params
 
 __all__ = ["SweepSpec", "Axis", "resolve", "load_spec", "AXIS_KINDS", "cell_key"]
 
@@ -174,7 +183,6 @@ def resolve(source) -> SweepSpec:
     unknown = sorted(set(raw) - _TOP_KEYS)
     if unknown:
         raise ConfigError(f"unknown key(s) {unknown} in the sweep; known: {sorted(_TOP_KEYS)}")
-    from ...loop.scenarios import get_scenario, scenario_names
 
     name = raw.get("scenario")
     if not isinstance(name, str):
@@ -196,12 +204,9 @@ def resolve(source) -> SweepSpec:
         raise ConfigError(f"x0_spread must be a number >= 0; got {spread!r}")
     own = scenario.plant_spec is not None
     plant = _plant(raw.get("plant", "mjcf" if own else "analytic"), folder, own)
-    from ...loop.controllers import check_controller
-    from ...loop.nominal import check_estimates
 
     estimates = check_estimates(raw.get("estimates", scenario.estimates))
     controller = check_controller(raw.get("controller", scenario.controller))
-    from ...loop.lockstep import check_size
 
     try:  # a cell's batch must fit in memory (seeds = 10**9 would not)
         check_size(steps, seeds, len(scenario.x0), scenario.u_ops.shape[-1],
@@ -212,7 +217,6 @@ def resolve(source) -> SweepSpec:
             "seeds": seeds, "seed": seed, "x0_spread": float(spread),
             "estimates": estimates, "controller": controller}
     if "settle" in raw:  # only when given: the cells of older files keep their keys
-        from ...loop.settling import settle_from
 
         base["settle"] = settle_from(raw["settle"], "settle").describe()
     axes_raw = raw.get("axes")
@@ -225,16 +229,12 @@ def resolve(source) -> SweepSpec:
     kind, n, dseed = _design(design)
     base["design"] = {"kind": kind} if kind == "grid" else {"kind": kind, "n": n, "seed": dseed}
     if isinstance(plant, dict):  # the axes apply to the scenario adapted to that model
-        from .cell import base_scenario
-
         try:
             scenario = base_scenario(base)
         except MjfuzzyError as exc:
             raise ConfigError(f"[plant]: {exc}") from None
     probe = _Probe(scenario, plant, base)
     if plant != "analytic":  # every start of every cell inside the joints' ranges
-        from .cell import proto_plant
-
         _check_starts(scenario, proto_plant(base, scenario, params=False), float(spread))
     axes = []
     for axis_name, value in axes_raw.items():
@@ -268,7 +268,6 @@ def _plant(value, folder, own: bool = False):
     unknown = sorted(set(value) - _PLANT_KEYS)
     if unknown:
         raise ConfigError(f"unknown key(s) {unknown} in [plant]; known: {sorted(_PLANT_KEYS)}")
-    from ...plants.mjcf import spec_from_dict
 
     spec = spec_from_dict(value, folder or Path.cwd(), "[plant]", extra=("bounds",))
     xml = Path(spec.xml).resolve()
@@ -316,16 +315,13 @@ class _Probe:
             raise ConfigError("model fields need a MuJoCo plant: set plant = 'mujoco' or "
                               "your own MJCF table")
         if self._model is None:
-            from .cell import proto_plant
-
-            self._model = proto_plant(self.base, self.scenario).model
+                self._model = proto_plant(self.base, self.scenario).model
         return self._model
 
 
 def _check_starts(scenario, plant, spread: float) -> None:
     """x0 and x0 +- x0_spread (the cells' starts lie in that box) inside the state
     joints' ranges: a start outside one ends as ``limit`` at k = 0."""
-    from ...loop.preflight import outside_ranges
 
     x0 = np.asarray(scenario.x0, float)
     for corner, what in ((x0, "x0"), (x0 - spread, "x0 - x0_spread"),
@@ -361,7 +357,6 @@ def _axis(name, value, design, probe) -> Axis:
     values = _values(name, value, design, text=kind in _TEXT)
     ref = None
     if kind == "field":
-        from ...plants.fields import resolve_field
 
         try:
             ref = resolve_field(probe.model(), name)
@@ -440,10 +435,8 @@ def _check_value(name, kind, v, scale, probe, ref):
         return  # the "range"/"logrange" tag of a random design
     try:
         if kind == "param":
-            _scaled_params(sc, name, v, scale)
+            scaled_params(sc, name, v, scale)
         elif kind == "field":
-            from ...plants.fields import check_field_value
-
             base_value = ref.read(probe.model())
             check_field_value(ref, v * base_value if scale else v)
         elif kind in _INTEGER:
@@ -459,9 +452,7 @@ def _check_value(name, kind, v, scale, probe, ref):
             if not (v > 0):
                 raise ConfigError(f"needs values > 0; got {v!r}")
             if kind == "plant_dt":
-                from .cell import proto_plant
-
-                proto_plant(probe.base, sc, plant_dt=float(v))
+                        proto_plant(probe.base, sc, plant_dt=float(v))
         elif kind == "noise":
             if v < 0:
                 raise ConfigError(f"needs values >= 0; got {v!r}")
@@ -469,12 +460,8 @@ def _check_value(name, kind, v, scale, probe, ref):
             if not (0 < v < 2):
                 raise ConfigError(f"needs 0 < delta < 2 (eq. 15); got {v!r}")
         elif kind == "layout":
-            from ...loop.scenarios import get_scenario
-
             get_scenario(sc.name, v)
         elif kind == "init":
-            from ...loop.scenarios import with_init
-
             if v == "scenario":
                 return
             if probe.plant not in ("analytic", "mujoco") and v != "plant":
@@ -482,32 +469,14 @@ def _check_value(name, kind, v, scale, probe, ref):
                                   "'plant' applies")
             with_init(sc, v)
         elif kind == "controller":
-            from ...loop.controllers import check_controller
-
             check_controller(v)
     except MjfuzzyError as exc:
         raise ConfigError(f"axis {name!r}, value {v!r}: {exc}") from None
 
 
-def _scaled_params(sc, name, v, scale):
-    """The scenario's parameters and schedule with parameter ``name`` set to ``v`` (or
-    scaled by it) everywhere: initially and in every scheduled change."""
-    if scale and not v > 0:
-        raise ConfigError(f"a scale must be > 0; got {v!r}")
-    base = getattr(sc.params, name)
-    params = dataclasses.replace(sc.params, **{name: base * v if scale else float(v)})
-    schedule = {}
-    for k, ch in sc.schedule.items():
-        ch = dict(ch)
-        if name in ch:
-            ch[name] = ch[name] * v if scale else float(v)
-            dataclasses.replace(params, **{name: ch[name]})  # checks the value
-        schedule[k] = ch
-    return params, schedule
-
-
 def _sample(axes, kind, n, seed):
     """A random design's n cells: one point per cell from ``scipy.stats.qmc``."""
+    # deferred: scipy's submodules: ~0.1-0.3 s each to import, only on this path
     from scipy.stats import qmc
 
     d = len(axes)

@@ -60,7 +60,7 @@ def _create_store(path: Path, spec: SweepSpec) -> None:
     ``coordinates``, consolidated metadata): the same store through ``Dataset.to_zarr``
     of a lazy template takes ~0.13 s against ~0.04 s here, a fixed cost of every sweep.
     """
-    import zarr
+    import zarr  # deferred: zarr: only for sweep stores
 
     dims, shape, S = spec.dims, spec.shape, spec.seeds
     g = zarr.open_group(str(path), mode="w-", zarr_format=2)
@@ -142,7 +142,7 @@ class SweepStore:
         return store
 
     def _read_spec(self, path: Path) -> dict:
-        import zarr
+        import zarr  # deferred: zarr: only for sweep stores
 
         try:
             attrs = zarr.open_group(str(path), mode="r").attrs
@@ -160,7 +160,7 @@ class SweepStore:
     def _rebuild(self, path: Path) -> None:
         """A store for the new axis values holding the old store's cells that still
         belong (same key), in place of the old one."""
-        import xarray as xr
+        import xarray as xr  # deferred: xarray: ~0.5 s to import, only for sweeps
 
         with xr.open_zarr(str(path), mask_and_scale=False, chunks=None) as ds:
             old = ds.load()
@@ -191,20 +191,20 @@ class SweepStore:
 
     def versions(self) -> dict:
         """The package versions the store was made with."""
-        import zarr
+        import zarr  # deferred: zarr: only for sweep stores
 
         return json.loads(zarr.open_group(str(self.path), mode="r").attrs["versions"])
 
     # ------------------------------------------------------------------ cells
     def done(self) -> set:
         """Indices of the cells stored with this spec's key."""
-        import zarr
+        import zarr  # deferred: zarr: only for sweep stores
 
         stored = zarr.open_array(str(self.path / "cell_key"), mode="r")[...]
         return {index for index, key in self.keys.items() if int(stored[index]) == key}
 
     def _open_arrays(self) -> dict:
-        import zarr
+        import zarr  # deferred: zarr: only for sweep stores
 
         g = zarr.open_group(str(self.path), mode="r+")
         return {k: g[k] for k in (*EPISODE_VARS, "cell_key")}
@@ -238,7 +238,7 @@ class SweepStore:
     def dataset(self):
         """The store as an xarray Dataset (loaded), integer variables as stored (-1: none
         or not run; a plain ``xarray.open_zarr`` masks them to NaN instead)."""
-        import xarray as xr
+        import xarray as xr  # deferred: xarray: ~0.5 s to import, only for sweeps
 
         with xr.open_zarr(str(self.path), mask_and_scale=False, chunks=None) as ds:
             return ds.load()
