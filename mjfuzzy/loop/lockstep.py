@@ -17,8 +17,9 @@ functions broadcast over a leading episode dimension), so one episode
 (:func:`~mjfuzzy.loop.simulate.simulate`) and a batch
 (:func:`~mjfuzzy.loop.batch.simulate_batch`) run the same code. An episode that diverges
 (non-finite, beyond its bounds, a numerical overflow, a MuJoCo warning) stops changing;
-the others go on. The stability monitor (eqs. 10, 18-25) runs afterwards over the stored
-trajectories and never changes the loop.
+the others go on. The stability monitor (eqs. 10, 18-25) runs beside the loop on the
+compiled engine (a background thread, on the steps already taken) and after it on numpy;
+it never changes the loop.
 
 The controller (:mod:`mjfuzzy.loop.controllers`) is the paper's adaptive law by default;
 ``fixed`` skips step 6's update, ``oracle`` replaces the estimates by the true plant's own
@@ -31,7 +32,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import os
 
 import mujoco
 import numpy as np
@@ -49,7 +49,6 @@ from ..ts.affine import (
     predict_offsets,
     update_offsets,
 )
-from ..ts.eigen import lambda_max_compiled
 from ..ts.estimator import (
     DeltaSchedule,
     adaptation_gain,
@@ -61,8 +60,6 @@ from ..ts.estimator import (
 )
 from ..ts.pdc import pdc_control
 from ..ts.placement import PolePlacer
-from ..ts.stability import closed_loop_matrices, condition_22, lambda_max, lyapunov_terms
-from ..ts.summary import lyapunov_summary_steps
 from .compiled import (
     BAD_COMMAND,
     NEEDS_NUMPY,
@@ -75,7 +72,9 @@ from .compiled import (
 )
 from .controllers import PDC_CONTROLLERS, context_for, make_controller
 from .controllers import describe as describe_controller
-from .results import BatchTrajectory, PrunedLambda, cond22_summary, lyapunov_summary
+from .layout import _allocate, array_bytes, available_memory, check_size  # noqa: F401 - re-exported
+from .monitor import Truth, monitor_arrays, monitor_summaries
+from .results import BatchTrajectory
 from .run_config import check_start, run_bounds, scenario_config
 from .scenarios import Scenario
 
@@ -100,61 +99,6 @@ def record_event(events: list, k: int, kind: str, detail) -> None:
         last["count"] += 1
     else:
         events.append({"k": k, "last_k": k, "count": 1, "kind": kind, "detail": detail})
-
-
-def _allocate(T: int, E: int, n: int, m: int, r: int) -> dict:
-    """The loop's arrays, time first (one step's rows are contiguous): NaN where an
-    episode has not (or no longer) run; the boolean ``placed`` and ``excited`` are True
-    there (their steps are told by the batch's ``taken``)."""
-    nan = np.nan
-    return {"x": np.full((T + 1, E, n), nan), "y": np.full((T + 1, E, n), nan),
-            "x_hat": np.full((T + 1, E, n), nan), "e": np.full((T, E, n), nan),
-            "u_cmd": np.full((T, E, m), nan),
-            "u": np.full((T, E, m), nan), "u_applied": np.full((T, E, m), nan),
-            "alpha": np.full((T, E, r), nan), "A_hat": np.full((T + 1, E, r, n, n), nan),
-            "B_hat": np.full((T + 1, E, r, n, m), nan), "K": np.full((T, E, r, m, n), nan),
-            "eps": np.full((T, E), nan), "delta": np.full((T, E), nan),
-            "placed": np.ones((T, E, r), bool), "excited": np.ones((T, E), bool)}
-
-
-def array_bytes(T: int, E: int, n: int, m: int, r: int, monitor: str = "full",
-                affine: bool = False) -> int:
-    """Bytes of the arrays a run of E episodes x T steps allocates (the loop's, and the
-    stability monitor's per-step arrays with ``monitor="full"``)."""
-    per_step = 4 * n + 3 * m + r + r * n * n + r * n * m + r * m * n + 2  # floats
-    per_step += r * n if affine else 0
-    if monitor == "full":  # lam_rho, lam_norm, sums, V terms, A_true, B_true
-        per_step += 2 * r + 6 + r * n * n + r * n * m
-    if monitor != "off":  # the compiled engine's monitor arrays while the loop runs
-        per_step += 2 * r
-    return int((T + 1) * E * (8 * per_step + r + 1))  # + the bool arrays
-
-
-def available_memory() -> int | None:
-    """Bytes of memory available now (Linux's MemAvailable), or None where unknown."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError):
-        pass
-    try:
-        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
-    except (ValueError, OSError, AttributeError):
-        return None
-
-
-def check_size(T, E, n, m, r, monitor, affine) -> None:
-    """Refuse, before allocating, a run whose arrays would not fit in memory."""
-    need, have = array_bytes(T, E, n, m, r, monitor, affine), available_memory()
-    if have is not None and need > 0.8 * have:
-        gib = 2.0 ** 30
-        raise ConfigError(f"{E} episode(s) x {T} steps need about {need / gib:.3g} GiB for "
-                          f"their arrays, more than 80% of the {have / gib:.3g} GiB available "
-                          "(the rest is left for the figures and the system): run fewer "
-                          "steps or episodes" + (", or --monitor summary" if monitor == "full"
-                                                 else ""))
 
 
 def _from_truth(sc) -> bool:
@@ -334,6 +278,12 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
                  progress=None, monitor: str = "full", engine: str = "auto") -> BatchTrajectory:
     """Run ``len(scenarios)`` episodes on the batch plant ``bplant`` for ``steps`` periods.
 
+    Each step is the paper's Fig. 1 in four phases, on every episode still running: the
+    controller (eqs. 5, 7, 8) from the current estimates, the plant for one period, the
+    estimator (eqs. 11-15), and the bookkeeping (events, stops, the arrays). The setup
+    (checks, initial estimates, arrays) is :class:`_Run`; the phases are its methods on
+    the numpy engine and :func:`_fused_steps` on the compiled one.
+
     Parameters
     ----------
     scenarios : list of Scenario
@@ -351,305 +301,371 @@ def run_lockstep(scenarios: list[Scenario], bplant, *, steps: int, placer=None,
     -------
     BatchTrajectory
     """
-    if monitor not in MONITORS:
-        raise ConfigError(f"monitor must be one of {list(MONITORS)}; got {monitor!r}")
-    if engine not in ENGINES:
-        raise ConfigError(f"engine must be one of {list(ENGINES)}; got {engine!r}")
-    E = len(scenarios)
-    if E < 1:
-        raise ConfigError("a batch needs at least 1 episode; got 0")
-    if bplant.nsim != E:
-        raise ConfigError(f"the batch plant has {bplant.nsim} rows for {E} episodes")
-    if steps < 1:
-        raise ConfigError(f"steps must be >= 1; got {steps}")
-    _same_controller(scenarios)
-    sc0 = scenarios[0]
-    rules = sc0.rules
-    n, m, r = bplant.n_states, bplant.n_inputs, rules.n_rules
-    check_size(steps, E, n, m, r, monitor, sc0.model == "affine")
-    if any(sc.equilibrium == "hold" for sc in scenarios):  # not resolved into u_ops yet
-        raise ConfigError("equilibrium = 'hold' needs the holding inputs, which "
-                          "mjfuzzy.loop.nominal.with_nominal(scenario, plant) computes on the "
-                          "nominal plant: call it before simulating (the CLI and sweeps do)")
-    for i, sc in enumerate(scenarios):
-        try:
-            check_start(sc, bplant, params=bplant.params[i])
-        except ConfigError as exc:
-            raise ConfigError(f"episode {i}: {exc}" if E > 1 else str(exc)) from None
-    name = sc0.controller
-    pdc, adapt, oracle = name in PDC_CONTROLLERS, name == "adaptive", name == "oracle"
-    if not pdc and sc0.model == "affine":
-        raise ConfigError(f"controller {name!r} runs with the linear model; drop --model "
-                          "affine")
-    engine = resolve_engine(engine, scenarios, placer)
-    placer = PolePlacer(sc0.poles, m) if placer is None else placer
-    ctl = make_controller(name)  # None: the PDC family, run here
-    affine = sc0.model == "affine"
-    robust = any(sc.eps_form != "paper" or sc.dead_zone > 0 for sc in scenarios)
-    zones = np.array([float(sc.dead_zone) for sc in scenarios])
-    regular = np.array([sc.eps_form == "regularized" for sc in scenarios])
-    fused = None
-    if engine == "numba":
-
-        fused = FusedController(rules, placer, E)
-    x_ops, u_ops = sc0.x_ops, sc0.u_ops
-    schedules = [ParamSchedule(sc.schedule) for sc in scenarios]
-    change_steps = {k for s in schedules for k in s.changes}
-    D = np.stack([DeltaSchedule(sc.delta).values(steps) for sc in scenarios], axis=1)
-    bounds = np.stack([np.broadcast_to(run_bounds(sc, bplant), (n,)) for sc in scenarios])
-    u_lo, u_hi = _input_limits(scenarios, bplant, m)
-    limited = bool(np.isfinite(u_lo).any() or np.isfinite(u_hi).any())
-    delays = np.array([int(sc.delay) for sc in scenarios])
-    measure = _Noise(scenarios, n)
-
-    # Initial estimates: the scenario's, or the plant's own linearization (eq. 6).
-    cache = {}
-
-    def truth(params):
-        if params not in cache:
-            cache[params] = bplant.linearize(x_ops, u_ops, params)
-        return cache[params]
-    A, B = _initial_estimates(scenarios, lambda i: truth(bplant.params[i]), r, n, m)
-    Doff = _initial_offsets(scenarios, bplant, A, B, x_ops, u_ops) if affine else None
-    if ctl is not None:
-        zero_x, zero_u = np.zeros(n), np.zeros(m)
-
-        def origin(i):
-            sc = scenarios[i]
-            if sc.nominal_origin is not None and sc.estimates == "nominal":
-                return sc.nominal_origin
-            return bplant.linearize(zero_x, zero_u, bplant.params[i])
-        ctl.reset(context_for(scenarios, origin, A, B, u_lo, u_hi))
-        K_prev, ok = np.full((E, r, m, n), np.nan), np.ones((E, r), bool)
-    else:
-        K_prev, ok = placer.gains(A, B)
-    if not np.all(ok):
-        bad = np.nonzero(~np.all(ok, axis=-1))[0]
-        rules_bad = np.nonzero(~ok[bad[0]])[0].tolist()
-        raise PlacementError(f"the initial estimates of rules {rules_bad}"
-                             + (f" (episode {bad[0]})" if E > 1 else "")
-                             + " are uncontrollable; give controllable A0, B0")
-    if fused is not None and ctl is None:
-        fused.seed(A, B, K_prev, ok)
-    monitored = monitor != "off" and ctl is None
-    if monitored:  # the monitor's true models, taken while each parameter set is live
-        for p in bplant.params:  # (a live model needs no private copy: 2 ms -> 1.3 ms)
-            truth(p)
-
-    T = steps
-    S = _allocate(T, E, n, m, r)
-    if affine:
-        S["d_hat"] = np.full((T + 1, E, r, n), np.nan)
-        S["d_hat"][0] = Doff
-    events = [[] for _ in range(E)]
-    configs = []
-    taken = np.zeros(E, int)
-    status = ["ok"] * E
-    diverged = [None] * E
-    version = np.zeros((T + 1, E), np.int32)  # index into param_versions[i]
-    param_versions = [[p] for p in bplant.params]
-
-    all_rows = np.arange(E)
-    X = bplant.reset(np.stack([np.asarray(sc.x0, float) for sc in scenarios]))
-    for i, sc in enumerate(scenarios):
-        configs.append(scenario_config(sc, bplant, params=bplant.params[i]))
-        configs[-1]["steps"] = steps
-    q0 = bplant.physics_qpos(all_rows)
-    QP = None if q0 is None else np.full((T + 1, E, q0.shape[-1]), np.nan)
-    if QP is not None:
-        QP[0] = q0
-    Y = measure(X, all_rows)
-    S["x"][0], S["y"][0], S["A_hat"][0], S["B_hat"][0] = X, Y, A, B
-    active = np.ones(E, bool)
-    rows = all_rows
-    sel = slice(None)  # rows as an index: a view while every episode runs
-
-    def stop(j_rows, k, kind):
-        for j, text in j_rows.items():
-            i = rows[j]
-            status[i], diverged[i] = "diverged", k
-            record_event(events[i], k, kind, text)
-            active[i] = False
-
-    def changes(k, rows):
-        """The scheduled parameter changes of step k on the episodes ``rows``."""
-        for i in rows:
-            change = schedules[i].at(k)
-            if change:
-                p = dataclasses.replace(bplant.params[i], **change)
-                bplant.set_params(i, p)
-                if monitored or oracle:  # (the same models as later, found cheaper now)
-                    At, Bt = truth(p)
-                if oracle:  # the oracle knows the true plant at once
-                    A[i], B[i] = At, Bt
-                    if affine:
-                        Doff[i] = _true_offsets(bplant, p, A[i], B[i], x_ops, u_ops)
-                param_versions[i].append(p)
-                version[k:, i] = len(param_versions[i]) - 1
-                record_event(events[i], k, "params_changed", change)
-        if hasattr(placer, "invalidate"):  # e.g. an LMI design: redesign now
-            placer.invalidate()
-
+    run = _Run(scenarios, bplant, steps, placer, monitor, engine)
+    lam = None  # the compiled engine's monitor eigenvalues, computed during the loop
     # Numerical overflow anywhere in a step (e.g. from x0 = (0, 1e308)) ends that
     # episode as diverged, instead of spreading inf/NaN through its arrays.
-    lam = None  # the compiled engine's monitor eigenvalues, computed during the loop
     with np.errstate(over="raise", invalid="raise", divide="raise"):
-        if fused is not None:
-            with contextlib.ExitStack() as stack:
-                stack.enter_context(fused)
-                pipe = None
-                if monitored:
-
-                    pipe = stack.enter_context(MonitorPipe(S, T,
-                                                           summary=monitor == "summary"))
-                _fused_steps(fused, T, S, A, B, K_prev, Y, u_lo, u_hi, limited, delays,
-                             measure, D, bounds, bplant, QP, events, status, diverged, active,
-                             taken, progress, adapt, change_steps, changes, pipe)
-                if pipe is not None:
-                    lam = pipe.result(T)
-            pipe = None  # its time-first arrays: freed before the results are assembled
+        if run.fused is not None:
+            lam = _fused_loop(run, progress)
         else:
-            for k in range(T):
-                if k in change_steps:
-                    changes(k, rows)
-                Ya, Aa, Ba = Y[sel], A[sel], B[sel]
-                Da = Doff[sel] if affine else None
-                Kp, ua, ul = K_prev[sel], u_hi[sel], u_lo[sel]
-
-                def controller(j, Ya=Ya, Aa=Aa, Ba=Ba, Kp=Kp, ua=ua, Da=Da, ul=ul):
-                    alpha, vanished = rules.alpha(Ya[j])
-                    K, ok = placer.gains(Aa[j], Ba[j])
-                    if not ok.all():
-                        K = np.where(ok[..., None, None], K, Kp[j])
-                    u = pdc_control(alpha, K, Ya[j])
-                    if affine:  # the input that makes each rule's model hold the origin
-                        u = u + np.einsum("...i,...im->...m", alpha,
-                                          offset_inputs(Ba[j], Da[j])[0])
-                    return alpha, vanished, K, ok, (np.clip(u, ul[j], ua[j]) if limited else u), u
-                if ctl is None:
-                    out, bad = _rows_guarded(controller, len(rows))
-                else:  # called once a step (it may keep state): non-finite rows stop
-                    out, bad = _external(ctl, name, k, rows, Ya, r, m, n,
-                                         (ul, ua) if limited else None)
-                if bad:
-                    stop({j: f"controller at k={k}: {t}" for j, t in bad.items()}, k, "overflow")
-                    keep = np.array([j for j in range(len(rows)) if j not in bad], dtype=int)
-                    rows, Ya, Aa, Ba = rows[keep], Ya[keep], Aa[keep], Ba[keep]
-                    Da = Da[keep] if affine else None
-                    sel = rows
-                    if not rows.size:
-                        break
-                alpha, vanished, K, ok, U, Ucmd = out
-                if vanished.any():
-                    for j in np.nonzero(vanished)[0]:
-                        record_event(events[rows[j]], k, "weights_vanished",
-                                     "all rule weights ~0; alpha set uniform")
-                if not ok.all():
-                    S["placed"][k, sel] = ok
-                    for j in np.nonzero(~ok.all(axis=-1))[0]:
-                        record_event(events[rows[j]], k, "placement_failed",
-                                     f"rules {np.nonzero(~ok[j])[0].tolist()} uncontrollable or "
-                                     "ill-conditioned; previous gain kept")
-                Up = _delayed(U, S["u"], delays[sel], rows, k) if delays.any() else U
-                Xn, errors = bplant.step(Up, rows)
-                for i, text in errors.items():
-                    record_event(events[i], k, "plant_error", text)
-                Yn = measure(Xn, rows)
-                dk = D[k, sel]
-
-                def estimator(j, Ya=Ya, Aa=Aa, Ba=Ba, U=U, Yn=Yn, dk=dk, alpha=alpha, Da=Da,
-                              rg=regular[sel], zn=zones[sel]):
-                    if not adapt:  # fixed, oracle: the models' predictions, no update
-                        return _no_update(pdc, affine, j, alpha, Aa, Ba, Da, Ya, U, Yn)
-                    xh = predict_next_state(alpha[j], Aa[j], Ba[j], Ya[j], U[j])
-                    if affine:
-                        xh = xh + predict_offsets(alpha[j], Da[j])
-                    e = prediction_error(xh, Yn[j])
-                    gain = affine_gain if affine else adaptation_gain
-                    eps, exc = gain(dk[j], alpha[j], Ya[j], U[j])
-                    if robust:  # beyond the paper: eq. (15) regularized, and a dead zone
-                        reg = rg[j]
-                        if reg.any():
-                            eps_r, _ = regularized_gain(dk[j], alpha[j], Ya[j], U[j])
-                            eps, exc = np.where(reg, eps_r, eps), exc | reg
-                        eps = dead_zone(eps, e, zn[j])
-                    An, Bn = update_consequents(Aa[j], Ba[j], eps, alpha[j], e, Ya[j], U[j])
-                    Dn = update_offsets(Da[j], eps, alpha[j], e) if affine else None
-                    return xh, e, eps, exc, An, Bn, Dn
-                est, bad_est = _rows_guarded(estimator, len(rows))
-                if bad_est:
-                    keep = np.array([j for j in range(len(rows)) if j not in bad_est], dtype=int)
-                    xh, e = np.full((len(rows), n), np.nan), np.full((len(rows), n), np.nan)
-                    eps, exc = np.zeros(len(rows)), np.ones(len(rows), bool)
-                    An, Bn = Aa.copy(), Ba.copy()
-                    Dn = Da.copy() if affine else None
-                    if keep.size:
-                        xh[keep], e[keep], eps[keep], exc[keep], An[keep], Bn[keep] = est[:6]
-                        if affine:
-                            Dn[keep] = est[6]
-                    for j, t in bad_est.items():
-                        record_event(events[rows[j]], k, "overflow", f"estimator at k={k}: {t}")
-                else:
-                    xh, e, eps, exc, An, Bn, Dn = est
-                if not exc.all():
-                    for j in np.nonzero(~exc)[0]:
-                        record_event(events[rows[j]], k, "no_excitation",
-                                     "x'x + u'u = 0: eps undefined, no update (eq. 15)")
-                S["x"][k + 1, sel], S["y"][k + 1, sel], S["x_hat"][k + 1, sel] = Xn, Yn, xh
-                S["e"][k, sel], S["u"][k, sel], S["alpha"][k, sel] = e, U, alpha
-                S["u_cmd"][k, sel] = Ucmd
-                S["u_applied"][k, sel] = bplant.applied_input(Up, rows)
-                S["A_hat"][k + 1, sel], S["B_hat"][k + 1, sel], S["K"][k, sel] = An, Bn, K
-                S["eps"][k, sel], S["delta"][k, sel], S["excited"][k, sel] = \
-                    eps, (dk if adapt else 0.0), exc
-                if QP is not None:
-                    QP[k + 1, sel] = bplant.physics_qpos(rows)
-                if ctl is not None and hasattr(ctl, "observe"):
-                    ctl.observe(k, rows, Ya, U, Yn)
-                A[sel], B[sel], K_prev[sel], Y[sel] = An, Bn, K, Yn
-                if affine:
-                    S["d_hat"][k + 1, sel] = Dn
-                    Doff[sel] = Dn
-                taken[sel] = k + 1
-                # NaN fails the bound test (no floating-point flag); inf needs isfinite.
-                out_of = ~((np.abs(Xn) <= bounds[sel]).all(axis=-1) & np.isfinite(Xn).all(axis=-1))
-                if bad_est:
-                    out_of[list(bad_est)] = True
-                if out_of.any():
-                    _diverge(out_of, rows, k, Xn, bounds, status, diverged, events, active)
-                    rows = sel = all_rows[active]
-                    if not rows.size:
-                        break
+            for k in range(run.T):
+                if k in run.change_steps:
+                    run.changes(k)
+                step = run.control(k)  # Fig. 1: the controller
+                if step is None:
+                    break
+                run.plant(k, step)  # Fig. 1: the plant, one period
+                run.estimate(k, step)  # Fig. 1: the estimator
+                if not run.record(k, step):  # the bookkeeping
+                    break
                 if progress is not None and (k + 1) % 100 == 0:
                     progress(k + 1, steps)
     if progress is not None:
-        progress(int(taken.max()), steps)
+        progress(int(run.taken.max()), steps)
+    return run.results(lam)
 
-    if QP is not None:
-        excursions = _joint_limits(bplant, QP, taken, status, events)
-        for c, exc in zip(configs, excursions, strict=True):
-            if exc:
-                c["unmapped_excursion"] = exc
-    if ctl is not None:  # no T-S model: no estimates to show
-        S["A_hat"][:], S["B_hat"][:] = np.nan, np.nan
-        monitor = "off"
-    arrays = {key: np.moveaxis(S.pop(key), 0, 1) for key in _KEYS + (("d_hat",) if affine else ())}
-    if QP is not None:
-        arrays["qpos"] = np.moveaxis(QP, 0, 1)
-    models = _Truth(param_versions, version, truth) if monitor != "off" else None
-    summaries = None
-    if monitor == "full":
-        arrays.update(_monitor(arrays, models, taken, engine, lam=lam))
-    elif monitor == "summary":
-        summaries = _monitor_summaries(arrays, models, taken, engine, lam=lam)
-    design = placer.describe() if hasattr(placer, "describe") else {"kind": "custom"}
-    controller = describe_controller(ctl, name)
-    for c in configs:
-        c["engine"] = engine
-        c["design"] = design if pdc else None
-        c["controller"] = controller
-    return BatchTrajectory(arrays, configs, status, diverged, events, taken.tolist(),
-                           monitor=monitor, monitor_summaries=summaries)
+
+class _Step:
+    """One step's values on the running rows, passed from phase to phase."""
+
+    __slots__ = ("Ya", "Aa", "Ba", "Da", "alpha", "K", "U", "Ucmd", "Up", "Xn", "Yn", "dk",
+                 "est", "bad_est")
+
+
+class _Run:
+    """A lock-step run: its checks and setup (the constructor), the numpy engine's phases
+    of one step (:meth:`control`, :meth:`plant`, :meth:`estimate`, :meth:`record`), and
+    its results (:meth:`results`)."""
+
+    def __init__(self, scenarios, bplant, steps, placer, monitor, engine):
+        if monitor not in MONITORS:
+            raise ConfigError(f"monitor must be one of {list(MONITORS)}; got {monitor!r}")
+        if engine not in ENGINES:
+            raise ConfigError(f"engine must be one of {list(ENGINES)}; got {engine!r}")
+        E = len(scenarios)
+        if E < 1:
+            raise ConfigError("a batch needs at least 1 episode; got 0")
+        if bplant.nsim != E:
+            raise ConfigError(f"the batch plant has {bplant.nsim} rows for {E} episodes")
+        if steps < 1:
+            raise ConfigError(f"steps must be >= 1; got {steps}")
+        _same_controller(scenarios)
+        sc0 = scenarios[0]
+        rules = sc0.rules
+        n, m, r = bplant.n_states, bplant.n_inputs, rules.n_rules
+        check_size(steps, E, n, m, r, monitor, sc0.model == "affine")
+        if any(sc.equilibrium == "hold" for sc in scenarios):  # not resolved into u_ops yet
+            raise ConfigError("equilibrium = 'hold' needs the holding inputs, which "
+                              "mjfuzzy.loop.nominal.with_nominal(scenario, plant) computes on "
+                              "the nominal plant: call it before simulating (the CLI and "
+                              "sweeps do)")
+        for i, sc in enumerate(scenarios):
+            try:
+                check_start(sc, bplant, params=bplant.params[i])
+            except ConfigError as exc:
+                raise ConfigError(f"episode {i}: {exc}" if E > 1 else str(exc)) from None
+        name = sc0.controller
+        pdc, adapt, oracle = name in PDC_CONTROLLERS, name == "adaptive", name == "oracle"
+        if not pdc and sc0.model == "affine":
+            raise ConfigError(f"controller {name!r} runs with the linear model; drop --model "
+                              "affine")
+        self.engine = resolve_engine(engine, scenarios, placer)
+        self.placer = placer = PolePlacer(sc0.poles, m) if placer is None else placer
+        self.ctl = ctl = make_controller(name)  # None: the PDC family, run here
+        self.scenarios, self.bplant, self.steps, self.T = scenarios, bplant, steps, steps
+        self.rules, self.n, self.m, self.r, self.E = rules, n, m, r, E
+        self.name, self.pdc, self.adapt, self.oracle = name, pdc, adapt, oracle
+        self.affine = affine = sc0.model == "affine"
+        self.robust = any(sc.eps_form != "paper" or sc.dead_zone > 0 for sc in scenarios)
+        self.zones = np.array([float(sc.dead_zone) for sc in scenarios])
+        self.regular = np.array([sc.eps_form == "regularized" for sc in scenarios])
+        self.fused = FusedController(rules, placer, E) if self.engine == "numba" else None
+        self.x_ops, self.u_ops = x_ops, u_ops = sc0.x_ops, sc0.u_ops
+        self.schedules = [ParamSchedule(sc.schedule) for sc in scenarios]
+        self.change_steps = {k for s in self.schedules for k in s.changes}
+        self.D = np.stack([DeltaSchedule(sc.delta).values(steps) for sc in scenarios], axis=1)
+        self.bounds = np.stack([np.broadcast_to(run_bounds(sc, bplant), (n,))
+                                for sc in scenarios])
+        self.u_lo, self.u_hi = _input_limits(scenarios, bplant, m)
+        self.limited = bool(np.isfinite(self.u_lo).any() or np.isfinite(self.u_hi).any())
+        self.delays = np.array([int(sc.delay) for sc in scenarios])
+        self.measure = _Noise(scenarios, n)
+
+        # Initial estimates: the scenario's, or the plant's own linearization (eq. 6).
+        self._linearized = {}
+        A, B = _initial_estimates(scenarios, lambda i: self.truth(bplant.params[i]), r, n, m)
+        self.A, self.B = A, B
+        self.Doff = _initial_offsets(scenarios, bplant, A, B, x_ops, u_ops) if affine else None
+        if ctl is not None:
+            zero_x, zero_u = np.zeros(n), np.zeros(m)
+
+            def origin(i):
+                sc = scenarios[i]
+                if sc.nominal_origin is not None and sc.estimates == "nominal":
+                    return sc.nominal_origin
+                return bplant.linearize(zero_x, zero_u, bplant.params[i])
+            ctl.reset(context_for(scenarios, origin, A, B, self.u_lo, self.u_hi))
+            K_prev, ok = np.full((E, r, m, n), np.nan), np.ones((E, r), bool)
+        else:
+            K_prev, ok = placer.gains(A, B)
+        if not np.all(ok):
+            bad = np.nonzero(~np.all(ok, axis=-1))[0]
+            rules_bad = np.nonzero(~ok[bad[0]])[0].tolist()
+            raise PlacementError(f"the initial estimates of rules {rules_bad}"
+                                 + (f" (episode {bad[0]})" if E > 1 else "")
+                                 + " are uncontrollable; give controllable A0, B0")
+        self.K_prev = K_prev
+        if self.fused is not None and ctl is None:
+            self.fused.seed(A, B, K_prev, ok)
+        self.monitor = monitor
+        self.monitored = monitor != "off" and ctl is None
+        if self.monitored:  # the monitor's true models, taken while each set is live
+            for p in bplant.params:  # (a live model needs no private copy: 2 ms -> 1.3 ms)
+                self.truth(p)
+
+        T = steps
+        self.S = S = _allocate(T, E, n, m, r)
+        if affine:
+            S["d_hat"] = np.full((T + 1, E, r, n), np.nan)
+            S["d_hat"][0] = self.Doff
+        self.events = [[] for _ in range(E)]
+        self.taken = np.zeros(E, int)
+        self.status = ["ok"] * E
+        self.diverged = [None] * E
+        self.version = np.zeros((T + 1, E), np.int32)  # index into param_versions[i]
+        self.param_versions = [[p] for p in bplant.params]
+
+        self.all_rows = np.arange(E)
+        X = bplant.reset(np.stack([np.asarray(sc.x0, float) for sc in scenarios]))
+        self.configs = []
+        for i, sc in enumerate(scenarios):
+            self.configs.append(scenario_config(sc, bplant, params=bplant.params[i]))
+            self.configs[-1]["steps"] = steps
+        q0 = bplant.physics_qpos(self.all_rows)
+        self.QP = None if q0 is None else np.full((T + 1, E, q0.shape[-1]), np.nan)
+        if self.QP is not None:
+            self.QP[0] = q0
+        self.Y = Y = self.measure(X, self.all_rows)
+        S["x"][0], S["y"][0], S["A_hat"][0], S["B_hat"][0] = X, Y, A, B
+        self.active = np.ones(E, bool)
+        self.rows = self.all_rows
+        self.sel = slice(None)  # rows as an index: a view while every episode runs
+
+    def truth(self, params):
+        """The plant's own local models at the rule operating points with ``params``
+        (linearized once per parameter set)."""
+        if params not in self._linearized:
+            self._linearized[params] = self.bplant.linearize(self.x_ops, self.u_ops, params)
+        return self._linearized[params]
+
+    def changes(self, k: int, rows=None) -> None:
+        """The scheduled parameter changes of step k on the episodes ``rows`` (default:
+        those running)."""
+        bplant = self.bplant
+        for i in self.rows if rows is None else rows:
+            change = self.schedules[i].at(k)
+            if change:
+                p = dataclasses.replace(bplant.params[i], **change)
+                bplant.set_params(i, p)
+                if self.monitored or self.oracle:  # (the same models as later, found now)
+                    At, Bt = self.truth(p)
+                if self.oracle:  # the oracle knows the true plant at once
+                    self.A[i], self.B[i] = At, Bt
+                    if self.affine:
+                        self.Doff[i] = _true_offsets(bplant, p, self.A[i], self.B[i],
+                                                     self.x_ops, self.u_ops)
+                self.param_versions[i].append(p)
+                self.version[k:, i] = len(self.param_versions[i]) - 1
+                record_event(self.events[i], k, "params_changed", change)
+        if hasattr(self.placer, "invalidate"):  # e.g. an LMI design: redesign now
+            self.placer.invalidate()
+
+    def _stop(self, j_rows: dict, k: int, kind: str) -> None:
+        for j, text in j_rows.items():
+            i = self.rows[j]
+            self.status[i], self.diverged[i] = "diverged", k
+            record_event(self.events[i], k, kind, text)
+            self.active[i] = False
+
+    # -- the numpy engine's phases of one step (Fig. 1)
+
+    def control(self, k: int) -> _Step | None:
+        """alpha (eq. 5), the gains (eq. 7) and u (eq. 8) of the running rows, saturated;
+        rows whose controller overflows stop. None when no row is left."""
+        sel, affine, limited, placer, rules = self.sel, self.affine, self.limited, \
+            self.placer, self.rules
+        st = _Step()
+        st.Ya, st.Aa, st.Ba = Ya, Aa, Ba = self.Y[sel], self.A[sel], self.B[sel]
+        st.Da = Da = self.Doff[sel] if affine else None
+        Kp, ua, ul = self.K_prev[sel], self.u_hi[sel], self.u_lo[sel]
+
+        def controller(j):
+            alpha, vanished = rules.alpha(Ya[j])
+            K, ok = placer.gains(Aa[j], Ba[j])
+            if not ok.all():
+                K = np.where(ok[..., None, None], K, Kp[j])
+            u = pdc_control(alpha, K, Ya[j])
+            if affine:  # the input that makes each rule's model hold the origin
+                u = u + np.einsum("...i,...im->...m", alpha, offset_inputs(Ba[j], Da[j])[0])
+            return alpha, vanished, K, ok, (np.clip(u, ul[j], ua[j]) if limited else u), u
+        if self.ctl is None:
+            out, bad = _rows_guarded(controller, len(self.rows))
+        else:  # called once a step (it may keep state): non-finite rows stop
+            out, bad = _external(self.ctl, self.name, k, self.rows, Ya, self.r, self.m,
+                                 self.n, (ul, ua) if limited else None)
+        if bad:
+            self._stop({j: f"controller at k={k}: {t}" for j, t in bad.items()}, k,
+                       "overflow")
+            keep = np.array([j for j in range(len(self.rows)) if j not in bad], dtype=int)
+            self.rows = self.rows[keep]
+            st.Ya, st.Aa, st.Ba = Ya[keep], Aa[keep], Ba[keep]
+            st.Da = Da[keep] if affine else None
+            self.sel = self.rows
+            if not self.rows.size:
+                return None
+        st.alpha, vanished, st.K, ok, st.U, st.Ucmd = out
+        events, rows = self.events, self.rows
+        if vanished.any():
+            for j in np.nonzero(vanished)[0]:
+                record_event(events[rows[j]], k, "weights_vanished",
+                             "all rule weights ~0; alpha set uniform")
+        if not ok.all():
+            self.S["placed"][k, self.sel] = ok
+            for j in np.nonzero(~ok.all(axis=-1))[0]:
+                record_event(events[rows[j]], k, "placement_failed",
+                             f"rules {np.nonzero(~ok[j])[0].tolist()} uncontrollable or "
+                             "ill-conditioned; previous gain kept")
+        return st
+
+    def plant(self, k: int, st: _Step) -> None:
+        """The plant rows one period on: x(k+1) under the command of step k - delay, and
+        its measurement."""
+        rows, sel = self.rows, self.sel
+        st.Up = _delayed(st.U, self.S["u"], self.delays[sel], rows, k) \
+            if self.delays.any() else st.U
+        st.Xn, errors = self.bplant.step(st.Up, rows)
+        for i, text in errors.items():
+            record_event(self.events[i], k, "plant_error", text)
+        st.Yn = self.measure(st.Xn, rows)
+
+    def estimate(self, k: int, st: _Step) -> None:
+        """The prediction, its error and the updated estimates (eqs. 11-15) of the running
+        rows; rows whose update overflows keep their estimates (and stop at
+        :meth:`record`)."""
+        n, affine, adapt, pdc, robust = self.n, self.affine, self.adapt, self.pdc, self.robust
+        Ya, Aa, Ba, Da, U, Yn, alpha = st.Ya, st.Aa, st.Ba, st.Da, st.U, st.Yn, st.alpha
+        st.dk = dk = self.D[k, self.sel]
+        rg, zn = self.regular[self.sel], self.zones[self.sel]
+
+        def estimator(j):
+            if not adapt:  # fixed, oracle: the models' predictions, no update
+                return _no_update(pdc, affine, j, alpha, Aa, Ba, Da, Ya, U, Yn)
+            xh = predict_next_state(alpha[j], Aa[j], Ba[j], Ya[j], U[j])
+            if affine:
+                xh = xh + predict_offsets(alpha[j], Da[j])
+            e = prediction_error(xh, Yn[j])
+            gain = affine_gain if affine else adaptation_gain
+            eps, exc = gain(dk[j], alpha[j], Ya[j], U[j])
+            if robust:  # beyond the paper: eq. (15) regularized, and a dead zone
+                reg = rg[j]
+                if reg.any():
+                    eps_r, _ = regularized_gain(dk[j], alpha[j], Ya[j], U[j])
+                    eps, exc = np.where(reg, eps_r, eps), exc | reg
+                eps = dead_zone(eps, e, zn[j])
+            An, Bn = update_consequents(Aa[j], Ba[j], eps, alpha[j], e, Ya[j], U[j])
+            Dn = update_offsets(Da[j], eps, alpha[j], e) if affine else None
+            return xh, e, eps, exc, An, Bn, Dn
+        est, bad_est = _rows_guarded(estimator, len(self.rows))
+        if bad_est:
+            nr = len(self.rows)
+            keep = np.array([j for j in range(nr) if j not in bad_est], dtype=int)
+            xh, e = np.full((nr, n), np.nan), np.full((nr, n), np.nan)
+            eps, exc = np.zeros(nr), np.ones(nr, bool)
+            An, Bn = Aa.copy(), Ba.copy()
+            Dn = Da.copy() if affine else None
+            if keep.size:
+                xh[keep], e[keep], eps[keep], exc[keep], An[keep], Bn[keep] = est[:6]
+                if affine:
+                    Dn[keep] = est[6]
+            for j, t in bad_est.items():
+                record_event(self.events[self.rows[j]], k, "overflow", f"estimator at k={k}: {t}")
+            est = (xh, e, eps, exc, An, Bn, Dn)
+        st.est, st.bad_est = est, bad_est
+
+    def record(self, k: int, st: _Step) -> bool:
+        """The step's arrays, estimates and events; rows that left their bounds (or whose
+        estimator overflowed) stop. False when no row is left."""
+        S, sel, rows = self.S, self.sel, self.rows
+        xh, e, eps, exc, An, Bn, Dn = st.est
+        if not exc.all():
+            for j in np.nonzero(~exc)[0]:
+                record_event(self.events[rows[j]], k, "no_excitation",
+                             "x'x + u'u = 0: eps undefined, no update (eq. 15)")
+        Xn, Yn = st.Xn, st.Yn
+        S["x"][k + 1, sel], S["y"][k + 1, sel], S["x_hat"][k + 1, sel] = Xn, Yn, xh
+        S["e"][k, sel], S["u"][k, sel], S["alpha"][k, sel] = e, st.U, st.alpha
+        S["u_cmd"][k, sel] = st.Ucmd
+        S["u_applied"][k, sel] = self.bplant.applied_input(st.Up, rows)
+        S["A_hat"][k + 1, sel], S["B_hat"][k + 1, sel], S["K"][k, sel] = An, Bn, st.K
+        S["eps"][k, sel], S["delta"][k, sel], S["excited"][k, sel] = \
+            eps, (st.dk if self.adapt else 0.0), exc
+        if self.QP is not None:
+            self.QP[k + 1, sel] = self.bplant.physics_qpos(rows)
+        if self.ctl is not None and hasattr(self.ctl, "observe"):
+            self.ctl.observe(k, rows, st.Ya, st.U, Yn)
+        self.A[sel], self.B[sel], self.K_prev[sel], self.Y[sel] = An, Bn, st.K, Yn
+        if self.affine:
+            S["d_hat"][k + 1, sel] = Dn
+            self.Doff[sel] = Dn
+        self.taken[sel] = k + 1
+        # NaN fails the bound test (no floating-point flag); inf needs isfinite.
+        out_of = ~((np.abs(Xn) <= self.bounds[sel]).all(axis=-1) & np.isfinite(Xn).all(axis=-1))
+        if st.bad_est:
+            out_of[list(st.bad_est)] = True
+        if out_of.any():
+            _diverge(out_of, rows, k, Xn, self.bounds, self.status, self.diverged,
+                     self.events, self.active)
+            self.rows = self.sel = self.all_rows[self.active]
+            if not self.rows.size:
+                return False
+        return True
+
+    # -- the results
+
+    def results(self, lam=None) -> BatchTrajectory:
+        """The run's trajectories, configurations and monitor (``lam``: the compiled
+        engine's eigenvalues, computed during the loop)."""
+        S, QP, ctl, configs, taken = self.S, self.QP, self.ctl, self.configs, self.taken
+        monitor = self.monitor
+        if QP is not None:
+            excursions = _joint_limits(self.bplant, QP, taken, self.status, self.events)
+            for c, exc in zip(configs, excursions, strict=True):
+                if exc:
+                    c["unmapped_excursion"] = exc
+        if ctl is not None:  # no T-S model: no estimates to show
+            S["A_hat"][:], S["B_hat"][:] = np.nan, np.nan
+            monitor = "off"
+        keys = _KEYS + (("d_hat",) if self.affine else ())
+        arrays = {key: np.moveaxis(S.pop(key), 0, 1) for key in keys}  # views, episode first
+        if QP is not None:
+            arrays["qpos"] = np.moveaxis(QP, 0, 1)
+        models = Truth(self.param_versions, self.version, self.truth) \
+            if monitor != "off" else None
+        summaries = None
+        if monitor == "full":
+            arrays.update(monitor_arrays(arrays, models, taken, self.engine, lam=lam))
+        elif monitor == "summary":
+            summaries = monitor_summaries(arrays, models, taken, self.engine, lam=lam)
+        placer = self.placer
+        design = placer.describe() if hasattr(placer, "describe") else {"kind": "custom"}
+        controller = describe_controller(ctl, self.name)
+        for c in configs:
+            c["engine"] = self.engine
+            c["design"] = design if self.pdc else None
+            c["controller"] = controller
+        return BatchTrajectory(arrays, configs, self.status, self.diverged, self.events,
+                               taken.tolist(), monitor=monitor, monitor_summaries=summaries)
 
 
 def _diverge(out_of, rows, k, Xn, bounds, status, diverged, events, active) -> None:
@@ -663,16 +679,37 @@ def _diverge(out_of, rows, k, Xn, bounds, status, diverged, events, active) -> N
         active[i] = False
 
 
-def _fused_steps(fc, T, S, A, B, K_prev, Y, u_lo, u_hi, limited, delays, measure, D, bounds,
-                 bplant, QP, events, status, diverged, active, taken, progress, adapt,
-                 change_steps, changes, pipe=None) -> None:
-    """The loop's steps on the compiled engine (:mod:`mjfuzzy.loop.compiled`): the same
-    steps, events and stops as the numpy loop above, two compiled calls per step."""
+def _fused_loop(run: _Run, progress):
+    """The compiled engine's loop (its controller and its monitor's pipeline open
+    around it); returns the monitor's eigenvalues computed during the loop."""
+    lam = None
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(run.fused)
+        pipe = None
+        if run.monitored:
+            pipe = stack.enter_context(MonitorPipe(run.S, run.T,
+                                                   summary=run.monitor == "summary"))
+        _fused_steps(run, progress, pipe)
+        if pipe is not None:
+            lam = pipe.result(run.T)
+    return lam  # the pipe's time-first arrays are freed before the results are assembled
 
+
+def _fused_steps(run: _Run, progress, pipe=None) -> None:
+    """The loop's steps on the compiled engine (:mod:`mjfuzzy.loop.compiled`): the same
+    phases, events and stops as the numpy engine's (:class:`_Run`), two compiled calls per
+    step (the controller; the estimator, with one MuJoCo episode's state read inside)."""
+    fc, T, S, A, B, K_prev, Y = run.fused, run.T, run.S, run.A, run.B, run.K_prev, run.Y
+    delays, measure, bounds, bplant, QP = run.delays, run.measure, run.bounds, run.bplant, \
+        run.QP
+    events, status, diverged, active, taken = run.events, run.status, run.diverged, \
+        run.active, run.taken
+    change_steps, changes = run.change_steps, run.changes
     rows = np.nonzero(active)[0]
-    lo, hi = np.ascontiguousarray(u_lo, float), np.ascontiguousarray(u_hi, float)
-    fc.bind(Y, A, B, K_prev, lo, hi, limited, S)
-    fc.bind_estimator(adapt, Y, A, B, K_prev, np.ascontiguousarray(D, float), bounds, S)
+    lo, hi = np.ascontiguousarray(run.u_lo, float), np.ascontiguousarray(run.u_hi, float)
+    fc.bind(Y, A, B, K_prev, lo, hi, run.limited, S)
+    fc.bind_estimator(run.adapt, Y, A, B, K_prev, np.ascontiguousarray(run.D, float), bounds,
+                      S)
     est_args = fc.estimate_args
     delayed = bool(delays.any())
     S_u, S_applied, excited = S["u"], S["u_applied"], S["excited"]
@@ -680,14 +717,13 @@ def _fused_steps(fc, T, S, A, B, K_prev, Y, u_lo, u_hi, limited, delays, measure
     # (the exact class: a subclass may step, clip or record otherwise)
     if type(bplant) is SingleBatch and type(bplant.proto) is MujocoPlant \
             and not delayed and not measure.any and QP is not None:
-
-
         single = SingleMujoco(bplant.proto, S, QP)
     warm(fc, Y, pipe, single)
     sel = slice(None) if rows.size == len(active) else rows  # a view while all run
     for k in range(T):
         if k in change_steps:
             changes(k, rows)
+        # Fig. 1, the controller: one compiled call; Python only for its rare events
         if fc.control(k, rows):
             nr = len(rows)
             fc.bad_text.clear()
@@ -715,8 +751,10 @@ def _fused_steps(fc, T, S, A, B, K_prev, Y, u_lo, u_hi, limited, delays, measure
                 record_event(events[rows[j]], k, "placement_failed",
                              f"rules {np.nonzero(~ok[j])[0].tolist()} uncontrollable or "
                              "ill-conditioned; previous gain kept")
+        # Fig. 1, the plant and the estimator: one MuJoCo episode's state is read inside
+        # the estimator's kernel; any other plant steps in Python first
         code = -1
-        if single is not None:  # one MuJoCo episode: the plant's step in the kernel
+        if single is not None:
             single.ctrl[single.aix] = S_u[k, 0]
             mj_step(single.model, single.data, single.substeps)
             code = mujoco_estimate_step(k, *single.args, rows, *est_args)
@@ -738,6 +776,7 @@ def _fused_steps(fc, T, S, A, B, K_prev, Y, u_lo, u_hi, limited, delays, measure
                 QP[k + 1, sel] = bplant.physics_qpos(rows)
         else:
             rare = code == 1
+        # the bookkeeping: the kernels wrote the arrays; Python records the rare events
         taken[sel] = k + 1
         if rare:
             nr = len(rows)
@@ -837,87 +876,4 @@ def _joint_limits(bplant, QP, taken, status, events) -> list[dict]:
                 with np.errstate(invalid="ignore"):
                     excursion[name] = float(np.nanmax(np.abs(q[:, adr] - q[0, adr])))
         out[i] = excursion
-    return out
-
-
-class _Truth:
-    """The plant's own local models with the parameters in force at each step: each
-    episode's parameter versions (a few) linearized once, then gathered by the step's
-    version index."""
-
-    def __init__(self, param_versions, version, truth):
-        self.version = version  # (T + 1, E)
-        self.tables = [(np.stack([truth(p)[0] for p in ps]), np.stack([truth(p)[1] for p in ps]))
-                       for ps in param_versions]
-
-    def models(self, episodes: slice, T: int):
-        """A_true (E', T+1, r, n, n), B_true (E', T+1, r, n, m) of ``episodes``."""
-        idx = range(len(self.tables))[episodes]
-        At = np.stack([self.tables[i][0][self.version[:T + 1, i]] for i in idx])
-        Bt = np.stack([self.tables[i][1][self.version[:T + 1, i]] for i in idx])
-        return At, Bt
-
-
-def _monitor(a: dict, truth: _Truth, taken, engine: str = "numpy",
-             episodes: slice = slice(None), lam=None) -> dict:
-    """Stability quantities over the whole trajectories (eqs. 10, 16-22) of ``episodes``:
-    the numpy functions on the numpy engine (the reference), the compiled
-    ``lambda_max`` (:mod:`mjfuzzy.ts.eigen`, equal to round-off) on the compiled one, or
-    ``lam = (rho, norm)`` of all episodes where the loop computed them already."""
-    T = a["u"].shape[1]
-    with np.errstate(all="ignore"):
-        if lam is not None:
-            lam_rho, lam_norm = lam[0][episodes], lam[1][episodes]
-        elif engine == "numba":
-
-            lam_rho, lam_norm = lambda_max_compiled(a["A_hat"][:, :T], a["B_hat"][:, :T],
-                                                    a["K"], taken)
-        else:
-            G = closed_loop_matrices(a["A_hat"][:, :T], a["B_hat"][:, :T], a["K"])
-            lam_rho, lam_norm = lambda_max(G)
-        sum_rho, _ = condition_22(a["alpha"], lam_rho)
-        sum_norm, _ = condition_22(a["alpha"], lam_norm)
-    return {"lam_rho": lam_rho, "lam_norm": lam_norm, "sum_rho": sum_rho, "sum_norm": sum_norm,
-            **_lyapunov(a, truth, episodes)}
-
-
-def _lyapunov(a: dict, truth: _Truth, episodes: slice) -> dict:
-    """The Lyapunov terms V1, V2, V3, V of eqs. 16-21 of ``episodes``, and the true models
-    they use."""
-    T = a["u"].shape[1]
-    A_true, B_true = truth.models(episodes, T)
-    with np.errstate(all="ignore"):
-        V1, V2, V3 = lyapunov_terms(a["x"], a["A_hat"], a["B_hat"], A_true, B_true)
-    return {"V1": V1, "V2": V2, "V3": V3, "V": V1 + V2 + V3, "A_true": A_true, "B_true": B_true}
-
-
-def _monitor_summaries(a: dict, truth: _Truth, taken, engine: str = "numpy",
-                       chunk: int = 64, lam=None) -> list[dict]:
-    """What the metrics need of the monitor, per episode, in chunks of episodes (the
-    per-step arrays of one chunk at a time). ``lam`` may be a
-    :class:`~mjfuzzy.loop.results.PrunedLambda` (the compiled summary monitor's): eq. 22's
-    numbers then come from it and the Lyapunov function's from one compiled pass
-    (:func:`~mjfuzzy.ts.summary.lyapunov_summary_steps`), with no per-step arrays."""
-    E = a["u"].shape[0]
-    if isinstance(lam, PrunedLambda):
-
-        V = np.empty((E, 3))
-        first = np.cumsum([0] + [len(tb[0]) for tb in truth.tables[:-1]])
-        At = np.concatenate([tb[0] for tb in truth.tables])
-        Bt = np.concatenate([tb[1] for tb in truth.tables])
-        tf = {k: np.moveaxis(a[k], 0, 1) for k in ("x", "A_hat", "B_hat")}  # time first
-        lyapunov_summary_steps(tf["x"], tf["A_hat"], tf["B_hat"], At, Bt,
-                               first.astype(np.int64), truth.version,
-                               np.asarray(taken, np.int64), V)
-        return [{**lam.cond22(e, a["alpha"][e], int(taken[e])), "V_first": float(V[e, 0]),
-                 "V_last": float(V[e, 1]), "V23_increase_steps": int(V[e, 2])}
-                for e in range(E)]
-    out = []
-    for s in range(0, E, chunk):
-        part = {k: v[s:s + chunk] for k, v in a.items()}
-        mon = _monitor(part, truth, taken[s:s + chunk], engine, slice(s, s + chunk), lam)
-        for j in range(mon["V"].shape[0]):
-            t = int(taken[s + j])
-            out.append({**cond22_summary(mon["sum_rho"][j, :t], mon["sum_norm"][j, :t]),
-                        **lyapunov_summary(*(mon[k][j, :t + 1] for k in ("V", "V2", "V3")))})
     return out
