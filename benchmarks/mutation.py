@@ -277,7 +277,7 @@ MUTATIONS = [
     M("memory guard: a run's arrays not checked against the available memory", LOCK,
       "    if have is not None and need > 0.8 * have:", "    if False:",
       ("tests/test_bad_inputs.py",)),
-    M("an MJCF plant's timing flags silently ignored on the paper's plants", "mjfuzzy/cli.py",
+    M("an MJCF plant's timing flags silently ignored on the paper's plants", "mjfuzzy/cli/build.py",
       '        ignored = [f for f in _byo_flags(args) if f != "--schedule-mode"]',
       "        ignored = []", ("tests/test_bad_inputs.py",)),
     M("sweep: a second writer let into a folder another sweep is writing",

@@ -67,7 +67,16 @@ def test_the_checker_sees_relative_and_lazy_imports():
 
 def test_every_module_lives_in_a_layer():
     top = sorted(p.name for p in PKG.glob("*.py"))
-    assert top == ["__init__.py", "__main__.py", "cli.py", "errors.py"]
+    assert top == ["__init__.py", "__main__.py", "errors.py"]
+    # the command line is the package on top (FORBIDDEN's "mjfuzzy.cli" covers its modules)
+    assert (PKG / "cli" / "__init__.py").is_file() and (PKG / "cli" / "__main__.py").is_file()
+
+
+def test_no_command_line_module_is_over_400_lines():
+    sizes = {str(p.relative_to(PKG)): len(p.read_text().splitlines())
+             for p in sorted((PKG / "cli").rglob("*.py"))}
+    assert len(sizes) > 10  # the package was found: one module per command and more
+    assert {name: n for name, n in sizes.items() if n > 400} == {}
 
 
 def _module_graph() -> dict[str, set[str]]:

@@ -7,7 +7,9 @@ the initial estimates, the schedule, x0, delta, the run length and the limits. T
 paper's own examples are files in this format (``scenarios/pendulum.toml`` and
 ``scenarios/arm.toml``); ``docs/scenario-files.md`` is the reference. Every key is checked:
 an unknown or repeated name, a wrong type or a wrong size is a one-line
-:class:`~mjfuzzy.errors.ConfigError` naming the file and the key.
+:class:`~mjfuzzy.errors.ConfigError` naming the file and the key. The keys each table
+allows and requires are those of :data:`mjfuzzy.loop.file_keys.SCENARIO`, the table the
+documentation's key reference is generated from.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from ..ts.estimator import DeltaSchedule
 from ..ts.fuzzy import FuzzySet, RuleBase
 from ..ts.placement import validate_poles
 from .controllers import check_controller, check_weights, replace_weights
+from .file_keys import SCENARIO as _SECTIONS
 from .fileformat import check_format
 from .nominal import check_estimates
 from .scenario import PLANT_CLASSES, Scenario, analytic_init
@@ -47,20 +50,14 @@ from .settling import settle_from
 __all__ = ["load_scenario_file", "scenarios_dir", "shipped_scenarios", "MEMBERSHIP_TYPES",
            "resolve_xml", "parse_number"]
 
-_TOP = ("format", "name", "description", "headline", "dt", "steps", "delta", "x0", "model",
-        "eps_form", "dead_zone", "noise", "seed", "delay", "u_max", "layout", "plant", "params",
-        "states", "inputs", "membership", "premises", "layouts", "poles", "init", "schedule",
-        "choices", "estimates", "controller", "settle", "linearize")
+_MEMBERSHIP_CLASSES = {"gaussian": mfs.Gaussian, "sigmoid": mfs.Sigmoid,
+                       "sigmoid_band": mfs.SigmoidBand, "triangular": mfs.Triangular,
+                       "trapezoidal": mfs.Trapezoidal, "complement": mfs.Complement}
 
-#: ``type`` of a membership function -> (class, its parameters).
-MEMBERSHIP_TYPES = {
-    "gaussian": (mfs.Gaussian, ("center", "sigma")),
-    "sigmoid": (mfs.Sigmoid, ("center", "slope")),
-    "sigmoid_band": (mfs.SigmoidBand, ("low", "high", "slope")),
-    "triangular": (mfs.Triangular, ("a", "b", "c")),
-    "trapezoidal": (mfs.Trapezoidal, ("a", "b", "c", "d")),
-    "complement": (mfs.Complement, ("of",)),
-}
+#: ``type`` of a membership function -> (class, its parameters in the order the class
+#: takes them: the ``membership.TYPE`` section of :mod:`mjfuzzy.loop.file_keys`).
+MEMBERSHIP_TYPES = {t: (cls, _SECTIONS[f"membership.{t}"].names)
+                    for t, cls in _MEMBERSHIP_CLASSES.items()}
 
 
 def scenarios_dir() -> Path:
@@ -140,6 +137,18 @@ def _keys(table, allowed, where: str, required=()) -> None:
     missing = [k for k in required if k not in table]
     if missing:
         raise ConfigError(f"{where} needs {missing}")
+
+
+def _check(table, section: str, where: str, free=()) -> None:
+    """``table`` against one section of the keys' table (:mod:`mjfuzzy.loop.file_keys`):
+    its fixed keys and the free keys ``free`` allowed, its required keys needed."""
+    sec = _SECTIONS[section]
+    _keys(table, sec.allowed(free), where, required=sec.required)
+
+
+def _own(table) -> tuple:
+    """A free section's keys: every key it has (none where it is not a table)."""
+    return tuple(table) if isinstance(table, dict) else ()
 
 
 def _list(value, where: str, n: int | None = None) -> list:
@@ -231,7 +240,7 @@ class _Reader:
 
     def __init__(self, raw: dict, path: Path):
         check_format(raw, "the scenario file")  # before its keys: a newer file has new ones
-        _keys(raw, _TOP, "the file", required=("name", "plant", "premises", "layouts"))
+        _check(raw, "top", "the file")
         self.raw, self.path, self.folder = raw, path, path.parent
         self.dt = parse_number(raw.get("dt", 0.01), "dt")
         if not (np.isfinite(self.dt) and self.dt > 0):
@@ -269,7 +278,7 @@ class _Reader:
             if not u_max > 0:
                 raise ConfigError(f"u_max must be > 0; got {u_max}")
         choices = raw.get("choices", {})
-        _keys(choices, set(choices), "choices")
+        _check(choices, "choices", "choices", free=_own(choices))
         for k, v in choices.items():
             _str(v, f"choices.{k}")
         headline = tuple(_str(h, "headline") for h in _list(raw.get("headline", []), "headline"))
@@ -306,7 +315,7 @@ class _Reader:
 
     def _plant(self):
         plant = self.raw["plant"]
-        _keys(plant, ("system", "xml", "substeps", "integrator", "masses"), "[plant]")
+        _check(plant, "plant", "[plant]")
         if ("system" in plant) == ("xml" in plant):
             raise ConfigError("[plant] needs either system = 'pendulum' | 'arm' (the paper's "
                               "models) or xml = 'PATH' (an MJCF model), not both")
@@ -331,7 +340,7 @@ class _Reader:
         xml = resolve_xml(_str(plant["xml"], "[plant] xml"), self.folder)
         model = load_model(xml)
         masses = plant.get("masses", {})
-        _keys(masses, set(masses), "[plant] masses")
+        _check(masses, "plant.masses", "[plant] masses", free=_own(masses))
         for k, v in masses.items():
             _str(v, f"[plant] masses.{k}")
         states = _list(self.raw.get("states", []), "[[states]]")
@@ -341,8 +350,7 @@ class _Reader:
         joints = []
         for i, s in enumerate(states):
             where = f"[[states]] {i + 1}"
-            _keys(s, ("joint", "offset", "sign", "name", "bound", "velocity_bound"), where,
-                  required=("joint",))
+            _check(s, "states", where)
             sign = parse_number(s.get("sign", 1), f"{where} sign")
             joints.append(JointMap(_str(s["joint"], f"{where} joint"),
                                    parse_number(s.get("offset", 0.0), f"{where} offset"), sign))
@@ -369,13 +377,13 @@ class _Reader:
         cls = {"pendulum": PendulumParams, "arm": ArmParams}[system]
         given = self.raw.get("params", {})
         names = [f.name for f in dataclasses.fields(cls)]
-        _keys(given, names, "[params]")
+        _check(given, "params", "[params]", free=names)
         return cls(**{k: parse_number(v, f"params.{k}") for k, v in given.items()})
 
     def _actuator(self, model, i, table) -> str:
 
         where = f"[[inputs]] {i + 1}"
-        _keys(table, ("actuator", "index", "joint", "limits", "name"), where)
+        _check(table, "inputs", where)
         how = [k for k in ("actuator", "index", "joint") if k in table]
         if len(how) != 1:
             raise ConfigError(f"{where} needs exactly one of actuator = 'NAME', index = K or "
@@ -420,8 +428,8 @@ class _Reader:
             s = states[i] if states else {}
             where = f"[[states]] {i + 1}"
             if spec is None:
-                _keys(s, ("name", "bound", "velocity_bound"), where + " (the paper's model: "
-                      "no joint, offset or sign)")
+                _check(s, "states.paper", where + " (the paper's model: no joint, offset or "
+                       "sign)")
             names.append(_str(s["name"], f"{where} name") if "name" in s
                          else (spec.joints[i].name if spec is not None else f"x{i + 1}"))
             pos_b.append(parse_number(s.get("bound", "inf"), f"{where} bound"))
@@ -440,7 +448,7 @@ class _Reader:
                 raise ConfigError(f"the paper's {self.system} model has {self.m} input(s); "
                                   f"[[inputs]] gives {len(inputs)}")
             for i, t in enumerate(inputs):
-                _keys(t, ("limits", "name"), f"[[inputs]] {i + 1} (the paper's model)")
+                _check(t, "inputs.paper", f"[[inputs]] {i + 1} (the paper's model)")
         if not any("limits" in t for t in inputs):
             return None
         out = []
@@ -464,7 +472,7 @@ class _Reader:
 
     def _membership(self):
         table = self.raw.get("membership", {})
-        _keys(table, set(table), "[membership]")
+        _check(table, "membership", "[membership]", free=_own(table))
         out = {}
 
         def build(name, spec, seen=()):
@@ -473,14 +481,15 @@ class _Reader:
             where = f"membership.{name}"
             if name in seen:
                 raise ConfigError(f"{where}: complements refer to each other in a loop")
-            _keys(spec, ("type",) + tuple(k for _, ks in MEMBERSHIP_TYPES.values() for k in ks),
-                  where, required=("type",))
+            _check(spec, "membership.NAME", where,
+                   free=tuple(k for _, ks in MEMBERSHIP_TYPES.values() for k in ks))
             kind = spec["type"]
             if kind not in MEMBERSHIP_TYPES:
                 raise UnknownNameError(f"{where}: unknown type {kind!r}; known: "
                                        f"{sorted(MEMBERSHIP_TYPES)}")
             cls, params = MEMBERSHIP_TYPES[kind]
-            _keys(spec, ("type",) + params, where, required=params)
+            _keys(spec, _SECTIONS["membership.NAME"].names + params, where,
+                  required=_SECTIONS[f"membership.{kind}"].required)
             if kind == "complement":
                 of = spec["of"]
                 if of not in table:
@@ -499,12 +508,12 @@ class _Reader:
         premises, sets = [], []
         for i, p in enumerate(_list(self.raw["premises"], "[[premises]]")):
             where = f"[[premises]] {i + 1}"
-            _keys(p, ("state", "sets"), where, required=("state", "sets"))
+            _check(p, "premises", where)
             premises.append(self._state_index(p["state"], f"{where} state"))
             row = []
             for j, s in enumerate(_list(p["sets"], f"{where} sets")):
                 w = f"{where} set {j + 1}"
-                _keys(s, ("name", "mf", "center"), w, required=("name", "mf"))
+                _check(s, "premises.sets", w)
                 mf = s["mf"]
                 if isinstance(mf, str):
                     if mf not in functions:
@@ -526,7 +535,7 @@ class _Reader:
 
     def _layout(self, name, table, premises, sets):
         where = f"layouts.{name}"
-        _keys(table, ("rules", "poles", "x_ops", "u_ops"), where, required=("rules", "poles"))
+        _check(table, "layouts.NAME", where)
         given = table["rules"]
         if given == "grid":
             rules = RuleBase.grid(self.n, premises, sets)
@@ -547,7 +556,7 @@ class _Reader:
             rules = RuleBase(self.n, premises, sets, tuple(picked))
         r = rules.n_rules
         named = self.raw.get("poles", {})
-        _keys(named, set(named), "[poles]")
+        _check(named, "poles", "[poles]", free=_own(named))
         chosen = table["poles"]
         if isinstance(chosen, str):
             chosen = [chosen] * r  # one named pole set for every rule
@@ -574,7 +583,7 @@ class _Reader:
 
     def _schedule(self, params):
         table = self.raw.get("schedule", {})
-        _keys(table, ("mode", "change"), "[schedule]")
+        _check(table, "schedule", "[schedule]")
         mode = table.get("mode", "relative" if self.system == "mjcf" else "absolute")
         if mode not in ("relative", "absolute"):
             raise ConfigError(f"[schedule] mode must be 'relative' (scales of the model's own "
@@ -583,7 +592,7 @@ class _Reader:
         out = {}
         for i, ch in enumerate(_list(table.get("change", []), "[[schedule.change]]")):
             where = f"[[schedule.change]] {i + 1}"
-            _keys(ch, ("step",) + tuple(names), where, required=("step",))
+            _check(ch, "schedule.change", where, free=names)
             k = _int(ch["step"], f"{where} step")
             if k in out:
                 raise ConfigError(f"{where}: step {k} appears twice; merge the changes")
@@ -601,7 +610,7 @@ class _Reader:
 
     def _init(self, r):
         table = self.raw.get("init", {})
-        _keys(table, ("from", "A", "B", "D", "equilibrium"), "[init]")
+        _check(table, "init", "[init]")
         self.equilibrium = table.get("equilibrium", "none")
         if self.equilibrium not in ("none", "hold"):
             raise ConfigError(f"[init] equilibrium must be 'none' (the rules' inputs are zero) "
@@ -633,7 +642,7 @@ class _Reader:
 
         estimates = check_estimates(self.raw.get("estimates", "nominal"))
         table = self.raw.get("controller", {})
-        _keys(table, ("name", "Q", "R"), "[controller]")
+        _check(table, "controller", "[controller]")
         name = check_controller(table.get("name", "adaptive"))
         Q, R = (table.get(k) for k in ("Q", "R"))
         if Q is not None or R is not None:

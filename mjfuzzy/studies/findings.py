@@ -1,4 +1,5 @@
-"""The findings the README quotes, computed from the runs of ``mjfuzzy reproduce``.
+"""The findings, computed from the runs of ``mjfuzzy reproduce``; the README quotes its
+headline ones (:data:`HEADLINES`).
 
 :func:`findings_markdown` turns the runs into short paragraphs with every number filled
 in; ``reproduce`` writes them to ``findings.md``. The repository keeps a copy in
@@ -195,6 +196,24 @@ def findings_body(text: str) -> str:
     return text.split("\n\n", 2)[2].strip() + "\n"
 
 
+#: The findings the README quotes as its headline results (by their bold titles), in
+#: this order; the rest are on the findings page only.
+HEADLINES = ("**Pendulum:", "**Arm:", "**Condition (22)", "**MuJoCo vs")
+
+
+def headlines(findings: str) -> str:
+    """The README's headline results: the :data:`HEADLINES` paragraphs of a findings
+    body (ConfigError if one is missing, e.g. after a title was reworded)."""
+    paras = [p.strip() for p in findings.strip().split("\n\n")]
+    out = []
+    for title in HEADLINES:
+        found = [p for p in paras if p.startswith(f"- {title}")]
+        if not found:
+            raise ConfigError(f"no finding titled {title!r}: update findings.HEADLINES")
+        out.append(found[0])
+    return "\n\n".join(out) + "\n"
+
+
 def readme_block(text: str) -> str:
     """The findings between the README's markers (ConfigError if they are missing)."""
     m = re.search(re.escape(BEGIN) + r"\n(.*?)" + re.escape(END), text, re.S)
@@ -204,10 +223,11 @@ def readme_block(text: str) -> str:
 
 
 def replace_readme_block(path, findings: str) -> None:
-    """Rewrite the findings block of the README at ``path``."""
+    """Rewrite the findings block of the README at ``path`` with the :func:`headlines`
+    of ``findings``."""
     path = Path(path)
     text = path.read_text()
     readme_block(text)
     start = text.index(BEGIN) + len(BEGIN)
     end = text.index(END)
-    path.write_text(text[:start] + "\n" + findings.strip() + "\n" + text[end:])
+    path.write_text(text[:start] + "\n" + headlines(findings).strip() + "\n" + text[end:])

@@ -16,7 +16,8 @@
 
 Everything is checked by :func:`resolve` before anything runs or is written; each bad
 entry is one :class:`~mjfuzzy.errors.ConfigError` line naming the key, what it needs and
-what it got.
+what it got. The keys each table allows are those of :data:`mjfuzzy.loop.file_keys.SWEEP`,
+the table the documentation's key reference is generated from.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ import numpy as np
 
 from ...errors import ConfigError, MjfuzzyError, UnknownNameError, read_text_file
 from ...loop.controllers import check_controller
+from ...loop.file_keys import SWEEP as _SECTIONS
 from ...loop.fileformat import check_format
 from ...loop.lockstep import check_size
 from ...loop.nominal import check_estimates
@@ -46,23 +48,17 @@ from .cell import base_scenario, proto_plant, scaled_params
 
 __all__ = ["SweepSpec", "Axis", "resolve", "load_spec", "AXIS_KINDS", "cell_key"]
 
-_TOP_KEYS = {"format", "name", "description", "scenario", "layout", "plant", "steps", "seeds",
-             "x0_spread", "seed", "axes", "design", "estimates", "controller", "settle"}
-_PLANT_KEYS = {"xml", "joints", "actuators", "dt", "substeps", "integrator", "masses", "bounds"}
+# The keys of each table: the sections of mjfuzzy.loop.file_keys.SWEEP.
+_TOP_KEYS = set(_SECTIONS["top"].names)
+_PLANT_KEYS = set(_SECTIONS["plant"].names)
+_DESIGN_KEYS = set(_SECTIONS["design"].names)
+_SCALE_KEYS = set(_SECTIONS["axes.scale"].names)
+#: The forms of an axis given as a table (the ``axes.values`` section): grids, random designs.
+_GRID_FORMS, _RANDOM_FORMS = ("linspace", "logspace"), ("range", "logrange")
 
-#: Axes that are not physical parameters or model fields: name -> what a value means.
-AXIS_KINDS = {
-    "u_max": "actuator limit |u| <= u_max on every input (the controller's saturation)",
-    "noise": "standard deviation of additive measurement noise",
-    "delay": "input delay in control periods (the command reaches the plant d periods late)",
-    "plant_dt": "the plant's sampling period in s, while the controller keeps the scenario's Te",
-    "change_step": "the step k at which the scenario's parameter change takes effect",
-    "delta": "the adaptation gain delta (0 < delta < 2, eq. 15)",
-    "layout": "the rule layout (names: see `mjfuzzy list`)",
-    "init": "where the initial estimates come from: paper, analytic or plant",
-    "controller": "the controller: adaptive, fixed, oracle, lqr or python:MODULE:CLASS "
-                  "(episodes of one cell's other values share x0 and noise: paired)",
-}
+#: Axes that are not physical parameters or model fields: name -> what a value means (the
+#: fixed keys of the ``axes`` section of :data:`mjfuzzy.loop.file_keys.SWEEP`).
+AXIS_KINDS = {k.name: k.description for k in _SECTIONS["axes"].keys}
 _INTEGER = {"delay", "change_step"}
 _TEXT = {"layout", "init", "controller"}
 
@@ -281,9 +277,10 @@ def _plant(value, folder, own: bool = False):
 
 
 def _design(design):
-    unknown = sorted(set(design) - {"kind", "n", "seed"})
+    unknown = sorted(set(design) - _DESIGN_KEYS)
     if unknown:
-        raise ConfigError(f"unknown key(s) {unknown} in [design]; known: ['kind', 'n', 'seed']")
+        raise ConfigError(f"unknown key(s) {unknown} in [design]; known: "
+                          f"{sorted(_DESIGN_KEYS)}")
     kind = design.get("kind", "grid")
     if kind not in ("grid", "lhs", "sobol"):
         raise ConfigError(f"design kind must be 'grid', 'lhs' or 'sobol'; got {kind!r}")
@@ -350,7 +347,7 @@ def _axis(name, value, design, probe) -> Axis:
         if kind not in ("param", "field"):
             raise ConfigError(f"axis {name!r}: 'scale' applies to parameters and model fields "
                               "only; give the values")
-        if set(value) != {"scale"}:
+        if set(value) != _SCALE_KEYS:
             raise ConfigError(f"axis {name!r}: a scale table holds only 'scale'; got "
                               f"{sorted(value)}")
         value = value["scale"]
@@ -388,7 +385,7 @@ def _values(name, value, design, text: bool):
         return list(value)
     if isinstance(value, dict) and len(value) == 1 and not text:
         (form, args), = value.items()
-        if form in ("linspace", "logspace"):
+        if form in _GRID_FORMS:
             if not grid:
                 raise ConfigError(f"axis {name!r}: a {design} design samples ranges; give "
                                   "{ range = [lo, hi] } instead of " + form)
@@ -399,7 +396,7 @@ def _values(name, value, design, text: bool):
                 raise ConfigError(f"axis {name!r}: {form} from {lo} to {hi} repeats one value")
             out = np.linspace(lo, hi, n) if form == "linspace" else np.geomspace(lo, hi, n)
             return [float(v) for v in out]
-        if form in ("range", "logrange"):
+        if form in _RANDOM_FORMS:
             if grid:
                 raise ConfigError(f"axis {name!r}: a range is for lhs/sobol designs; on a grid "
                                   "give a list, { linspace = [lo, hi, n] } or { logspace = ... }")
@@ -408,8 +405,8 @@ def _values(name, value, design, text: bool):
                 raise ConfigError(f"axis {name!r}: {form} [{lo}, {hi}] is empty")
             return [form, lo, hi]
     raise ConfigError(f"axis {name!r} needs a list of values, {{ linspace = [lo, hi, n] }}, "
-                      f"{{ logspace = [lo, hi, n] }} or (lhs/sobol) {{ range = [lo, hi] }}; "
-                      f"got {value!r}")
+                      f"{{ logspace = [lo, hi, n] }} or (lhs/sobol) {{ range = [lo, hi] }} "
+                      f"or {{ logrange = [lo, hi] }}; got {value!r}")
 
 
 def _bounds(name, form, args, size):

@@ -1,0 +1,306 @@
+"""The scenario and plant a simulating command runs, from the shared options.
+
+:func:`scenario_from_args` reads :func:`~mjfuzzy.cli.options.scenario_options`;
+:func:`build` adds the plant of :func:`~mjfuzzy.cli.options.plant_options` (the bundled
+models, or your own MJCF) and the preflight check; :func:`simulate_run` runs the result
+with a progress bar. Every refusal is a :class:`~mjfuzzy.errors.ConfigError` naming the
+option.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+from ..errors import ConfigError, MjfuzzyError
+from .values import parse_delta, parse_floats
+
+__all__ = ["build", "check_steps", "report_findings", "scenario_from_args", "simulate_run",
+           "status_line"]
+
+
+def scenario_from_args(args):
+    """The scenario of ``args.scenario`` with the options' changes applied.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        A command's parsed options (:func:`~mjfuzzy.cli.options.scenario_options`).
+
+    Returns
+    -------
+    Scenario
+        The named or file scenario, ``--rules`` and ``--init`` applied, then every other
+        option given.
+
+    Raises
+    ------
+    ConfigError
+        An option's value is out of range or does not fit the scenario.
+    """
+    # deferred: the scenario registry (MuJoCo, bundled models), only when a command runs
+    from ..loop.scenarios import get_scenario, with_init
+    from ..ts.estimator import DeltaSchedule
+
+    sc = with_init(get_scenario(args.scenario, args.rules), args.init)
+    changes = {}
+    if args.delta is not None:
+        changes["delta"] = parse_delta(args.delta)
+        DeltaSchedule(changes["delta"])  # 0 < delta < 2, checked now
+    if args.x0 is not None:
+        x0 = parse_floats(args.x0, "--x0")
+        if len(x0) != len(sc.x0):
+            raise ConfigError(f"--x0 needs {len(sc.x0)} values for {sc.name}; got {len(x0)}")
+        changes["x0"] = x0
+    if args.seed is not None:
+        if args.seed < 0:
+            raise ConfigError(f"--seed must be a whole number >= 0; got {args.seed}")
+        changes["seed"] = args.seed
+    if args.noise is not None:
+        if not (args.noise >= 0 and math.isfinite(args.noise)):
+            raise ConfigError(f"--noise must be a finite number >= 0; got {args.noise}")
+        changes["noise_std"] = args.noise
+    if args.u_max is not None:
+        if not (args.u_max > 0):
+            raise ConfigError(f"--u-max must be > 0; got {args.u_max}")
+        changes["u_max"] = args.u_max
+    if getattr(args, "u_limits", None) is not None:
+        if args.u_max is not None:
+            raise ConfigError("give --u-max or --u-limits, not both")
+        pairs = []
+        for item in (t for t in args.u_limits.split(",") if t.strip()):
+            try:
+                lo, hi = (float(v) for v in item.split(":"))
+            except ValueError:
+                raise ConfigError(f"--u-limits needs LO:HI per input, comma-separated "
+                                  f"(e.g. -5:10,-2:2); got {item!r}") from None
+            pairs.append((lo, hi))
+        changes["u_limits"] = tuple(pairs)
+    if getattr(args, "no_schedule", False):
+        changes["schedule"] = {}
+    if getattr(args, "model", "linear") != "linear":
+        changes["model"] = args.model
+    if getattr(args, "eps_form", "paper") != "paper":
+        changes["eps_form"] = args.eps_form
+    if getattr(args, "dead_zone", None) is not None:
+        if not (math.isfinite(args.dead_zone) and args.dead_zone >= 0):
+            raise ConfigError(f"--dead-zone must be a finite number >= 0; got {args.dead_zone}")
+        changes["dead_zone"] = args.dead_zone
+    if getattr(args, "controller", None) is not None:
+        # deferred: the controllers (python:MODULE:CLASS imports yours), for --controller
+        from ..loop.controllers import check_controller
+
+        changes["controller"] = check_controller(args.controller)
+    if getattr(args, "estimates", None) is not None:
+        changes["estimates"] = args.estimates
+    return sc.replace(**changes) if changes else sc
+
+
+def check_steps(args) -> None:
+    """Refuse a ``--steps`` below 1.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The command's options.
+    """
+    if args.steps is not None and args.steps < 1:
+        raise ConfigError(f"--steps must be >= 1; got {args.steps}")
+
+
+def _plant_spec(args):
+    # deferred: the MJCF reader (MuJoCo), only for --plant mjcf
+    from ..plants.mjcf import PlantSpec, parse_joint_maps, parse_spec_file
+
+    if args.plant_spec:
+        given = [f for f in _byo_flags(args) if f not in ("--plant-spec", "--schedule-mode")]
+        if given:
+            raise ConfigError(f"--plant-spec holds the whole plant spec; drop {given} or "
+                              "put them into the file (xml, joints, actuators, dt, substeps, "
+                              "integrator, masses)")
+        return parse_spec_file(args.plant_spec)
+    if not (args.mjcf and args.joints and args.actuators):
+        raise ConfigError("--plant mjcf needs --plant-spec FILE, or --mjcf PATH with --joints "
+                          "and --actuators")
+    masses = {}
+    for item in (t for t in (args.mass or "").split(",") if t.strip()):
+        if "=" not in item:
+            raise ConfigError(f"--mass must be NAME=BODY[,NAME=BODY]; got {item!r}")
+        k, v = item.split("=", 1)
+        if k.strip() in masses:
+            raise ConfigError(f"--mass maps {k.strip()!r} twice; give each name once")
+        masses[k.strip()] = v.strip()
+    actuators = tuple(a.strip() for a in args.actuators.split(",") if a.strip())
+    return PlantSpec(args.mjcf, parse_joint_maps(args.joints), actuators,
+                     args.te if args.te is not None else 0.01, args.substeps, args.integrator,
+                     masses)
+
+
+def _byo_flags(args) -> list[str]:
+    """The your-own-MJCF options given, as flags (``["--mjcf", "--joints"]``)."""
+    return [f"--{n.replace('_', '-')}" for n in ("plant_spec", "mjcf", "joints", "actuators",
+                                                "te", "substeps", "integrator", "mass",
+                                                "schedule_mode")
+            if getattr(args, n, None) is not None]
+
+
+def build(args, preflight_run: bool = True):
+    """Scenario and plant from the run/compare options.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The command's options (:func:`~mjfuzzy.cli.options.scenario_options` and
+        :func:`~mjfuzzy.cli.options.plant_options`). ``args.plant`` is set to the plant
+        kind used; with ``preflight_run``, ``args.findings`` to the check's errors the run
+        goes on despite (see :func:`report_findings`).
+    preflight_run : bool
+        Refuse the :mod:`~mjfuzzy.loop.preflight` findings that make a run meaningless,
+        and print its errors and warnings to stderr.
+
+    Returns
+    -------
+    tuple
+        ``(scenario, plant)``: the scenario with the controller's models from the
+        nominal plant, and the plant it runs on.
+    """
+    sc, plant = _build_plant(args)
+    if preflight_run:
+        # deferred: the preflight check (MuJoCo), only when a command runs
+        from ..loop.preflight import preflight, refuse_problems
+
+        findings = preflight(sc, plant)
+        refuse_problems(findings, f"{sc.source}: " if sc.source else "")
+        args.findings = [f for f in findings if f.level == "error"]
+    return sc, plant
+
+
+def report_findings(args) -> None:
+    """After a run: the check's errors it ran despite (one line each, on stderr), so a run
+    that could not settle says why.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options :func:`build` stored ``findings`` into.
+    """
+    for f in getattr(args, "findings", ()):
+        print(f"mjfuzzy: check found: {f.topic}: {f.text}", file=sys.stderr)
+
+
+def _build_plant(args):
+    """Scenario and plant from the run/compare options."""
+    # deferred: the scenario registry and the plants (MuJoCo), only when a command runs
+    from ..loop.scenarios import make_plant
+
+    sc = scenario_from_args(args)
+    if sc.plant_spec is not None:  # a scenario file with its own MJCF plant
+        if args.plant is None:
+            args.plant = "mjcf"
+        if args.plant != "mjcf" or _byo_flags(args):
+            raise ConfigError(f"scenario {sc.name!r} brings its own MJCF plant ([plant] in "
+                              f"{sc.source}); drop --plant {args.plant} "
+                              f"{' '.join(_byo_flags(args))}".rstrip() + " or edit the file")
+        # --init paper/analytic on such a file was refused by with_init already
+        # deferred: the closed loop (MuJoCo), only when a command runs
+        from ..loop.simulate import check_start
+
+        try:
+            plant = make_plant(sc, "mjcf")
+            check_start(sc, plant)
+            sc = _nominal(sc, plant)
+        except MjfuzzyError as exc:  # name the file whose contents are wrong
+            raise type(exc)(f"{sc.source}: {exc}") from None
+        return sc, plant
+    if args.plant is None:
+        args.plant = getattr(args, "plant_default", "analytic")
+    if args.schedule_mode is not None and args.plant != "mjcf":
+        raise ConfigError("--schedule-mode applies to --plant mjcf (your own MJCF)")
+    if args.plant == "mjcf" and args.init not in ("scenario", "plant"):
+        raise ConfigError(f"--init {args.init} describes the paper's own model; your own MJCF "
+                          "starts from its own local models (--init plant, the default there)")
+    if args.plant == "mjcf":
+        # deferred: your own MJCF as a plant (MuJoCo), only for --plant mjcf
+        from ..loop.byo import adapt_scenario, mjcf_plant
+
+        plant = mjcf_plant(_plant_spec(args))
+        sc = adapt_scenario(sc, plant, keep_schedule=not args.no_schedule,
+                            schedule_mode=args.schedule_mode or "relative")
+    else:
+        if args.mjcf or args.plant_spec:
+            raise ConfigError("--mjcf/--plant-spec need --plant mjcf")
+        ignored = [f for f in _byo_flags(args) if f != "--schedule-mode"]
+        if ignored:
+            raise ConfigError(f"{' '.join(ignored)} appl{'ies' if len(ignored) == 1 else 'y'} "
+                              "to your own MJCF (--plant mjcf "
+                              f"--mjcf FILE ...); --plant {args.plant} has its own timing and "
+                              "masses: drop them")
+        plant = make_plant(sc, args.plant)
+    # deferred: the closed loop (MuJoCo), only when a command runs
+    from ..loop.simulate import check_start
+
+    check_start(sc, plant)
+    return _nominal(sc, plant), plant
+
+
+def _nominal(sc, plant):
+    """The scenario with the controller's models from the nominal plant (here the plant
+    as built: a run changes it only through its schedule, after k = 0)."""
+    # deferred: the nominal models (MuJoCo linearization), only when a command runs
+    from ..loop.nominal import with_nominal
+
+    return with_nominal(sc, plant)
+
+
+def simulate_run(sc, plant, steps, label, monitor="full", engine="auto", placer=None):
+    """One run, with a progress bar once it takes more than ~2 s.
+
+    Parameters
+    ----------
+    sc : Scenario
+        What to run.
+    plant : Plant
+        What it runs on.
+    steps : int or None
+        The number of steps (None: the scenario's).
+    label : str
+        The progress bar's label.
+    monitor, engine, placer
+        As :func:`mjfuzzy.loop.simulate.simulate` takes them.
+
+    Returns
+    -------
+    Trajectory
+        The run.
+    """
+    # deferred: the closed loop (MuJoCo) and its progress bar (tqdm), only for a run
+    from ..loop.progress import progress_bar
+    from ..loop.simulate import simulate
+
+    n = sc.steps if steps is None else steps
+    with progress_bar(n, label) as bar:
+        return simulate(sc, plant, steps=steps, progress=lambda k, _: bar.update(k - bar.n),
+                        monitor=monitor, engine=engine, placer=placer)
+
+
+def status_line(sc, plant, m) -> str:
+    """``"pendulum/paper on pendulum-analytic: settled at k=28 ..."``: one run's outcome.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario run.
+    plant : Plant
+        The plant it ran on.
+    m : dict
+        The run's metrics (:meth:`~mjfuzzy.loop.results.Trajectory.metrics`).
+
+    Returns
+    -------
+    str
+        The line a command prints.
+    """
+    # deferred: the run records (loop.results), only after a run
+    from ..loop.results import describe_outcome
+
+    return f"{sc.name}/{sc.layout} on {plant.name}: {describe_outcome(m)}"
