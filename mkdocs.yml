@@ -2,6 +2,10 @@ site_name: mjfuzzy
 site_description: A MuJoCo-backed physics validation harness for indirect adaptive T-S fuzzy control
 repo_url: https://github.com/mjfuzzy/mjfuzzy
 strict: true
+validation:
+  anchors: warn
+  unrecognized_links: warn
+  omitted_files: warn
 docs_dir: docs
 site_dir: site
 theme:

@@ -1,6 +1,6 @@
 """Beyond the paper, on its two examples: LMI certificates against eq. (22), LMI gain
 design against per-step pole placement, and the affine T-S model against the linear one
-(``mjfuzzy beyond``; the README quotes ``docs/beyond.md``, which ``--update-docs``
+(``mjfuzzy beyond``; the documentation quotes ``docs/beyond.md``, which ``--update-docs``
 rewrites and a test regenerates)."""
 
 from __future__ import annotations

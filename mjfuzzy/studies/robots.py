@@ -1,6 +1,6 @@
 """Real robots through scenario files: the shipped 4-state and underactuated scenarios and
 dm_control's suite models, each with the actuator limits its model declares
-(``mjfuzzy robots``; the README quotes ``docs/robots.md``, which ``--update-docs``
+(``mjfuzzy robots``; the documentation quotes ``docs/robots.md``, which ``--update-docs``
 rewrites and a test regenerates)."""
 
 from __future__ import annotations
