@@ -5,6 +5,7 @@ and every bad file as one line with exit 2."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import dm_control
@@ -13,7 +14,7 @@ import numpy as np
 import pytest
 
 from mjfuzzy.cli import main
-from mjfuzzy.errors import ConfigError
+from mjfuzzy.errors import ConfigError, MjfuzzyError
 from mjfuzzy.loop.scenario_file import load_scenario_file, parse_number, shipped_scenarios
 from mjfuzzy.loop.scenarios import get_scenario, make_plant
 
@@ -370,3 +371,20 @@ def test_format_1_is_the_default_and_a_newer_format_is_one_line(tmp_path):
         p.write_text(f"format = {bad}\n" + text)
         with pytest.raises(ConfigError, match="format must be a whole number >= 1"):
             load_scenario_file(p)
+
+
+@pytest.mark.parametrize("old,new,msg", [
+    ('about0 = { type = "sigmoid_band"', 'about0 = { type = [1]', "unknown type [1]"),
+    ('system = "pendulum"', 'system = [1]', "system must be one of"),
+    ('of = "about0"', 'of = [1]', "complement of unknown function [1]"),
+    ('name = "pendulum"', 'name = "pendulum"\nlayout = [1]', "unknown rule layout [1]"),
+])
+def test_a_name_given_as_a_list_is_one_line(tmp_path, old, new, msg):
+    # catches: a list where a name belongs reaching a dict lookup (TypeError: unhashable
+    # type: 'list', a traceback) instead of the reader's message
+    text = (ROOT / "scenarios" / "pendulum.toml").read_text()
+    assert old in text
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace(old, new, 1))
+    with pytest.raises(MjfuzzyError, match=re.escape(msg)):  # the CLI's one line, exit 2
+        load_scenario_file(path)

@@ -7,6 +7,7 @@ import dataclasses
 import json
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -538,3 +539,27 @@ def test_a_sweep_for_a_newer_format_is_one_line_and_format_1_is_the_default(tmp_
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert f"written for format = {FORMAT + 1}" in r.stderr
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("change,msg", [
+    (('actuators = ["slide"]', "actuators = [1]"), "each of actuators must be a name; got 1"),
+    (('joints = ["hinge_1"]', "joints = [{ name = 5 }]"), "each of joints must be a name"),
+    (('actuators = ["slide"]', 'actuators = ["slide"]\nintegrator = 5'),
+     "integrator must be a name"),
+    (('actuators = ["slide"]', 'actuators = ["slide"]\nbounds = "x"'),
+     "bounds must be a list of numbers > 0"),
+    (('m = "pole_1"', "m = 3"), "masses must map parameter names to bodies"),
+])
+def test_wrongly_typed_plant_values_are_one_line(tmp_path, change, msg):
+    # catches: a number where a name belongs, or text where numbers do, reaching MuJoCo or
+    # numpy (AttributeError, ValueError, a traceback) instead of one line naming [plant]
+    import dm_control
+
+    xml = Path(dm_control.__file__).parent / "suite" / "cartpole.xml"
+    text = (f'scenario = "pendulum"\nsteps = 40\nseeds = 1\nx0_spread = 0.0\n'
+            f'[plant]\nxml = "{xml}"\njoints = ["hinge_1"]\nactuators = ["slide"]\n'
+            '[plant.masses]\nm = "pole_1"\nM = "cart"\n[axes]\nm = { scale = [1.0, 2.0] }\n')
+    assert change[0] in text
+    (tmp_path / "s.toml").write_text(text.replace(change[0], change[1], 1))
+    with pytest.raises(ConfigError, match=re.escape(msg)):
+        resolve(tmp_path / "s.toml")

@@ -262,7 +262,7 @@ class _Reader:
             raise ConfigError("layouts must be a table of [layouts.NAME] tables (at least one)")
         default = raw.get("layout", next(iter(layouts)))
         chosen = default if layout is None else layout
-        if chosen not in layouts:
+        if not isinstance(chosen, str) or chosen not in layouts:  # (a list is unhashable)
             raise UnknownNameError(f"unknown rule layout {chosen!r} for {name}; known: "
                                    f"{list(layouts)}")
         rules, poles, x_ops, u_ops = self._layout(chosen, layouts[chosen], premises, sets)
@@ -321,7 +321,7 @@ class _Reader:
                               "models) or xml = 'PATH' (an MJCF model), not both")
         if "system" in plant:
             system = plant["system"]
-            if system not in PLANT_CLASSES:
+            if not isinstance(system, str) or system not in PLANT_CLASSES:
                 raise UnknownNameError(f"[plant] system must be one of {sorted(PLANT_CLASSES)}; "
                                        f"got {system!r}")
             extra = sorted(set(plant) - {"system"})
@@ -484,7 +484,7 @@ class _Reader:
             _check(spec, "membership.NAME", where,
                    free=tuple(k for _, ks in MEMBERSHIP_TYPES.values() for k in ks))
             kind = spec["type"]
-            if kind not in MEMBERSHIP_TYPES:
+            if not isinstance(kind, str) or kind not in MEMBERSHIP_TYPES:
                 raise UnknownNameError(f"{where}: unknown type {kind!r}; known: "
                                        f"{sorted(MEMBERSHIP_TYPES)}")
             cls, params = MEMBERSHIP_TYPES[kind]
@@ -492,7 +492,7 @@ class _Reader:
                   required=_SECTIONS[f"membership.{kind}"].required)
             if kind == "complement":
                 of = spec["of"]
-                if of not in table:
+                if not isinstance(of, str) or of not in table:
                     raise UnknownNameError(f"{where}: complement of unknown function {of!r}; "
                                            f"known: {sorted(table)}")
                 out[name] = cls(build(of, table[of], seen + (name,)))

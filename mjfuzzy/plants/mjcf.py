@@ -279,9 +279,19 @@ def spec_from_dict(raw: dict, folder, where: str = "the plant spec",
         if key in raw and not isinstance(raw[key], list):
             raise ConfigError(f"{where}: {key} must be a list of names (e.g. [\"hinge\"]); "
                               f"got {raw[key]!r}")
-    if "masses" in raw and not isinstance(raw["masses"], dict):
+    if "masses" in raw and not (isinstance(raw["masses"], dict) and all(
+            isinstance(v, str) for v in raw["masses"].values())):
         raise ConfigError(f"{where}: masses must map parameter names to bodies (e.g. "
                           f"{{\"m\": \"pole\"}}); got {raw['masses']!r}")
+    for key in ("joints", "actuators"):  # names (a joint may also be {name, offset, sign})
+        for item in raw.get(key, []):
+            name = item.get("name") if key == "joints" and isinstance(item, dict) else item
+            if not isinstance(name, str):
+                form = "a name, or { name, offset, sign }" if key == "joints" else "a name"
+                raise ConfigError(f"{where}: each of {key} must be {form}; got {item!r}")
+    if "integrator" in raw and not isinstance(raw["integrator"], str):
+        raise ConfigError(f"{where}: integrator must be a name (e.g. \"rk4\"); got "
+                          f"{raw['integrator']!r}")
     try:
         xml = Path(raw["xml"])
         joints = tuple(JointMap(j) if isinstance(j, str) else JointMap(**j) for j in raw["joints"])

@@ -266,6 +266,13 @@ def _plant(value, folder, own: bool = False):
         raise ConfigError(f"unknown key(s) {unknown} in [plant]; known: {sorted(_PLANT_KEYS)}")
 
     spec = spec_from_dict(value, folder or Path.cwd(), "[plant]", extra=("bounds",))
+    if "bounds" in value:  # |x_i| beyond which an episode counts as diverged
+        b = value["bounds"]
+        ok = isinstance(b, list) and all(isinstance(v, int | float) and not isinstance(v, bool)
+                                         and v > 0 for v in b)
+        if not ok:
+            raise ConfigError(f"[plant] bounds must be a list of numbers > 0, one per state "
+                              f"(|x_i| beyond which an episode counts as diverged); got {b!r}")
     xml = Path(spec.xml).resolve()
     digest = hashlib.sha256(xml.read_bytes()).hexdigest()[:16] if xml.is_file() else None
     if digest is None:
