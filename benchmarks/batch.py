@@ -171,7 +171,7 @@ def breakdown(starts, U, steps, threads, repeats) -> None:
     one thread against all; the compiled controller step per episode-step; the compiled
     monitor and LAPACK (numpy) per closed-loop matrix G_ij."""
     from mjfuzzy.loop.compiled import FusedController, control_step
-    from mjfuzzy.loop.lockstep import _allocate
+    from mjfuzzy.loop.layout import _allocate
     from mjfuzzy.ts.eigen import lambda_max_compiled
     from mjfuzzy.ts.placement import PolePlacer
 

@@ -101,7 +101,7 @@ def test_the_memory_estimate_counts_the_arrays_a_run_allocates():
     # through that then dies allocating)
     import numpy as np
 
-    from mjfuzzy.loop.lockstep import array_bytes
+    from mjfuzzy.loop.layout import array_bytes
     from mjfuzzy.loop.scenarios import get_scenario
     from mjfuzzy.loop.simulate import simulate
 

@@ -109,7 +109,7 @@ def _episodes(args, sc, plant=None):
         raise ConfigError("--x0-spread perturbs the starts of a batch; add --episodes N")
     # deferred: the batch runs (MuJoCo), only for --episodes
     from ..loop.batch import perturbed
-    from ..loop.lockstep import check_size
+    from ..loop.layout import check_size
 
     if args.episodes >= 1:  # the arrays' size, before a billion starts are even drawn
         check_size(sc.steps if args.steps is None else args.steps, args.episodes,

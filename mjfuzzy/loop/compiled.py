@@ -203,7 +203,6 @@ PARALLEL_ROWS = 32
 
 
 if kernels.numba is not None:
-
     @_jit
     def mujoco_estimate_step(k, qpos, qvel, qadr, vadr, sign2, offset2, plain, warn, bad_idx,
                              wlast, plo, phi, plimited, applied_s, QP, Xn, rows, adapt, Y, A,
@@ -422,13 +421,11 @@ class MonitorPipe:
         self.rho = np.full((T, E, r), np.nan)
         self.nrm = np.full((T, E, r), np.nan)
         if summary:
-
             self._fn = summary_steps
             self.exact = np.zeros((T, E), np.bool_)
             self.best = np.full((E, 2), -np.inf)
             self.below = np.zeros((T, E, 2), np.bool_)
         else:
-
             self._fn = lambda_max_steps
         # ~0.5 ms of work a chunk or more: large against a thread hand-off (~0.1 ms), and
         # little left to compute after the last step (the summary's steps cost ~1/4)
@@ -468,7 +465,6 @@ class MonitorPipe:
         for t0, failed in parts:
             t, e = np.nonzero(failed)
             if t.size:
-
                 S = self.S
                 rho[t0 + t, e], nrm[t0 + t, e] = numpy_lambda_max(
                     S["A_hat"][t0 + t, e], S["B_hat"][t0 + t, e], S["K"][t0 + t, e])

@@ -72,7 +72,7 @@ from .compiled import (
 )
 from .controllers import PDC_CONTROLLERS, context_for, make_controller
 from .controllers import describe as describe_controller
-from .layout import _allocate, array_bytes, available_memory, check_size  # noqa: F401 - re-exported
+from .layout import _allocate, array_bytes, available_memory, check_size
 from .monitor import Truth, monitor_arrays, monitor_summaries
 from .results import BatchTrajectory
 from .run_config import check_start, run_bounds, scenario_config
@@ -373,7 +373,7 @@ class _Run:
         self.engine = resolve_engine(engine, scenarios, placer)
         self.placer = placer = PolePlacer(sc0.poles, m) if placer is None else placer
         self.ctl = ctl = make_controller(name)  # None: the PDC family, run here
-        self.scenarios, self.bplant, self.steps, self.T = scenarios, bplant, steps, steps
+        self.scenarios, self.bplant, self.T = scenarios, bplant, steps
         self.rules, self.n, self.m, self.r, self.E = rules, n, m, r, E
         self.name, self.pdc, self.adapt, self.oracle = name, pdc, adapt, oracle
         self.affine = affine = sc0.model == "affine"

@@ -35,7 +35,7 @@ class Truth:
 
 
 def monitor_arrays(a: dict, truth: Truth, taken, engine: str = "numpy",
-             episodes: slice = slice(None), lam=None) -> dict:
+                   episodes: slice = slice(None), lam=None) -> dict:
     """Stability quantities over the whole trajectories (eqs. 10, 16-22) of ``episodes``:
     the numpy functions on the numpy engine (the reference), the compiled
     ``lambda_max`` (:mod:`mjfuzzy.ts.eigen`, equal to round-off) on the compiled one, or
@@ -45,7 +45,6 @@ def monitor_arrays(a: dict, truth: Truth, taken, engine: str = "numpy",
         if lam is not None:
             lam_rho, lam_norm = lam[0][episodes], lam[1][episodes]
         elif engine == "numba":
-
             lam_rho, lam_norm = lambda_max_compiled(a["A_hat"][:, :T], a["B_hat"][:, :T],
                                                     a["K"], taken)
         else:
@@ -68,7 +67,7 @@ def _lyapunov(a: dict, truth: Truth, episodes: slice) -> dict:
 
 
 def monitor_summaries(a: dict, truth: Truth, taken, engine: str = "numpy",
-                       chunk: int = 64, lam=None) -> list[dict]:
+                      chunk: int = 64, lam=None) -> list[dict]:
     """What the metrics need of the monitor, per episode, in chunks of episodes (the
     per-step arrays of one chunk at a time). ``lam`` may be a
     :class:`~mjfuzzy.loop.results.PrunedLambda` (the compiled summary monitor's): eq. 22's
@@ -76,7 +75,6 @@ def monitor_summaries(a: dict, truth: Truth, taken, engine: str = "numpy",
     (:func:`~mjfuzzy.ts.summary.lyapunov_summary_steps`), with no per-step arrays."""
     E = a["u"].shape[0]
     if isinstance(lam, PrunedLambda):
-
         V = np.empty((E, 3))
         first = np.cumsum([0] + [len(tb[0]) for tb in truth.tables[:-1]])
         At = np.concatenate([tb[0] for tb in truth.tables])

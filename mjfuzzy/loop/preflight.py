@@ -192,7 +192,6 @@ def _local_models(scenario, plant) -> list[Finding]:
             out.append(Finding("note", topic, f"(A, B) controllable, PBH condition "
                                f"{cond:.3g}"))
     if not any(f.level == "error" for f in out) and len(A0):
-
         try:  # what the run's first step does: a failure here refuses the run there
             _, ok = PolePlacer(scenario.poles, B0.shape[-1]).gains(A0, B0)
         except MjfuzzyError as exc:
@@ -220,7 +219,6 @@ def _equilibria(scenario, plant, mujoco_plant) -> list[Finding]:
     band = settle_from(scenario.settle).band(np.asarray(scenario.x0, float))
     for label, x, u in points:
         if mujoco_plant:
-
             eq = holding_input(plant, x, bounds=input_bounds(scenario, plant))
             _, G = actuator_map(plant, x)
             dofs = plant._vadr  # the state joints' dofs; the others evolve freely
@@ -233,7 +231,6 @@ def _equilibria(scenario, plant, mujoco_plant) -> list[Finding]:
                      + _share_text(left, G, plant))
             held = is_held(eq, dofs)
         else:
-
             f = plant.transition(x, u, plant.params, plant.dt) \
                 if isinstance(plant, AnalyticPlant) else plant.transition(x, u)
             acc = (np.asarray(f) - x)[n // 2:] / plant.dt

@@ -115,7 +115,6 @@ def holding_input(plant, x, params=None, bounds=None) -> Equilibrium:
     lo, hi = plant.input_limits() if bounds is None else bounds
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     if (lo >= hi).any():
-
         raise ConfigError(f"the input limits leave no room: {np.c_[lo, hi].tolist()} (the "
                           "file's limits do not overlap the model's ctrlrange)")
     u, *_ = np.linalg.lstsq(G, needed - f0, rcond=None)

@@ -362,7 +362,6 @@ class MujocoPlant(Plant):
         for a servo), gear, gain, bias, ctrlrange and transmission (computed once; model
         field changes through :func:`~mjfuzzy.plants.fields.with_fields` reset it)."""
         if getattr(self, "_actuator_table", None) is None:
-
             acts = actuators_of(self.model)
             self._actuator_table = [
                 {"name": acts[int(a)].label, "kind": acts[int(a)].kind,

@@ -214,7 +214,6 @@ def _reproduce(out, plants, log, video, progress, pool) -> Path:
             f"{describe_pinning()}; the README quotes this text.\n\n"
             + findings_markdown(runs, ensembles, foreign, errata_checks()[0]))
     if video is not None and "mujoco" in plants:
-
         folder, opts = video
         for name, layout in (("pendulum", "paper"), ("arm", "pairs")):
             path = make_video(runs[(name, layout, "mujoco")], Path(folder) / f"{name}-mujoco.mp4",

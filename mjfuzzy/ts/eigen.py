@@ -445,7 +445,6 @@ def lambda_max_compiled(A, B, K, taken=None, threads: int | None = None):
     if parts == 1:
         failed = part(0, N)
     else:
-
         with ThreadPoolExecutor(parts - 1) as pool:  # the first part on this thread
             futures = [pool.submit(part, cuts[t], cuts[t + 1]) for t in range(1, parts)]
             failed = np.concatenate([part(cuts[0], cuts[1])] + [f.result() for f in futures])

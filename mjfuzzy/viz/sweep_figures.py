@@ -95,7 +95,6 @@ def line_plot(ds, axis: str, path, title: str = "") -> Path:
     xs = np.arange(len(vals)) if vals.dtype.kind in "OUS" else vals.astype(float)
     S = settle.values
     with np.errstate(all="ignore"):
-
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows: no settled run
             med = np.nanmedian(S, axis=1)

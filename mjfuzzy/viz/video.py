@@ -192,7 +192,6 @@ def trajectory_qpos(traj, nq: int) -> np.ndarray:
         return traj.arrays["qpos"]
     x = traj.arrays["x"]
     if traj.config["scenario"] == "pendulum":
-
         hist = [PendulumParams(**p) for p in params_history(traj)]
         s = cart_positions(x, traj.arrays["u"], hist, traj.config["dt"])
         q = np.stack([s, x[:, 0]], axis=-1)

@@ -70,7 +70,6 @@ def base_scenario(base: dict, layout: str | None = None) -> Scenario:
     """The sweep's scenario (for your own MJCF: adapted to its state, input and masses)."""
     sc = get_scenario(base["scenario"], layout or base.get("layout"))
     if isinstance(base["plant"], dict):
-
         sc = adapt_scenario(sc, proto_plant(base, sc, params=False), where="sweep")
     return sc
 
@@ -82,7 +81,6 @@ def proto_plant(base: dict, scenario: Scenario, plant_dt: float | None = None,
     (default: the scenario's Te), holding model ``fields``."""
     kind = base["plant"]
     if isinstance(kind, dict):
-
         spec = spec_from_dict(kind, ".", "[plant]", extra=("bounds", "xml_sha256"))
         if plant_dt is not None:
             spec = dataclasses.replace(spec, dt=plant_dt)
@@ -95,7 +93,6 @@ def proto_plant(base: dict, scenario: Scenario, plant_dt: float | None = None,
         at = scenario if plant_dt is None else dataclasses.replace(scenario, dt=plant_dt)
         plant = make_plant(at, kind)
     if fields:
-
         with_fields(plant, fields)
     return plant
 
@@ -168,7 +165,6 @@ def build_cell(base: dict, axes: dict, values: dict):
             plant_dt = float(v)
         # "controller", "layout" and "init" were applied above
     if any(isinstance(v, tuple) for v in fields.values()):
-
         model = proto_plant(base, sc, plant_dt).model
         fields = {t: (v[1] * resolve_field(model, t).read(model) if isinstance(v, tuple) else v)
                   for t, v in fields.items()}

@@ -37,7 +37,7 @@ from ...errors import ConfigError, MjfuzzyError, UnknownNameError, read_text_fil
 from ...loop.controllers import check_controller
 from ...loop.file_keys import SWEEP as _SECTIONS
 from ...loop.fileformat import check_format
-from ...loop.lockstep import check_size
+from ...loop.layout import check_size
 from ...loop.nominal import check_estimates
 from ...loop.preflight import outside_ranges
 from ...loop.scenarios import get_scenario, scenario_names, with_init
@@ -361,7 +361,6 @@ def _axis(name, value, design, probe) -> Axis:
     values = _values(name, value, design, text=kind in _TEXT)
     ref = None
     if kind == "field":
-
         try:
             ref = resolve_field(probe.model(), name)
         except MjfuzzyError as exc:
