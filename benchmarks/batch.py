@@ -16,8 +16,11 @@ numpy reference, all in one run on this machine (threads printed).
   and the time to load its cache in a new process.
 
 Every timing is the median of ``--repeats`` runs, the variants interleaved (this machine
-is shared: a ratio is taken between medians of the same run). The last line is
-machine-readable.
+is shared: a ratio is taken between medians of the same run). Each batch run starts right
+after memory as large as its results has been touched and freed (:func:`settle`): on this
+VM the first touch of memory the guest has not used lately costs up to ~6 s per GB, so a
+run's time otherwise depends on what ran before it; the run's first batch, on untouched
+memory, is printed too. The last line is machine-readable.
 
     python benchmarks/batch.py [--episodes 1024] [--steps 1000] [--threads 0] [--quick]
 """
@@ -39,6 +42,7 @@ import numpy as np
 from mujoco import rollout
 
 from mjfuzzy.loop.batch import make_batch_plant, perturbed, simulate_batch
+from mjfuzzy.loop.layout import array_bytes
 from mjfuzzy.loop.scenarios import get_scenario, make_plant
 from mjfuzzy.loop.simulate import simulate
 
@@ -150,6 +154,16 @@ def cache_load_time() -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
+def settle(nbytes: int) -> None:
+    """Touch and free ``nbytes`` of memory, so that a run allocating as much next finds
+    pages the machine has mapped. On this VM, memory the guest has not touched lately
+    costs up to ~6 s per GB to touch first (the host maps it) and ~0.2 s per GB once
+    mapped: without this, a batch's 0.76 GB of results cost 0.2 to 5 s depending only on
+    what ran before it."""
+    a = np.ones(max(int(nbytes), 8) // 8)
+    del a
+
+
 def interleaved(fns: dict, repeats: int) -> dict:
     """Median seconds of each ``fns[name]()`` (which returns its own timing), the names
     taken in turn ``repeats`` times."""
@@ -234,16 +248,22 @@ def main():
     print(f"default engine: auto -> {engine}")
     print(f"compiled engine: first-call compile {compile_time():.1f} s in a fresh process "
           f"(empty cache); a new process loads the cache in {cache_load_time():.2f} s")
+    t0 = time.perf_counter()
     batch = simulate_batch(starts, "mujoco", steps=args.steps, monitor="summary",
                            nthread=threads)
+    cold = time.perf_counter() - t0
     U = batch.arrays["u_applied"]
+    nbytes = array_bytes(args.steps, args.episodes, 4, 2, 2, "summary")
+    del batch
     tr = simulate(sc, make_plant(sc, "mujoco"), steps=single_steps, monitor="summary")
     U1 = tr.u_applied
 
     def batch_run(monitor, eng):
-        return lambda: timed(lambda: simulate_batch(starts, "mujoco", steps=args.steps,
-                                                    monitor=monitor, nthread=threads,
-                                                    engine=eng))
+        def run():
+            settle(nbytes)  # (untimed) the results' memory mapped, as for any later run
+            return timed(lambda: simulate_batch(starts, "mujoco", steps=args.steps,
+                                                monitor=monitor, nthread=threads, engine=eng))
+        return run
 
     def single_run(monitor, eng):
         def run():
@@ -279,6 +299,9 @@ def main():
         print(f"  one episode: {one:.1f} us/step (monitor off {off:.1f}), raw mj_step "
               f"{raw:.1f} us/step; R2 = {t[pre + 'one'] / t['raw']:.2f}x (target <= 2); "
               f"monitor off: {t[pre + 'one_off'] / t['raw']:.2f}x")
+    print(f"  (each batch run starts on mapped memory; the run's first batch, on memory "
+          f"not touched before ({nbytes / 1e9:.2f} GB of results): {cold:.2f} s, "
+          f"{cold / t['phys']:.2f}x the physics)")
     R1, R2 = t["batch"] / t["phys"], t["one"] / t["raw"]
     R1n, R2n = t["np_batch"] / t["phys"], t["np_one"] / t["raw"]
 

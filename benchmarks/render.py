@@ -1,16 +1,17 @@
 """Benchmark: a 10 s, 30 fps, 640x480 video rendered and encoded, fast vs default visuals,
-and where the time goes.
+its frames drawn in forked processes (the default) vs in this one, and where the time goes.
 
 The arm's 1000-step MuJoCo run (10 s of simulated time) is simulated once; then the
 video is rendered offscreen (MUJOCO_GL, EGL by default) and encoded to H.264 with
 ``quality="fast"`` (no shadows, reflections, skybox or multisampling) and with the
-model's full visuals, in the same run. Prints medians and their ratio, then the parts
-of the fast video timed alone: the OpenGL work per frame (``mjr_render`` and the
-readback that waits for it) with the renderer's threads as they are and with one
-(``LP_NUM_THREADS=1``, a subprocess: what a frame costs in CPU), the text overlay, and
-the encoder on frames already rendered. On a software renderer (llvmpipe) the OpenGL
-work already runs on every CPU, so frames rendered in parallel processes cannot be
-faster; the CPU floor printed is (OpenGL CPU + encoder) / CPUs.
+model's full visuals, in the same run; the fast one also with its frames drawn in this
+process alone (``workers=1``). This process makes no OpenGL context before those runs
+(the renderer's name comes from a subprocess), so the default draws in processes. Prints
+medians and their ratios, then the parts of the fast video timed alone: the OpenGL work
+per frame (``mjr_render`` and the readback that waits for it) with the renderer's
+threads as they are and with one (``LP_NUM_THREADS=1``, a subprocess: what a frame
+costs in CPU), the text overlay, and the encoder on frames already rendered; the CPU
+floor printed is (OpenGL CPU + encoder) / CPUs.
 
     python benchmarks/render.py [--repeats 3]
 """
@@ -28,7 +29,7 @@ from pathlib import Path
 
 from mjfuzzy.loop.scenarios import get_scenario, make_plant
 from mjfuzzy.loop.simulate import simulate
-from mjfuzzy.viz.video import VideoOptions, frame_steps, make_video, probe_gl
+from mjfuzzy.viz.video import VideoOptions, frame_steps, make_video, read_video, render_workers
 
 
 def main():
@@ -38,23 +39,37 @@ def main():
     sc = get_scenario("arm")
     tr = simulate(sc, make_plant(sc, "mujoco"))
     n = len(frame_steps(tr.n_steps, sc.dt, 30))
-    print(f"OpenGL renderer: {probe_gl()}; {n} frames of 640x480 "
-          f"({tr.n_steps * sc.dt:.0f} s at 30 fps)")
+    print(f"OpenGL renderer: {gl_name()}; {n} frames of 640x480 "
+          f"({tr.n_steps * sc.dt:.0f} s at 30 fps); drawing processes: {render_workers(n)}")
     res = {}
+    variants = (("fast", "fast", 0, args.repeats), ("fast, 1 process", "fast", 1, args.repeats),
+                ("full", "full", 0, max(1, args.repeats // 2)))
     with tempfile.TemporaryDirectory() as tmp:
-        for quality, reps in (("fast", args.repeats), ("full", max(1, args.repeats // 2))):
+        for label, quality, workers, reps in variants:
             ts = []
             for i in range(reps):
+                path = Path(tmp) / f"{quality}{workers}{i}.mp4"
                 t0 = time.perf_counter()
-                make_video(tr, Path(tmp) / f"{quality}{i}.mp4", VideoOptions(quality=quality))
+                make_video(tr, path, VideoOptions(quality=quality), workers=workers)
                 ts.append(time.perf_counter() - t0)
-            res[quality] = statistics.median(ts)
-            size = (Path(tmp) / f"{quality}0.mp4").stat().st_size / 1024
-            print(f"{quality:5s}: median {res[quality]:6.2f} s render + encode "
-                  f"({res[quality] / n * 1e3:5.1f} ms/frame, {reps} runs, {size:.0f} KB)")
-    print(f"ratio default visuals / fast: {res['full'] / res['fast']:.1f}x "
-          f"(target: fast <= 3 s; measured {res['fast']:.2f} s)")
+            res[label] = statistics.median(ts)
+            size = path.stat().st_size / 1024
+            print(f"{label:15s}: median {res[label]:6.2f} s render + encode "
+                  f"({res[label] / n * 1e3:5.1f} ms/frame, {reps} runs, {size:.0f} KB)")
+        same = read_video(Path(tmp) / "fast00.mp4").tobytes() == \
+            read_video(Path(tmp) / "fast10.mp4").tobytes()
+    print(f"ratio default visuals / fast: {res['full'] / res['fast']:.1f}x; one process / "
+          f"processes: {res['fast, 1 process'] / res['fast']:.2f}x (decoded videos "
+          f"{'identical' if same else 'DIFFERENT'}); target: fast <= 3 s; measured "
+          f"{res['fast']:.2f} s")
     profile(tr, n)
+
+
+def gl_name() -> str:
+    """The OpenGL renderer's name, from a subprocess (this one makes no context)."""
+    out = subprocess.run([sys.executable, "-c", "from mjfuzzy.viz.video import probe_gl; "
+                          "print(probe_gl())"], capture_output=True, text=True, check=True)
+    return out.stdout.strip().splitlines()[-1]
 
 
 GL_CODE = """

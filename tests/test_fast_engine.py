@@ -168,7 +168,7 @@ def test_the_monitor_pipeline_gives_the_same_bits_whatever_its_chunks():
     for cuts in ([0, 120], [0, 7, 8, 64, 120]):
         rho, nrm = np.full((120, 1, 2), np.nan), np.full((120, 1, 2), np.nan)
         for t0, t1 in zip(cuts[:-1], cuts[1:], strict=True):
-            lambda_max_steps(A, B, K, t0, t1, rho, nrm)
+            lambda_max_steps(A, B, K, t0, t1, np.arange(1), rho, nrm)
         outs.append((rho, nrm))
     assert all(np.array_equal(a, b) for a, b in zip(*outs, strict=True))
 

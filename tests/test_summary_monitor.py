@@ -75,14 +75,18 @@ def _full_and_pruned(A, B, K, alpha, taken, chunks=(7, 64)):
     E, T = K.shape[:2]
     As, Bs, Ks, als = _time_first(A, B, K, alpha)
     rho, nrm = np.full((T, E, 2), np.nan), np.full((T, E, 2), np.nan)
-    lambda_max_steps(As, Bs, Ks, 0, T, rho, nrm)
+    lambda_max_steps(As, Bs, Ks, 0, T, np.arange(E), rho, nrm)
     rho, nrm = np.moveaxis(rho, 0, 1), np.moveaxis(nrm, 0, 1)
     prho, pnrm = np.full((T, E, 2), np.nan), np.full((T, E, 2), np.nan)
     exact, best = np.zeros((T, E), bool), np.full((E, 2), -np.inf)
     below = np.zeros((T, E, 2), bool)
     cuts = sorted({0, T, *[c for c in chunks if c < T]})
+    # the episodes split in two calls per chunk, as a batch's lanes compute them
+    parts = (np.arange(0, E, 2), np.arange(1, E, 2))
     for t0, t1 in zip(cuts[:-1], cuts[1:], strict=True):
-        assert not summary_steps(As, Bs, Ks, als, t0, t1, prho, pnrm, exact, best, below).any()
+        for rows in parts:
+            assert not summary_steps(As, Bs, Ks, als, t0, t1, rows, prho, pnrm, exact, best,
+                                     below).any()
     pl = PrunedLambda(np.moveaxis(prho, 0, 1), np.moveaxis(pnrm, 0, 1),
                       np.moveaxis(exact, 0, 1), np.moveaxis(below, 0, 1))
     for e in range(E):

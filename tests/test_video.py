@@ -260,3 +260,40 @@ def test_the_writer_thread_keeps_frame_order_and_reports_a_dead_encoder():
     with pytest.raises(BrokenPipeError, match="went away"):
         _write_behind(Sink(fail_at=2), produce())
     assert len(pulled) < len(frames)  # it stopped rendering soon after the failure
+
+
+DRAW_IN_PROCESSES = """
+import sys, numpy as np
+from mjfuzzy.loop.scenarios import get_scenario, make_plant
+from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.viz import video
+sc = get_scenario("arm")
+mj, an = simulate(sc, make_plant(sc, "mujoco"), steps=60), simulate(sc, steps=60)
+opts = video.VideoOptions(fps=50, size=(160, 120), ghost=True, plot=True)
+frames = np.asarray(list(video.render_frames(mj, opts, ghost=an, workers=3)))
+assert not video._GL["used"]  # the drawers made the contexts, not this process
+np.save(sys.argv[1], frames)
+"""
+
+
+def test_frames_drawn_in_processes_equal_one_processs(tmp_path):
+    # a fresh process (no OpenGL context yet) draws with three forked drawers, every part
+    # of a frame on: the ghost, the overlay, the plot panel; this process draws alone
+    out = tmp_path / "frames.npy"
+    subprocess.run([sys.executable, "-c", DRAW_IN_PROCESSES, str(out)], check=True,
+                   capture_output=True, text=True)
+    sc = get_scenario("arm")
+    mj, an = simulate(sc, make_plant(sc, "mujoco"), steps=60), simulate(sc, steps=60)
+    opts = VideoOptions(fps=50, size=(160, 120), ghost=True, plot=True)
+    alone = np.asarray(list(render_frames(mj, opts, ghost=an, workers=1)))
+    drawn = np.load(out)
+    assert drawn.shape == alone.shape and drawn.shape[0] == 31  # 0.6 s at 50 fps, both ends
+    np.testing.assert_array_equal(drawn, alone)  # order and content, bit for bit
+    assert len({f.tobytes() for f in alone}) > 20  # the frames differ from each other
+
+
+def test_a_process_that_made_a_gl_context_draws_alone():
+    from mjfuzzy.viz import video
+
+    video.probe_gl()  # a fork would copy its half-initialized driver
+    assert video.render_workers(1000) == 1

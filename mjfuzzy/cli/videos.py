@@ -76,11 +76,11 @@ def prepare_video(args, path, scene, option="--out", gif=None):
         ``(path, options, option, force)``: :func:`video_of`'s arguments after the run.
     """
     # deferred: the video stack (MuJoCo renderer), only for a video
-    from ..viz.video import Renderer, check_output
+    from ..viz.video import check_output, check_renderer
 
     opts = render_options(args)
     path = check_output(path, option, gif=gif, force=getattr(args, "force", False))
-    Renderer(scene, opts.size, opts.quality, opts.camera).close()  # GL, camera, buffer size
+    check_renderer(scene, opts)  # GL, camera, buffer size
     return path, opts, option, bool(getattr(args, "force", False))
 
 

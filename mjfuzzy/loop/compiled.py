@@ -21,6 +21,7 @@ verify: the same rules as the numpy engine), and to record events.
 from __future__ import annotations
 
 import contextlib
+import copy
 import signal
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -277,8 +278,7 @@ class FusedController:
     :func:`control_step`, with its per-row work arrays for up to E rows; a context manager
     (it owns the threads that split big batches)."""
 
-    def __init__(self, rules, placer, E: int):
-
+    def __init__(self, rules, placer, E: int, threads: int | None = None):
         # the same refusals (numba, placer, membership functions), and its rule arrays
         cr = kernels.CompiledController(rules, placer).rules
         self.placer = placer
@@ -291,6 +291,18 @@ class FusedController:
         refine = -1.0 if placer.refine_cond is None else placer.refine_cond
         self.placer_args = (coeffs, placer.poles, F, placer.cond_max, refine,
                             placer.verify_cond)
+        self._sizes = (r, n, m)
+        self._work(E)
+        self.tiny = float(np.finfo(float).tiny)
+        self._seed = None
+        threads = min(cpu_threads(), 8) if threads is None else threads
+        self._pool = ThreadPoolExecutor(threads - 1) if threads > 1 and E >= PARALLEL_ROWS \
+            else None
+        self._threads = threads
+
+    def _work(self, E: int) -> None:
+        """The per-row work arrays (row j of the rows a call is given) for up to E rows."""
+        r, n, m = self._sizes
         self.vanished = np.zeros(E, np.bool_)
         self.Kraw = np.zeros((E, r, m, n))
         self.ok = np.zeros((E, r), np.bool_)
@@ -299,13 +311,16 @@ class FusedController:
         self.flags = np.zeros(E, np.int64)
         self.bad = np.zeros(E, np.bool_)
         self.out_of = np.zeros(E, np.bool_)
-        self.tiny = float(np.finfo(float).tiny)
-        self._seed = None
         self.bad_text = {}
-        threads = min(cpu_threads(), 8)
-        self._pool = ThreadPoolExecutor(threads - 1) if threads > 1 and E >= PARALLEL_ROWS \
-            else None
-        self._threads = threads
+
+    def lane(self, E: int) -> FusedController:
+        """The same controller (rule base, placer, seed gains) with work arrays of its own
+        for up to E rows and no threads of its own: one lane of a batch
+        (:func:`~mjfuzzy.loop.lockstep.run_lockstep`), run on a thread of the caller's."""
+        other = copy.copy(self)
+        other._work(E)
+        other._pool, other._threads = None, 1
+        return other
 
     def __enter__(self):
         return self
@@ -400,11 +415,15 @@ class FusedController:
 
 
 class MonitorPipe:
-    """The stability monitor's eigenvalue part computed during the loop: each chunk of
-    finished steps goes to a background thread (a compiled call without the GIL), which
-    one episode's loop leaves a CPU for; what is left at the end is computed then. The
-    steps a chunk reads are final when it is sent. The chunks run in order, one at a
-    time.
+    """The stability monitor's eigenvalue part computed during the loop, a chunk of
+    finished steps at a time; what is left at the end is computed then. The steps a chunk
+    reads are final when it is sent.
+
+    ``background=True``: each chunk goes to a background thread (a compiled call without
+    the GIL, the chunks in order, one at a time), which one episode's loop leaves a CPU
+    for. ``background=False``: each lane of a batch computes its own episodes' chunks on
+    its own thread (:meth:`inline`), where a background thread would take a CPU from the
+    physics.
 
     ``summary=False``: every step (:func:`~mjfuzzy.ts.eigen.lambda_max_steps`);
     :meth:`result` gives rho, norm (E, T, r). ``summary=True``: only the steps the
@@ -414,7 +433,8 @@ class MonitorPipe:
     Use as a context manager.
     """
 
-    def __init__(self, S, T: int, chunk: int | None = None, summary: bool = False):
+    def __init__(self, S, T: int, chunk: int | None = None, summary: bool = False,
+                 background: bool = True):
         self.S = S
         self.summary = summary
         E, r = S["alpha"].shape[1:]
@@ -432,8 +452,11 @@ class MonitorPipe:
         work = 1024 if summary else 256
         self.chunk = chunk or max(8, work // max(E * r * r, 1))
         self.done = 0
+        self._all = np.arange(E)
         self._futures = []
-        self._pool = ThreadPoolExecutor(1) if cpu_threads() > 1 else None
+        self._parts = []  # the lanes' (appended from their threads: list.append is atomic)
+        self.background = background
+        self._pool = ThreadPoolExecutor(1) if background and cpu_threads() > 1 else None
 
     def __enter__(self):
         return self
@@ -442,24 +465,35 @@ class MonitorPipe:
         if self._pool is not None:
             self._pool.shutdown(wait=True)
 
-    def _run(self, t0, t1):
+    def _run(self, t0, t1, rows=None):
         S = self.S
+        rows = self._all if rows is None else rows
         if self.summary:
-            return t0, self._fn(S["A_hat"], S["B_hat"], S["K"], S["alpha"], t0, t1,
+            return t0, self._fn(S["A_hat"], S["B_hat"], S["K"], S["alpha"], t0, t1, rows,
                                 self.rho, self.nrm, self.exact, self.best, self.below)
-        return t0, self._fn(S["A_hat"], S["B_hat"], S["K"], t0, t1, self.rho, self.nrm)
+        return t0, self._fn(S["A_hat"], S["B_hat"], S["K"], t0, t1, rows, self.rho, self.nrm)
 
     def feed(self, k: int) -> None:
-        """Steps before ``k`` are final."""
+        """Steps before ``k`` are final (background mode)."""
         if self._pool is not None and k - self.done >= self.chunk:
             self._futures.append(self._pool.submit(self._run, self.done, k))
             self.done = k
 
+    def inline(self, rows, done: int, k: int, final: bool = False) -> int:
+        """A lane's episodes ``rows``, on the caller's thread: their steps ``done`` <= t <
+        ``k`` once they are ``chunk`` or more (any with ``final``); returns the steps done
+        since."""
+        if k - done >= self.chunk or (final and k > done):
+            self._parts.append(self._run(done, k, rows))
+            return k
+        return done
+
     def result(self, steps: int):
         """The monitor's eigenvalues after ``steps`` steps (QR failures redone by
-        numpy)."""
-        parts = [f.result() for f in self._futures]
-        if steps > self.done:
+        numpy); without the background thread, every lane has called :meth:`inline` up
+        to ``steps`` (the last with ``final``)."""
+        parts = [f.result() for f in self._futures] + self._parts
+        if self.background and steps > self.done:
             parts.append(self._run(self.done, steps))
         rho, nrm = self.rho, self.nrm
         for t0, failed in parts:

@@ -21,6 +21,12 @@ the others go on. The stability monitor (eqs. 10, 18-25) runs beside the loop on
 compiled engine (a background thread, on the steps already taken) and after it on numpy;
 it never changes the loop.
 
+On the compiled engine a MuJoCo batch of LANE_ROWS episodes or more per thread runs in
+lanes (:func:`_laned_steps`): each thread runs its share of the episodes' whole loop --
+physics on a one-thread batch of its own, controller, estimator, monitor -- so no CPU
+waits at a barrier between the physics and the rest, as it does with mujoco.batch's
+threads stepping all episodes and the loop's kernels between their calls.
+
 The controller (:mod:`mjfuzzy.loop.controllers`) is the paper's adaptive law by default;
 ``fixed`` skips step 6's update, ``oracle`` replaces the estimates by the true plant's own
 local models (at the start and at each scheduled change), and the others (``lqr``, a
@@ -32,6 +38,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import threading
 
 import mujoco
 import numpy as np
@@ -39,7 +46,7 @@ from mujoco import mj_step
 
 from ..errors import ConfigError, PlacementError
 from ..plants.base import ParamSchedule
-from ..plants.batch import SingleBatch
+from ..plants.batch import MujocoBatch, SingleBatch
 from ..plants.mujoco_plant import MujocoPlant
 from ..ts import kernels
 from ..ts.affine import (
@@ -58,6 +65,7 @@ from ..ts.estimator import (
     regularized_gain,
     update_consequents,
 )
+from ..ts.kernels import cpu_threads
 from ..ts.pdc import pdc_control
 from ..ts.placement import PolePlacer
 from .compiled import (
@@ -459,10 +467,10 @@ class _Run:
             self._linearized[params] = self.bplant.linearize(self.x_ops, self.u_ops, params)
         return self._linearized[params]
 
-    def changes(self, k: int, rows=None) -> None:
+    def changes(self, k: int, rows=None, bplant=None) -> None:
         """The scheduled parameter changes of step k on the episodes ``rows`` (default:
-        those running)."""
-        bplant = self.bplant
+        those running) of ``bplant`` (default: the run's; a lane's plant in lanes)."""
+        bplant = self.bplant if bplant is None else bplant
         for i in self.rows if rows is None else rows:
             change = self.schedules[i].at(k)
             if change:
@@ -679,37 +687,155 @@ def _diverge(out_of, rows, k, Xn, bounds, status, diverged, events, active) -> N
         active[i] = False
 
 
+#: A MuJoCo batch on the compiled engine runs in lanes where each gets this many episodes
+#: or more (:func:`_lane_count`); below it, mujoco.batch's own threads.
+LANE_ROWS = 32
+#: Lanes are dealt episodes in blocks of this many, so that two lanes seldom write to one
+#: cache line of the loop's arrays (one byte per episode and step in some): dealt one by
+#: one, the arm's 1024-episode batch ran at 1.63x its physics alone, in blocks of 16 at
+#: 1.32x with the monitor off but 1.67x with the summary, in blocks of 64 at 1.23x and
+#: 1.35x (300 steps, setup included); and a sweep's neighbouring cells, which tend to
+#: diverge together, are spread over the lanes.
+LANE_BLOCK = 64
+
+
+def _lane_count(run: _Run) -> int:
+    """How many lanes a run's loop takes: one per thread of its MuJoCo batch (and CPU),
+    each with LANE_ROWS episodes or more; 1 (no lanes) for any other plant."""
+    if type(run.bplant) is not MujocoBatch:
+        return 1
+    threads = min(run.bplant.batch.nthread, cpu_threads())
+    return max(1, min(threads, int(run.active.sum()) // max(LANE_ROWS, LANE_BLOCK)))
+
+
 def _fused_loop(run: _Run, progress):
     """The compiled engine's loop (its controller and its monitor's pipeline open
     around it); returns the monitor's eigenvalues computed during the loop."""
     lam = None
+    lanes = _lane_count(run)
     with contextlib.ExitStack() as stack:
         stack.enter_context(run.fused)
         pipe = None
         if run.monitored:
             pipe = stack.enter_context(MonitorPipe(run.S, run.T,
-                                                   summary=run.monitor == "summary"))
-        _fused_steps(run, progress, pipe)
+                                                   summary=run.monitor == "summary",
+                                                   background=lanes == 1))
+        if lanes > 1:
+            _laned_steps(run, progress, pipe, lanes)
+        else:
+            _fused_steps(run, progress, pipe)
         if pipe is not None:
             lam = pipe.result(run.T)
     return lam  # the pipe's time-first arrays are freed before the results are assembled
 
 
-def _fused_steps(run: _Run, progress, pipe=None) -> None:
+class _Lane:
+    """One lane of a batch's loop: its episodes (``rows``, every k-th of the batch), its
+    plant (a :class:`~mjfuzzy.plants.batch.MujocoLane`), its controller's work arrays, the
+    steps it has finished and those its monitor has computed."""
+
+    def __init__(self, rows, plant, fc):
+        self.rows, self.plant, self.fc = rows, plant, fc
+        self.k = 0
+        self.monitored = 0
+
+
+class _Lanes:
+    """What a run's lanes share: a lock (for the rare steps that touch shared Python
+    state: parameter changes, the numpy placer, progress), a stop flag (an error or
+    Ctrl-C in any lane stops them all) and the progress made by the slowest lane."""
+
+    def __init__(self, lanes, progress, T):
+        self.lanes, self.progress, self.T = lanes, progress, T
+        self.lock, self.stop = threading.Lock(), threading.Event()
+        self.reported = 0
+
+    def advance(self, lane, k) -> None:
+        """Lane ``lane`` finished step ``k``: progress for the slowest, every 100 steps."""
+        lane.k = k
+        if self.progress is not None and (k % 100 == 0 or k == self.T):
+            with self.lock:
+                low = min(other.k for other in self.lanes)
+                if low >= self.reported + 100 or (low == self.T > self.reported):
+                    self.reported = low
+                    self.progress(low, self.T)
+
+
+def _laned_steps(run: _Run, progress, pipe, count: int) -> None:
+    """The compiled loop of a MuJoCo batch in ``count`` lanes run side by side, one per
+    thread (this one and count - 1 started here): each lane runs its episodes' whole loop
+    (:func:`_fused_steps`) on a one-thread batch of its own, so a CPU never waits for
+    another between the physics and the controller, and the monitor runs in each lane on
+    its own episodes instead of taking a CPU from the physics. Episodes are independent,
+    so the results equal one loop's bit for bit (tests/test_lanes.py), but for one text:
+    MuJoCo's warning messages do not name their simulation, so an episode's
+    ``plant_error`` carries those of its batch call, which in lanes is its lane's. The
+    lanes' episodes are dealt in blocks of LANE_BLOCK."""
+    bplant = run.bplant
+    plants = bplant.lanes(count, LANE_BLOCK)
+    running = np.nonzero(run.active)[0]
+    lanes = [_Lane(running[np.isin(running, p.rows)], p, run.fused.lane(len(p.rows)))
+             for p in plants]
+    shared = _Lanes(lanes, progress, run.T)
+    _bind(run, lanes[0].fc)
+    warm(lanes[0].fc, run.Y, pipe)  # compiled (or loaded) once, here, with Ctrl-C held
+    errors = [None] * count
+
+    def go(i):
+        try:
+            with np.errstate(over="raise", invalid="raise", divide="raise"):  # (per thread)
+                _fused_steps(run, None, pipe, lanes[i], shared)
+        except BaseException as exc:  # noqa: BLE001 (raised on the caller's thread below)
+            errors[i] = exc
+            shared.stop.set()
+
+    threads = [threading.Thread(target=go, args=(i,), name=f"mjfuzzy-lane-{i}", daemon=True)
+               for i in range(1, count)]
+    for t in threads:
+        t.start()
+    go(0)
+    for t in threads:
+        while t.is_alive():
+            try:
+                t.join()
+            except BaseException as exc:  # Ctrl-C while waiting: stop the lanes, then raise
+                errors[0] = errors[0] or exc
+                shared.stop.set()
+    bplant.join(plants)
+    for exc in errors:
+        if exc is not None:
+            raise exc
+
+
+def _bind(run: _Run, fc) -> None:
+    """The run's arrays bound to a compiled controller's calls."""
+    lo, hi = np.ascontiguousarray(run.u_lo, float), np.ascontiguousarray(run.u_hi, float)
+    fc.bind(run.Y, run.A, run.B, run.K_prev, lo, hi, run.limited, run.S)
+    fc.bind_estimator(run.adapt, run.Y, run.A, run.B, run.K_prev,
+                      np.ascontiguousarray(run.D, float), run.bounds, run.S)
+
+
+def _fused_steps(run: _Run, progress, pipe=None, lane=None, shared=None) -> None:
     """The loop's steps on the compiled engine (:mod:`mjfuzzy.loop.compiled`): the same
     phases, events and stops as the numpy engine's (:class:`_Run`), two compiled calls per
-    step (the controller; the estimator, with one MuJoCo episode's state read inside)."""
-    fc, T, S, A, B, K_prev, Y = run.fused, run.T, run.S, run.A, run.B, run.K_prev, run.Y
-    delays, measure, bounds, bplant, QP = run.delays, run.measure, run.bounds, run.bplant, \
-        run.QP
+    step (the controller; the estimator, with one MuJoCo episode's state read inside).
+    With ``lane`` (:func:`_laned_steps`), that lane's episodes, plant and controller."""
+    T, S, A, B, Y = run.T, run.S, run.A, run.B, run.Y
+    delays, measure, bounds, QP = run.delays, run.measure, run.bounds, run.QP
     events, status, diverged, active, taken = run.events, run.status, run.diverged, \
         run.active, run.taken
-    change_steps, changes = run.change_steps, run.changes
-    rows = np.nonzero(active)[0]
-    lo, hi = np.ascontiguousarray(run.u_lo, float), np.ascontiguousarray(run.u_hi, float)
-    fc.bind(Y, A, B, K_prev, lo, hi, run.limited, S)
-    fc.bind_estimator(run.adapt, Y, A, B, K_prev, np.ascontiguousarray(run.D, float), bounds,
-                      S)
+    change_steps = run.change_steps
+    if lane is None:
+        fc, bplant, rows = run.fused, run.bplant, np.nonzero(active)[0]
+        changes, guard = run.changes, contextlib.nullcontext()
+    else:  # the lanes' shared Python state (the truth's linearization shares an MjData;
+        # the numpy placer's fallbacks) is touched under their lock
+        fc, bplant, rows, guard = lane.fc, lane.plant, lane.rows, shared.lock
+
+        def changes(k, rows):
+            with guard:
+                run.changes(k, rows, bplant)
+    _bind(run, fc)
     est_args = fc.estimate_args
     delayed = bool(delays.any())
     S_u, S_applied, excited = S["u"], S["u_applied"], S["excited"]
@@ -718,9 +844,12 @@ def _fused_steps(run: _Run, progress, pipe=None) -> None:
     if type(bplant) is SingleBatch and type(bplant.proto) is MujocoPlant \
             and not delayed and not measure.any and QP is not None:
         single = SingleMujoco(bplant.proto, S, QP)
-    warm(fc, Y, pipe, single)
+    if lane is None:
+        warm(fc, Y, pipe, single)
     sel = slice(None) if rows.size == len(active) else rows  # a view while all run
     for k in range(T):
+        if shared is not None and shared.stop.is_set():  # another lane failed
+            return
         if k in change_steps:
             changes(k, rows)
         # Fig. 1, the controller: one compiled call; Python only for its rare events
@@ -728,7 +857,8 @@ def _fused_steps(run: _Run, progress, pipe=None) -> None:
             nr = len(rows)
             fc.bad_text.clear()
             if (fc.flags[:nr] == NEEDS_NUMPY).any():
-                fc.finish(k, rows, A, B, S)
+                with guard:
+                    fc.finish(k, rows, A, B, S)
             bad = fc.flags[:nr] == BAD_COMMAND
             for j in np.nonzero(bad)[0]:  # numba does not raise on overflow
                 i = rows[j]
@@ -792,10 +922,19 @@ def _fused_steps(run: _Run, progress, pipe=None) -> None:
                 rows = sel = rows[~out_of]
                 if not rows.size:
                     break
+        if lane is not None:
+            if pipe is not None:
+                lane.monitored = pipe.inline(lane.plant.rows, lane.monitored, k + 1)
+            shared.advance(lane, k + 1)
+            continue
         if pipe is not None:
             pipe.feed(k + 1)
         if progress is not None and (k + 1) % 100 == 0:
             progress(k + 1, T)
+    if lane is not None:  # the lane's last monitor steps (to T, as the pipe's result)
+        if pipe is not None:
+            pipe.inline(lane.plant.rows, lane.monitored, T, final=True)
+        shared.advance(lane, T)
     if single is not None:  # the state it last read, as MujocoPlant.step keeps it
         x = S["x"][taken[0], 0]
         single.finish(x if np.isfinite(x).all() else S["x"][max(taken[0] - 1, 0), 0])

@@ -34,7 +34,7 @@ from .base import AnalyticPlant, Plant
 from .mjlog import take_messages
 from .mujoco_plant import BAD_WARNINGS
 
-__all__ = ["stack_params", "AnalyticBatch", "MujocoBatch", "SingleBatch"]
+__all__ = ["stack_params", "AnalyticBatch", "MujocoBatch", "MujocoLane", "SingleBatch"]
 
 
 def stack_params(params: list):
@@ -186,8 +186,6 @@ class MujocoBatch(_Rows):
     """
 
     def __init__(self, proto, params: list, nthread: int = 0):
-
-
         super().__init__(proto, params)
         self._models = [proto.model_for(p) for p in self.params]
         self.batch = mujoco.batch.Batch(proto.model, self.nsim, nthread=nthread)
@@ -226,37 +224,102 @@ class MujocoBatch(_Rows):
         self._dirty = True  # handed to the batch once, before the next step
 
     def step(self, U, ids):
+        return self._step_local(U, np.asarray(ids), np.asarray(ids))
 
-
+    def _step_local(self, U, local, ids):
+        """Rows ``local`` of this object's ``batch`` (the episodes ``ids``) one period:
+        their states and ``{episode: message}`` for those whose physics failed."""
         if self._dirty:
             self.batch.set_models(self._models)
             self._dirty = False
-        ids = np.asarray(ids)
-        ctrl = self._ctrl[ids]
+        ctrl = self._ctrl[local]
         ctrl[:, self._act] = U
-        self._ctrl[ids] = ctrl
-        before = self.batch.warning[ids][:, self._bad, 0].copy()
+        self._ctrl[local] = ctrl
+        before = self.batch.warning[local][:, self._bad, 0].copy()
         errors = {}
         try:
-            self.batch.step(ids=ids, nstep=self.substeps)
+            self.batch.step(ids=local, nstep=self.substeps)
         except mujoco.batch.SimulationError as exc:  # a MuJoCo error in some rows
-            for i in np.asarray(getattr(exc, "ids", ids)):
-                errors[int(i)] = f"MuJoCo error: {self.batch.error(int(i))}"
-        rose = self.batch.warning[ids][:, self._bad, 0] != before
+            failed = np.asarray(getattr(exc, "ids", local))
+            for j in np.nonzero(np.isin(local, failed))[0]:
+                errors[int(ids[j])] = f"MuJoCo error: {self.batch.error(int(local[j]))}"
+        rose = self.batch.warning[local][:, self._bad, 0] != before
         if rose.any():
-            said = " ".join(take_messages())
+            # MuJoCo's texts do not name the simulation: those of this call, each once
+            said = " ".join(dict.fromkeys(take_messages(own_thread=self.batch.nthread == 1)))
             for j in np.nonzero(rose.any(axis=1))[0]:
                 names = [n for n, r in zip(self._bad_names, rose[j], strict=True) if r]
                 errors[int(ids[j])] = (f"MuJoCo warning {', '.join(names)} (non-finite or huge "
                                        "value; MuJoCo reset the state or zeroed the control)"
                                        + (f": {said}" if said else ""))
-        X = self._read(ids)
+        X = self._read(local)
         for i in errors:
             X[np.nonzero(ids == i)[0]] = np.nan
         return X, errors
 
+    def lanes(self, count: int, block: int = 16) -> list:
+        """The rows split into ``count`` :class:`MujocoLane` s, dealt in blocks of
+        ``block`` rows (rows i with (i // block) % count == lane), each stepping its rows
+        on a one-thread batch of its own, so that each lane can run its episodes' whole
+        loop on a CPU of its own; :meth:`join` takes their states back."""
+        if self._dirty:  # the lanes start from the models as they are
+            self.batch.set_models(self._models)
+            self._dirty = False
+        deal = (np.arange(self.nsim) // max(int(block), 1)) % count
+        return [MujocoLane(self, np.nonzero(deal == lane)[0]) for lane in range(count)]
+
+    def join(self, lanes) -> None:
+        """The lanes' states (and models) back into this batch, as if it had stepped them."""
+        state = self.batch.state
+        for lane in lanes:
+            state[lane.rows] = lane.batch.state
+        self._dirty = True
     def applied_input(self, U, ids):
         return self.proto.applied_input(U)
 
     def physics_qpos(self, ids):
         return self._qpos[ids].copy()
+
+
+class MujocoLane(MujocoBatch):
+    """Some rows of a :class:`MujocoBatch` (``rows``, the episodes' ids) on a one-thread
+    ``mujoco.batch.Batch`` of their own, their state rows and models copied from it; the
+    same interface, with the batch's episode ids. ``mujoco.batch`` results do not depend
+    on the thread count or on which batch steps a row (its state row is all it keeps
+    between calls), so a lane's rows evolve as the whole batch's would; and a batch must
+    not be used from two Python threads at once, which lanes do not share."""
+
+    def __init__(self, whole: MujocoBatch, rows: np.ndarray):  # (not MujocoBatch's setup)
+        _Rows.__init__(self, whole.proto, [])
+        self.whole, self.rows = whole, np.asarray(rows, np.int64)
+        self.params, self.nsim = whole.params, whole.nsim  # (shared: lanes' rows are disjoint)
+        self._pos = np.full(whole.nsim, -1, np.int64)
+        self._pos[self.rows] = np.arange(len(self.rows))
+        self._models = [whole._models[i] for i in self.rows]
+        self.batch = mujoco.batch.Batch(whole.proto.model, len(self.rows), nthread=1)
+        self.batch.set_models(self._models)
+        self.batch.state[:] = whole.batch.state[self.rows]
+        self._dirty = False
+        self._qpos, self._qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
+        self._ctrl = self.batch.bind("ctrl")
+        for name in ("_bad", "_bad_names", "_qadr", "_vadr", "_act", "_sign", "_offset",
+                     "substeps"):
+            setattr(self, name, getattr(whole, name))
+
+    def set_params(self, row: int, params) -> None:
+        self.whole.set_params(row, params)
+        self._models[self._pos[row]] = self.whole._models[row]
+        self._dirty = True
+
+    def step(self, U, ids):
+        ids = np.asarray(ids)
+        return self._step_local(U, self._pos[ids], ids)
+
+    def physics_qpos(self, ids):
+        return self._qpos[self._pos[np.asarray(ids)]].copy()
+
+    def reset(self, X0):
+        raise NotImplementedError("a lane runs on from the batch's state; reset the batch")
+
+    def lanes(self, count: int):
+        raise NotImplementedError("a lane is not split further")

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import collections
 import logging
+import threading
 
 import mujoco
 
@@ -20,11 +21,21 @@ LOGGER = logging.getLogger("mjfuzzy.mujoco")
 # the user through the run's events and errors; configure logging to see them live.
 LOGGER.addHandler(logging.NullHandler())
 _recent: collections.deque[str] = collections.deque(maxlen=32)
+# the same texts per thread that raised them: a batch's lanes step on one thread each, and
+# MuJoCo calls the handler on the thread that runs the simulation
+_mine = threading.local()
+
+
+def _own() -> collections.deque[str]:
+    if not hasattr(_mine, "recent"):
+        _mine.recent = collections.deque(maxlen=32)
+    return _mine.recent
 
 
 def _on_warning(message: str) -> None:
     text = " ".join(str(message).split())
     _recent.append(text)
+    _own().append(text)
     LOGGER.warning("MuJoCo: %s", text)
 
 
@@ -33,10 +44,22 @@ def install() -> None:
     mujoco.set_mju_user_warning(_on_warning)
 
 
-def take_messages() -> list[str]:
-    """The warning texts received since the last call, oldest first."""
+def take_messages(own_thread: bool = False) -> list[str]:
+    """The warning texts received since the last call, oldest first; with ``own_thread``,
+    only those raised on the calling thread (by simulations it ran itself: a one-thread
+    batch, ``mj_step``), which other threads' calls then no longer take."""
+    if own_thread:
+        out = list(_own())
+        _own().clear()
+        for text in out:
+            try:
+                _recent.remove(text)
+            except ValueError:  # taken by a call that took every thread's
+                pass
+        return out
     out = list(_recent)
     _recent.clear()
+    _own().clear()
     return out
 
 

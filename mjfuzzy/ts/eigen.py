@@ -398,17 +398,17 @@ if numba is not None:
         return failed
 
     @_jit
-    def lambda_max_steps(A_s, B_s, K_s, t0, t1, rho, nrm):
+    def lambda_max_steps(A_s, B_s, K_s, t0, t1, rows, rho, nrm):
         """The same on the loop's time-first arrays (A_s (T+1, E, r, n, n), K_s (T, E, r,
-        m, n)) for the steps t0 <= t < t1, into rho, nrm (T, E, r); returns the
-        (t1 - t0, E) mask of failed QR iterations. Steps an episode did not run are NaN in
-        A_s, so they come out NaN."""
+        m, n)) for the steps t0 <= t < t1 of the episodes ``rows``, into rho, nrm (T, E,
+        r); returns the (t1 - t0, E) mask of failed QR iterations. Steps an episode did not
+        run are NaN in A_s, so they come out NaN."""
         E, n = A_s.shape[1], A_s.shape[3]
         G, W, S = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
         v, wr, wi, d, off = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
         failed = np.zeros((t1 - t0, E), np.bool_)
         for t in range(t0, t1):
-            for e in range(E):
+            for e in rows:
                 failed[t - t0, e] = _lam_one(A_s[t, e], B_s[t, e], K_s[t, e], rho[t, e],
                                              nrm[t, e], G, W, S, v, wr, wi, d, off)
         return failed

@@ -167,9 +167,11 @@ if numba is not None:
     _bounds_any = _make_bounds(0)
 
     @numba.njit(cache=True, nogil=True, error_model="numpy")
-    def summary_steps(A_s, B_s, K_s, alpha_s, t0, t1, rho, nrm, exact, best, below):
-        """The summary monitor's steps t0 <= t < t1 on the loop's time-first arrays
-        (A_s (T+1, E, r, n, n), B_s (T+1, E, r, n, m), K_s, alpha_s (T, E, ...)).
+    def summary_steps(A_s, B_s, K_s, alpha_s, t0, t1, rows, rho, nrm, exact, best, below):
+        """The summary monitor's steps t0 <= t < t1 of the episodes ``rows`` on the loop's
+        time-first arrays (A_s (T+1, E, r, n, n), B_s (T+1, E, r, n, m), K_s, alpha_s (T,
+        E, ...)). Each episode's numbers depend on its own steps only, taken in order, so
+        they do not depend on how the steps and episodes are split into calls.
 
         Where a step is computed exactly, ``rho[t, e]``, ``nrm[t, e]`` (r,) get its
         lambda_i,max (as :func:`~mjfuzzy.ts.eigen.lambda_max_steps`) and
@@ -190,7 +192,7 @@ if numba is not None:
         which = np.empty(LANES, np.int64)
         failed = np.zeros((t1 - t0, E), np.bool_)
         for t in range(t0, t1):
-            for e in range(E):
+            for e in rows:
                 A, B, K, al = A_s[t, e], B_s[t, e], K_s[t, e], alpha_s[t, e]
                 fine = True
                 for i in range(r):
