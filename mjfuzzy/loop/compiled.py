@@ -502,9 +502,9 @@ class MonitorPipe:
                 S = self.S
                 rho[t0 + t, e], nrm[t0 + t, e] = numpy_lambda_max(
                     S["A_hat"][t0 + t, e], S["B_hat"][t0 + t, e], S["K"][t0 + t, e])
-        if self.summary:
-            return PrunedLambda(episode_first(rho), episode_first(nrm),
-                                episode_first(self.exact), episode_first(self.below))
+        if self.summary:  # (views: read an episode at a time, at its exact steps)
+            return PrunedLambda(*(np.moveaxis(a, 0, 1)
+                                  for a in (rho, nrm, self.exact, self.below)))
         return episode_first(rho), episode_first(nrm)
 
 

@@ -726,7 +726,7 @@ def _fused_loop(run: _Run, progress):
             _fused_steps(run, progress, pipe)
         if pipe is not None:
             lam = pipe.result(run.T)
-    return lam  # the pipe's time-first arrays are freed before the results are assembled
+    return lam  # (the full monitor's time-first arrays are freed before the results)
 
 
 class _Lane:
