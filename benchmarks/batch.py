@@ -188,6 +188,7 @@ def breakdown(starts, U, steps, threads, repeats) -> None:
     from mjfuzzy.loop.layout import _allocate
     from mjfuzzy.ts.eigen import lambda_max_compiled
     from mjfuzzy.ts.placement import PolePlacer
+    from mjfuzzy.ts.summary import summary_steps
 
     one = statistics.median(replay_batch(starts, U, 1) for _ in range(repeats))
     allt = statistics.median(replay_batch(starts, U, threads) for _ in range(repeats))
@@ -211,6 +212,16 @@ def breakdown(starts, U, steps, threads, repeats) -> None:
     mon = statistics.median(timed(lambda: lambda_max_compiled(A[:, :T], B[:, :T], K,
                                                               threads=1))
                             for _ in range(repeats))
+    # the summary monitor's kernel on the loop's time-first buffers (what each lane runs)
+    tf = [np.moveaxis(batch.arrays[k], 0, 1) for k in ("A_hat", "B_hat", "K", "alpha")]
+    exact = np.zeros((T, E), bool)
+
+    def summary():
+        exact[:] = False
+        summary_steps(*tf, 0, T, np.arange(E), np.full((T, E, r), np.nan),
+                      np.full((T, E, r), np.nan), exact, np.full((E, 2), -np.inf),
+                      np.zeros((T, E, 2), bool))
+    summ = statistics.median(timed(summary) for _ in range(repeats))
     G = A[:8, :T, :, None] - np.matmul(B[:8, :T, :, None], K[:8, :T, None])
     G = G.reshape(-1, n, n)
     lap = statistics.median(timed(lambda: (np.linalg.eigvals(G), np.linalg.eigvalsh(
@@ -219,7 +230,9 @@ def breakdown(starts, U, steps, threads, repeats) -> None:
           f"({one / (E * steps) * 1e6:.1f} CPU-us per episode-step); the compiled "
           f"controller step {ctl / E * 1e6:.2f} CPU-us per episode-step (2 placements); the "
           f"compiled monitor {mon / nG * 1e6:.2f} CPU-us per G_ij (radius + 2-norm; "
-          f"{r * r} G_ij per episode-step), numpy/LAPACK {lap * 1e6:.2f}")
+          f"{r * r} G_ij per episode-step), numpy/LAPACK {lap * 1e6:.2f}; the summary "
+          f"monitor's kernel {summ / (E * T) * 1e6:.2f} CPU-us per episode-step (exact at "
+          f"{exact.mean():.1%} of the steps)")
 
 
 def main():

@@ -102,6 +102,7 @@ def gl_frame_ms(threads: str | None) -> float:
 def profile(tr, n):
     """The fast video's parts timed alone, and the CPU floor they imply."""
     from mjfuzzy.viz.video import (
+        _Frames,
         _overlay_lines,
         _TextOverlay,
         params_history,
@@ -110,6 +111,11 @@ def profile(tr, n):
     )
 
     gl, gl1 = gl_frame_ms(None), gl_frame_ms("1")
+    t0 = time.perf_counter()
+    start = _Frames(tr, VideoOptions(quality="fast"))  # the renderer and its contexts
+    start.frame(0)
+    first = time.perf_counter() - t0
+    start.close()
     frames = list(render_frames(tr, VideoOptions(quality="fast", overlay=False)))
     text, hist = _TextOverlay(480), params_history(tr)
     t0 = time.perf_counter()
@@ -124,8 +130,9 @@ def profile(tr, n):
     floor = (gl1 * n / 1e3 + encode) / cpus
     print(f"profile (fast): OpenGL {gl:.1f} ms/frame as run ({gl1:.1f} ms on one thread: "
           f"{gl1 * n / 1e3:.2f} CPU-s for {n} frames); overlay {overlay / n * 1e3:.1f} "
-          f"ms/frame; encoder alone {encode:.2f} s; CPU floor (OpenGL on one thread + "
-          f"encoder) / {cpus} CPUs = {floor:.2f} s")
+          f"ms/frame; encoder alone {encode:.2f} s; a drawer's start (renderer, OpenGL "
+          f"and MuJoCo render contexts, first frame) {first:.2f} s; CPU floor (OpenGL on "
+          f"one thread + encoder) / {cpus} CPUs = {floor:.2f} s")
 
 
 if __name__ == "__main__":
