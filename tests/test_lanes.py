@@ -109,10 +109,10 @@ def test_a_mujoco_warning_in_a_lane_names_its_own_episode(small_lanes):
 
 def test_progress_comes_from_the_slowest_lane_and_an_error_in_one_stops_all(small_lanes):
     episodes = _mixed_arm()
-    seen = []
+    seen, once = [], []
     _run(episodes, 3, "summary", progress=lambda k, n: seen.append((k, n)))
-    assert seen == [(100, STEPS), (STEPS, STEPS)] or seen[-1] == (STEPS, STEPS)
-    assert [k for k, _ in seen] == sorted(k for k, _ in seen)
+    _run(episodes, 1, "summary", progress=lambda k, n: once.append((k, n)))
+    assert seen == once == [(100, STEPS), (STEPS, STEPS)]
 
     def fail(k, n):
         if k >= 100:

@@ -751,14 +751,16 @@ class _Lanes:
         self.reported = 0
 
     def advance(self, lane, k) -> None:
-        """Lane ``lane`` finished step ``k``: progress for the slowest, every 100 steps."""
+        """Lane ``lane`` finished step ``k`` (T: it has ended): ``progress`` of the
+        slowest lane every 100 steps, as one loop reports them."""
         lane.k = k
-        if self.progress is not None and (k % 100 == 0 or k == self.T):
+        if self.progress is not None:
             with self.lock:
                 low = min(other.k for other in self.lanes)
-                if low >= self.reported + 100 or (low == self.T > self.reported):
-                    self.reported = low
-                    self.progress(low, self.T)
+                step = low - low % 100
+                if step > self.reported:
+                    self.reported = step
+                    self.progress(step, self.T)
 
 
 def _laned_steps(run: _Run, progress, pipe, count: int) -> None:
