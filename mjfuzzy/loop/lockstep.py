@@ -21,11 +21,12 @@ the others go on. The stability monitor (eqs. 10, 18-25) runs beside the loop on
 compiled engine (a background thread, on the steps already taken) and after it on numpy;
 it never changes the loop.
 
-On the compiled engine a MuJoCo batch of LANE_ROWS episodes or more per thread runs in
-lanes (:func:`_laned_steps`): each thread runs its share of the episodes' whole loop --
-physics on a one-thread batch of its own, controller, estimator, monitor -- so no CPU
-waits at a barrier between the physics and the rest, as it does with mujoco.batch's
-threads stepping all episodes and the loop's kernels between their calls.
+On the compiled engine a MuJoCo batch of 64 episodes or more per thread (LANE_ROWS,
+LANE_BLOCK) runs in lanes (:func:`_laned_steps`): each thread runs its share of the
+episodes' whole loop -- physics on a one-thread batch of its own, controller, estimator,
+monitor -- so no CPU waits at a barrier between the physics and the rest, as it does
+with mujoco.batch's threads stepping all episodes and the loop's kernels between their
+calls.
 
 The controller (:mod:`mjfuzzy.loop.controllers`) is the paper's adaptive law by default;
 ``fixed`` skips step 6's update, ``oracle`` replaces the estimates by the true plant's own
@@ -701,7 +702,8 @@ LANE_BLOCK = 64
 
 def _lane_count(run: _Run) -> int:
     """How many lanes a run's loop takes: one per thread of its MuJoCo batch (and CPU),
-    each with LANE_ROWS episodes or more; 1 (no lanes) for any other plant."""
+    each with LANE_ROWS episodes and one block (LANE_BLOCK) or more; 1 (no lanes) for any
+    other plant."""
     if type(run.bplant) is not MujocoBatch:
         return 1
     threads = min(run.bplant.batch.nthread, cpu_threads())
@@ -730,7 +732,7 @@ def _fused_loop(run: _Run, progress):
 
 
 class _Lane:
-    """One lane of a batch's loop: its episodes (``rows``, every k-th of the batch), its
+    """One lane of a batch's loop: its episodes (``rows``, its blocks of the batch's), its
     plant (a :class:`~mjfuzzy.plants.batch.MujocoLane`), its controller's work arrays, the
     steps it has finished and those its monitor has computed."""
 

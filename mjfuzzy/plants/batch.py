@@ -257,7 +257,7 @@ class MujocoBatch(_Rows):
             X[np.nonzero(ids == i)[0]] = np.nan
         return X, errors
 
-    def lanes(self, count: int, block: int = 16) -> list:
+    def lanes(self, count: int, block: int = 64) -> list:
         """The rows split into ``count`` :class:`MujocoLane` s, dealt in blocks of
         ``block`` rows (rows i with (i // block) % count == lane), each stepping its rows
         on a one-thread batch of its own, so that each lane can run its episodes' whole
@@ -269,11 +269,13 @@ class MujocoBatch(_Rows):
         return [MujocoLane(self, np.nonzero(deal == lane)[0]) for lane in range(count)]
 
     def join(self, lanes) -> None:
-        """The lanes' states (and models) back into this batch, as if it had stepped them."""
+        """The lanes' states back into this batch, as if it had stepped them (their
+        parameter changes went through its :meth:`set_params`)."""
         state = self.batch.state
         for lane in lanes:
             state[lane.rows] = lane.batch.state
         self._dirty = True
+
     def applied_input(self, U, ids):
         return self.proto.applied_input(U)
 
