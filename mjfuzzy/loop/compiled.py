@@ -278,7 +278,7 @@ class FusedController:
     :func:`control_step`, with its per-row work arrays for up to E rows; a context manager
     (it owns the threads that split big batches)."""
 
-    def __init__(self, rules, placer, E: int, threads: int | None = None):
+    def __init__(self, rules, placer, E: int):
         # the same refusals (numba, placer, membership functions), and its rule arrays
         cr = kernels.CompiledController(rules, placer).rules
         self.placer = placer
@@ -295,7 +295,7 @@ class FusedController:
         self._work(E)
         self.tiny = float(np.finfo(float).tiny)
         self._seed = None
-        threads = min(cpu_threads(), 8) if threads is None else threads
+        threads = min(cpu_threads(), 8)
         self._pool = ThreadPoolExecutor(threads - 1) if threads > 1 and E >= PARALLEL_ROWS \
             else None
         self._threads = threads
