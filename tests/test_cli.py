@@ -10,13 +10,15 @@ import numpy as np
 import pytest
 
 from mjfuzzy.cli import main, parse_delta
+from mjfuzzy.loop.progress import DELAY_ENV
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _run(*args, cwd=None):
+def _run(*args, cwd=None, env=None):
     return subprocess.run([sys.executable, "-m", "mjfuzzy.cli", *args], capture_output=True,
-                          text=True, timeout=300, cwd=cwd)
+                          text=True, timeout=300, cwd=cwd,
+                          env=None if env is None else dict(os.environ, **env))
 
 
 def test_list(capsys):
@@ -125,23 +127,25 @@ def test_a_rerun_never_mixes_old_and_new_files(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("args,out,wait_for", [
-    (["run", "arm", "--steps", "400000", "--out", "o"], "o", None),
-    (["compare", "arm", "--steps", "400000", "--out", "o"], "o", None),
-    (["reproduce", "--out", "o"], "o", None),
+    (["run", "arm", "--steps", "400000", "--out", "o"], "o", "arm on arm-analytic:"),
+    (["compare", "arm", "--steps", "400000", "--out", "o"], "o", "compare arm:"),
+    (["reproduce", "--out", "o"], "o", "reproduce:"),
     (["video", "arm", "--steps", "6000", "--size", "160x120", "--out", "v.mp4"], "v.mp4",
-     "rendering v.mp4"),
+     "rendering v.mp4:"),
 ])
 def test_ctrl_c_exits_130_and_leaves_no_partial_file(tmp_path, args, out, wait_for):
-    # Ctrl-C from a terminal signals the whole process group (ffmpeg included).
+    # Ctrl-C from a terminal signals the whole process group (ffmpeg included). The
+    # signal goes once the work has begun: its progress bar, shown from the start
+    # (MJFUZZY_PROGRESS_DELAY=0), says so, however slowly a loaded machine got there.
     err = tmp_path.parent / f"{tmp_path.name}.stderr"
     with open(err, "w") as f:
         proc = subprocess.Popen([sys.executable, "-m", "mjfuzzy.cli", *args], cwd=tmp_path,
                                 stdout=subprocess.DEVNULL, stderr=f, text=True,
-                                start_new_session=True)
+                                start_new_session=True, env=dict(os.environ, **{DELAY_ENV: "0"}))
     start = time.monotonic()
-    while time.monotonic() - start < 120 and proc.poll() is None:
+    while time.monotonic() - start < 240 and proc.poll() is None:
         time.sleep(0.2)
-        if wait_for in err.read_text() if wait_for else time.monotonic() - start > 4:
+        if wait_for in err.read_text():
             break
     assert proc.poll() is None, "finished before it could be interrupted"
     os.killpg(proc.pid, signal.SIGINT)
@@ -288,7 +292,10 @@ def test_malformed_xml_names_file_and_line(tmp_path):
 @pytest.mark.slow
 def test_long_run_shows_progress_line_by_line_in_a_log(tmp_path):
     # stderr is a pipe here, as in CI logs: one line per update, no carriage returns.
-    r = _run("run", "arm", "--steps", "40000", "--no-figures", "--out", str(tmp_path / "o"))
+    # the bar from the start (MJFUZZY_PROGRESS_DELAY=0): a first line and a last one, on a
+    # machine of any speed
+    r = _run("run", "arm", "--steps", "40000", "--no-figures", "--out", str(tmp_path / "o"),
+             env={DELAY_ENV: "0"})
     assert r.returncode == 0, r.stderr
     lines = [ln for ln in r.stderr.splitlines() if ln.startswith("arm on arm-analytic:")]
     assert "\r" not in r.stderr and len(lines) >= 2, r.stderr

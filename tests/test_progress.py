@@ -1,7 +1,11 @@
 import io
+import math
 import time
 
-from mjfuzzy.loop.progress import progress_bar
+import pytest
+
+from mjfuzzy.errors import ConfigError
+from mjfuzzy.loop.progress import DEFAULT_DELAY, DELAY_ENV, _default_delay, progress_bar
 
 
 class _Tty(io.StringIO):
@@ -31,7 +35,33 @@ def test_a_terminal_gets_a_redrawn_bar():
 
 
 def test_short_work_is_silent():
+    # a delay no machine reaches, however loaded: what is tested is that a bar waits
     for stream in (io.StringIO(), _Tty()):
-        with progress_bar(10, "sim", stream=stream, delay=2.0) as bar:
+        with progress_bar(10, "sim", stream=stream, delay=3600.0) as bar:
             bar.update(10)
         assert stream.getvalue() == ""
+
+
+@pytest.mark.parametrize("value,shown", [("0", True), ("inf", False), ("3600", False)])
+def test_the_environment_sets_the_default_delay(monkeypatch, value, shown):
+    monkeypatch.setenv(DELAY_ENV, value)
+    s = io.StringIO()
+    with progress_bar(10, "sim", stream=s) as bar:
+        bar.update(10)
+    assert ("10/10" in s.getvalue()) is shown
+    # an explicit delay is the caller's: the environment does not override it
+    s = io.StringIO()
+    with progress_bar(10, "sim", stream=s, delay=0) as bar:
+        bar.update(10)
+    assert "10/10" in s.getvalue()
+
+
+def test_the_default_delay_and_bad_values(monkeypatch):
+    monkeypatch.delenv(DELAY_ENV, raising=False)
+    assert _default_delay() == DEFAULT_DELAY == 2.0
+    monkeypatch.setenv(DELAY_ENV, " inf ")
+    assert math.isinf(_default_delay())
+    for bad in ("soon", "-1", "nan"):
+        monkeypatch.setenv(DELAY_ENV, bad)
+        with pytest.raises(ConfigError, match=f"{DELAY_ENV}=.*a number >= 0"):
+            _default_delay()

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from mjfuzzy.errors import ConfigError, UnknownNameError
+from mjfuzzy.loop.progress import DELAY_ENV
 from mjfuzzy.loop.scenarios import get_scenario, make_plant
 from mjfuzzy.loop.simulate import simulate
 from mjfuzzy.viz.video import (
@@ -118,13 +119,21 @@ def _cli(*args, env=None):
                           text=True, timeout=300, env=e)
 
 
-def test_cli_video(tmp_path):
+@pytest.mark.parametrize("delay", ["inf", "0"])
+def test_cli_video(tmp_path, delay):
+    """The video command's output, and its progress bar forced off and on (the bar's
+    threshold from MJFUZZY_PROGRESS_DELAY, not from how fast this machine draws)."""
     out = tmp_path / "p.mp4"
     r = _cli("video", "pendulum", "--steps", "40", "--size", "160x120", "--ghost", "--plot",
-             "--out", str(out))
+             "--out", str(out), env={DELAY_ENV: delay})
     assert r.returncode == 0, r.stderr
     assert read_video(out).shape[0] == 13  # 0.4 s at 30 fps: 0, 1/30, ..., 12/30 s
-    assert r.stderr == ""  # under 2 s of work: no progress bar (tests/test_progress.py)
+    if delay == "inf":
+        assert r.stderr == ""  # nothing but the bar ever writes to stderr here
+    else:
+        lines = r.stderr.splitlines()
+        assert lines and all(line.startswith("rendering p.mp4:") for line in lines), lines
+        assert "13/13" in lines[-1] and "100%" in lines[-1]
 
 
 @pytest.mark.parametrize("args,env,msg", [

@@ -35,6 +35,7 @@ def cmd_beyond(args) -> int:
         0.
     """
     # deferred: the study (MuJoCo, cvxpy), only when the command runs
-    from ..studies.beyond import beyond_markdown, beyond_runs
+    from ..studies.beyond import beyond_figures, beyond_markdown, beyond_runs
 
-    return run_study(args, "beyond", 12, beyond_runs, beyond_markdown)
+    return run_study(args, "beyond", 12, beyond_runs, beyond_markdown,
+                     figures=beyond_figures)

@@ -6,6 +6,7 @@ A study is a fixed set of runs summarized in one markdown page, ``OUT/NAME.md`` 
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from .options import out_dir_option, update_docs_option, wait_option
@@ -36,9 +37,11 @@ def add_study_parser(sub, name: str, func, text: str) -> None:
     wait_option(sp)
 
 
-def run_study(args, name: str, n_runs: int, runs, markdown, show: bool = False) -> int:
+def run_study(args, name: str, n_runs: int, runs, markdown, show: bool = False,
+              figures=None) -> int:
     """A study command: ``runs(progress)`` -> ``markdown(result)`` into ``OUT/NAME.md``
-    (and ``docs/NAME.md`` with ``--update-docs``, on the pinned path).
+    (and ``docs/NAME.md`` with ``--update-docs``, on the pinned path), and
+    ``figures(result)`` into ``OUT/NAME.json``.
 
     Parameters
     ----------
@@ -54,6 +57,8 @@ def run_study(args, name: str, n_runs: int, runs, markdown, show: bool = False) 
         ``markdown(result) -> str``: the page.
     show : bool
         Also print the page.
+    figures : callable or None
+        ``figures(result) -> dict``: the exact values behind the page (JSON).
 
     Returns
     -------
@@ -72,6 +77,8 @@ def run_study(args, name: str, n_runs: int, runs, markdown, show: bool = False) 
     text = markdown(result)
     with staged_dir(out) as tmp:
         (tmp / f"{name}.md").write_text(text)
+        if figures is not None:
+            (tmp / f"{name}.json").write_text(json.dumps(figures(result), indent=1) + "\n")
     if show:
         print(text)
     print(f"wrote {out / f'{name}.md'}")

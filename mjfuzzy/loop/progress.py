@@ -4,15 +4,45 @@ On a terminal: one redrawn bar, shown only once the work has taken ``delay`` sec
 (short runs stay silent). Elsewhere (a log file, CI): the same text, one line per update,
 at most every ``line_interval`` seconds and a last line at the end, instead of a bar
 redrawn with carriage returns that a log would keep as one long line.
+
+The environment variable :data:`DELAY_ENV` (seconds, ``>= 0`` or ``inf``) replaces the
+default ``delay``: ``0`` shows every bar from the start, ``inf`` none. Tests set it so that
+what they see does not depend on how fast the machine runs.
 """
 
 from __future__ import annotations
 
+import math
+import os
 import sys
 
 from tqdm import tqdm
 
-__all__ = ["progress_bar"]
+from ..errors import ConfigError
+
+__all__ = ["progress_bar", "DELAY_ENV", "DEFAULT_DELAY"]
+
+#: Environment variable that replaces the default delay before a bar shows (seconds).
+DELAY_ENV = "MJFUZZY_PROGRESS_DELAY"
+#: Seconds of work before a bar shows, unless :data:`DELAY_ENV` says otherwise.
+DEFAULT_DELAY = 2.0
+
+
+def _default_delay() -> float:
+    """:data:`DEFAULT_DELAY`, or :data:`DELAY_ENV` where it is set (ConfigError if it is not
+    a number of seconds >= 0)."""
+    text = os.environ.get(DELAY_ENV, "").strip()
+    if not text:
+        return DEFAULT_DELAY
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not value >= 0:
+        raise ConfigError(f"{DELAY_ENV}={text!r}: expected the seconds of work before a "
+                          "progress bar shows (a number >= 0, or inf for never); unset it "
+                          f"for the default {DEFAULT_DELAY:g} s")
+    return value
 
 
 class _Lines:
@@ -30,10 +60,18 @@ class _Lines:
         self.stream.flush()
 
 
-def progress_bar(total: int, desc: str, unit: str = "step", *, stream=None, delay: float = 2.0,
-                 line_interval: float = 2.0, enabled: bool = True, initial: int = 0) -> tqdm:
-    """A tqdm bar for ``total`` units of work (use as a context manager, ``.update(n)``)."""
+def progress_bar(total: int, desc: str, unit: str = "step", *, stream=None,
+                 delay: float | None = None, line_interval: float = 2.0, enabled: bool = True,
+                 initial: int = 0) -> tqdm:
+    """A tqdm bar for ``total`` units of work (use as a context manager, ``.update(n)``).
+
+    ``delay``: seconds of work before the bar shows (None: :data:`DEFAULT_DELAY`, or
+    :data:`DELAY_ENV` where it is set).
+    """
     stream = sys.stderr if stream is None else stream
+    delay = _default_delay() if delay is None else delay
+    if math.isinf(delay):  # never shows: tqdm would still time it
+        enabled = False
     tty = hasattr(stream, "isatty") and stream.isatty()
     return tqdm(total=total, initial=initial, desc=desc, unit=unit, disable=not enabled,
                 leave=True,

@@ -13,6 +13,7 @@ import numpy as np
 from ...errors import ConfigError
 from ...loop.outputs import _probe, staged_file
 from ...viz.sweep_figures import heatmap, line_plot, paired_heatmap, scatter_plot, tick_labels
+from ..pages import provenance
 from .cell import CELL_VARS, STATUS_CODES
 from .stats import INTERVAL_VARS, cell_intervals, paired_difference
 from .store import STORE_NAME
@@ -223,6 +224,7 @@ def _markdown(ds, spec, figures) -> str:
     lines = [f"# Sweep {spec['name']!r}", ""]
     if spec.get("description"):
         lines += [spec["description"], ""]
+    lines += [provenance(), ""]
     plant = base["plant"] if isinstance(base["plant"], str) else f"mjcf:{base['plant']['xml']}"
     lines += [f"Scenario **{base['scenario']}** (layout {base['layout']}) on the **{plant}** "
               f"plant, {base['steps']} steps, {base['seeds']} seeds per cell (x0 spread "
