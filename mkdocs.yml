@@ -51,6 +51,7 @@ nav:
       - Mismatch experiments and baselines: mismatch.md
       - LMI certificates and designs, the affine model: howto/lmi-affine.md
       - The MuJoCo models: howto/mujoco-models.md
+      - Reproduce the published pages: howto/reproduce.md
   - Reference:
       - Command line: reference/cli.md
       - Scenario files: scenario-files.md

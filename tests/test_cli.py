@@ -125,6 +125,7 @@ def test_a_rerun_never_mixes_old_and_new_files(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["run"]
 
 
+@pytest.mark.timing  # waits on another process or the clock (.ci/run: beside busy ones)
 @pytest.mark.slow
 @pytest.mark.parametrize("args,out,wait_for", [
     (["run", "arm", "--steps", "400000", "--out", "o"], "o", "arm on arm-analytic:"),
@@ -165,19 +166,23 @@ def test_parse_delta():
 
 
 @pytest.mark.slow
-def test_reproduce_writes_figures_a_report_and_the_readme_findings(tmp_path):
-    from mjfuzzy.studies.findings import findings_body
-    from mjfuzzy.studies.numerics import pinned_env
+def test_reproduce_findings_survive_a_one_ulp_change_of_the_arm_estimates(regenerate):
+    """What docs/findings.md publishes (and the README quotes) is what a last-bit change of
+    the arm's initial estimates leaves alone (it moves the max |Delta u1| of the arm from
+    12489 to 12552 N m, and the fragile starts' counts, which the page does not publish)."""
+    from conftest import assert_same_page
+
+    fresh, committed, _ = regenerate("reproduce", "findings.md", perturbed=True)
+    assert_same_page(fresh, committed, "docs/findings.md", "mjfuzzy reproduce")
+
+
+@pytest.mark.slow
+def test_reproduce_writes_figures_a_report_and_the_readme_findings(regenerate):
+    from conftest import assert_same_page
 
     # On the pinned floating-point path, as docs/findings.md was generated.
-    r = subprocess.run([sys.executable, "-m", "mjfuzzy.cli", "reproduce", "--out",
-                        str(tmp_path)], capture_output=True, text=True, timeout=600,
-                       env=pinned_env())
-    assert r.returncode == 0, r.stderr
-    fresh = findings_body((tmp_path / "findings.md").read_text())
-    committed = findings_body((ROOT / "docs" / "findings.md").read_text())
-    assert fresh == committed, ("the findings differ from docs/findings.md: run 'mjfuzzy "
-                                "reproduce --update-docs' and commit both files")
+    fresh, committed, tmp_path = regenerate("reproduce", "findings.md")
+    assert_same_page(fresh, committed, "docs/findings.md", "mjfuzzy reproduce")
     report = (tmp_path / "report.md").read_text()
     cells = [[c.strip() for c in line.strip().strip("|").split(" | ")]
              for line in report.splitlines() if line.startswith("| ")]
@@ -289,6 +294,7 @@ def test_malformed_xml_names_file_and_line(tmp_path):
     assert len(r.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.timing  # waits on another process or the clock (.ci/run: beside busy ones)
 @pytest.mark.slow
 def test_long_run_shows_progress_line_by_line_in_a_log(tmp_path):
     # stderr is a pipe here, as in CI logs: one line per update, no carriage returns.
@@ -302,6 +308,7 @@ def test_long_run_shows_progress_line_by_line_in_a_log(tmp_path):
     assert "40000/40000" in lines[-1] and "100%" in lines[-1]
 
 
+@pytest.mark.timing  # waits on another process or the clock (.ci/run: beside busy ones)
 def test_a_reader_that_closes_the_pipe_gets_no_traceback():
     # `mjfuzzy list | head -0`: the reader is gone before mjfuzzy writes anything
     proc = subprocess.Popen([sys.executable, "-m", "mjfuzzy.cli", "list"],

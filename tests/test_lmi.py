@@ -172,19 +172,26 @@ def test_the_arm_settles_with_the_affine_model(kind):
 
 
 @pytest.mark.slow
-def test_beyond_regenerates_docs_beyond_md(tmp_path):
-    """docs/beyond.md (which the README quotes) is what `mjfuzzy beyond` prints now, on the
-    pinned floating-point path it was generated on."""
-    import subprocess
-    import sys
-    from pathlib import Path
+@pytest.mark.parametrize("perturbed", [False, True], ids=["as-is", "arm-estimates-one-ulp"])
+def test_beyond_regenerates_docs_beyond_md(regenerate, perturbed):
+    """docs/beyond.md (which the README quotes) is what `mjfuzzy beyond` publishes now, on
+    the pinned floating-point path it was generated on; and what it publishes survives the
+    arm's initial estimates moved by one ulp (which moves the LMI design's first input by
+    about a factor of 2: published as an order of magnitude)."""
+    from conftest import assert_same_page
 
-    from mjfuzzy.studies.numerics import pinned_env
+    fresh, committed, out = regenerate("beyond", "beyond.md", perturbed=perturbed)
+    assert_same_page(fresh, committed, "docs/beyond.md", "mjfuzzy beyond")
+    # the exact figures behind the page's orders of magnitude, in beyond.json beside it
+    import json
 
-    r = subprocess.run([sys.executable, "-m", "mjfuzzy.cli", "beyond", "--out",
-                        str(tmp_path / "b")], capture_output=True, text=True, timeout=600,
-                       env=pinned_env())
-    assert r.returncode == 0, r.stderr
-    fresh = (tmp_path / "b" / "beyond.md").read_text()
-    committed = (Path(__file__).resolve().parent.parent / "docs" / "beyond.md").read_text()
-    assert fresh == committed, "docs/beyond.md is stale: run 'mjfuzzy beyond --update-docs'"
+    from mjfuzzy.studies.pages import magnitude
+
+    exact = json.loads((out / "beyond.json").read_text())
+    for line in fresh.splitlines():
+        if line.startswith(("| pendulum |", "| arm |")) and line.count("|") == 8 \
+                and "~10^" in line:
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            run = exact[f"{cells[0]}/{cells[1]}/linear/lmi"]
+            assert cells[5] == magnitude(run["max_abs_u"]), line
+            assert (run["outcome"] == "settled") == cells[4].startswith("settles"), line

@@ -19,13 +19,17 @@ import pytest
 from mjfuzzy.errors import ConfigError
 from mjfuzzy.loop.outputs import _lock_path, claim, owning
 
+# they wait on other processes or on the clock: CI also runs them beside two busy
+# processes (.ci/run, pytest -m timing)
+pytestmark = pytest.mark.timing
+
 CLI = [sys.executable, "-m", "mjfuzzy.cli"]
 
 
 def _hold(target, ready, release):
     with claim(target):
         ready.set()
-        release.wait(60)
+        release.wait(600)  # the test releases it (a loaded machine is slow to get there)
 
 
 @pytest.fixture
@@ -36,7 +40,7 @@ def holder(tmp_path):
     ready, release = ctx.Event(), ctx.Event()
     p = ctx.Process(target=_hold, args=(tmp_path / "o", ready, release))
     p.start()
-    assert ready.wait(60)
+    assert ready.wait(240)
     yield p, release
     release.set()
     p.join(60)
@@ -65,15 +69,23 @@ def test_a_second_writer_is_refused_naming_the_holder_and_nothing_is_written(tmp
 
 def test_wait_waits_for_the_holder_then_writes(tmp_path, holder):
     p, release = holder
-    proc = subprocess.Popen([*CLI, "run", "pendulum", "--steps", "5", "--no-figures", "--out",
-                             "o", "--wait"], cwd=tmp_path, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    time.sleep(3)
-    assert proc.poll() is None  # still waiting
+    err_file = tmp_path.parent / f"{tmp_path.name}.stderr"
+    with open(err_file, "w") as f:
+        proc = subprocess.Popen([*CLI, "run", "pendulum", "--steps", "5", "--no-figures",
+                                 "--out", "o", "--wait"], cwd=tmp_path,
+                                stdout=subprocess.DEVNULL, stderr=f, text=True)
+    # released once the command says it waits (not after a fixed time: a loaded machine
+    # may not have started it yet)
+    deadline = time.monotonic() + 240
+    while f"waiting for pid {p.pid}" not in err_file.read_text() and proc.poll() is None \
+            and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert proc.poll() is None, err_file.read_text()  # still waiting
     assert not (tmp_path / "o").exists()
     release.set()
-    out, err = proc.communicate(timeout=120)
+    proc.wait(timeout=240)
     p.join(60)
+    err = err_file.read_text()
     assert proc.returncode == 0, err
     assert f"waiting for pid {p.pid}" in err and (tmp_path / "o" / "summary.json").is_file()
     assert not _lock_path(tmp_path / "o").exists()  # released and removed

@@ -26,10 +26,11 @@ Made with mjfuzzy 0.5.0 (numpy 2.4.6, cvxpy 1.9.3; Python 3.11.7) on the pinned 
 | example | plant | placement | max abs(u) | LMI design | max abs(u) | designs |
 |---|---|---|---|---|---|---|
 | pendulum | analytic | settles at k = 28 | 1783 | settles at k = 33 | ~10^3 | 7 |
-| arm | analytic | never settles in 1000 steps | 3.113e+04 | never settles in 1000 steps | ~10^2 | 21 |
-| arm | mujoco | never settles in 1000 steps | 3.113e+04 | never settles in 1000 steps | ~10^1 | 21 |
+| arm | analytic | never settles | 3.113e+04 | never settles | ~10^2 | 21 |
+| arm | mujoco | never settles | 3.113e+04 | never settles | ~10^1 | 21 |
 
-- **MuJoCo vs the paper's Euler model.** max |Delta u1| = 1.2e+04 N m; final |x| 0.179, rates 0.839-0.844, x1.5 at k = 30, limits [-300, 300].
+- **MuJoCo vs the paper's Euler model.** max |Delta u1| = 1.2e+04 N m; final |x| 0.179, \
+rates 0.839-0.844, x1.5 at k = 30, limits [-300, 300].
 """
 
 
@@ -62,8 +63,8 @@ def test_what_rounding_moves_passes(old, new):
     ("| 21 |\n| arm | mujoco", "| 20 |\n| arm | mujoco",
      "row 'arm | analytic', column 'designs'"),
     ("| 1783 |", "| 1784 |", "row 'pendulum | analytic', column 'max abs(u)'"),
-    ("3.113e+04 | never settles in 1000 steps | ~10^2", "3.115e+04 | never settles in "
-     "1000 steps | ~10^2", "row 'arm | analytic', column 'max abs(u)'"),
+    ("3.113e+04 | never settles | ~10^2", "3.115e+04 | never settles | ~10^2",
+     "row 'arm | analytic', column 'max abs(u)'"),
     ("| ~10^3 |", "| ~10^1 |", "row 'pendulum | analytic', column 'max abs(u)'"),
     ("| ~10^2 |", "| 0.5 |", "row 'arm | analytic', column 'max abs(u)'"),
     ("final |x| 0.179", "final |x| 0.181", "'MuJoCo vs the paper's Euler model.'"),
@@ -76,7 +77,7 @@ def test_a_changed_result_fails_naming_its_place(old, new, where):
 
 
 @pytest.mark.parametrize("old,new", [
-    ("settles at k = 33", "never settles in 1000 steps"),  # a verdict
+    ("settles at k = 33", "does not settle"),  # a verdict
     ("x1.5", "x2.5"),  # a number glued to a word is text: exact
     ("| 7 |\n", "| 7 | 8 |\n"),  # a cell more
 ])
@@ -112,3 +113,22 @@ def test_magnitude(value, text):
     assert magnitude(value) == text
     if text.startswith("~"):  # what the comparison reads back
         assert re.fullmatch(r"~10\^-?\d+", text)
+
+
+def test_on_the_committed_pages_a_changed_settle_step_is_named():
+    """The regeneration tests' comparison on the real pages: a settle step moved by one (what
+    a bug in the settle rule or the loop does) fails naming its row, or its paragraph."""
+    from pathlib import Path
+
+    docs = Path(__file__).resolve().parent.parent / "docs"
+    beyond = (docs / "beyond.md").read_text()
+    assert page_differences(beyond, beyond) == []
+    row = next(ln for ln in beyond.splitlines() if ln.startswith("| pendulum | mujoco | settles"))
+    moved = row.replace("settles at k = 35", "settles at k = 36")
+    assert moved != row
+    diffs = page_differences(beyond.replace(row, moved), beyond)
+    assert diffs == ["row 'pendulum | mujoco', column 'LMI design': 36 against the committed 35"]
+    findings = (docs / "findings.md").read_text()
+    diffs = page_differences(findings.replace("settles at k = 28", "settles at k = 27", 1),
+                             findings)
+    assert len(diffs) == 1 and diffs[0].startswith("'Pendulum: reproduces.'"), diffs

@@ -315,21 +315,13 @@ def test_a_sweep_stores_a_joint_reaching_its_range_as_limit(tmp_path):
     assert stats["settled_fraction"].values.tolist() == [0.0]
 
 
-def test_robots_regenerates_docs_robots_md(tmp_path):
-    """docs/robots.md (which the README quotes) is what `mjfuzzy robots` prints now, on the
+def test_robots_regenerates_docs_robots_md(regenerate):
+    """docs/robots.md (which the README quotes) is what `mjfuzzy robots` publishes now, on the
     pinned floating-point path it was generated on."""
-    import subprocess
-    import sys
+    from conftest import assert_same_page
 
-    from mjfuzzy.studies.numerics import pinned_env
-
-    r = subprocess.run([sys.executable, "-m", "mjfuzzy.cli", "robots", "--out",
-                        str(tmp_path / "r")], capture_output=True, text=True, timeout=600,
-                       env=pinned_env(), cwd=ROOT)
-    assert r.returncode == 0, r.stderr
-    fresh = (tmp_path / "r" / "robots.md").read_text()
-    assert fresh == (ROOT / "docs" / "robots.md").read_text(), \
-        "docs/robots.md is stale: run 'mjfuzzy robots --update-docs'"
+    fresh, committed, _ = regenerate("robots", "robots.md")
+    assert_same_page(fresh, committed, "docs/robots.md", "mjfuzzy robots")
 
 
 def test_an_actuator_with_activation_dynamics_is_refused(tmp_path, capsys):

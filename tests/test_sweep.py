@@ -315,6 +315,7 @@ def _stored(store: Path) -> int:
 
 
 @pytest.mark.slow
+@pytest.mark.timing  # waits on another process or the clock (.ci/run: beside busy ones)
 def test_sigkill_at_random_points_then_resume_equals_an_uninterrupted_sweep(tmp_path):
     spec = spec_file(tmp_path, KILL_AXES, KILL_SPEC)
     reference = run_sweep(spec, tmp_path / "ref", progress=False, report=False)
@@ -492,6 +493,7 @@ def test_a_sweep_into_a_run_folder_is_refused_and_the_run_kept(tmp_path, capsys)
 
 
 @pytest.mark.slow
+@pytest.mark.timing  # waits on another process or the clock (.ci/run: beside busy ones)
 def test_a_second_writer_on_a_sweep_folder_is_refused_while_the_first_runs(tmp_path):
     # two sweeps on one --out duplicated every cell (or died with a traceback), and
     # --force while another wrote killed it: the folder has one writer at a time
@@ -503,8 +505,8 @@ def test_a_second_writer_on_a_sweep_folder_is_refused_while_the_first_runs(tmp_p
                               "--out", str(out), "--no-report"], stdout=subprocess.DEVNULL,
                              stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.time() + 60
-        while not (out / "results.zarr").exists() and time.time() < deadline:
+        deadline = time.monotonic() + 240  # a loaded machine starts it slowly
+        while not (out / "results.zarr").exists() and time.monotonic() < deadline:
             time.sleep(0.05)
         assert first.poll() is None, "the first sweep ended before the test could race it"
         first.send_signal(signal.SIGSTOP)  # held while it writes: the race, every time

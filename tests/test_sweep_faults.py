@@ -17,7 +17,9 @@ import pytest
 
 from mjfuzzy.studies.sweep import run_sweep
 
-pytestmark = pytest.mark.slow
+# slow, and they wait on other processes: CI also runs them beside two busy processes
+# (.ci/run, pytest -m timing)
+pytestmark = [pytest.mark.slow, pytest.mark.timing]
 
 SPEC = """
 scenario = "pendulum"

@@ -119,6 +119,7 @@ def _cli(*args, env=None):
                           text=True, timeout=300, env=e)
 
 
+@pytest.mark.timing  # waits on another process or the clock (.ci/run: beside busy ones)
 @pytest.mark.parametrize("delay", ["inf", "0"])
 def test_cli_video(tmp_path, delay):
     """The video command's output, and its progress bar forced off and on (the bar's

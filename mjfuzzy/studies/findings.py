@@ -75,11 +75,13 @@ def _fragility(ensembles: dict) -> str:
     n = sum(ens["runs"] for ens in ensembles.values())
     settled = sum(e["settled"] for e in counts)
     engines = " and ".join(dict.fromkeys(e["engine"] for e in counts))
-    rest = "none settles" if settled == 0 else f"{settled} of {len(counts) * e0['runs']} settle"
+    rest = ("none settles: they keep moving near the origin or diverge" if settled == 0 else
+            f"{settled} of {len(counts) * e0['runs']} runs settle, the others keep moving "
+            "near the origin or diverge")
     return (f"- **The arm's loop is fragile.** From {e0['runs']} starts within {e0['scale']:g} "
             f"rad of x0 on each layout and plant ({n} starts, each run on the {engines} "
-            f"engines, the same math to round-off), {rest}. The others keep moving near "
-            "the origin or diverge, and which of the two is decided by round-off: a "
+            f"engines, the same math to round-off), {rest}, and which of the two is "
+            "decided by round-off: a "
             "last-bit change of the initial estimates, or the other engine, moves starts "
             "from one to the other (this run's counts, per engine: `report.md`).")
 
