@@ -1,5 +1,6 @@
 """Offscreen rendering under EGL (Mesa llvmpipe on a CPU-only machine)."""
 
+import re
 import subprocess
 import sys
 
@@ -132,9 +133,11 @@ def test_cli_video(tmp_path, delay):
     if delay == "inf":
         assert r.stderr == ""  # nothing but the bar ever writes to stderr here
     else:
+        # the runs' bars (the MuJoCo run and its Euler ghost), then the frames'
         lines = r.stderr.splitlines()
-        assert lines and all(line.startswith("rendering p.mp4:") for line in lines), lines
-        assert "13/13" in lines[-1] and "100%" in lines[-1]
+        assert all(re.match(r"[\w .-]+: +\d+%\|", line) for line in lines), lines
+        assert any(line.startswith("pendulum on pendulum-mujoco: 100%") for line in lines)
+        assert lines[-1].startswith("rendering p.mp4: 100%") and "13/13" in lines[-1]
 
 
 @pytest.mark.parametrize("args,env,msg", [
