@@ -226,3 +226,24 @@ def test_after_an_episode_ends_its_entries_are_nan():
         assert np.isfinite(batch.arrays[key][0, 1:]).all(), key
     assert np.isfinite(batch.arrays["eps"][1, :k]).all()
     assert batch.arrays["placed"][1, k:].all() and batch.arrays["excited"][1, k:].all()
+
+
+@pytest.mark.parametrize("engine", ["numpy", "auto"])
+def test_every_float_array_is_nan_after_taken(engine):
+    # catches: an array the loop or the monitor fills for every step of the batch (A_true
+    # and B_true, taken from the parameter versions, were not NaN after an episode ended)
+    sc = get_scenario("pendulum")
+    batch = simulate_batch([sc, sc.replace(x0=(1.2, 0.0), u_max=5.0)], steps=100,
+                           engine=engine, monitor="full")
+    k = batch.taken[1]
+    assert k < 100
+    floats = [key for key, v in batch.arrays.items() if v.dtype.kind == "f"]
+    assert {"A_true", "B_true", "V", "V2", "lam_rho", "sum_rho"} <= set(floats)
+    for key in floats:
+        v = batch.arrays[key]
+        after = k + 1 if v.shape[1] == 101 else k  # (T + 1) time points or T steps
+        assert np.isnan(v[1, after:]).all(), key
+        assert not np.isnan(v[1, :after]).all(), key  # it had values before
+    for key, v in batch.arrays.items():
+        if v.dtype == bool:  # as documented: True after the end
+            assert v[1, k:].all(), key

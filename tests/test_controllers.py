@@ -72,11 +72,13 @@ def _heavier():
     return PendulumParams(m=3.0)
 
 
-def test_oracle_follows_the_scheduled_change_at_once():
+@pytest.mark.parametrize("kind,engine", [("analytic", "numpy"), ("analytic", "auto"),
+                                         ("mujoco", "auto")])
+def test_oracle_follows_the_scheduled_change_at_once(kind, engine):
     # catches: the oracle keeping its k = 0 models after the plant's parameters change
     sc = get_scenario("pendulum").replace(controller="oracle")
-    plant = make_plant(sc, "analytic")
-    tr = _run(sc, steps=60)
+    plant = make_plant(sc, kind)
+    tr = _run(sc, kind, steps=60, engine=engine)
     (k, change), = sc.schedule.items()
     import dataclasses
 
@@ -85,6 +87,19 @@ def test_oracle_follows_the_scheduled_change_at_once():
     np.testing.assert_array_equal(tr.A_hat[k - 1], A_old)
     np.testing.assert_array_equal(tr.A_hat[k + 1], A_new)
     np.testing.assert_array_equal(tr.B_hat[-1], B_new)
+    # catches: the saved A_hat[k] still the old model at the change, while K[k] was placed
+    # on the new one (V2 and the eq. 22 monitor at that step then used the wrong model)
+    np.testing.assert_array_equal(tr.A_hat[k], A_new)
+    np.testing.assert_array_equal(tr.B_hat[k], B_new)
+    poles = np.asarray(sc.poles, complex)
+    for step, (A, B) in ((k - 1, (A_old, plant.linearize(sc.x_ops, sc.u_ops, sc.params)[1])),
+                         (k, (A_new, B_new))):
+        for i in range(len(A)):  # K[step] places the model saved at that step
+            eig = np.linalg.eigvals(A[i] - B[i] @ tr.K[step, i])
+            np.testing.assert_allclose(np.sort_complex(eig), np.sort_complex(poles[i]),
+                                       atol=1e-8)
+    # the oracle's estimates are the true models at every step: V2 = 0 throughout
+    assert np.all(tr.arrays["V2"] == 0.0)
 
 
 @pytest.mark.parametrize("kind", ["analytic", "mujoco"])

@@ -481,9 +481,13 @@ class _Run:
                     At, Bt = self.truth(p)
                 if self.oracle:  # the oracle knows the true plant at once
                     self.A[i], self.B[i] = At, Bt
+                    # the saved estimates of step k are what K[k] is placed on (the
+                    # record of step k - 1 wrote the old models there)
+                    self.S["A_hat"][k, i], self.S["B_hat"][k, i] = At, Bt
                     if self.affine:
                         self.Doff[i] = _true_offsets(bplant, p, self.A[i], self.B[i],
                                                      self.x_ops, self.u_ops)
+                        self.S["d_hat"][k, i] = self.Doff[i]
                 self.param_versions[i].append(p)
                 self.version[k:, i] = len(self.param_versions[i]) - 1
                 record_event(self.events[i], k, "params_changed", change)

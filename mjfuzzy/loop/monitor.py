@@ -52,8 +52,14 @@ def monitor_arrays(a: dict, truth: Truth, taken, engine: str = "numpy",
             lam_rho, lam_norm = lambda_max(G)
         sum_rho, _ = condition_22(a["alpha"], lam_rho)
         sum_norm, _ = condition_22(a["alpha"], lam_norm)
+    lyap = _lyapunov(a, truth, episodes)
+    # the true models come from the parameter versions, which run to T: an episode's end
+    # at taken makes them NaN after it, like every other array
+    for j, t in enumerate(np.atleast_1d(taken)):  # (taken: of the episodes of ``a``)
+        lyap["A_true"][j, int(t) + 1:] = np.nan
+        lyap["B_true"][j, int(t) + 1:] = np.nan
     return {"lam_rho": lam_rho, "lam_norm": lam_norm, "sum_rho": sum_rho, "sum_norm": sum_norm,
-            **_lyapunov(a, truth, episodes)}
+            **lyap}
 
 
 def _lyapunov(a: dict, truth: Truth, episodes: slice) -> dict:
