@@ -27,8 +27,9 @@ def add_command(sub) -> None:
                     "(default); N: N sets per premise joint over its range, all their rules")
     sp.add_argument("--premises", help="with --rules N: the joints the rules are on, "
                     "comma-separated (default: every state joint)")
-    sp.add_argument("--bandwidth", type=float, default=1.0, help="closed-loop bandwidth in Hz; "
-                    "the poles are exp(-2 pi f Te) (default 1)")
+    sp.add_argument("--bandwidth", type=float, help="closed-loop bandwidth in Hz; the poles "
+                    "are exp(-2 pi f Te) (default: the fastest up to 1 Hz whose first command "
+                    "from x0 fits the input limits)")
     sp.add_argument("--te", type=float, help="Te in s (default: the multiple of the model's "
                     "timestep nearest 0.01 s)")
     sp.set_defaults(func=cmd_init)

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
+from ..loop.results import partition_text
 from .build import build, check_steps, report_findings, simulate_run, status_line
 from .options import out_dir_option, plant_options, scenario_options, video_options, wait_option
 from .values import parse_floats
@@ -158,10 +159,7 @@ def _run_batch(args, sc, plant, starts, out, placer=None) -> int:
     a = batch.aggregate()
     med = "never" if a["median_settle_step"] is None else f"k={a['median_settle_step']:g}"
     print(f"{len(starts)} x {sc.name}/{sc.layout} on {plant.name}: "
-          f"{100 * a['settled_fraction']:.0f}% settled, {100 * a['diverged_fraction']:.0f}% "
-          f"diverged, {100 * a['not_settled_fraction']:.0f}% not settled"
-          + (f", {100 * a['limit_fraction']:.0f}% at a joint's range" if a["limit_fraction"]
-             else "") + "; median settle "
+          f"{partition_text(a['status_counts'])}; median settle "
           f"{med}; worst final |x| = {a['worst_final_norm_x']:.3g}; wrote {out}/")
     return 3 if args.strict and a["settled_fraction"] < 1 else 0
 

@@ -187,6 +187,8 @@ SCENARIO: dict[str, Section] = {
             "(needed for xml plants)"),
          _k("inputs", "the inputs: `[[inputs]]` tables, one per input (needed for xml "
             "plants)"),
+         _k("outside", "joints outside the state that can fail a run: `[[outside]]` "
+            "tables (xml plants)"),
          _k("membership", "membership functions by name: the `[membership]` table"),
          _k("premises", "the premise variables: `[[premises]]` tables, at least one", True),
          _k("layouts", "rule layouts by name: `[layouts.NAME]` tables, at least one", True),
@@ -337,6 +339,19 @@ SCENARIO: dict[str, Section] = {
         "Every run saves it in `summary.json`.",
         free="topics (your choice), each a non-empty string"),
     "settle": _SETTLE,
+    "outside": Section(
+        "`[[outside]]` (xml plants)", "One table per joint outside the state that can fail "
+        "a run: an episode whose joint leaves its bound is diverged at that step, the joint "
+        "named (a fallen base, a swung-away unactuated joint). `mjfuzzy init` writes one for "
+        "each joint outside the state.",
+        (_k("joint", "a joint of the model that is not a state (`\"#K\"`: the model's K-th)",
+            True),
+         _k("range", "`[lo, hi]` (a hinge or slide): its qpos must stay inside; `\"inf\"` "
+            "ends are no bound"),
+         _k("min_height", "a free joint: the height of its body's frame (qpos z, m) must "
+            "stay above it"),
+         _k("max_tilt", "a free joint: the angle between its body's z axis and the "
+            "world's (rad, e.g. `\"pi/4\"`) must stay below it"))),
     "linearize": Section(
         "`[linearize]`", "What an xml plant's local models leave out: MuJoCo's non-smooth "
         "terms, each `\"exclude\"` (the default) or `\"include\"`. The true plant always "

@@ -30,6 +30,8 @@ from ..plants.inventory import actuators_of, joints_of, state_joints
 from ..plants.mjcf import JointMap, PlantSpec, load_model
 from ..plants.mujoco_plant import MujocoPlant
 from .fileformat import FORMAT
+from .init_bounds import VELOCITY_RATE, outside_bounds, state_bound
+from .init_poles import bandwidth_poles, fitting_bandwidth
 from .nominal import with_nominal
 from .preflight import preflight
 from .scenario_file import load_scenario_file
@@ -46,18 +48,6 @@ def default_te(timestep: float, target: float = 0.01) -> float:
     timestep)."""
     k = max(1, round(target / timestep))
     return k * timestep
-
-
-def bandwidth_poles(n: int, hz: float, te: float) -> list[float]:
-    """``n`` distinct real discrete-time poles for a continuous bandwidth ``hz``:
-    ``exp(-2 pi hz (1 + 0.05 j) Te)``, j = 0..n-1."""
-    if not (math.isfinite(hz) and hz > 0):
-        raise ConfigError(f"--bandwidth must be a frequency > 0 Hz; got {hz}")
-    poles = [math.exp(-2 * math.pi * hz * (1 + 0.05 * j) * te) for j in range(n)]
-    if poles[-1] < 1e-6:
-        raise ConfigError(f"--bandwidth {hz:g} Hz is too fast for Te = {te:g} s (poles near "
-                          "0); give a lower bandwidth or a shorter Te")
-    return poles
 
 
 def _q(v: float) -> str:
@@ -81,7 +71,7 @@ def _xml_ref(xml: Path, out: Path | None) -> str:
     return rel.as_posix() if rel.parts[:3] != ("..",) * 3 else str(xml)
 
 
-def scenario_text(xml, out=None, rules: int = 1, bandwidth: float = 1.0,
+def scenario_text(xml, out=None, rules: int = 1, bandwidth: float | None = None,
                   premises: tuple[str, ...] | None = None, te: float | None = None,
                   affine: bool | None = None, findings: list | None = None) -> str:
     """The scenario file for ``xml`` (see the module docstring).
@@ -95,8 +85,10 @@ def scenario_text(xml, out=None, rules: int = 1, bandwidth: float = 1.0,
     rules : int
         1: one rule at the origin; N >= 2: N Gaussian sets per premise joint, spread
         over its range, and the grid of their rules.
-    bandwidth : float
-        Closed-loop bandwidth in Hz (1 Hz: poles 0.939 at Te = 0.01 s).
+    bandwidth : float, optional
+        Closed-loop bandwidth in Hz (1 Hz: poles 0.939 at Te = 0.01 s). Default: the
+        fastest up to 1 Hz whose first command from x0 fits the input limits
+        (:func:`~mjfuzzy.loop.init_poles.fitting_bandwidth`).
     premises : tuple of str, optional
         The joints the rules are on (default: every state joint).
     te : float, optional
@@ -187,7 +179,8 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
         raise ConfigError(f"--premises names a joint twice: {list(premises)}")
     joints = _unstable_only(xml, joints, acts, te, round(te / step))
     n = 2 * len(joints)
-    poles = bandwidth_poles(n, bandwidth, te)
+    if bandwidth is not None:
+        bandwidth_poles(n, bandwidth, te)  # (a bad one refused before anything is built)
 
     offsets, x0 = [], []
     for j in joints:
@@ -209,6 +202,14 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
     plant = MujocoPlant(spec)
     eq = holding_input(plant, np.zeros(n))
     dofs = plant._vadr
+    if bandwidth is None:  # the fastest of the family the actuators can follow from x0
+        A, B = plant.linearize(np.zeros((1, n)), np.zeros((1, len(acts))))
+        lo, hi = plant.input_limits()
+        hz, why = fitting_bandwidth(A[0], B[0], np.r_[x0, np.zeros(len(joints))], te, lo, hi,
+                                    eq.u if mode == "hold" else None)
+    else:
+        hz, why = bandwidth, f"{bandwidth:g} Hz, as asked (--bandwidth)"
+    poles = bandwidth_poles(n, hz, te)
 
     L = []
     w = L.append
@@ -228,14 +229,18 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
       f"integrator {_integrator(model)}; Te = {te:g} s = {round(te / step)} x timestep.")
     w("# Joints (type, range, damping, armature, frictionloss):")
     state = {j.label for j in joints}
+    outside = outside_bounds(model, state)
+    watched = {b.joint for b, _ in outside}
     for j in all_joints:
         rng = "unlimited" if j.range is None else f"[{_q(j.range[0])}, {_q(j.range[1])}]"
         flags = []
         if not j.one_dof:
-            flags.append(f"{j.type} joint: not a state (hinge and slide only)")
+            flags.append(f"{j.type} joint: not a state (hinge and slide only)"
+                         + ("; its failure bound: [[outside]]" if j.label in watched else ""))
         elif j.label not in state:
             flags.append("left out of the state (a separate body or a floating base): "
-                         "evolves freely")
+                         "evolves freely" + ("; its failure bound: [[outside]]"
+                                             if j.label in watched else ""))
         elif not any(j.label in a.joints for a in acts):
             flags.append("unactuated, in the state: it moves with the actuated chain")
         if j.frictionloss > 0:
@@ -293,6 +298,7 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
     w('frictionloss = "exclude"')
     w('limits = "exclude"')
     w('contacts = "exclude"')
+    actuated = {name for a in acts for name in a.joints}
     for j, off in zip(joints, offsets, strict=True):
         w("")
         w("[[states]]")
@@ -304,6 +310,10 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
         elif off:
             w(f"offset = {off!r}   # 0 is outside or at the edge of the range: the state is "
               "qpos - offset (mid-range)")
+        bound, reason = state_bound(j, off, j.label in actuated, float(model.stat.extent))
+        w(f"bound = {_number(bound)}   # diverged beyond it: {reason}")
+        w(f"velocity_bound = {_number(VELOCITY_RATE * bound)}   # {VELOCITY_RATE:g} x the "
+          "bound per second")
     for a in acts:
         w("")
         w("[[inputs]]")
@@ -315,12 +325,36 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
               f"{a.target}")
         if a.ctrlrange is not None:
             w(f"limits = [{_q(a.ctrlrange[0])}, {_q(a.ctrlrange[1])}]   # its ctrlrange")
-    L += _rules_text(joints, offsets, rules, premises, poles, bandwidth, te)
+    for b, reason in outside:
+        w("")
+        w(f"[[outside]]   # {reason}")
+        w(f'joint = "{b.joint}"')
+        if math.isfinite(b.min_height) or math.isfinite(b.max_tilt):
+            w(f"min_height = {_number(b.min_height)}")
+            w(f"max_tilt = {_number(b.max_tilt)}")
+        else:
+            w(f"range = [{_number(b.lo)}, {_number(b.hi)}]")
+    free = [j.label for j in all_joints if j.label not in state and j.label not in watched]
+    if free:
+        w("")
+        w(f"# No bound for {free}: limited (reaching the range is the `limit` status) or "
+          "free to travel (a base's slide along the ground).")
+    L += _rules_text(joints, offsets, rules, premises, poles, hz, te, why)
     if mode == "hold":
         w("")
         w("[init]")
         w('equilibrium = "hold"   # each rule\'s input: the one that holds its operating point')
     return "\n".join(L) + "\n"
+
+
+def _number(v: float) -> str:
+    """A number for the file: ``"inf"``/``"-inf"`` quoted, pi and pi/2 by name."""
+    if math.isinf(v):
+        return '"inf"' if v > 0 else '"-inf"'
+    for text, value in (("pi", math.pi), ("pi/2", math.pi / 2), ("pi/4", math.pi / 4)):
+        if abs(v) == value:
+            return f'"{"-" if v < 0 else ""}{text}"'
+    return _q(v)
 
 
 def _range_offset(j) -> float:
@@ -412,7 +446,7 @@ def _integrator(model) -> str:
     return mujoco.mjtIntegrator(model.opt.integrator).name[6:]
 
 
-def _rules_text(joints, offsets, rules, premises, poles, bandwidth, te) -> list[str]:
+def _rules_text(joints, offsets, rules, premises, poles, bandwidth, te, why) -> list[str]:
     L = [""]
     w = L.append
     pole_text = ", ".join(f"{p:.6f}" for p in poles)
@@ -462,6 +496,7 @@ def _rules_text(joints, offsets, rules, premises, poles, bandwidth, te) -> list[
         w("")
         w("[layouts.grid]")
         w('rules = "grid"')
+    w(f"# Poles: {why}.")
     w(f"poles = [{pole_text}]   # real, from {bandwidth:g} Hz: exp(-2 pi f (1 + 0.05 k) Te), "
       "k = 0, 1, ...")
     return L

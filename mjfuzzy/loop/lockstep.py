@@ -49,6 +49,7 @@ from ..errors import ConfigError, PlacementError
 from ..plants.base import ParamSchedule
 from ..plants.batch import MujocoBatch, SingleBatch
 from ..plants.mujoco_plant import MujocoPlant
+from ..plants.outside import first_violation
 from ..ts import kernels
 from ..ts.affine import (
     affine_gain,
@@ -652,6 +653,7 @@ class _Run:
         S, QP, ctl, configs, taken = self.S, self.QP, self.ctl, self.configs, self.taken
         monitor = self.monitor
         if QP is not None:
+            _outside_state(self.bplant, QP, S, taken, self.status, self.diverged, self.events)
             excursions = _joint_limits(self.bplant, QP, taken, self.status, self.events)
             for c, exc in zip(configs, excursions, strict=True):
                 if exc:
@@ -989,6 +991,35 @@ def _no_update(pdc, affine, j, alpha, A, B, D, Y, U, Yn):
 
 #: A joint within this fraction of its range's width of an end has reached it.
 LIMIT_TOL = 1e-3
+
+
+def _outside_state(bplant, QP, S, taken, status, diverged, events) -> None:
+    """MuJoCo plants with ``[[outside]]`` bounds: an episode whose joint outside the state
+    left its bound at time t (a fallen base, a swung-away joint) is ``diverged`` at t, as
+    if the loop had stopped it there: ``taken`` = t, an ``outside_state`` event naming the
+    joint, and every entry after it NaN (the booleans True), like a state beyond its bound.
+    Checked on the recorded positions once the loop is done (each episode is independent:
+    what it did after t touches no other)."""
+    checks = getattr(bplant.proto, "outside", ())
+    if not checks:
+        return
+    T = S["u"].shape[0]
+    for i in range(QP.shape[1]):
+        hit = first_violation(QP[:taken[i] + 1, i], checks)
+        if hit is None:
+            continue
+        t, text = hit
+        status[i], diverged[i], taken[i] = "diverged", t, t
+        kept = [e for e in events[i] if e["k"] <= t]  # what happened before the stop
+        for e in kept:
+            if e["last_k"] > t:
+                e["count"], e["last_k"] = e["count"] - (e["last_k"] - t), t
+        events[i][:] = kept
+        record_event(events[i], t, "outside_state", text)
+        for v in S.values():
+            start = t + 1 if v.shape[0] == T + 1 else t
+            v[start:, i] = True if v.dtype == bool else np.nan
+        QP[t + 1:, i] = np.nan
 
 
 def _joint_limits(bplant, QP, taken, status, events) -> list[dict]:

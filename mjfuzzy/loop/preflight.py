@@ -25,6 +25,7 @@ from ..plants.base import AnalyticPlant
 from ..plants.equilibrium import actuator_map, holding_input, is_held, residual, state_acceleration
 from ..plants.inventory import actuators_of, joints_of
 from ..ts.placement import PolePlacer, place_poles
+from .failures import base_joints, bound_findings, command_findings
 from .nominal import input_bounds
 from .settling import settle_from
 from .simulate import run_bounds
@@ -100,6 +101,8 @@ def preflight(scenario, plant) -> list[Finding]:
     if mujoco_plant:
         out += _physics_notes(plant)
     out += _thresholds(scenario, plant)
+    out += bound_findings(scenario, plant, Finding)
+    out += command_findings(scenario, plant, Finding)
     return out
 
 
@@ -217,6 +220,8 @@ def _equilibria(scenario, plant, mujoco_plant) -> list[Finding]:
                if np.any(x != 0) or np.any(u != 0)]
     affine = scenario.model == "affine"
     band = settle_from(scenario.settle).band(np.asarray(scenario.x0, float))
+    base = base_joints(plant.model, {j.name for j in plant.spec.joints}) \
+        if mujoco_plant else []
     for label, x, u in points:
         if mujoco_plant:
             eq = holding_input(plant, x, bounds=input_bounds(scenario, plant))
@@ -249,7 +254,14 @@ def _equilibria(scenario, plant, mujoco_plant) -> list[Finding]:
                                   "band)")))
             continue
         origin = label == "the origin"
-        if affine and not held:
+        if base:  # held at rest in the air, the base is not what a run has
+            out.append(Finding("warning", "base", f"cannot judge whether {label} is an "
+                               f"equilibrium: the joints {base} carry the robot outside the "
+                               "state, and a model held at rest (mj_inverse) keeps them where "
+                               f"they start, so it {shown}; in a run the base falls, lands "
+                               "and pushes on the ground. Run it: [[outside]] bounds say "
+                               "whether the robot fell"))
+        elif affine and not held:
             out.append(Finding("error", "equilibrium", f"{label} {shown}; no input within the "
                                "input limits (the ctrlrange, the forcerange and the file's "
                                "limits) holds it, so no offset can cancel it: the loop "

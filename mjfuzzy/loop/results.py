@@ -22,7 +22,8 @@ from .settling import Settle, settle_from
 
 __all__ = ["Trajectory", "BatchTrajectory", "settle_step", "package_versions", "outcome",
            "run_status", "STATUSES", "saturation",
-           "describe_outcome", "when", "monitor_summary", "aggregate"]
+           "describe_outcome", "when", "monitor_summary", "aggregate", "STATUSES",
+           "status_counts", "partition_text"]
 
 #: Metrics that come from the stability monitor (None when it was off).
 MONITOR_METRICS = ("cond22_rho_fraction", "cond22_norm_fraction", "max_sum_rho",
@@ -172,6 +173,8 @@ def describe_outcome(m: dict) -> str:
     what = m["outcome"]
     if what == "diverged":
         what += f" at k={m['diverged_step']}"
+        if m.get("outside_state"):  # a joint outside the state failed it: which, and how
+            what += f", {m['outside_state']}"
     elif what == "settled":
         what += f" at k={m['settle_step']}"
     elif m.get("settle_entered") is not None:
@@ -284,6 +287,8 @@ class Trajectory:
             **self._monitor_metrics(),
             "lmi": lmi_summary(self.arrays),
             "unmapped_excursion": self.config.get("unmapped_excursion"),
+            "outside_state": next((ev["detail"] for ev in self.events
+                                   if ev["kind"] == "outside_state"), None),
             "event_counts": kinds,
         }
 
@@ -318,17 +323,51 @@ class Trajectory:
                    s.get("monitor_values"))
 
 
+#: The statuses that partition a batch's episodes, in the order summaries list them.
+STATUSES = ("settled", "bounded", "diverged", "limit")
+
+
+def status_counts(statuses) -> dict[str, int]:
+    """How many episodes have each of :data:`STATUSES` (every episode has exactly one, so
+    the counts add up to the number of episodes; ConfigError-free: an unknown status is a
+    bug and raises ValueError)."""
+    counts = dict.fromkeys(STATUSES, 0)
+    for s in statuses:
+        if s not in counts:
+            raise ValueError(f"unknown run status {s!r}; known: {list(STATUSES)}")
+        counts[s] += 1
+    return counts
+
+
+def partition_text(counts: dict[str, int]) -> str:
+    """``"25% settled, 25% bounded but not settled, 50% diverged (100% of 4 episodes)"``:
+    the statuses of :func:`status_counts` (a joint's range only where some reached it),
+    and their total, which is every episode."""
+    n = sum(counts.values())
+    words = {"settled": "settled", "bounded": "bounded but not settled",
+             "diverged": "diverged", "limit": "at a joint's range"}
+    parts = [f"{100 * counts[s] / n:.0f}% {words[s]}" for s in STATUSES
+             if s != "limit" or counts[s]]
+    return ", ".join(parts) + f" (100% of {n} episode{'s' if n != 1 else ''})"
+
+
 def aggregate(metrics: list[dict]) -> dict:
-    """Numbers over the episodes of a batch: how many settled or diverged, settle steps."""
+    """Numbers over the episodes of a batch: how many have each status (``settled``,
+    ``bounded``, ``diverged``, ``limit``: fractions that add up to 1), settle steps.
+    ``not_settled_fraction`` counts the episodes that did not diverge and never settled
+    (bounded ones and those at a joint's range that did not settle)."""
     n = len(metrics)
     settle = [m["settle_step"] for m in metrics if m["status"] == "settled"]
     finals = [m["final_norm_x"] for m in metrics]
+    counts = status_counts(m["status"] for m in metrics)
     return {
         "n": n,
-        "settled_fraction": len(settle) / n,
-        "diverged_fraction": sum(m["outcome"] == "diverged" for m in metrics) / n,
+        "status_counts": counts,
+        "settled_fraction": counts["settled"] / n,
+        "bounded_fraction": counts["bounded"] / n,
+        "diverged_fraction": counts["diverged"] / n,
         "not_settled_fraction": sum(m["outcome"] == "not settled" for m in metrics) / n,
-        "limit_fraction": sum(m["status"] == "limit" for m in metrics) / n,
+        "limit_fraction": counts["limit"] / n,
         "median_settle_step": float(np.median(settle)) if settle else None,
         "p90_settle_step": float(np.percentile(settle, 90)) if settle else None,
         "worst_final_norm_x": float(np.max(finals)) if finals else None,

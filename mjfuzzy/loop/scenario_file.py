@@ -36,6 +36,7 @@ from ..plants.mjcf import (
     some_names,
 )
 from ..plants.mujoco_plant import mass_params_for
+from ..plants.outside import OutsideBound
 from ..ts import membership as mfs
 from ..ts.estimator import DeltaSchedule
 from ..ts.fuzzy import FuzzySet, RuleBase
@@ -366,11 +367,25 @@ class _Reader:
 
         spec = PlantSpec(xml, tuple(joints), actuators, self.dt, substeps,
                          plant.get("integrator"), dict(masses),
-                         check_linearize(self.raw.get("linearize", {})))
+                         check_linearize(self.raw.get("linearize", {})), self._outside())
 
         joint_indices(model, spec.joints)  # unknown joints and actuators, named here
         actuator_indices(model, spec.actuators)
         return "mjcf", mass_params_for(model, spec.masses), spec, model
+
+    def _outside(self) -> tuple:
+        """The ``[[outside]]`` tables as :class:`~mjfuzzy.plants.outside.OutsideBound`."""
+        out = []
+        for i, t in enumerate(_list(self.raw.get("outside", []), "[[outside]]")):
+            where = f"[[outside]] {i + 1}"
+            _check(t, "outside", where)
+            name = _str(t["joint"], f"{where} joint")
+            lo, hi = (parse_number(v, f"{where} range") for v in
+                      _list(t.get("range", ["-inf", "inf"]), f"{where} range", 2))
+            out.append(OutsideBound(
+                name, lo, hi, parse_number(t.get("min_height", "-inf"), f"{where} min_height"),
+                parse_number(t.get("max_tilt", "inf"), f"{where} max_tilt")))
+        return tuple(out)
 
     def _system_params(self, system):
 

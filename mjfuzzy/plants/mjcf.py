@@ -61,6 +61,8 @@ class PlantSpec:
         Which non-smooth terms the local models (eq. 6) leave out: ``{"frictionloss",
         "limits", "contacts"}`` -> ``"exclude"`` or ``"include"``; missing keys take
         :data:`LINEARIZE_DEFAULTS` (all excluded). The true plant always keeps them.
+    outside : tuple of OutsideBound
+        Joints outside the state that can fail a run (:mod:`mjfuzzy.plants.outside`).
     """
 
     xml: str | Path
@@ -71,6 +73,7 @@ class PlantSpec:
     integrator: str | None = None
     masses: dict = field(default_factory=dict)
     linearize: dict = field(default_factory=dict)
+    outside: tuple = ()
 
     def __post_init__(self):
         if not self.joints:
@@ -104,7 +107,8 @@ class PlantSpec:
         return {"xml": str(self.xml), "joints": [j.__dict__ for j in self.joints],
                 "actuators": list(self.actuators), "dt": self.dt, "substeps": self.substeps,
                 "integrator": self.integrator, "masses": dict(self.masses),
-                "linearize": self.linearize_options()}
+                "linearize": self.linearize_options(),
+                **({"outside": [b.describe() for b in self.outside]} if self.outside else {})}
 
 
 #: The non-smooth terms of MuJoCo's dynamics that the local models leave out by default

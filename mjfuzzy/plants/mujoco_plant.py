@@ -33,6 +33,7 @@ from .mjcf import (
     load_model,
 )
 from .mjlog import take_messages
+from .outside import resolve_outside
 
 __all__ = ["MujocoPlant", "mass_params_for", "bind_masses"]
 
@@ -133,6 +134,7 @@ class MujocoPlant(Plant):
         self._jid = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j.name)
                               for j in spec.joints])
         self._act = actuator_indices(model, spec.actuators)
+        self.outside = resolve_outside(model, spec.outside, self._jid)
         for a in self._act:  # an activation state would be a state the T-S model lacks
             dyn = int(model.actuator_dyntype[a])
             if dyn != int(mujoco.mjtDyn.mjDYN_NONE):

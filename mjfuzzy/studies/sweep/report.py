@@ -239,7 +239,8 @@ def _markdown(ds, spec, figures) -> str:
     lines += ["", f"Cells stored: {stored} of {n_cells}; episodes: {ran.size} "
               f"({np.mean(ran == 0):.1%} settled, {np.mean(ran == 1):.1%} bounded but not "
               f"settled, {np.mean(ran == 2):.1%} diverged, {np.mean(ran == 3):.1%} at a "
-              "joint's range)." if ran.size else
+              f"joint's range: each episode has one of the four, together all {ran.size})."
+              if ran.size else
               f"Cells stored: {stored} of {n_cells}.", ""]
     worst = worst_cells(ds)
     if worst:
