@@ -84,10 +84,13 @@ def _toml(value) -> str:
 
 
 def _scenario_raw(name: str) -> dict:
-    raw = tomllib.loads((SCENARIOS / f"{name}.toml").read_text())
+    # "floating": tests/robots/floating_base.toml (a free base and a joint outside the state)
+    folder = SCENARIOS if name != "floating" else SCENARIOS.parent / "tests" / "robots"
+    raw = tomllib.loads((folder / f"{'floating_base' if name == 'floating' else name}.toml")
+                        .read_text())
     xml = raw["plant"].get("xml")
-    if xml and not re.match(r"^[A-Za-z_][A-Za-z0-9_.]+:", xml):  # relative to scenarios/
-        raw["plant"]["xml"] = str((SCENARIOS / xml).resolve())
+    if xml and not re.match(r"^[A-Za-z_][A-Za-z0-9_.]+:", xml):  # relative to its folder
+        raw["plant"]["xml"] = str((folder / xml).resolve())
     return raw
 
 
@@ -174,7 +177,11 @@ USES = {
             "premises": KEEP, "layouts": KEEP, "poles": {"fast": [0.8, 0.6]}, "init": KEEP,
             "schedule": KEEP, "choices": KEEP, "estimates": "true",
             "controller": {"name": "fixed"}, "settle": {"hold": 5},
-            "linearize": Use({"contacts": "include"}, base="cartpole4")}),
+            "linearize": Use({"contacts": "include"}, base="cartpole4"),
+            "outside": Use(base="floating")}),
+        "outside": ("floating", ("outside", 0), {
+            "joint": KEEP, "min_height": KEEP, "max_tilt": KEEP,
+            "range": Use(path=("outside", 1))}),
         "plant": ("cartpole4", ("plant",), {
             "system": Use(base="pendulum"), "xml": KEEP, "substeps": 5,
             "integrator": "rk4", "masses": KEEP}),

@@ -52,6 +52,8 @@ def bound_findings(scenario, plant, finding) -> list:
         joints = {j.label: j for j in joints_of(model)}
         limited = {i for i, jm in enumerate(plant.spec.joints)
                    if joints[jm.name].range is not None}
+        names = [jm.name for jm in plant.spec.joints] + [f"{jm.name} velocity"
+                                                         for jm in plant.spec.joints]
     half = n // 2
     loose = [names[i] for i in range(half) if not np.isfinite(bounds[i]) and i not in limited]
     out = []

@@ -52,14 +52,15 @@ def monitor_arrays(a: dict, truth: Truth, taken, engine: str = "numpy",
             lam_rho, lam_norm = lambda_max(G)
         sum_rho, _ = condition_22(a["alpha"], lam_rho)
         sum_norm, _ = condition_22(a["alpha"], lam_norm)
-    lyap = _lyapunov(a, truth, episodes)
-    # the true models come from the parameter versions, which run to T: an episode's end
-    # at taken makes them NaN after it, like every other array
+    out = {"lam_rho": lam_rho, "lam_norm": lam_norm, "sum_rho": sum_rho,
+           "sum_norm": sum_norm, **_lyapunov(a, truth, episodes)}
+    # after an episode's end, NaN like every other array: the true models come from the
+    # parameter versions, which run to T, and an episode stopped after the loop (a joint
+    # outside the state) had its eigenvalues computed on past its end
     for j, t in enumerate(np.atleast_1d(taken)):  # (taken: of the episodes of ``a``)
-        lyap["A_true"][j, int(t) + 1:] = np.nan
-        lyap["B_true"][j, int(t) + 1:] = np.nan
-    return {"lam_rho": lam_rho, "lam_norm": lam_norm, "sum_rho": sum_rho, "sum_norm": sum_norm,
-            **lyap}
+        for v in out.values():
+            v[j, int(t) + 1 if v.shape[1] == T + 1 else int(t):] = np.nan
+    return out
 
 
 def _lyapunov(a: dict, truth: Truth, episodes: slice) -> dict:

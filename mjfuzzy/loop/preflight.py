@@ -27,6 +27,7 @@ from ..plants.inventory import actuators_of, joints_of
 from ..ts.placement import PolePlacer, place_poles
 from .failures import base_joints, bound_findings, command_findings
 from .nominal import input_bounds
+from .run_config import outside_ranges
 from .settling import settle_from
 from .simulate import run_bounds
 
@@ -121,24 +122,6 @@ def _timing(plant) -> list[Finding]:
     name = mujoco.mjtIntegrator(m.opt.integrator).name[6:]
     return [Finding("note", "timing", f"Te = {plant.dt:g} s = {plant.substeps} x the model's "
                     f"timestep {m.opt.timestep:g} s ({name})")]
-
-
-def outside_ranges(plant, x) -> list[str]:
-    """Where the paper state ``x`` puts a state joint outside its range: one phrase per
-    joint (empty: all inside, or not a MuJoCo plant)."""
-    if not hasattr(plant, "spec"):
-        return []
-    model, out = plant.model, []
-    for j, jm in enumerate(plant.spec.joints):
-        jid = int(plant._jid[j])
-        if not model.jnt_limited[jid]:
-            continue
-        lo, hi = (float(v) for v in model.jnt_range[jid])
-        q = jm.offset + jm.sign * float(x[j])
-        if not lo <= q <= hi:
-            out.append(f"joint {jm.name!r} at qpos {q:.6g}, outside its range [{lo:.6g}, "
-                       f"{hi:.6g}] (the state is sign * (qpos - offset))")
-    return out
 
 
 def _ranges(scenario, plant) -> list[Finding]:

@@ -14,12 +14,30 @@ from .nominal import check_estimates
 from .scenarios import Scenario
 from .settling import settle_from
 
-__all__ = ["scenario_config", "check_start", "run_bounds"]
+__all__ = ["scenario_config", "check_start", "run_bounds", "outside_ranges"]
 
 
 def run_bounds(scenario: Scenario, plant) -> np.ndarray:
     """|x_i| beyond which the run is diverged: the scenario's bounds, else the plant's."""
     return plant.bounds if scenario.bounds is None else np.asarray(scenario.bounds, float)
+
+
+def outside_ranges(plant, x) -> list[str]:
+    """Where the paper state ``x`` puts a state joint outside its range: one phrase per
+    joint (empty: all inside, or not a MuJoCo plant)."""
+    if not hasattr(plant, "spec"):
+        return []
+    model, out = plant.model, []
+    for j, jm in enumerate(plant.spec.joints):
+        jid = int(plant._jid[j])
+        if not model.jnt_limited[jid]:
+            continue
+        lo, hi = (float(v) for v in model.jnt_range[jid])
+        q = jm.offset + jm.sign * float(x[j])
+        if not lo <= q <= hi:
+            out.append(f"joint {jm.name!r} at qpos {q:.6g}, outside its range [{lo:.6g}, "
+                       f"{hi:.6g}] (the state is sign * (qpos - offset))")
+    return out
 
 
 def check_start(scenario: Scenario, plant, params=None) -> None:
@@ -37,6 +55,9 @@ def check_start(scenario: Scenario, plant, params=None) -> None:
         raise ConfigError(f"x0 needs {n} values for plant {plant.name}; got {x0.size}")
     if not np.isfinite(x0).all():
         raise ConfigError(f"x0 must be finite; got {x0.tolist()}")
+    bad = outside_ranges(plant, x0)
+    if bad:  # (said before the bounds, which a joint's range sets for init's files)
+        raise ConfigError(f"x0 = {x0.tolist()} puts {bad[0]}; start inside the range")
     bounds = run_bounds(scenario, plant)
     if (np.abs(x0) > bounds).any():
         raise ConfigError(f"x0 = {x0.tolist()} lies outside the run's bounds |x_i| <= "
