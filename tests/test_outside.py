@@ -102,6 +102,17 @@ def test_check_warns_on_a_position_without_a_finite_bound(tmp_path):
     assert "arm_hinge" in w.text and "pole_hinge" in w.text and "bound = " in w.text
 
 
+def test_a_limited_joint_is_bounded_by_its_range(tmp_path):
+    # a joint with a range cannot fall past it (it reaches it: the limit status), so no
+    # warning where its file gives no bound; the unlimited one is named
+    import gymnasium
+
+    xml = Path(gymnasium.__file__).parent / "envs/mujoco/assets/inverted_double_pendulum.xml"
+    loose = _write(tmp_path, "loose", _without(_init(tmp_path, xml).read_text(), r"^bound = "))
+    (w,) = [f for f in _check(loose) if f.topic == "bounds" and f.level == "warning"]
+    assert "'hinge'" in w.text and "'hinge2'" in w.text and "slider" not in w.text
+
+
 # ------------------------------------------------------------------ joints outside the state
 
 def test_a_fallen_base_is_diverged_naming_the_joint_while_the_state_settles(tmp_path):
@@ -188,7 +199,7 @@ def test_bad_outside_tables_are_one_line(tmp_path, table, msg):
 def test_init_writes_outside_bounds_for_a_floating_base(tmp_path):
     path = _init(tmp_path, ROBOTS / "floating_base.xml")
     text = path.read_text()
-    assert re.search(r'joint = "root"\nmin_height = 0.7\nmax_tilt = "pi/4"', text)
+    assert re.search(r'joint = "root"\nmin_height = 0.5\nmax_tilt = "pi/4"', text)
     assert re.search(r'joint = "tail"\nrange = \["-pi/2", "pi/2"\]', text)
     assert _run(path).status == "diverged"  # the base falls: what init's bounds show
     assert not [f for f in _check(path) if f.topic == "outside" and f.level == "warning"]
@@ -203,9 +214,9 @@ def test_init_on_gymnasium_s_hopper_bounds_its_planar_base(tmp_path):
     xml = Path(gymnasium.__file__).parent / "envs/mujoco/assets/hopper.xml"
     path = _init(tmp_path, xml)
     text = path.read_text()
-    # rootz starts at 1.25 m: fallen below 0.7 x that; rooty: tipped past 45 degrees;
+    # rootz starts at 1.25 m: fallen below half that; rooty: tipped past 45 degrees;
     # rootx (along the ground) is free to travel
-    assert re.search(r'joint = "rootz"\nrange = \[0.875, "inf"\]', text)
+    assert re.search(r'joint = "rootz"\nrange = \[0.625, "inf"\]', text)
     assert re.search(r'joint = "rooty"\nrange = \["-pi/4", "pi/4"\]', text)
     assert 'joint = "rootx"' not in text and "['rootx']" in text
     tr = _run(path)

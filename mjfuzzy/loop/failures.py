@@ -13,7 +13,7 @@ from ..plants.inventory import joints_of
 from ..ts.pdc import pdc_control
 from ..ts.placement import PolePlacer
 from .controllers import check_weights, lqr_gain
-from .init_bounds import outside_bounds
+from .init_bounds import outside_bounds, robot_joints
 from .nominal import input_bounds
 from .simulate import run_bounds
 
@@ -23,13 +23,15 @@ __all__ = ["base_joints", "bound_findings", "first_commands", "command_findings"
 def base_joints(model, state_labels) -> list[str]:
     """The joints outside the state that carry the robot as a whole under gravity: a free
     joint, or a hinge or slide of a body attached to the world (a planar base's root
-    joints). Where there is one, a model held at rest (``mj_inverse``) is not what a run
-    does: the base falls, lands, pushes on the ground."""
+    joints), in the robot's tree (:func:`~mjfuzzy.loop.init_bounds.robot_joints`). Where
+    there is one, a model held at rest (``mj_inverse``) is not what a run does: the base
+    falls, lands, pushes on the ground."""
     if not np.any(np.asarray(model.opt.gravity) != 0):
         return []
     out = []
+    robot = set(robot_joints(model, state_labels))
     for j in joints_of(model):
-        if j.label in state_labels or j.type == "ball":
+        if j.index not in robot or j.type == "ball":
             continue
         body = int(model.jnt_bodyid[j.index])
         if j.type == "free" or int(model.body_parentid[body]) == 0:

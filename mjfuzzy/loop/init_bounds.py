@@ -25,6 +25,7 @@ another unlimited slide outside           :data:`SLIDE_EXTENTS` x the extent abo
                                           start
 a limited joint outside the state         none: reaching its range is the ``limit``
                                           status already
+a joint of a separate body (a ball)       none: it is not the robot
 ========================================  ==============================================
 """
 
@@ -37,8 +38,8 @@ import numpy as np
 
 from ..plants.outside import OutsideBound, tilt
 
-__all__ = ["state_bound", "outside_bounds", "RANGE_MARGIN", "UNSTABLE_HINGE", "ACTUATED_HINGE",
-           "SLIDE_EXTENTS", "VELOCITY_RATE", "BASE_HEIGHT", "BASE_TILT"]
+__all__ = ["state_bound", "outside_bounds", "robot_joints", "RANGE_MARGIN", "UNSTABLE_HINGE",
+           "ACTUATED_HINGE", "SLIDE_EXTENTS", "VELOCITY_RATE", "BASE_HEIGHT", "BASE_TILT"]
 
 #: An unactuated hinge in the state (in an unstable mode: a pole): past horizontal.
 UNSTABLE_HINGE = math.pi / 2
@@ -46,13 +47,13 @@ UNSTABLE_HINGE = math.pi / 2
 ACTUATED_HINGE = math.pi
 #: A limited state joint's bound lies this share of its range's width past its range (a
 #: joint pressed against its range is the ``limit`` status, not a divergence).
-RANGE_MARGIN = 0.1
+RANGE_MARGIN = 0.5
 #: An unlimited slide: this many times the model's extent (``model.stat.extent``).
 SLIDE_EXTENTS = 5.0
 #: A velocity's bound: its position's bound crossed in 1/VELOCITY_RATE s.
 VELOCITY_RATE = 100.0
 #: A base below this fraction of its starting height has fallen.
-BASE_HEIGHT = 0.7
+BASE_HEIGHT = 0.5
 #: A base tilted this much more than at its start (rad) has fallen over.
 BASE_TILT = math.pi / 4
 
@@ -77,17 +78,33 @@ def _data_at_start(model):
     return data
 
 
+def _top(model, body: int) -> int:
+    """The body's ancestor attached to the world (itself if it is)."""
+    while int(model.body_parentid[body]) != 0:
+        body = int(model.body_parentid[body])
+    return body
+
+
+def robot_joints(model, state_labels) -> list[int]:
+    """The joints outside ``state_labels`` that belong to the robot: those in a tree under
+    the world that also holds a state joint (a separate body, a ball or a target, moves
+    on its own: its fall is not the robot's)."""
+    names = [model.joint(j).name or f"#{j}" for j in range(model.njnt)]
+    trees = {_top(model, int(model.jnt_bodyid[j])) for j in range(model.njnt)
+             if names[j] in state_labels}
+    return [j for j in range(model.njnt) if names[j] not in state_labels
+            and _top(model, int(model.jnt_bodyid[j])) in trees]
+
+
 def outside_bounds(model, state_labels) -> list[tuple[OutsideBound, str]]:
-    """For every joint of ``model`` outside ``state_labels`` that can show a failure: its
-    :class:`~mjfuzzy.plants.outside.OutsideBound` about its starting position (``qpos0``)
-    and why (the module's table)."""
+    """For every joint of the robot (:func:`robot_joints`) outside ``state_labels`` that can
+    show a failure: its :class:`~mjfuzzy.plants.outside.OutsideBound` about its starting
+    position (``qpos0``) and why (the module's table)."""
     data = _data_at_start(model)
     extent = float(model.stat.extent)
     out = []
-    for j in range(model.njnt):
+    for j in robot_joints(model, state_labels):
         label = model.joint(j).name or f"#{j}"
-        if label in state_labels:
-            continue
         kind = mujoco.mjtJoint(int(model.jnt_type[j])).name[6:].lower()
         adr = int(model.jnt_qposadr[j])
         q0 = float(model.qpos0[adr])

@@ -337,8 +337,9 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
     free = [j.label for j in all_joints if j.label not in state and j.label not in watched]
     if free:
         w("")
-        w(f"# No bound for {free}: limited (reaching the range is the `limit` status) or "
-          "free to travel (a base's slide along the ground).")
+        w(f"# No bound for {free}: limited (reaching the range is the `limit` status), "
+          "free to travel (a base's slide along the ground) or a separate body's (not the "
+          "robot's).")
     L += _rules_text(joints, offsets, rules, premises, poles, hz, te, why)
     if mode == "hold":
         w("")
