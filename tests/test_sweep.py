@@ -565,3 +565,21 @@ def test_wrongly_typed_plant_values_are_one_line(tmp_path, change, msg):
     (tmp_path / "s.toml").write_text(text.replace(change[0], change[1], 1))
     with pytest.raises(ConfigError, match=re.escape(msg)):
         resolve(tmp_path / "s.toml")
+
+
+def test_the_report_flags_cells_saturated_most_of_the_time(tmp_path):
+    # catches: a study whose verdict is about the actuator (a controller saturated at most
+    # steps, with no mismatch at all) reported like any other cell
+    from mjfuzzy.studies.sweep.report import saturated_cells
+
+    spec = spec_file(tmp_path, "u_max = [2.0, 1e6]\nm = { scale = [1.0] }")
+    out = tmp_path / "out"
+    ds = run_sweep(spec, out, progress=False)
+    sat = ds["saturated_fraction"].values  # per episode: re-derived per cell below
+    rows = saturated_cells(ds)
+    expected = [i for i in range(2) if np.median(sat[i, 0]) > 0.5]
+    assert expected == [0]  # u_max = 2 N against first moves of ~1783 N
+    assert [r["u_max"] for r in rows] == [2.0] and rows[0]["nominal"]
+    assert rows[0]["median_saturated_fraction"] == pytest.approx(np.median(sat[0, 0]))
+    report = (out / "report.md").read_text()
+    assert "## Saturated controllers" in report and "**the nominal cell**" in report

@@ -19,6 +19,7 @@ from .stats import INTERVAL_VARS, cell_intervals, paired_difference
 from .store import STORE_NAME
 
 __all__ = ["cell_stats", "paired_stats", "write_report", "sweep_report", "open_sweep",
+           "saturated_cells",
            "worst_cells", "PAIRED_VARS"]
 
 #: With a ``controller`` axis: each controller against the reference (``adaptive``, else
@@ -152,6 +153,29 @@ def _fname(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
 
 
+def saturated_cells(ds, share: float = 0.5) -> list[dict]:
+    """The cells whose median episode is saturated at more than ``share`` of its steps
+    (the controller cannot give what its law asks most of the time: a verdict on it is
+    about the actuator), each ``{axis: value, ..., "median_saturated_fraction", "nominal"}``;
+    ``nominal``: every scale axis at 1 (the scenario's own values)."""
+    if "median_saturated_fraction" not in ds:
+        return []
+    spec = json.loads(ds.attrs["spec"])
+    scale = {a["name"] for a in spec["axes"] if a.get("scale")}
+    dims = _cell_dims(ds)
+    sat = ds["median_saturated_fraction"].values
+    rows = []
+    for index in np.ndindex(sat.shape):
+        if not (np.isfinite(sat[index]) and sat[index] > share):
+            continue
+        cell = {a: _scalar(ds[a].values[index[dims.index(a)]] if a in dims else
+                           ds[a].values[index[0]]) for a in _axes(ds)}
+        cell["median_saturated_fraction"] = float(sat[index])
+        cell["nominal"] = bool(scale) and all(cell[a] == 1.0 for a in scale)
+        rows.append(cell)
+    return rows
+
+
 def worst_cells(ds, n: int = 8) -> list[dict]:
     """The ``n`` cells with the lowest settled fraction (ties: the largest worst final
     |x|), each ``{axis: value, ...numbers}``."""
@@ -257,6 +281,20 @@ def _markdown(ds, spec, figures) -> str:
                          f"{_frac(r, 'limit')} | "
                          f"{_num(r['median_settle_step'])}{_ci(r, 'settle_step', '.0f')} | "
                          f"{r['worst_final_norm_x']:.3g} |")
+    saturated = saturated_cells(ds)
+    if saturated:
+        lines += ["## Saturated controllers", "", "Cells whose median episode has some input "
+                  "at its limit in more than half of its steps: the law asks for more than "
+                  "the actuators give, so what these cells say is about the actuator, not the "
+                  "law (`mjfuzzy check` predicts the first command; `mjfuzzy init` picks poles "
+                  "whose first command fits).", "",
+                  "| " + " | ".join(axes) + " | median saturated | |",
+                  "|" + "---|" * (len(axes) + 2)]
+        for r in saturated:
+            lines.append("| " + " | ".join(_labels([r[a]])[0] for a in axes)
+                         + f" | {r['median_saturated_fraction']:.2f} | "
+                         + ("**the nominal cell**: saturated with no mismatch" if r["nominal"]
+                            else "") + " |")
     if "paired_settled_diff" in ds and ds.sizes.get("controller", 0) > 1:
         lines += _paired_markdown(ds)
     if figures:
