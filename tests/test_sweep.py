@@ -583,3 +583,31 @@ def test_the_report_flags_cells_saturated_most_of_the_time(tmp_path):
     assert rows[0]["median_saturated_fraction"] == pytest.approx(np.median(sat[0, 0]))
     report = (out / "report.md").read_text()
     assert "## Saturated controllers" in report and "**the nominal cell**" in report
+
+
+def test_a_sweep_warns_when_its_starts_saturate_the_first_command(tmp_path, caplog):
+    # catches: a sweep whose baselines saturate from the first step run with no word said
+    import logging
+
+    from mjfuzzy.loop.scenarios import get_scenario, make_plant
+    from mjfuzzy.studies.sweep.spec import first_command_ratios, resolve
+
+    with caplog.at_level(logging.WARNING, logger="mjfuzzy.sweep"):
+        resolve(spec_file(tmp_path, "m = [1.0]"))  # no input limits: nothing to say
+    assert not [r for r in caplog.records if "first command" in r.getMessage()]
+    sc = get_scenario("pendulum").replace(u_max=2.0)
+    plant = make_plant(sc, "analytic")
+    ratios = first_command_ratios(sc, plant, 0.05)
+    # re-derived: the PDC's first command from x0 + 0.05 (the largest start) over 2 N
+    assert ratios["pdc"] > 100 and ratios["lqr"] > 0
+    scen = tmp_path / "tight.toml"
+    from pathlib import Path as _P
+
+    text = (_P(__file__).resolve().parent.parent / "scenarios" / "pendulum.toml").read_text()
+    scen.write_text(text.replace('name = "pendulum"', 'name = "tight"\nu_max = 2.0'))
+    with caplog.at_level(logging.WARNING, logger="mjfuzzy.sweep"):
+        resolve(spec_file(tmp_path, "m = [1.0]", base=BASE.replace(
+            'scenario = "pendulum"', f'scenario = "{scen}"'), name="t.toml"))
+    said = [r.getMessage() for r in caplog.records if "first command" in r.getMessage()]
+    assert len(said) == 2 and "the PDC gains'" in said[0] and "LQR's" in said[1]
+    assert f"reaches {ratios['pdc']:.3g} x the input limits" in said[0]

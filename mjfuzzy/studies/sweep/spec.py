@@ -26,6 +26,7 @@ import dataclasses
 import hashlib
 import itertools
 import json
+import logging
 import math
 import tomllib
 from dataclasses import dataclass
@@ -35,16 +36,19 @@ import numpy as np
 
 from ...errors import ConfigError, MjfuzzyError, UnknownNameError, read_text_file
 from ...loop.controllers import check_controller
+from ...loop.failures import first_commands
 from ...loop.file_keys import SWEEP as _SECTIONS
 from ...loop.fileformat import check_format
 from ...loop.layout import check_size
-from ...loop.nominal import check_estimates
+from ...loop.nominal import check_estimates, input_bounds, with_nominal
 from ...loop.preflight import outside_ranges
 from ...loop.scenarios import get_scenario, scenario_names, with_init
 from ...loop.settling import settle_from
 from ...plants.fields import check_field_value, resolve_field
 from ...plants.mjcf import spec_from_dict
 from .cell import base_scenario, proto_plant, scaled_params
+
+log = logging.getLogger("mjfuzzy.sweep")
 
 __all__ = ["SweepSpec", "Axis", "resolve", "load_spec", "AXIS_KINDS", "cell_key"]
 
@@ -232,6 +236,7 @@ def resolve(source) -> SweepSpec:
     probe = _Probe(scenario, plant, base)
     if plant != "analytic":  # every start of every cell inside the joints' ranges
         _check_starts(scenario, proto_plant(base, scenario, params=False), float(spread))
+    _warn_first_commands(scenario, base, float(spread))
     axes = []
     for axis_name, value in axes_raw.items():
         axes.append(_axis(axis_name, value, kind, probe))
@@ -333,6 +338,40 @@ def _check_starts(scenario, plant, spread: float) -> None:
         bad = outside_ranges(plant, corner)
         if bad:
             raise ConfigError(f"{what} puts {bad[0]}; give a smaller x0_spread or move x0")
+
+
+def first_command_ratios(scenario, plant, spread: float) -> dict[str, float]:
+    """The largest first command of each linear controller (the PDC gains, LQR) from x0
+    and the corners x0 +- spread, as a multiple of the input limits (0: no limits)."""
+    lo, hi = input_bounds(scenario, plant)
+    x0 = np.asarray(scenario.x0, float)
+    worst = {}
+    for corner in (x0, x0 - spread, x0 + spread):
+        for who, u in first_commands(scenario.replace(x0=tuple(corner)), plant).items():
+            with np.errstate(divide="ignore", invalid="ignore"):
+                r = np.where(u >= 0, u / hi, u / lo)
+            r = float(np.max(np.where(np.isfinite(r), r, 0.0), initial=0.0))
+            worst[who] = max(worst.get(who, 0.0), r)
+    return worst
+
+
+def _warn_first_commands(scenario, base, spread: float) -> None:
+    """A warning (never a refusal) where a linear controller's first command from the
+    sweep's starts exceeds the input limits: its cells then say more about the actuator
+    than about the law."""
+    try:
+        plant = proto_plant(base, scenario)
+        ratios = first_command_ratios(with_nominal(scenario, plant), plant, spread)
+    except (MjfuzzyError, np.linalg.LinAlgError, ValueError):
+        return  # (the run says what is wrong with the scenario)
+    names = {"pdc": "the PDC gains' (adaptive, fixed, oracle)", "lqr": "LQR's"}
+    fix = {"pdc": "slower poles fit (mjfuzzy init picks the fastest that do)",
+           "lqr": "a larger R fits (Bryson's rule: R = 1 / u_max^2)"}
+    for who, r in ratios.items():
+        if r > 1:
+            log.warning("mjfuzzy sweep: %s first command from the sweep's starts (x0 +- "
+                        "x0_spread) reaches %.3g x the input limits: those episodes saturate "
+                        "from the start; %s", names[who], r, fix[who])
 
 
 def _axis(name, value, design, probe) -> Axis:
