@@ -579,10 +579,21 @@ def test_the_report_flags_cells_saturated_most_of_the_time(tmp_path):
     rows = saturated_cells(ds)
     expected = [i for i in range(2) if np.median(sat[i, 0]) > 0.5]
     assert expected == [0]  # u_max = 2 N against first moves of ~1783 N
-    assert [r["u_max"] for r in rows] == [2.0] and rows[0]["nominal"]
+    assert [r["u_max"] for r in rows] == [2.0]
+    assert not rows[0]["nominal"]  # the scenario's own u_max is none: 2 N is a mismatch
     assert rows[0]["median_saturated_fraction"] == pytest.approx(np.median(sat[0, 0]))
     report = (out / "report.md").read_text()
-    assert "## Saturated controllers" in report and "**the nominal cell**" in report
+    assert "## Saturated controllers" in report and "**the nominal cell**" not in report
+    # a scenario whose own limit is 2 N: its cell at scale 1 is the nominal one, saturated
+    # with no mismatch at all
+    text = (Path(__file__).resolve().parent.parent / "scenarios" / "pendulum.toml").read_text()
+    scen = tmp_path / "tight.toml"
+    scen.write_text(text.replace('name = "pendulum"', 'name = "tight"\nu_max = 2.0'))
+    spec = spec_file(tmp_path, "m = { scale = [1.0, 2.0] }\ndelay = [0, 1]", base=BASE.replace(
+        'scenario = "pendulum"', f'scenario = "{scen}"'), name="t.toml")
+    rows = saturated_cells(run_sweep(spec, tmp_path / "t", progress=False, report=False))
+    assert [(r["m"], r["delay"], r["nominal"]) for r in rows] == [
+        (1.0, 0, True), (1.0, 1, False), (2.0, 0, False), (2.0, 1, False)]
 
 
 def test_a_sweep_warns_when_its_starts_saturate_the_first_command(tmp_path, caplog):

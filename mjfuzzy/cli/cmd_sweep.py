@@ -56,26 +56,28 @@ def cmd_sweep(args) -> int:
         0.
     """
     # deferred: the sweep stack (xarray, zarr, dask), only when the command runs
+    from ..loop.results import partition_text, status_counts
     from ..studies.sweep import resolve, run_sweep
+    from ..studies.sweep.cell import STATUS_CODES
     from ..studies.sweep.run import check_cells, prepare_out
 
+    if args.update_docs:  # (on to the pinned process first: it judges the spec itself)
+        if args.no_report:
+            raise ConfigError("--update-docs copies the report: drop --no-report")
+        docs_run(args, f"docs/sweep-{Path(args.spec).stem}-*")
     spec = resolve(args.spec)
     check_cells(spec, args.max_cells)
     out = Path(args.out) if args.out else Path("out") / f"sweep-{Path(args.spec).stem}"
     prepare_out(out)
-    if args.update_docs:
-        if args.no_report:
-            raise ConfigError("--update-docs copies the report: drop --no-report")
-        docs_run(args, f"docs/sweep-{spec.name}-*")
     print(f"sweep {spec.name!r}: {spec.n_cells} cells x {spec.seeds} seeds over "
           f"{', '.join(spec.dims)} -> {out}", flush=True)
     ds = run_sweep(spec, out, workers=args.workers, scheduler=args.scheduler,
                    force=args.force, report=not args.no_report, max_cells=args.max_cells)
     status = ds["status"].values
+    codes = {v: k for k, v in STATUS_CODES.items()}
+    counts = status_counts(codes[int(c)] for c in status[status >= 0])
     print(f"{int((status >= 0).all(axis=-1).sum())} of {spec.n_cells} cells stored; "
-          f"{(status == 0).mean():.1%} of {status.size} episodes settled, "
-          f"{(status == 2).mean():.1%} diverged"
-          + (f", {(status == 3).mean():.1%} at a joint's range" if (status == 3).any() else ""))
+          + (partition_text(counts) if status[status >= 0].size else "no episode ran"))
     print(f"store: {out / 'results.zarr'}")
     if not args.no_report:
         print(f"report: {out / 'report.md'}")

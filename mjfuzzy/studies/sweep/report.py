@@ -4,17 +4,18 @@ alone (``mjfuzzy sweep-report DIR`` redraws them without simulating)."""
 from __future__ import annotations
 
 import json
+import math
 import re
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-from ...errors import ConfigError
+from ...errors import ConfigError, MjfuzzyError
 from ...loop.outputs import _probe, staged_file
 from ...viz.sweep_figures import heatmap, line_plot, paired_heatmap, scatter_plot, tick_labels
 from ..pages import provenance
-from .cell import CELL_VARS, STATUS_CODES
+from .cell import CELL_VARS, STATUS_CODES, base_scenario
 from .stats import INTERVAL_VARS, cell_intervals, paired_difference
 from .store import STORE_NAME
 
@@ -157,11 +158,11 @@ def saturated_cells(ds, share: float = 0.5) -> list[dict]:
     """The cells whose median episode is saturated at more than ``share`` of its steps
     (the controller cannot give what its law asks most of the time: a verdict on it is
     about the actuator), each ``{axis: value, ..., "median_saturated_fraction", "nominal"}``;
-    ``nominal``: every scale axis at 1 (the scenario's own values)."""
+    ``nominal``: every axis at the scenario's own value (:func:`nominal_values`)."""
     if "median_saturated_fraction" not in ds:
         return []
     spec = json.loads(ds.attrs["spec"])
-    scale = {a["name"] for a in spec["axes"] if a.get("scale")}
+    own = nominal_values(spec)
     dims = _cell_dims(ds)
     sat = ds["median_saturated_fraction"].values
     rows = []
@@ -171,9 +172,43 @@ def saturated_cells(ds, share: float = 0.5) -> list[dict]:
         cell = {a: _scalar(ds[a].values[index[dims.index(a)]] if a in dims else
                            ds[a].values[index[0]]) for a in _axes(ds)}
         cell["median_saturated_fraction"] = float(sat[index])
-        cell["nominal"] = bool(scale) and all(cell[a] == 1.0 for a in scale)
+        cell["nominal"] = own is not None and all(
+            own[a] is _ANY or cell[a] == own[a] for a in _axes(ds))
         rows.append(cell)
     return rows
+
+
+#: An axis whose every value is the scenario as it is (which controller, which layout):
+#: not a mismatch, so any of its values is nominal.
+_ANY = object()
+
+
+def nominal_values(spec: dict) -> dict | None:
+    """Each axis's value with no mismatch: 1 for a scale axis, the scenario's own parameter,
+    input limit (inf where it has none), delay or noise, any value of an axis that chooses
+    rather than perturbs (controller, layout, init, estimates); None where the scenario
+    cannot be read (then no cell is called nominal). An axis with no known own value (an
+    absolute model field, Te, the change step, delta) matches none of its values."""
+    try:
+        sc = base_scenario(spec["base"])
+    except MjfuzzyError:
+        return None
+    own = {"u_max": math.inf if sc.u_max is None else float(sc.u_max),
+           "delay": sc.delay, "noise": sc.noise_std}
+    out = {}
+    for a in spec["axes"]:
+        name, kind = a["name"], a["kind"]
+        if a.get("scale"):
+            out[name] = 1.0
+        elif kind == "param":
+            out[name] = getattr(sc.params, name)
+        elif kind in own:
+            out[name] = own[kind]
+        elif kind in ("controller", "layout", "init", "estimates"):
+            out[name] = _ANY
+        else:
+            out[name] = None
+    return out
 
 
 def worst_cells(ds, n: int = 8) -> list[dict]:
@@ -283,7 +318,7 @@ def _markdown(ds, spec, figures) -> str:
                          f"{r['worst_final_norm_x']:.3g} |")
     saturated = saturated_cells(ds)
     if saturated:
-        lines += ["## Saturated controllers", "", "Cells whose median episode has some input "
+        lines += ["", "## Saturated controllers", "", "Cells whose median episode has some input "
                   "at its limit in more than half of its steps: the law asks for more than "
                   "the actuators give, so what these cells say is about the actuator, not the "
                   "law (`mjfuzzy check` predicts the first command; `mjfuzzy init` picks poles "
