@@ -305,7 +305,8 @@ def _markdown(ds, spec, figures) -> str:
     if worst:
         lines += ["## Worst cells", "", "Lowest settled fraction first (ties: largest worst "
                   "final |x|). Fractions of the cell's episodes settled, diverged and at a "
-                  "joint's range (limit); brackets: Wilson 95% intervals of the fractions, a "
+                  "joint's range (limit); the rest of its episodes, to 1, were bounded but "
+                  "not settled; brackets: Wilson 95% intervals of the fractions, a "
                   "seeded bootstrap 95% interval of the median settle step.", "",
                   "| " + " | ".join(axes) + " | settled | diverged | limit | median settle "
                   "| worst final abs(x) |",
