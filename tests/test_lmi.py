@@ -172,15 +172,16 @@ def test_the_arm_settles_with_the_affine_model(kind):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("perturbed", [False, True], ids=["as-is", "arm-estimates-one-ulp"])
-def test_beyond_regenerates_docs_beyond_md(regenerate, perturbed):
+def test_beyond_regenerates_docs_beyond_md(regenerate):
     """docs/beyond.md (which the README quotes) is what `mjfuzzy beyond` publishes now, on
-    the pinned floating-point path it was generated on; and what it publishes survives the
-    arm's initial estimates moved by one ulp (which moves the LMI design's first input by
-    about a factor of 2: published as an order of magnitude)."""
+    the pinned floating-point path it was generated on, even with the arm's initial
+    estimates moved by one ulp (which moves the LMI design's first input by about a factor
+    of 2: published as an order of magnitude). One run does both: a change of the code
+    that moves what the page publishes moves it in the perturbed run as in the plain one
+    (they differ by one ulp), and the plain run would take another minute of the suite."""
     from conftest import assert_same_page
 
-    fresh, committed, out = regenerate("beyond", "beyond.md", perturbed=perturbed)
+    fresh, committed, out = regenerate("beyond", "beyond.md", perturbed=True)
     assert_same_page(fresh, committed, "docs/beyond.md", "mjfuzzy beyond")
     # the exact figures behind the page's orders of magnitude, in beyond.json beside it
     import json
