@@ -600,8 +600,9 @@ def test_a_sweep_warns_when_its_starts_saturate_the_first_command(tmp_path, capl
     # catches: a sweep whose baselines saturate from the first step run with no word said
     import logging
 
+    from mjfuzzy.loop.failures import first_command_ratios
     from mjfuzzy.loop.scenarios import get_scenario, make_plant
-    from mjfuzzy.studies.sweep.spec import first_command_ratios, resolve
+    from mjfuzzy.studies.sweep.spec import resolve
 
     with caplog.at_level(logging.WARNING, logger="mjfuzzy.sweep"):
         resolve(spec_file(tmp_path, "m = [1.0]"))  # no input limits: nothing to say

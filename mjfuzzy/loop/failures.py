@@ -14,10 +14,11 @@ from ..ts.pdc import pdc_control
 from ..ts.placement import PolePlacer
 from .controllers import check_weights, lqr_gain
 from .init_bounds import outside_bounds, robot_joints
-from .nominal import input_bounds
+from .nominal import input_bounds, limit_ratios
 from .simulate import run_bounds
 
-__all__ = ["base_joints", "bound_findings", "first_commands", "command_findings"]
+__all__ = ["base_joints", "bound_findings", "first_commands", "first_command_ratios",
+           "command_findings"]
 
 
 def base_joints(model, state_labels) -> list[str]:
@@ -103,6 +104,20 @@ def first_commands(scenario, plant) -> dict[str, np.ndarray]:
     return out
 
 
+def first_command_ratios(scenario, plant, spread: float) -> dict[str, float]:
+    """The largest first command of each linear controller (:func:`first_commands`) from x0
+    and the corners x0 +- spread (a sweep's starts), as a multiple of the input limits
+    (0: no limits)."""
+    lo, hi = input_bounds(scenario, plant)
+    x0 = np.asarray(scenario.x0, float)
+    worst = {}
+    for corner in (x0, x0 - spread, x0 + spread):
+        for who, u in first_commands(scenario.replace(x0=tuple(corner)), plant).items():
+            r = float(np.max(limit_ratios(u, lo, hi), initial=0.0))
+            worst[who] = max(worst.get(who, 0.0), r)
+    return worst
+
+
 #: What each entry of :func:`first_commands` stands for, and what makes it fit.
 _WHO = {"pdc": "the PDC gains (adaptive, fixed, oracle)", "lqr": "LQR"}
 _FIX = {"pdc": "give slower poles (mjfuzzy init picks the fastest that fit), a smaller x0 "
@@ -124,9 +139,7 @@ def command_findings(scenario, plant, finding) -> list:
         return []  # (the local-model findings say why the gains fail)
     out = []
     for who, u in commands.items():
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.where(u >= 0, u / hi, u / lo)
-        ratio = np.where(np.isfinite(ratio), ratio, 0.0)
+        ratio = limit_ratios(u, lo, hi)
         worst = int(np.argmax(ratio))
         if ratio[worst] > 1:
             out.append(finding("warning", "first command", f"{_WHO[who]}: the first command "

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..errors import ConfigError, MjfuzzyError
 from ..ts.placement import PolePlacer
+from .nominal import limit_ratios
 
 __all__ = ["bandwidth_poles", "first_command_ratio", "fitting_bandwidth", "DEFAULT_HZ",
            "SLOWEST"]
@@ -55,10 +56,7 @@ def first_command_ratio(A, B, x0, poles, lo, hi, u_hold=None) -> float:
     u = -K[0] @ np.asarray(x0, float)
     if u_hold is not None:
         u = u + u_hold
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(u >= 0, u / hi, u / lo)
-    ratio = np.where(np.isfinite(ratio), ratio, 0.0)
-    return float(ratio.max()) if ratio.size else 0.0
+    return float(np.max(limit_ratios(u, lo, hi), initial=0.0))
 
 
 def fitting_bandwidth(A, B, x0, te, lo, hi, u_hold=None) -> tuple[float, str]:

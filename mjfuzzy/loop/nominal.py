@@ -27,7 +27,7 @@ from ..plants.base import AnalyticPlant
 from ..plants.equilibrium import holding_input, is_held
 from ..ts.affine import local_offsets
 
-__all__ = ["ESTIMATES", "with_nominal", "check_estimates"]
+__all__ = ["ESTIMATES", "with_nominal", "check_estimates", "input_bounds", "limit_ratios"]
 
 #: ``nominal``: the initial estimates from the nominal model (the default);
 #: ``true``: from the true plant (an oracle start).
@@ -94,6 +94,16 @@ def input_bounds(scenario, plant) -> tuple[np.ndarray, np.ndarray]:
     elif scenario.u_max is not None:
         lo, hi = np.maximum(lo, -np.asarray(scenario.u_max)), np.minimum(hi, scenario.u_max)
     return lo, hi
+
+
+def limit_ratios(u, lo, hi) -> np.ndarray:
+    """Each input of ``u`` as a multiple of its limit on its side (``u / hi`` where u >= 0,
+    ``u / lo`` below; 0 where that side is unlimited or both are 0): above 1, the input
+    would be clipped."""
+    u = np.asarray(u, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(u >= 0, u / hi, u / lo)
+    return np.where(np.isfinite(ratio), ratio, 0.0)
 
 
 def holding_inputs(scenario, plant) -> np.ndarray:

@@ -22,8 +22,8 @@ from .settling import Settle, settle_from
 
 __all__ = ["Trajectory", "BatchTrajectory", "settle_step", "package_versions", "outcome",
            "run_status", "STATUSES", "saturation",
-           "describe_outcome", "when", "monitor_summary", "aggregate", "STATUSES",
-           "status_counts", "partition_text"]
+           "describe_outcome", "when", "monitor_summary", "aggregate", "status_counts",
+           "partition_text"]
 
 #: Metrics that come from the stability monitor (None when it was off).
 MONITOR_METRICS = ("cond22_rho_fraction", "cond22_norm_fraction", "max_sum_rho",
@@ -136,7 +136,8 @@ class PrunedLambda:
                                     "max_sum_rho", "max_sum_norm")}
 
 
-#: What ``metrics()["status"]`` says of a run.
+#: What ``metrics()["status"]`` says of a run: one of these, so they partition a batch's
+#: episodes (in the order summaries list them).
 STATUSES = ("settled", "bounded", "diverged", "limit")
 
 
@@ -321,10 +322,6 @@ class Trajectory:
         raw = m["status"] if m["status"] in ("diverged", "limit") else "ok"
         return cls(arrays, s["config"], raw, m["diverged_step"], s["events"],
                    s.get("monitor_values"))
-
-
-#: The statuses that partition a batch's episodes, in the order summaries list them.
-STATUSES = ("settled", "bounded", "diverged", "limit")
 
 
 def status_counts(statuses) -> dict[str, int]:

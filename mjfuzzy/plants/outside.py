@@ -2,9 +2,10 @@
 an unactuated joint that swung away, while the joints of the state settle.
 
 A scenario file lists them as ``[[outside]]`` tables (``mjfuzzy init`` writes one for each
-joint outside the state); the loop checks them on the simulator's positions at every
-step, and an episode whose robot left them is ``diverged`` at that step with the joint
-named (:func:`first_violation`).
+joint outside the state that can fail). Once the loop is done they are checked on the
+simulator's positions it recorded at every step (:func:`first_violation`), and an episode
+whose robot left them is ``diverged`` at that step with the joint named, its entries
+after it NaN (``mjfuzzy.loop.post_checks``).
 """
 
 from __future__ import annotations
@@ -87,13 +88,13 @@ def resolve_outside(model, bounds, state_joints=()) -> tuple[ResolvedOutside, ..
     """``bounds`` (OutsideBound) on ``model``, checked: each names a joint of the model that
     is not one of ``state_joints`` (ids), a hinge or slide with ``lo``/``hi``, or a free
     joint with ``min_height``/``max_tilt``."""
-    out, seen = [], set()
+    out, seen, state = [], set(), set(np.atleast_1d(state_joints).tolist())
     for b in bounds:
         j = _joint_id(model, b.joint)
         if j in seen:
             raise ConfigError(f"[[outside]] names joint {b.joint!r} twice")
         seen.add(j)
-        if j in set(np.atleast_1d(state_joints).tolist()):
+        if j in state:
             raise ConfigError(f"[[outside]] {b.joint!r} is a joint of the state: its bound "
                               "belongs in its [[states]] table (bound = ...)")
         kind = int(model.jnt_type[j])

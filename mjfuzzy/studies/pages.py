@@ -112,15 +112,18 @@ def _where(line: str, title: str | None, header: list[str] | None, col: int | No
     return f"'{title}'" if title else f"'{line[:60]}'"
 
 
+def _decade(m) -> int:
+    """A matched figure's order of magnitude: a ``~10^k``'s k, or a number's
+    round(log10 abs(value)) (0 for zero)."""
+    if m["exp"] is not None:
+        return int(m["exp"])
+    return round(math.log10(abs(float(m["num"])) or 1))
+
+
 def _differs(a, b) -> bool:
     """Whether two matched figures differ beyond what the page promises (module docstring)."""
-    if (a["exp"] is None) != (b["exp"] is None):
-        # a magnitude against a plain number: the number's order of magnitude
-        ea = int(a["exp"]) if a["exp"] is not None else round(math.log10(abs(float(a["num"])) or 1))
-        eb = int(b["exp"]) if b["exp"] is not None else round(math.log10(abs(float(b["num"])) or 1))
-        return abs(ea - eb) > 1
-    if a["exp"] is not None:
-        return abs(int(a["exp"]) - int(b["exp"])) > 1
+    if a["exp"] is not None or b["exp"] is not None:  # a magnitude on either side
+        return abs(_decade(a) - _decade(b)) > 1
     unit = max(_unit(a["num"]), _unit(b["num"]))
     if unit == 0:
         return a["num"] != b["num"]

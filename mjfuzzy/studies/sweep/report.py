@@ -169,8 +169,7 @@ def saturated_cells(ds, share: float = 0.5) -> list[dict]:
     for index in np.ndindex(sat.shape):
         if not (np.isfinite(sat[index]) and sat[index] > share):
             continue
-        cell = {a: _scalar(ds[a].values[index[dims.index(a)]] if a in dims else
-                           ds[a].values[index[0]]) for a in _axes(ds)}
+        cell = _cell_axes(ds, dims, index)
         cell["median_saturated_fraction"] = float(sat[index])
         cell["nominal"] = own is not None and all(
             own[a] is _ANY or cell[a] == own[a] for a in _axes(ds))
@@ -220,8 +219,7 @@ def worst_cells(ds, n: int = 8) -> list[dict]:
     for index in np.ndindex(frac.shape):
         if not np.isfinite(frac[index]):
             continue
-        cell = {a: _scalar(ds[a].values[index[dims.index(a)]] if a in dims else
-                           ds[a].values[index[0]]) for a in _axes(ds)}
+        cell = _cell_axes(ds, dims, index)
         cell.update({k: _scalar(ds[k].values[index]) for k in (*CELL_VARS, *INTERVAL_VARS)
                      if k in ds})
         rows.append(cell)
@@ -229,6 +227,13 @@ def worst_cells(ds, n: int = 8) -> list[dict]:
         rows.sort(key=lambda r: (r["settled_fraction"], -np.nan_to_num(r["worst_final_norm_x"],
                                                                        nan=np.inf)))
     return rows[:n]
+
+
+def _cell_axes(ds, dims, index) -> dict:
+    """``{axis: value}`` of the cell at ``index`` (a sampled design's axes vary along its
+    one cell dimension)."""
+    return {a: _scalar(ds[a].values[index[dims.index(a)]] if a in dims else
+                       ds[a].values[index[0]]) for a in _axes(ds)}
 
 
 def _scalar(v):

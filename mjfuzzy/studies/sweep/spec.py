@@ -36,11 +36,11 @@ import numpy as np
 
 from ...errors import ConfigError, MjfuzzyError, UnknownNameError, read_text_file
 from ...loop.controllers import check_controller
-from ...loop.failures import first_commands
+from ...loop.failures import first_command_ratios
 from ...loop.file_keys import SWEEP as _SECTIONS
 from ...loop.fileformat import check_format
 from ...loop.layout import check_size
-from ...loop.nominal import check_estimates, input_bounds, with_nominal
+from ...loop.nominal import check_estimates, with_nominal
 from ...loop.preflight import outside_ranges
 from ...loop.scenarios import get_scenario, scenario_names, with_init
 from ...loop.settling import settle_from
@@ -338,21 +338,6 @@ def _check_starts(scenario, plant, spread: float) -> None:
         bad = outside_ranges(plant, corner)
         if bad:
             raise ConfigError(f"{what} puts {bad[0]}; give a smaller x0_spread or move x0")
-
-
-def first_command_ratios(scenario, plant, spread: float) -> dict[str, float]:
-    """The largest first command of each linear controller (the PDC gains, LQR) from x0
-    and the corners x0 +- spread, as a multiple of the input limits (0: no limits)."""
-    lo, hi = input_bounds(scenario, plant)
-    x0 = np.asarray(scenario.x0, float)
-    worst = {}
-    for corner in (x0, x0 - spread, x0 + spread):
-        for who, u in first_commands(scenario.replace(x0=tuple(corner)), plant).items():
-            with np.errstate(divide="ignore", invalid="ignore"):
-                r = np.where(u >= 0, u / hi, u / lo)
-            r = float(np.max(np.where(np.isfinite(r), r, 0.0), initial=0.0))
-            worst[who] = max(worst.get(who, 0.0), r)
-    return worst
 
 
 def _warn_first_commands(scenario, base, spread: float) -> None:
