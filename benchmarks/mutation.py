@@ -328,12 +328,13 @@ MUTATIONS = [
       ("tests/test_stats.py", "tests/test_mismatch.py")),
     # ---- every failure counted (issue 29)
     M("joints outside the state never checked", LOCK,
-      "            _outside_state(self.bplant, QP, S, taken, self.status, self.diverged, "
+      "            outside_state(self.bplant, QP, S, taken, self.status, self.diverged, "
       "self.events)\n", "", ("tests/test_outside.py",)),
     M("an outside-the-state failure one step late", "mjfuzzy/plants/outside.py",
       "                    t = int(idx[0]) + 1\n", "                    t = int(idx[0]) + 2\n",
       ("tests/test_outside.py",)),
-    M("an episode stopped outside the state keeps its later entries", LOCK,
+    M("an episode stopped outside the state keeps its later entries",
+      "mjfuzzy/loop/post_checks.py",
       "            v[start:, i] = True if v.dtype == bool else np.nan\n", "",
       ("tests/test_outside.py",)),
     M("a base's tilt from the wrong quaternion entries", "mjfuzzy/plants/outside.py",
@@ -353,9 +354,9 @@ MUTATIONS = [
       "    slow, fast = math.log(grid[fits]), math.log(grid[fits - 1])",
       "    slow, fast = math.log(grid[max(fits - 1, 0)]), math.log(grid[max(fits - 2, 0)])",
       ("tests/test_outside.py",)),
-    M("check: a first command judged against the upper limit only", "mjfuzzy/loop/failures.py",
-      "            ratio = np.where(u >= 0, u / hi, u / lo)",
-      "            ratio = u / hi", ("tests/test_outside.py",)),
+    M("check: a first command judged against the upper limit only", "mjfuzzy/loop/nominal.py",
+      "        ratio = np.where(u >= 0, u / hi, u / lo)",
+      "        ratio = u / hi", ("tests/test_outside.py",)),
     M("check: a limited joint's missing bound warned about", "mjfuzzy/loop/failures.py",
       "if not np.isfinite(bounds[i]) and i not in limited]",
       "if not np.isfinite(bounds[i])]", ("tests/test_outside.py",)),

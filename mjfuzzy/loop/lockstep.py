@@ -41,7 +41,6 @@ import contextlib
 import dataclasses
 import threading
 
-import mujoco
 import numpy as np
 from mujoco import mj_step
 
@@ -49,7 +48,6 @@ from ..errors import ConfigError, PlacementError
 from ..plants.base import ParamSchedule
 from ..plants.batch import MujocoBatch, SingleBatch
 from ..plants.mujoco_plant import MujocoPlant
-from ..plants.outside import first_violation
 from ..ts import kernels
 from ..ts.affine import (
     affine_gain,
@@ -82,8 +80,10 @@ from .compiled import (
 )
 from .controllers import PDC_CONTROLLERS, context_for, make_controller
 from .controllers import describe as describe_controller
+from .events import record_event
 from .layout import _allocate, array_bytes, available_memory, check_size
 from .monitor import Truth, monitor_arrays, monitor_summaries
+from .post_checks import joint_limits, outside_state
 from .results import BatchTrajectory
 from .run_config import check_start, run_bounds, scenario_config
 from .scenarios import Scenario
@@ -98,17 +98,6 @@ MONITORS = ("full", "summary", "off")
 #: The loop's arrays, in the order a Trajectory saves them.
 _KEYS = ("x", "y", "x_hat", "e", "u_cmd", "u", "u_applied", "alpha", "A_hat", "B_hat", "K", "eps",
          "delta", "placed", "excited")
-
-
-def record_event(events: list, k: int, kind: str, detail) -> None:
-    """Append an event; a repeat of the previous step's event extends it (``count``)."""
-    last = events[-1] if events else None
-    if last is not None and last["kind"] == kind and last["detail"] == detail \
-            and last["last_k"] == k - 1:
-        last["last_k"] = k
-        last["count"] += 1
-    else:
-        events.append({"k": k, "last_k": k, "count": 1, "kind": kind, "detail": detail})
 
 
 def _from_truth(sc) -> bool:
@@ -653,8 +642,8 @@ class _Run:
         S, QP, ctl, configs, taken = self.S, self.QP, self.ctl, self.configs, self.taken
         monitor = self.monitor
         if QP is not None:
-            _outside_state(self.bplant, QP, S, taken, self.status, self.diverged, self.events)
-            excursions = _joint_limits(self.bplant, QP, taken, self.status, self.events)
+            outside_state(self.bplant, QP, S, taken, self.status, self.diverged, self.events)
+            excursions = joint_limits(self.bplant, QP, taken, self.status, self.events)
             for c, exc in zip(configs, excursions, strict=True):
                 if exc:
                     c["unmapped_excursion"] = exc
@@ -987,71 +976,3 @@ def _no_update(pdc, affine, j, alpha, A, B, D, Y, U, Yn):
         xh = e = np.full(Y[j].shape, np.nan)
     return (xh, e, np.zeros(E), np.ones(E, bool), A[j], B[j],
             D[j] if affine else None)
-
-
-#: A joint within this fraction of its range's width of an end has reached it.
-LIMIT_TOL = 1e-3
-
-
-def _outside_state(bplant, QP, S, taken, status, diverged, events) -> None:
-    """MuJoCo plants with ``[[outside]]`` bounds: an episode whose joint outside the state
-    left its bound at time t (a fallen base, a swung-away joint) is ``diverged`` at t, as
-    if the loop had stopped it there: ``taken`` = t, an ``outside_state`` event naming the
-    joint, and every entry after it NaN (the booleans True), like a state beyond its bound.
-    Checked on the recorded positions once the loop is done (each episode is independent:
-    what it did after t touches no other)."""
-    checks = getattr(bplant.proto, "outside", ())
-    if not checks:
-        return
-    T = S["u"].shape[0]
-    for i in range(QP.shape[1]):
-        hit = first_violation(QP[:taken[i] + 1, i], checks)
-        if hit is None:
-            continue
-        t, text = hit
-        status[i], diverged[i], taken[i] = "diverged", t, t
-        kept = [e for e in events[i] if e["k"] <= t]  # what happened before the stop
-        for e in kept:
-            if e["last_k"] > t:
-                e["count"], e["last_k"] = e["count"] - (e["last_k"] - t), t
-        events[i][:] = kept
-        record_event(events[i], t, "outside_state", text)
-        for v in S.values():
-            start = t + 1 if v.shape[0] == T + 1 else t
-            v[start:, i] = True if v.dtype == bool else np.nan
-        QP[t + 1:, i] = np.nan
-
-
-def _joint_limits(bplant, QP, taken, status, events) -> list[dict]:
-    """MuJoCo plants: a joint (mapped or not) that reached its range makes the run's
-    status ``limit`` (a ``joint_limit`` event at the first such step; a diverged run
-    stays diverged). Returns, per episode, each hinge or slide outside the state with
-    its largest excursion from where it started (``metrics()["unmapped_excursion"]``)."""
-
-    model = getattr(bplant.proto, "model", None)
-    mapped = set(np.atleast_1d(getattr(bplant.proto, "_qadr", [])).tolist())
-    out = [{} for _ in range(QP.shape[1])]
-    if model is None:
-        return out
-    single = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
-    joints = [j for j in range(model.njnt) if int(model.jnt_type[j]) in single]
-    for i in range(QP.shape[1]):
-        q = QP[:taken[i] + 1, i]
-        excursion = {}
-        for j in joints:
-            adr, name = int(model.jnt_qposadr[j]), model.joint(j).name or f"#{j}"
-            if model.jnt_limited[j]:
-                lo, hi = model.jnt_range[j]
-                tol = LIMIT_TOL * (hi - lo)
-                with np.errstate(invalid="ignore"):  # NaN after a divergence: no hit
-                    hit = np.nonzero((q[:, adr] <= lo + tol) | (q[:, adr] >= hi - tol))[0]
-                if hit.size:
-                    if status[i] == "ok":
-                        status[i] = "limit"
-                    record_event(events[i], int(hit[0]), "joint_limit",
-                                 f"joint {name} reached its range [{lo:g}, {hi:g}]")
-            if adr not in mapped:
-                with np.errstate(invalid="ignore"):
-                    excursion[name] = float(np.nanmax(np.abs(q[:, adr] - q[0, adr])))
-        out[i] = excursion
-    return out
