@@ -129,8 +129,9 @@ def test_lqr_uses_the_nominal_model_not_the_true_one():
     true_sc = sc.replace(params=_heavier())
     tr = simulate(true_sc, make_plant(true_sc, "analytic"), steps=20)
     A, B = nominal.linearize(np.zeros(2), np.zeros(1))
+    Q, R = np.asarray(sc.lqr_Q), np.asarray(sc.lqr_R)  # Bryson's, fixed by with_nominal
     np.testing.assert_allclose(np.asarray(tr.config["controller"]["K"])[0],
-                               lqr_gain(A, B, np.eye(2), np.eye(1)), rtol=1e-12)
+                               lqr_gain(A, B, Q, R), rtol=1e-12)
 
 
 def _scenario_file(tmp_path, extra: str):
@@ -327,12 +328,10 @@ def test_the_compiled_engine_runs_the_fixed_and_oracle_pdc(name):
     np.testing.assert_array_equal(b.A_hat, a.A_hat)  # never updated: exactly the same
 
 
-def test_controllers_outside_the_pdc_refuse_the_compiled_engine_and_affine_model():
+def test_controllers_outside_the_pdc_refuse_the_compiled_engine():
     sc = get_scenario("pendulum").replace(controller="lqr")
     with pytest.raises(ConfigError, match="runs on the numpy engine; drop --engine numba"):
         _run(sc, steps=5, engine="numba")
-    with pytest.raises(ConfigError, match="runs with the linear model; drop --model affine"):
-        _run(sc.replace(model="affine"), steps=5)
     assert _run(sc, steps=5).config["engine"] == "numpy"  # auto: the numpy engine
 
 

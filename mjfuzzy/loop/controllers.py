@@ -12,8 +12,9 @@ fixed      the same PDC on the initial (nominal) local models, never updated: th
            estimator's update is skipped (not a tiny delta)
 oracle     the same fixed PDC on the *true* plant's own local models (eq. 6) with the
            parameters in force at each step (a scheduled change reaches it at once)
-lqr        discrete LQR on the nominal model linearized at the origin, Q and R from
-           the scenario (identity by default), u = -K x
+lqr        discrete LQR on the nominal model linearized at the origin, u = -K x; Q and
+           R from the scenario, by default Bryson's rule (:mod:`mjfuzzy.loop.weights`);
+           on the affine model u = u_eq - K x, u_eq the input that holds the origin
 python:M:C a user's class C from module M (or a file ``path/to/file.py``) that
            follows :class:`Controller`
 ========== ======================================================================
@@ -70,7 +71,12 @@ class ControlContext:
     u_lo, u_hi : numpy.ndarray
         Per episode and input, the limits the command is clipped to (E, m).
     Q, R : numpy.ndarray
-        The scenario's LQR weights (n, n) and (m, m) (identity by default).
+        The LQR weights (n, n) and (m, m): the scenario's, by default Bryson's rule
+        (:mod:`mjfuzzy.loop.weights`).
+    u_eq : numpy.ndarray
+        Per episode, the input that holds the origin on the nominal model (E, m):
+        ``-B^+ d`` with d the affine model's offset at x = 0, u = 0 (zeros for the linear
+        model, whose origin is an equilibrium by construction).
     """
 
     n_episodes: int
@@ -88,6 +94,7 @@ class ControlContext:
     u_hi: np.ndarray
     Q: np.ndarray
     R: np.ndarray
+    u_eq: np.ndarray | None = None
 
 
 @runtime_checkable
@@ -133,17 +140,22 @@ def lqr_gain(A, B, Q, R) -> np.ndarray:
 
 class LQR:
     """Discrete LQR on the nominal model linearized at the origin (one gain per episode:
-    the nominal model may differ between episodes only if their scenarios do)."""
+    the nominal model may differ between episodes only if their scenarios do), with the
+    input that holds the origin as feedforward on the affine model: ``u = u_eq - K x``."""
 
     def reset(self, context: ControlContext) -> None:
+        self.Q, self.R = context.Q, context.R
         self.K = np.stack([lqr_gain(A, B, context.Q, context.R)
                            for A, B in zip(context.A_origin, context.B_origin, strict=True)])
+        self.u_eq = (np.zeros(self.K.shape[:2]) if context.u_eq is None
+                     else np.asarray(context.u_eq, float))
 
     def act(self, k: int, episodes: np.ndarray, y: np.ndarray) -> np.ndarray:
-        return -np.einsum("emn,en->em", self.K[episodes], y)
+        return self.u_eq[episodes] - np.einsum("emn,en->em", self.K[episodes], y)
 
     def describe(self) -> dict:
-        return {"K": self.K.tolist()}
+        return {"Q": np.asarray(self.Q).tolist(), "R": np.asarray(self.R).tolist(),
+                "K": self.K.tolist(), "u_eq": self.u_eq.tolist()}
 
 
 def check_weights(Q, R, n: int, m: int, where: str = "[controller]") -> tuple:
@@ -254,15 +266,28 @@ def make_controller(name: str) -> Controller | None:
                           f"({type(exc).__name__}: {exc})") from None
 
 
-def context_for(scenarios, nominal_origin, A_rules, B_rules, u_lo, u_hi) -> ControlContext:
-    """The :class:`ControlContext` of a batch (``nominal_origin(i) -> (A, B)``)."""
+def context_for(scenarios, nominal_origin, A_rules, B_rules, u_lo, u_hi, bounds=None,
+                offset=None) -> ControlContext:
+    """The :class:`ControlContext` of a batch (``nominal_origin(i) -> (A, B)``; for the
+    affine model ``offset(i) -> d``, the nominal model's offset at the origin; ``bounds``:
+    the episodes' divergence bounds (E, n), for Bryson's rule where the scenario has no
+    weights)."""
+    from .weights import resolved_weights  # (weights imports this module)
+
     sc0 = scenarios[0]
-    A0, B0 = zip(*(nominal_origin(i) for i in range(len(scenarios))), strict=True)
+    E = len(scenarios)
+    A0, B0 = zip(*(nominal_origin(i) for i in range(E)), strict=True)
+    A0, B0 = np.stack(A0), np.stack(B0)
     n, m = A_rules.shape[-1], B_rules.shape[-1]
-    Q, R = check_weights(sc0.lqr_Q, sc0.lqr_R, n, m)
-    return ControlContext(len(scenarios), n, m, float(sc0.dt), np.stack(A0), np.stack(B0),
-                          A_rules.copy(), B_rules.copy(), sc0.x_ops, sc0.u_ops, sc0.poles,
-                          u_lo.copy(), u_hi.copy(), Q, R)
+    bound = np.full(n, np.inf) if bounds is None else np.asarray(bounds, float)[0]
+    Q, R = resolved_weights(sc0, n, m, u_lo[0], u_hi[0], bound)
+    u_eq = np.zeros((E, m))
+    if offset is not None:  # the input that makes the nominal affine model hold x = 0
+        for i in range(E):
+            u_eq[i] = -np.linalg.pinv(B0[i]) @ np.asarray(offset(i), float)
+    return ControlContext(E, n, m, float(sc0.dt), A0, B0, A_rules.copy(), B_rules.copy(),
+                          sc0.x_ops, sc0.u_ops, sc0.poles, u_lo.copy(), u_hi.copy(), Q, R,
+                          u_eq)
 
 
 def describe(controller, name: str) -> dict:

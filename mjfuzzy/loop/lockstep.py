@@ -366,9 +366,6 @@ class _Run:
                 raise ConfigError(f"episode {i}: {exc}" if E > 1 else str(exc)) from None
         name = sc0.controller
         pdc, adapt, oracle = name in PDC_CONTROLLERS, name == "adaptive", name == "oracle"
-        if not pdc and sc0.model == "affine":
-            raise ConfigError(f"controller {name!r} runs with the linear model; drop --model "
-                              "affine")
         self.engine = resolve_engine(engine, scenarios, placer)
         self.placer = placer = PolePlacer(sc0.poles, m) if placer is None else placer
         self.ctl = ctl = make_controller(name)  # None: the PDC family, run here
@@ -404,7 +401,15 @@ class _Run:
                 if sc.nominal_origin is not None and sc.estimates == "nominal":
                     return sc.nominal_origin
                 return bplant.linearize(zero_x, zero_u, bplant.params[i])
-            ctl.reset(context_for(scenarios, origin, A, B, self.u_lo, self.u_hi))
+
+            def offset(i):  # the affine model's offset at the origin
+                sc = scenarios[i]
+                if sc.nominal_offset is not None and sc.estimates == "nominal":
+                    return np.asarray(sc.nominal_offset, float)
+                f0 = bplant.step_map(zero_x[None], zero_u[None], bplant.params[i])
+                return np.asarray(f0, float)[0]
+            ctl.reset(context_for(scenarios, origin, A, B, self.u_lo, self.u_hi, self.bounds,
+                                  offset if affine else None))
             K_prev, ok = np.full((E, r, m, n), np.nan), np.ones((E, r), bool)
         else:
             K_prev, ok = placer.gains(A, B)

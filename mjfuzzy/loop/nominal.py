@@ -59,7 +59,10 @@ def with_nominal(scenario, plant):
     Scenario
         ``A0``, ``B0`` (and ``D0`` for the affine model) from ``plant``'s own local models
         where the scenario has none (``init = "plant"``), and ``nominal_origin``: the
-        nominal model linearized at x = 0, u = 0 (the LQR's model).
+        nominal model linearized at x = 0, u = 0 (the LQR's model), and for the affine
+        model ``nominal_offset``, its offset there.
+        ``lqr_Q``, ``lqr_R`` where the scenario gives none: Bryson's rule
+        (:func:`~mjfuzzy.loop.weights.with_weights`).
     """
 
     check_estimates(scenario.estimates)
@@ -71,6 +74,9 @@ def with_nominal(scenario, plant):
                                        equilibrium="held")
     n, m = plant.n_states, plant.n_inputs
     changes = {"nominal_origin": tuple(plant.linearize(np.zeros(n), np.zeros(m)))}
+    if scenario.model == "affine":  # the offset the LQR's feedforward holds at x = 0
+        f0 = _step_map(plant)(np.zeros((1, n)), np.zeros((1, m)))
+        changes["nominal_offset"] = tuple(float(v) for v in np.asarray(f0, float)[0])
     if scenario.A0 is None and scenario.estimates == "nominal":
         x_ops, u_ops = scenario.x_ops, scenario.u_ops
         A0, B0 = plant.linearize(x_ops, u_ops)
@@ -81,7 +87,10 @@ def with_nominal(scenario, plant):
                    "(eq. 6) at the rule operating points, with its own parameters (before "
                    "any change the experiment makes to the true plant)"}
         changes["choices"] = choices
-    return dataclasses.replace(scenario, **changes)
+    # the LQR's weights where the scenario gives none: Bryson's rule on this nominal plant
+    from .weights import with_weights  # (weights defers its imports of this module)
+
+    return with_weights(dataclasses.replace(scenario, **changes), plant)
 
 
 def input_bounds(scenario, plant) -> tuple[np.ndarray, np.ndarray]:

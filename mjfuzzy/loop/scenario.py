@@ -116,6 +116,10 @@ class Scenario:
     nominal_origin : tuple or None
         ``(A, B)`` of the nominal model linearized at the origin, fixed by
         :func:`~mjfuzzy.loop.nominal.with_nominal`; None: the running plant's own.
+    nominal_offset : tuple or None
+        The affine model's offset ``d = f(0, 0)`` of the nominal model at the origin (the
+        LQR's feedforward holds it), fixed by :func:`~mjfuzzy.loop.nominal.with_nominal`;
+        None: the linear model, or the running plant's own.
     settle : Settle or None
         When a run counts as settled (:mod:`mjfuzzy.loop.settling`); None: the default.
     equilibrium : str
@@ -163,6 +167,7 @@ class Scenario:
     lqr_Q: tuple | None = None
     lqr_R: tuple | None = None
     nominal_origin: tuple | None = None
+    nominal_offset: tuple | None = None
     settle: object | None = None
     equilibrium: str = "none"
 

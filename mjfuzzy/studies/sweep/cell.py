@@ -16,6 +16,7 @@ from ...loop.batch import make_batch_plant, perturbed
 from ...loop.byo import adapt_scenario, mjcf_plant
 from ...loop.lockstep import run_lockstep
 from ...loop.nominal import with_nominal
+from ...loop.weights import with_weights
 from ...loop.scenarios import Scenario, get_scenario, make_plant, with_init
 from ...loop.settling import settle_from
 from ...plants.fields import resolve_field, with_fields
@@ -143,7 +144,9 @@ def build_cell(base: dict, axes: dict, values: dict):
         sc = sc.replace(settle=settle_from(base["settle"]))
     # What the controller is given comes from the nominal plant (the base's, before any
     # axis changes parameters or model fields), fixed here before the axes apply.
-    sc = with_nominal(sc, proto_plant(base, sc))
+    given = sc.lqr_Q, sc.lqr_R  # (Bryson's rule is resolved once the cell's limits apply)
+    nominal = proto_plant(base, sc)
+    sc = with_nominal(sc, nominal)
     fields, plant_dt = {}, None
     for name, v in values.items():
         kind, scale = axes[name]["kind"], axes[name]["scale"]
@@ -164,6 +167,8 @@ def build_cell(base: dict, axes: dict, values: dict):
         elif kind == "plant_dt":
             plant_dt = float(v)
         # "controller", "layout" and "init" were applied above
+    if given != (sc.lqr_Q, sc.lqr_R):  # LQR's weights on the cell's input limits
+        sc = with_weights(sc.replace(lqr_Q=given[0], lqr_R=given[1]), nominal)
     if any(isinstance(v, tuple) for v in fields.values()):
         model = proto_plant(base, sc, plant_dt).model
         fields = {t: (v[1] * resolve_field(model, t).read(model) if isinstance(v, tuple) else v)

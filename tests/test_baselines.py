@@ -1,0 +1,135 @@
+"""Fair baselines: the LQR's default weights follow Bryson's rule, are recorded, and every
+baseline runs on the affine model an `init` file may choose.
+
+References: the rule computed by hand from the model's numbers (ctrlrange, x0, the
+divergence bounds), python-control's ``place`` for the PDC's first command, scipy's
+Riccati solver for the gain, the nominal plant's own one-period map for the affine
+offset.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import control
+import numpy as np
+import pytest
+from scipy.linalg import solve_discrete_are
+
+from mjfuzzy.loop.nominal import with_nominal
+from mjfuzzy.loop.scenarios import get_scenario, make_plant
+from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.loop.weights import bryson_scales, bryson_weights
+
+ROBOTS = __import__("pathlib").Path(__file__).parent / "robots"
+
+
+def _cli(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "mjfuzzy", *map(str, args)], cwd=cwd,
+                          capture_output=True, text=True, timeout=600)
+
+
+def test_bryson_scales_by_hand():
+    # catches: 1/x instead of 1/x^2, the bound used where the start is smaller, a
+    # one-sided limit read from the wrong side, a zero start giving an infinite weight
+    x_max, u_max = bryson_scales([0.0, -0.4, 0.1], [math.inf, 0.25, 3.0], [-2.0, -math.inf],
+                                 [5.0, math.inf], u_first=[9.0, -7.0])
+    np.testing.assert_array_equal(x_max, [0.4, 0.25, 0.4])
+    np.testing.assert_array_equal(u_max, [2.0, 7.0])
+    Q, R = bryson_weights([0.0, -0.4, 0.1], [math.inf, 0.25, 3.0], [-2.0, -math.inf],
+                          [5.0, math.inf], u_first=[9.0, -7.0])
+    np.testing.assert_allclose(Q, np.diag([1 / 0.16, 16.0, 1 / 0.16]), rtol=1e-15)
+    np.testing.assert_allclose(R, np.diag([0.25, 1 / 49]), rtol=1e-15)
+    x_max, u_max = bryson_scales([0.0, 0.0], [math.inf, math.inf], [-math.inf], [math.inf])
+    np.testing.assert_array_equal(x_max, [1.0, 1.0])  # no scale at all: 1, not inf
+    np.testing.assert_array_equal(u_max, [1.0])
+
+
+def test_lqr_default_weights_are_brysons_and_recorded(tmp_path):
+    # dm_control's cart-pole: x0 = (0, 0.2, 0, 0), ctrlrange +-1, the pole's bound pi/2:
+    # x_max = 0.2 for every state, u_max = 1. Catches: identity still the default, the
+    # weights not recorded (or recorded other than used), K from other weights.
+    r = _cli("run", "dmc_cartpole", "--controller", "lqr", "--steps", "30", "--out", "o",
+             "--no-figures", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    config = json.loads((tmp_path / "o" / "summary.json").read_text())["config"]
+    Q, R = np.asarray(config["controller"]["Q"]), np.asarray(config["controller"]["R"])
+    np.testing.assert_allclose(Q, np.eye(4) / 0.2 ** 2, rtol=1e-12)
+    np.testing.assert_allclose(R, [[1.0]], rtol=1e-12)
+    assert "Bryson" in config["choices"]["Q, R"]
+    sc = get_scenario("dmc_cartpole")
+    A, B = make_plant(sc, "mjcf").linearize(np.zeros(4), np.zeros(1))
+    P = solve_discrete_are(A, B, Q, R)
+    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+    np.testing.assert_allclose(np.asarray(config["controller"]["K"])[0], K, rtol=1e-9)
+
+
+def test_an_unlimited_input_takes_the_pdcs_first_command_as_its_scale():
+    # The paper's pendulum has no input limit: u_max is |u(0)| of the PDC on the initial
+    # estimates, re-derived with python-control's place. Catches: R = 1 (or 0) where
+    # there is no limit, the command taken from the true plant instead of the estimates.
+    sc = get_scenario("pendulum").replace(controller="lqr")
+    nominal = with_nominal(sc, make_plant(sc, "analytic"))
+    x0 = np.asarray(sc.x0)
+    alpha, _ = sc.rules.alpha(x0)
+    K = [control.place(np.asarray(nominal.A0)[i], np.asarray(nominal.B0)[i], sc.poles[i])
+         for i in range(len(sc.poles))]
+    u0 = -sum(a * Ki @ x0 for a, Ki in zip(alpha, K, strict=True))
+    np.testing.assert_allclose(np.asarray(nominal.lqr_R), np.diag(1 / u0 ** 2), rtol=1e-8)
+    np.testing.assert_allclose(np.asarray(nominal.lqr_Q), np.eye(2) / 0.3 ** 2, rtol=1e-12)
+
+
+def test_identity_stays_available_by_writing_it(tmp_path):
+    # catches: Bryson's rule overriding weights the file gives
+    from mjfuzzy.loop.scenario_file import shipped_scenarios
+
+    text = shipped_scenarios()["dmc_cartpole"].read_text()
+    path = tmp_path / "identity.toml"
+    path.write_text(text + '\n[controller]\nname = "lqr"\nQ = [1, 1, 1, 1]\nR = [1]\n')
+    r = _cli("run", path, "--steps", "20", "--out", "o", "--no-figures", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    config = json.loads((tmp_path / "o" / "summary.json").read_text())["config"]
+    np.testing.assert_array_equal(config["controller"]["Q"], np.eye(4))
+    np.testing.assert_array_equal(config["controller"]["R"], [[1.0]])
+
+
+@pytest.fixture(scope="module")
+def affine_file(tmp_path_factory):
+    """`mjfuzzy init` on a gravity-loaded 2-link arm: it chooses the affine model."""
+    folder = tmp_path_factory.mktemp("affine")
+    r = _cli("init", ROBOTS / "arm2_gravity.xml", "--out", "arm.toml", cwd=folder)
+    assert r.returncode == 0, r.stderr
+    path = folder / "arm.toml"
+    assert 'model = "affine"' in path.read_text()
+    return path
+
+
+@pytest.mark.parametrize("name", ["fixed", "oracle", "lqr"])
+def test_every_baseline_runs_on_an_init_written_affine_file(affine_file, name, tmp_path):
+    # catches: a baseline refusing the affine model the file chose
+    r = _cli("run", affine_file, "--controller", name, "--steps", "40", "--out", "o",
+             "--no-figures", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["config"]["model"] == "affine" and s["config"]["controller"]["name"] == name
+
+
+def test_the_affine_lqr_holds_the_origin_with_the_nominal_offsets_input(affine_file):
+    # u = u_eq - K x with u_eq = -B^+ d, d = f(0, 0) of the nominal plant's one-period map
+    # (gravity, here). Catches: no feedforward (the arm sags under gravity), the offset
+    # taken from the true plant, the sign of u_eq.
+    sc = get_scenario(str(affine_file)).replace(controller="lqr")
+    plant = make_plant(sc, "mjcf")
+    n, m = len(sc.x0), plant.n_inputs
+    d = np.asarray(plant.local_map(np.zeros((1, n)), np.zeros((1, m))))[0]
+    A, B = plant.linearize(np.zeros(n), np.zeros(m))
+    u_eq = -np.linalg.pinv(B) @ d
+    assert np.linalg.norm(u_eq) > 1e-3  # gravity needs holding: the test has teeth
+    tr = simulate(with_nominal(sc, plant), plant, steps=5, monitor="off")
+    ctl = tr.config["controller"]
+    np.testing.assert_allclose(ctl["u_eq"][0], u_eq, rtol=1e-9, atol=1e-12)
+    K = np.asarray(ctl["K"])[0]
+    np.testing.assert_allclose(tr.u_cmd, u_eq - tr.y[:-1] @ K.T, rtol=1e-10, atol=1e-12)
