@@ -122,7 +122,8 @@ def first_command_ratios(scenario, plant, spread: float) -> dict[str, float]:
 _WHO = {"pdc": "the PDC gains (adaptive, fixed, oracle)", "lqr": "LQR"}
 _FIX = {"pdc": "give slower poles (mjfuzzy init picks the fastest that fit), a smaller x0 "
                "or larger limits",
-        "lqr": "give a larger R (Bryson's rule: R = 1 / u_max^2), a smaller x0 or larger "
+        "lqr": "give a larger R in [controller] (the default, Bryson's rule, weighs u by "
+               "1 / u_max^2 but does not bound the first command), a smaller x0 or larger "
                "limits"}
 
 

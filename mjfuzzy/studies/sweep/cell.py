@@ -16,9 +16,9 @@ from ...loop.batch import make_batch_plant, perturbed
 from ...loop.byo import adapt_scenario, mjcf_plant
 from ...loop.lockstep import run_lockstep
 from ...loop.nominal import with_nominal
-from ...loop.weights import with_weights
 from ...loop.scenarios import Scenario, get_scenario, make_plant, with_init
 from ...loop.settling import settle_from
+from ...loop.weights import with_weights
 from ...plants.fields import resolve_field, with_fields
 from ...plants.mjcf import spec_from_dict
 
@@ -64,6 +64,8 @@ CELL_VARS = {
     "median_rms_x": ("float64", np.nan, "median over the cell's episodes of rms_x"),
     "median_saturated_fraction": ("float64", np.nan, "median over the cell's episodes of "
                                                      "saturated_fraction"),
+    "median_iae": ("float64", np.nan, "median over the cell's episodes of iae"),
+    "median_effort": ("float64", np.nan, "median over the cell's episodes of effort"),
 }
 
 
@@ -222,13 +224,14 @@ def run_cell(base: dict, axes: dict, values: dict, nthread: int = 0) -> dict:
     out = {k: np.array([r[k] for r in rows], dtype=dt)
            for k, (dt, _, _) in EPISODE_VARS.items()}
     out.update(cell_summary(out["status"], out["settle_step"], out["final_norm_x"],
-                            out["rms_x"], out["saturated_fraction"]))
+                            out["rms_x"], out["saturated_fraction"], out["iae"],
+                            out["effort"]))
     return out
 
 
-def cell_summary(status, settle, final, rms_x, saturated) -> dict:
+def cell_summary(status, settle, final, rms_x, saturated, iae=None, effort=None) -> dict:
     """:data:`CELL_VARS` from a cell's per-episode status, settle steps, final |x|, RMS
-    |x| and saturated fractions."""
+    |x|, saturated fractions, IAE and effort (NaN medians where not given)."""
     settled = settle[status == STATUS_CODES["settled"]]
     return {"settled_fraction": float(np.mean(status == STATUS_CODES["settled"])),
             "diverged_fraction": float(np.mean(status == STATUS_CODES["diverged"])),
@@ -237,4 +240,6 @@ def cell_summary(status, settle, final, rms_x, saturated) -> dict:
             "p90_settle_step": float(np.percentile(settled, 90)) if settled.size else np.nan,
             "worst_final_norm_x": float(np.max(final)),
             "median_rms_x": float(np.median(rms_x)),
-            "median_saturated_fraction": float(np.median(saturated))}
+            "median_saturated_fraction": float(np.median(saturated)),
+            "median_iae": np.nan if iae is None else float(np.median(iae)),
+            "median_effort": np.nan if effort is None else float(np.median(effort))}

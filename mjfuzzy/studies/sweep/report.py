@@ -13,11 +13,20 @@ import numpy as np
 
 from ...errors import ConfigError, MjfuzzyError
 from ...loop.outputs import _probe, staged_file
+from ...viz.responses import time_response_plot
 from ...viz.sweep_figures import heatmap, line_plot, paired_heatmap, scatter_plot, tick_labels
 from ..pages import provenance
 from .cell import CELL_VARS, STATUS_CODES, base_scenario
-from .stats import INTERVAL_VARS, cell_intervals, paired_difference
+from .responses import response_panels
+from .stats import INTERVAL_VARS, cell_intervals, paired_difference, seeds_needed
 from .store import STORE_NAME
+from .tables import (
+    baselines_markdown,
+    controller_markdown,
+    failing_controllers,
+    nominal_markdown,
+    paired_markdown,
+)
 
 __all__ = ["cell_stats", "paired_stats", "write_report", "sweep_report", "open_sweep",
            "saturated_cells",
@@ -28,9 +37,17 @@ __all__ = ["cell_stats", "paired_stats", "write_report", "sweep_report", "open_s
 PAIRED_VARS = {
     "paired_settled_diff": "settled fraction of this controller minus the reference's, on "
                            "the same episodes (0 for the reference)",
-    "paired_ci_low": "lower end of Newcombe's 95% interval of that paired difference",
-    "paired_ci_high": "upper end of Newcombe's 95% interval of that paired difference",
+    "paired_ci_low": "lower end of the exact conditional 95% interval of that paired "
+                     "difference (inverts the McNemar test: excludes 0 iff p < 0.05)",
+    "paired_ci_high": "upper end of the exact conditional 95% interval of that paired "
+                      "difference",
     "paired_p_value": "exact McNemar p-value of that paired difference (1 for the reference)",
+    "paired_discordant": "episodes where exactly one of the two settled (the test's N)",
+    "paired_seeds_needed": "seeds with which the observed split would reach p < 0.05 "
+                           "(NaN: none would, no difference seen)",
+    "paired_newcombe_low": "lower end of Newcombe's 95% interval (unconditional; before "
+                           "0.7 it was paired_ci_low)",
+    "paired_newcombe_high": "upper end of Newcombe's 95% interval",
 }
 
 
@@ -56,9 +73,9 @@ def cell_stats(ds):
                "p90_settle_step": np.nanpercentile(settle, 90, axis=-1),
                "worst_final_norm_x": np.nanmax(ds["final_norm_x"].values, axis=-1),
                "median_rms_x": np.nanmedian(ds["rms_x"].values, axis=-1)}
-        if "saturated_fraction" in ds:  # stores made before it existed have none
-            out["median_saturated_fraction"] = np.nanmedian(ds["saturated_fraction"].values,
-                                                            axis=-1)
+        for var in ("saturated_fraction", "iae", "effort"):  # (older stores lack some)
+            if var in ds:
+                out[f"median_{var}"] = np.nanmedian(ds[var].values, axis=-1)
     dims = ds["status"].dims[:-1]
     ds = ds.copy()
     for k, v in out.items():
@@ -115,8 +132,13 @@ def paired_stats(ds):
         if not (run[index] and run[ref_index]):
             continue
         d = paired_difference(settled[ref_index], settled[index])
-        for k, v in (("paired_settled_diff", d["diff"]), ("paired_ci_low", d["ci_low"]),
-                     ("paired_ci_high", d["ci_high"]), ("paired_p_value", d["p_value"])):
+        need = seeds_needed(d["b"], d["c"], d["n"])
+        for k, v in (("paired_settled_diff", d["diff"]), ("paired_ci_low", d["exact_low"]),
+                     ("paired_ci_high", d["exact_high"]), ("paired_p_value", d["p_value"]),
+                     ("paired_discordant", d["b"] + d["c"]),
+                     ("paired_seeds_needed", np.nan if need is None else need),
+                     ("paired_newcombe_low", d["ci_low"]),
+                     ("paired_newcombe_high", d["ci_high"])):
             out[k][index] = v
     ds = ds.copy()
     for k, v in out.items():
@@ -266,10 +288,16 @@ def write_report(ds, out) -> list[Path]:
     if grid:
         for a in big:
             fig(f"line_{_fname(a)}.png", lambda p, a=a: line_plot(ds, a, p))
+    failing = failing_controllers(ds)
     if "paired_settled_diff" in ds and ds.sizes.get("controller", 0) > 1:
-        fig("paired_settled_diff.png", lambda p: paired_heatmap(ds, p))
+        fig("paired_settled_diff.png", lambda p: paired_heatmap(ds, p, failing=failing))
+    panels = response_panels(ds)
+    if panels:
+        fig("time_response.png", lambda p: time_response_plot(
+            panels, p, "every controller from the same start (each cell's first episode)"))
     for stale in out.glob("*.png"):  # figures of an earlier report (other axes)
-        if stale not in files and re.match(r"(heatmap|line|scatter|paired)_", stale.name):
+        if stale not in files and re.match(r"(heatmap|line|scatter|paired|time)_",
+                                           stale.name):
             stale.unlink()
     text = _markdown(ds, spec, [f.name for f in files])
     with staged_file(out / "report.md") as tmp:
@@ -306,6 +334,7 @@ def _markdown(ds, spec, figures) -> str:
               f"joint's range: each episode has one of the four, together all {ran.size})."
               if ran.size else
               f"Cells stored: {stored} of {n_cells}.", ""]
+    lines += nominal_markdown(ds) + baselines_markdown(ds) + controller_markdown(ds)
     worst = worst_cells(ds)
     if worst:
         lines += ["## Worst cells", "", "Lowest settled fraction first (ties: largest worst "
@@ -314,14 +343,15 @@ def _markdown(ds, spec, figures) -> str:
                   "not settled; brackets: Wilson 95% intervals of the fractions, a "
                   "seeded bootstrap 95% interval of the median settle step.", "",
                   "| " + " | ".join(axes) + " | settled | diverged | limit | median settle "
-                  "| worst final abs(x) |",
-                  "|" + "---|" * (len(axes) + 5)]
+                  "| worst final abs(x) | median IAE | median effort |",
+                  "|" + "---|" * (len(axes) + 7)]
         for r in worst:
             lines.append("| " + " | ".join(_labels([r[a]])[0] for a in axes)
                          + f" | {_frac(r, 'settled')} | {_frac(r, 'diverged')} | "
                          f"{_frac(r, 'limit')} | "
                          f"{_num(r['median_settle_step'])}{_ci(r, 'settle_step', '.0f')} | "
-                         f"{r['worst_final_norm_x']:.3g} |")
+                         f"{r['worst_final_norm_x']:.3g} | {_g(r.get('median_iae'))} | "
+                         f"{_g(r.get('median_effort'))} |")
     saturated = saturated_cells(ds)
     if saturated:
         lines += ["", "## Saturated controllers", "", "Cells whose median episode has some input "
@@ -337,7 +367,7 @@ def _markdown(ds, spec, figures) -> str:
                          + ("**the nominal cell**: saturated with no mismatch" if r["nominal"]
                             else "") + " |")
     if "paired_settled_diff" in ds and ds.sizes.get("controller", 0) > 1:
-        lines += _paired_markdown(ds)
+        lines += paired_markdown(ds, _labels)
     if figures:
         lines += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures]
     lines += ["", "Read the numbers with `xarray.open_zarr('results.zarr')`; redraw this "
@@ -356,44 +386,13 @@ def _ci(r, name, fmt) -> str:
     return f" [{lo:{fmt}}, {hi:{fmt}}]"
 
 
-def _paired_markdown(ds) -> list[str]:
-    """The controllers against the reference, cell by cell, paired on the episodes."""
-    ref = ds.attrs["paired_reference"]
-    dims = list(ds["status"].dims[:-1])
-    others = [d for d in dims if d != "controller"]
-    lines = ["", "## Controllers on the same episodes", "",
-             f"Each controller against **{ref}** in the cell with the same other values: the "
-             "episodes share x0 and noise, so the settled outcomes pair up. Difference of "
-             "settled fraction (this controller minus the reference) with Newcombe's 95% "
-             "interval for paired proportions and the exact McNemar p-value; * marks an "
-             "interval that excludes 0.", "",
-             "| " + " | ".join(others + ["controller"]) + " | settled [95% CI] | "
-             "difference [95% CI] | McNemar p | median settle [95% CI] | median saturated |",
-             "|" + "---|" * (len(others) + 6)]
-    c_axis = dims.index("controller")
-    for index in np.ndindex(ds["status"].shape[:-1]):
-        if not np.isfinite(ds["settled_fraction"].values[index]):
-            continue
-        r = {k: _scalar(ds[k].values[index]) for k in (*CELL_VARS, *INTERVAL_VARS,
-                                                        *PAIRED_VARS) if k in ds}
-        name = str(ds["controller"].values[index[c_axis]])
-        vals = [_labels([_scalar(ds[d].values[index[dims.index(d)]])])[0] for d in others]
-        diff, lo, hi = r["paired_settled_diff"], r["paired_ci_low"], r["paired_ci_high"]
-        if name == ref or not np.isfinite(diff):
-            shown, p = "(reference)" if name == ref else "–", ""
-        else:
-            star = "" if lo <= 0 <= hi else " *"
-            shown, p = f"{diff:+.2f} [{lo:+.2f}, {hi:+.2f}]{star}", f"{r['paired_p_value']:.3g}"
-        sat = r.get("median_saturated_fraction")
-        lines.append("| " + " | ".join(vals + [name]) + f" | {_frac(r, 'settled')} | {shown} | "
-                     f"{p} | {_num(r['median_settle_step'])}{_ci(r, 'settle_step', '.0f')} | "
-                     f"{'–' if sat is None or not np.isfinite(sat) else f'{sat:.2f}'} |")
-    return lines
-
-
 def _labels(values) -> list[str]:
 
     return tick_labels(values, digits=4)
+
+
+def _g(v) -> str:
+    return "–" if v is None or not np.isfinite(v) else f"{v:.3g}"
 
 
 def _num(v) -> str:

@@ -31,6 +31,7 @@ from .cell import run_cell
 from .report import cell_stats, write_report
 from .spec import SweepSpec, resolve
 from .store import STORE_NAME, SweepStore
+from .tables import warn_failing
 
 __all__ = ["run_sweep", "prepare_out", "axes_meta", "check_cells", "MAX_CELLS"]
 
@@ -123,6 +124,7 @@ def run_sweep(spec, out, *, workers: int | None = None, scheduler: str | None = 
         with exclusive(out, "sweep"):  # one writer per folder (--force included)
             (out / MARKER).write_text("written by mjfuzzy: a sweep folder; rerun to resume\n")
             ds = cell_stats(_run_cells(spec, out, client, force, progress, nthread))
+            warn_failing(ds)
             if report:
                 write_report(ds, out)
     return ds

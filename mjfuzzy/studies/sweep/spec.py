@@ -47,6 +47,7 @@ from ...loop.settling import settle_from
 from ...plants.fields import check_field_value, resolve_field
 from ...plants.mjcf import spec_from_dict
 from .cell import base_scenario, proto_plant, scaled_params
+from .nominal import with_nominal_cell
 
 log = logging.getLogger("mjfuzzy.sweep")
 
@@ -108,6 +109,8 @@ class SweepSpec:
     design: str = "grid"
     name: str = "sweep"
     description: str = ""
+    nominal: dict | None = None
+    added: tuple = ()
 
     @property
     def dims(self) -> tuple:
@@ -139,14 +142,21 @@ class SweepSpec:
 
     def describe(self) -> dict:
         """JSON-ready: everything that defines the sweep's results."""
-        return {"name": self.name, "description": self.description, "base": self.base,
-                "design": self.design, "axes": [a.describe() for a in self.axes]}
+        out = {"name": self.name, "description": self.description, "base": self.base,
+               "design": self.design, "axes": [a.describe() for a in self.axes]}
+        if self.nominal is not None:  # each axis's value with no mismatch (the reference)
+            out["nominal"] = self.nominal
+            out["nominal_added"] = [list(a) for a in self.added]
+        return out
 
 
 def cell_key(base: dict, values: dict) -> int:
     """A cell's identity: 63 bits of the SHA-256 of its canonical configuration (never 0,
     which marks a cell not done in the store)."""
-    text = json.dumps({"base": _keyed(base), "cell": values}, sort_keys=True, default=str)
+    key = {"base": _keyed(base), "cell": values}
+    if values.get("controller", base.get("controller")) == "lqr":
+        key["lqr_weights"] = "bryson"  # 0.7: LQR cells stored with identity weights rerun
+    text = json.dumps(key, sort_keys=True, default=str)
     return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "big") >> 1 | 1
 
 
@@ -240,10 +250,21 @@ def resolve(source) -> SweepSpec:
     axes = []
     for axis_name, value in axes_raw.items():
         axes.append(_axis(axis_name, value, kind, probe))
+    nominal, added = None, ()
     if kind != "grid":
         axes = _sample(axes, kind, n, dseed)
+    else:  # the reference cell: every axis at the base's own value, added where missing
+        axes, added, nominal = with_nominal_cell(axes, scenario, probe, probe.limits())
+        for axis_name, value in added:
+            log.warning("mjfuzzy sweep: [axes] %s lacks its nominal value %s (no mismatch); "
+                        "added it, so that the report has its reference cell", axis_name,
+                        _shown(value))
     return SweepSpec(base, tuple(axes), kind, str(raw.get("name", "sweep")),
-                     str(raw.get("description", "")))
+                     str(raw.get("description", "")), nominal, tuple(added))
+
+
+def _shown(v) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
 
 
 def _int(raw, key, default, low):
@@ -319,6 +340,19 @@ class _Probe:
         self.scenario, self.plant, self.base = scenario, plant, base
         self._model = None
 
+    def plant_object(self):
+        """The base plant (the nominal one: no axis applied)."""
+        if getattr(self, "_plant", None) is None:
+            self._plant = proto_plant(self.base, self.scenario)
+        return self._plant
+
+    def limits(self):
+        """The base plant's own input limits ``(lo, hi)`` (an MJCF's ctrlrange)."""
+        try:
+            return self.plant_object().input_limits()
+        except (MjfuzzyError, AttributeError):
+            return None
+
     def model(self):
         if self.plant == "analytic":
             raise ConfigError("model fields need a MuJoCo plant: set plant = 'mujoco' or "
@@ -351,7 +385,8 @@ def _warn_first_commands(scenario, base, spread: float) -> None:
         return  # (the run says what is wrong with the scenario)
     names = {"pdc": "the PDC gains' (adaptive, fixed, oracle)", "lqr": "LQR's"}
     fix = {"pdc": "slower poles fit (mjfuzzy init picks the fastest that do)",
-           "lqr": "a larger R fits (Bryson's rule: R = 1 / u_max^2)"}
+           "lqr": "a larger R in [controller] fits (the default, Bryson's rule, weighs u "
+                  "by 1 / u_max^2 but does not bound the first command)"}
     for who, r in ratios.items():
         if r > 1:
             log.warning("mjfuzzy sweep: %s first command from the sweep's starts (x0 +- "

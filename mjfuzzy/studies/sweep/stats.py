@@ -10,8 +10,12 @@ module holds what puts numbers on that error:
   (the median settle step);
 * :func:`mcnemar_exact`: exact McNemar test on paired binary outcomes;
 * :func:`paired_difference`: difference of two paired proportions (controller B minus
-  controller A on the same initial states and noise seeds) with Newcombe's hybrid score
-  interval and the McNemar p-value;
+  controller A on the same initial states and noise seeds) with the exact McNemar
+  p-value, the exact conditional interval that inverts the same test (the significance
+  mark and the interval never disagree), and Newcombe's hybrid score interval beside;
+* :func:`exact_conditional_interval`, :func:`min_discordant`, :func:`seeds_needed`: that
+  interval, the fewest discordant pairs that can reach significance at all, and how many
+  seeds would at an observed split;
 * :func:`cell_intervals`: the intervals of one cell's episodes, named as in
   :data:`INTERVAL_VARS` so that the store can declare them.
 
@@ -32,7 +36,11 @@ from ...errors import ConfigError
 from .cell import STATUS_CODES
 
 __all__ = ["wilson_interval", "bootstrap_median_interval", "mcnemar_exact",
-           "paired_difference", "cell_intervals", "INTERVAL_VARS"]
+           "paired_difference", "cell_intervals", "INTERVAL_VARS", "ALPHA",
+           "exact_conditional_interval", "min_discordant", "seeds_needed", "significant"]
+
+#: The significance level of every mark in a report: p < ALPHA (95% intervals).
+ALPHA = 0.05
 
 #: Per-cell interval variables: name -> (dtype, fill value, meaning), as in ``CELL_VARS``.
 INTERVAL_VARS = {
@@ -214,6 +222,81 @@ def mcnemar_exact(b, c) -> float:
     return float(stats.binomtest(b, b + c, 0.5).pvalue)
 
 
+def significant(p_value, alpha: float = ALPHA) -> bool:
+    """The one significance rule of the reports: the exact McNemar ``p < alpha``
+    (equivalently, :func:`exact_conditional_interval` at ``1 - alpha`` excludes 0)."""
+    return bool(np.isfinite(p_value) and p_value < alpha)
+
+
+def exact_conditional_interval(b, c, n, confidence: float = 1 - ALPHA) -> tuple[float, float]:
+    """Interval of the paired difference ``(c - b) / n`` that inverts the exact McNemar test.
+
+    Conditional on the ``N = b + c`` discordant pairs (as the test is), ``c`` is binomial
+    with ``pi``, the share of discordant pairs that favour the second controller; the
+    difference is ``(N / n) (2 pi - 1)``. The Clopper-Pearson interval of ``pi`` (the
+    binomial test's own, ``scipy.stats.binomtest(...).proportion_ci(method="exact")``)
+    mapped through that line gives the interval. Under ``pi = 1/2`` the binomial is
+    symmetric, so the two-sided exact test's p-value is twice its smaller tail and the
+    interval excludes 0 exactly when ``p < 1 - confidence``: the mark and the interval
+    are one test.
+
+    Returns
+    -------
+    tuple of float
+        ``(low, high)``; ``(0, 0)`` when no pair is discordant (the conditional interval
+        has no width: nothing was seen to differ); ``(nan, nan)`` when ``n == 0``.
+
+    Notes
+    -----
+    Conditioning on N leaves out the uncertainty of the discordance rate itself, so the
+    interval is narrower than an unconditional one (Newcombe's, kept beside it) when N is
+    small; its use is that its verdict is the test's.
+    """
+    b, c, n = _count("b", b), _count("c", c), _count("n", n)
+    if b + c > n:
+        raise ConfigError(f"b + c must be <= n; got b={b}, c={c}, n={n}")
+    conf = _check_confidence(confidence)
+    if n == 0:
+        return (math.nan, math.nan)
+    N = b + c
+    if N == 0:
+        return (0.0, 0.0)
+    ci = stats.binomtest(c, N, 0.5).proportion_ci(confidence_level=conf, method="exact")
+    scale = N / n
+    return (scale * (2 * float(ci.low) - 1), scale * (2 * float(ci.high) - 1))
+
+
+def min_discordant(alpha: float = ALPHA) -> int:
+    """The fewest discordant pairs with which the exact McNemar test can reach
+    ``p < alpha`` at all (every one going the same way: ``p = 2 / 2^N``): 6 at 0.05."""
+    return int(math.floor(math.log2(2 / alpha))) + 1
+
+
+def seeds_needed(b, c, n, alpha: float = ALPHA, cap: int = 100_000) -> int | None:
+    """The fewest seeds (``>= n``) with which the observed split would reach ``p < alpha``:
+    the discordant counts scaled by ``n' / n`` (rounded), searched by doubling and then
+    bisection (p falls as the counts grow at a fixed split). None where no seeds would:
+    no difference seen (``b == c``), or more than ``cap``."""
+    b, c, n = _count("b", b), _count("c", c), _count("n", n)
+    if b == c or n == 0:
+        return None
+
+    def reaches(k):
+        return mcnemar_exact(round(b * k / n), round(c * k / n)) < alpha
+    if reaches(n):
+        return n
+    hi = n
+    while not reaches(hi):
+        hi *= 2
+        if hi > cap:
+            return None
+    lo = hi // 2  # reaches(lo) is False
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if reaches(mid) else (mid, hi)
+    return hi
+
+
 def _as_outcomes(name: str, value) -> np.ndarray:
     """``value`` as a 1-D bool array (0/1 numbers accepted), or :class:`ConfigError`."""
     arr = np.asarray(value)
@@ -242,10 +325,14 @@ def paired_difference(first, second, confidence: float = 0.95) -> dict:
     -------
     dict
         ``n``, ``a`` (both True), ``b`` (first True, second False), ``c`` (first False,
-        second True), ``d`` (both False) as int; ``diff`` = ``(c - b) / n``; ``ci_low``,
-        ``ci_high``, Newcombe's hybrid score interval of ``diff``; ``p_value``, the exact
-        McNemar p-value :func:`mcnemar_exact` ``(b, c)``. For ``n == 0``: NaN ``diff`` and
-        interval, ``p_value`` 1.0.
+        second True), ``d`` (both False) as int; ``diff`` = ``(c - b) / n``; ``p_value``,
+        the exact McNemar p-value :func:`mcnemar_exact` ``(b, c)``; ``exact_low``,
+        ``exact_high``, the interval that inverts that test
+        (:func:`exact_conditional_interval`: it excludes 0 exactly when ``p < 1 -
+        confidence``); ``ci_low``, ``ci_high``, Newcombe's hybrid score interval of
+        ``diff`` (unconditional; it may exclude 0 where the test does not reject: 4 of 4
+        discordant one way gives Newcombe [-1.00, -0.31] beside p = 0.125). For ``n ==
+        0``: NaN ``diff`` and intervals, ``p_value`` 1.0.
 
     Raises
     ------
@@ -281,6 +368,7 @@ def paired_difference(first, second, confidence: float = 0.95) -> dict:
     c = int(np.count_nonzero(~x & y))
     d = n - a - b - c
     out = {"n": n, "a": a, "b": b, "c": c, "d": d, "p_value": mcnemar_exact(b, c)}
+    out["exact_low"], out["exact_high"] = exact_conditional_interval(b, c, n, conf)
     if n == 0:
         out.update(diff=math.nan, ci_low=math.nan, ci_high=math.nan)
         return out
