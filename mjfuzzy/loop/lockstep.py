@@ -44,7 +44,7 @@ import threading
 import numpy as np
 from mujoco import mj_step
 
-from ..errors import ConfigError, PlacementError
+from ..errors import ConfigError, MjfuzzyError, PlacementError
 from ..plants.base import ParamSchedule
 from ..plants.batch import MujocoBatch, SingleBatch
 from ..plants.mujoco_plant import MujocoPlant
@@ -408,8 +408,15 @@ class _Run:
                     return np.asarray(sc.nominal_offset, float)
                 f0 = bplant.step_map(zero_x[None], zero_u[None], bplant.params[i])
                 return np.asarray(f0, float)[0]
-            ctl.reset(context_for(scenarios, origin, A, B, self.u_lo, self.u_hi, self.bounds,
-                                  offset if affine else None))
+            context = context_for(scenarios, origin, A, B, self.u_lo, self.u_hi, self.bounds,
+                                  offset if affine else None)
+            try:
+                ctl.reset(context)
+            except MjfuzzyError:
+                raise
+            except Exception as exc:  # a user's controller: one line, its error named
+                raise ConfigError(f"controller {name!r}: reset() failed "
+                                  f"({type(exc).__name__}: {exc})") from None
             K_prev, ok = np.full((E, r, m, n), np.nan), np.ones((E, r), bool)
         else:
             K_prev, ok = placer.gains(A, B)

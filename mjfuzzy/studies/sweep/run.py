@@ -28,6 +28,7 @@ from ...loop.progress import progress_bar
 from ...loop.results import package_versions
 from ...plants.mjlog import LOGGER
 from .cell import run_cell
+from .precheck import check_whole
 from .report import cell_stats, write_report
 from .spec import SweepSpec, resolve
 from .store import STORE_NAME, SweepStore
@@ -119,6 +120,7 @@ def run_sweep(spec, out, *, workers: int | None = None, scheduler: str | None = 
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers must be >= 1; got {workers}")
     out = prepare_out(out)
+    check_whole(spec)  # every kind of cell built and stepped once: nothing created yet
     with _client(workers, scheduler) as client:  # reached (or started) before any write
         out.mkdir(parents=True, exist_ok=True)
         with exclusive(out, "sweep"):  # one writer per folder (--force included)

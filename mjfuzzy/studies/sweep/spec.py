@@ -246,7 +246,9 @@ def resolve(source) -> SweepSpec:
     probe = _Probe(scenario, plant, base)
     if plant != "analytic":  # every start of every cell inside the joints' ranges
         _check_starts(scenario, proto_plant(base, scenario, params=False), float(spread))
-    _warn_first_commands(scenario, base, float(spread))
+    names = axes_raw.get("controller", [controller])
+    _warn_first_commands(scenario, base, float(spread),
+                         set(names) if isinstance(names, list) else {controller})
     axes = []
     for axis_name, value in axes_raw.items():
         axes.append(_axis(axis_name, value, kind, probe))
@@ -374,10 +376,10 @@ def _check_starts(scenario, plant, spread: float) -> None:
             raise ConfigError(f"{what} puts {bad[0]}; give a smaller x0_spread or move x0")
 
 
-def _warn_first_commands(scenario, base, spread: float) -> None:
-    """A warning (never a refusal) where a linear controller's first command from the
-    sweep's starts exceeds the input limits: its cells then say more about the actuator
-    than about the law."""
+def _warn_first_commands(scenario, base, spread: float, controllers=None) -> None:
+    """A warning (never a refusal) where a linear controller the sweep runs
+    (``controllers``: names; None: all) has a first command from the sweep's starts beyond
+    the input limits: its cells then say more about the actuator than about the law."""
     try:
         plant = proto_plant(base, scenario)
         ratios = first_command_ratios(with_nominal(scenario, plant), plant, spread)
@@ -387,8 +389,11 @@ def _warn_first_commands(scenario, base, spread: float) -> None:
     fix = {"pdc": "slower poles fit (mjfuzzy init picks the fastest that do)",
            "lqr": "a larger R in [controller] fits (the default, Bryson's rule, weighs u "
                   "by 1 / u_max^2 but does not bound the first command)"}
+    runs = {"pdc": controllers is None or bool(set(controllers) & {"adaptive", "fixed",
+                                                                    "oracle"}),
+            "lqr": controllers is None or "lqr" in controllers}
     for who, r in ratios.items():
-        if r > 1:
+        if r > 1 and runs[who]:
             log.warning("mjfuzzy sweep: %s first command from the sweep's starts (x0 +- "
                         "x0_spread) reaches %.3g x the input limits: those episodes saturate "
                         "from the start; %s", names[who], r, fix[who])
