@@ -199,3 +199,53 @@ def test_a_sweep_with_one_cell_that_cannot_run_is_refused_before_any_runs(tmp_pa
     assert "[axes] controller = 'python:refuse.py:Refuses'" in lines[0]
     assert "[axes] m" not in lines[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_a_value_at_the_plants_own_limit_is_the_nominal_input_limit():
+    # Gymnasium's pendulum: ctrlrange +-3, no u_max of its own; u_max = 3 clips nothing
+    # the model does not already clip. Catches: inf added as a second nominal cell (the
+    # limits compared as numbers, not as what the command is clipped to).
+    from mjfuzzy.studies.sweep.spec import resolve
+
+    spec = resolve(Path(__file__).parent.parent / "sweeps" / "gym_pendulum_mismatch.toml")
+    assert spec.nominal["u_max"] == 3.0 and spec.added == ()
+    assert spec.nominal["m"] == 1.0 and spec.nominal["controller"] == "any"
+
+
+def test_each_cells_lqr_weighs_the_input_by_that_cells_limit():
+    # catches: R fixed on the base's limit (+-3) in a cell whose limit is 0.5
+    from mjfuzzy.studies.sweep.cell import build_cell
+    from mjfuzzy.studies.sweep.run import axes_meta
+    from mjfuzzy.studies.sweep.spec import resolve
+
+    spec = resolve(Path(__file__).parent.parent / "sweeps" / "gym_pendulum_mismatch.toml")
+    for u_max, want in ((0.5, 4.0), (3.0, 1 / 9)):
+        episodes, _ = build_cell(spec.base, axes_meta(spec),
+                                 {"m": 1.0, "u_max": u_max, "controller": "lqr"})
+        np.testing.assert_allclose([np.asarray(e.lqr_R).item() for e in episodes], want,
+                                   rtol=1e-12)
+        np.testing.assert_allclose(np.asarray(episodes[0].lqr_Q), np.eye(4) / 0.2 ** 2)
+
+
+def test_lqr_cells_of_an_older_store_rerun_and_the_others_resume():
+    # The key of 0.6 was the SHA-256 of {"base", "cell"}; an LQR cell's results changed
+    # with its weights (Bryson's rule), so its key must change, the others' must not.
+    # Catches: identity-weight LQR cells kept as done, or every cell recomputed.
+    import hashlib
+
+    from mjfuzzy.studies.sweep.spec import _keyed, cell_key
+
+    base = {"scenario": "pendulum", "plant": "analytic", "steps": 10, "seeds": 1,
+            "controller": "adaptive"}
+
+    def old(values):
+        text = json.dumps({"base": _keyed(base), "cell": values}, sort_keys=True, default=str)
+        return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "big") >> 1 | 1
+    for name in ("adaptive", "fixed", "oracle"):
+        assert cell_key(base, {"controller": name}) == old({"controller": name})
+    assert cell_key(base, {"controller": "lqr"}) != old({"controller": "lqr"})
+    lqr_base = {**base, "controller": "lqr"}
+    assert cell_key(lqr_base, {"m": 1.0}) != \
+        int.from_bytes(hashlib.sha256(json.dumps({"base": _keyed(lqr_base), "cell": {"m": 1.0}},
+                                                 sort_keys=True, default=str).encode()
+                                      ).digest()[:8], "big") >> 1 | 1

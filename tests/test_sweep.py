@@ -357,7 +357,7 @@ def test_sigkill_at_random_points_then_resume_equals_an_uninterrupted_sweep(tmp_
 @pytest.mark.slow
 def test_local_dask_cluster_gives_the_in_process_result(tmp_path):
     base = BASE.replace('"analytic"', '"mujoco"').replace("steps = 120", "steps = 80")
-    spec = spec_file(tmp_path, "m = { scale = [0.5, 2.0] }\ndelay = [0, 1]\n"
+    spec = spec_file(tmp_path, "m = { scale = [1.0, 2.0] }\ndelay = [0, 1]\n"
                      '"dof_damping:pole_hinge" = [0.0, 0.05]', base)
     here = run_sweep(spec, tmp_path / "here", progress=False, report=False)
     dask = run_sweep(spec, tmp_path / "dask", workers=2, progress=False, report=False)
@@ -497,7 +497,7 @@ def test_a_sweep_into_a_run_folder_is_refused_and_the_run_kept(tmp_path, capsys)
 def test_a_second_writer_on_a_sweep_folder_is_refused_while_the_first_runs(tmp_path):
     # two sweeps on one --out duplicated every cell (or died with a traceback), and
     # --force while another wrote killed it: the folder has one writer at a time
-    spec = spec_file(tmp_path, "m = { linspace = [1.0, 4.0, 24] }",
+    spec = spec_file(tmp_path, "m = { linspace = [2.0, 4.0, 24] }",
                      base=BASE.replace("steps = 120", "steps = 300").replace("seeds = 2",
                                                                             "seeds = 4"))
     out = tmp_path / "sw"
@@ -620,6 +620,13 @@ def test_a_sweep_warns_when_its_starts_saturate_the_first_command(tmp_path, capl
     with caplog.at_level(logging.WARNING, logger="mjfuzzy.sweep"):
         resolve(spec_file(tmp_path, "m = [1.0]", base=BASE.replace(
             'scenario = "pendulum"', f'scenario = "{scen}"'), name="t.toml"))
+    said = [r.getMessage() for r in caplog.records if "first command" in r.getMessage()]
+    assert len(said) == 1 and "the PDC gains'" in said[0]  # no lqr in this sweep
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="mjfuzzy.sweep"):
+        resolve(spec_file(tmp_path, 'm = [1.0]\ncontroller = ["adaptive", "lqr"]',
+                          base=BASE.replace('scenario = "pendulum"', f'scenario = "{scen}"'),
+                          name="t2.toml"))
     said = [r.getMessage() for r in caplog.records if "first command" in r.getMessage()]
     assert len(said) == 2 and "the PDC gains'" in said[0] and "LQR's" in said[1]
     assert f"reaches {ratios['pdc']:.3g} x the input limits" in said[0]

@@ -29,7 +29,7 @@ seeds = 2
 x0_spread = 0.05
 
 [axes]
-m = { linspace = [1.0, 3.0, 12] }
+m = { linspace = [2.0, 4.0, 12] }  # from the nominal 2 kg: no cell added
 delay = [0, 1]
 """
 

@@ -9,8 +9,10 @@ Findings, in order: the timing (Te against the model's timestep); the start (x0 
 every joint's range); each rule's local model (finite, controllable by the PBH test,
 with its condition number); the equilibrium residual at the origin and at each rule's
 operating point (MuJoCo's inverse dynamics: the generalized force needed to hold it,
-against what the actuators can give); notes on frictionloss, servos and tendons; and the
-settle and divergence thresholds that will apply.
+against what the actuators can give); notes on frictionloss, servos and tendons; a
+frictionloss the linear law cannot break inside the settle band, and contacts at a rule's
+operating point (:mod:`~mjfuzzy.loop.operating_checks`); and the settle and divergence
+thresholds that will apply.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from ..plants.inventory import actuators_of, joints_of
 from ..ts.placement import PolePlacer, place_poles
 from .failures import base_joints, bound_findings, command_findings
 from .nominal import input_bounds
+from .operating_checks import operating_findings
 from .run_config import outside_ranges
 from .settling import settle_from
 from .simulate import run_bounds
@@ -101,6 +104,7 @@ def preflight(scenario, plant) -> list[Finding]:
     out += _equilibria(scenario, plant, mujoco_plant)
     if mujoco_plant:
         out += _physics_notes(plant)
+        out += operating_findings(scenario, plant, Finding)
     out += _thresholds(scenario, plant)
     out += bound_findings(scenario, plant, Finding)
     out += command_findings(scenario, plant, Finding)

@@ -68,18 +68,22 @@ def check_start(scenario: Scenario, plant, params=None) -> None:
         raise ConfigError(f"the input delay must be a whole number of control periods >= 0; "
                           f"got {scenario.delay!r}")
     if scenario.model not in MODELS:
-        raise ConfigError(f"--model must be one of {list(MODELS)}; got {scenario.model!r}")
+        raise ConfigError(f"the model (--model, or model in a scenario file) must be one of "
+                          f"{list(MODELS)}; got {scenario.model!r}")
     if scenario.eps_form not in EPS_FORMS:
-        raise ConfigError(f"--eps-form must be one of {list(EPS_FORMS)}; got "
+        raise ConfigError(f"the step form (--eps-form, or eps_form in a scenario file) must be one "
+                          f"of {list(EPS_FORMS)}; got "
                           f"{scenario.eps_form!r}")
     check_controller(scenario.controller)
     check_estimates(scenario.estimates)
     if not (np.isfinite(scenario.dead_zone) and scenario.dead_zone >= 0):
-        raise ConfigError(f"--dead-zone must be a finite number >= 0; got "
+        raise ConfigError(f"the dead zone (--dead-zone, or dead_zone in a scenario file) must be a "
+                          f"finite number >= 0; got "
                           f"{scenario.dead_zone!r}")
     if scenario.u_limits is not None:
         if scenario.u_max is not None:
-            raise ConfigError("give --u-max or --u-limits, not both")
+            raise ConfigError("give one input limit: --u-max or --u-limits (a file: u_max or "
+                              "limits on [[inputs]]), not both")
         lim = np.asarray(scenario.u_limits, float)
         if lim.shape != (plant.n_inputs, 2):
             raise ConfigError(f"the input limits (--u-limits, or limits on [[inputs]]) need "

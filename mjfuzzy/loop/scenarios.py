@@ -66,12 +66,14 @@ def with_init(scenario: Scenario, init: str) -> Scenario:
     if init == "scenario":
         return scenario
     if init in ("paper", "analytic") and scenario.system not in PLANT_CLASSES:
-        raise ConfigError(f"--init {init} describes the paper's own model; an MJCF plant starts "
-                          "from the file's [init] or its own local models (--init plant)")
+        raise ConfigError(f"init {init!r} (--init, or a sweep's init axis) describes the paper's "
+                          "own model; an MJCF plant starts from the file's [init] or its own "
+                          "local models ('plant')")
     if init == "paper":
         if scenario.system != "pendulum":
             raise ConfigError("the paper prints initial A_i, B_i only for the pendulum; use "
-                              "--init analytic or plant for the arm")
+                              "init 'analytic' or 'plant' (--init, or a sweep's init axis) "
+                              "for the arm")
         A_paper, B_paper = paper_pendulum_matrices()
         return record_init_choice(scenario.replace(A0=A_paper, B0=B_paper,
                                              D0=None, init="paper"),
@@ -80,7 +82,8 @@ def with_init(scenario: Scenario, init: str) -> Scenario:
         return analytic_init(scenario)
     if init == "plant":
         return plant_init(scenario)
-    raise ConfigError(f"--init must be one of {list(INIT_CHOICES)}; got {init!r}")
+    raise ConfigError(f"init (--init, or a sweep's init axis) must be one of "
+                      f"{list(INIT_CHOICES)}; got {init!r}")
 
 
 def _mujoco(scenario: Scenario):

@@ -391,7 +391,7 @@ def _warn_first_commands(scenario, base, spread: float, controllers=None) -> Non
                   "by 1 / u_max^2 but does not bound the first command)"}
     runs = {"pdc": controllers is None or bool(set(controllers) & {"adaptive", "fixed",
                                                                     "oracle"}),
-            "lqr": controllers is None or "lqr" in controllers}
+            "lqr": controllers is None or bool(set(controllers) & {"lqr"})}
     for who, r in ratios.items():
         if r > 1 and runs[who]:
             log.warning("mjfuzzy sweep: %s first command from the sweep's starts (x0 +- "
