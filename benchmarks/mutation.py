@@ -437,8 +437,18 @@ MUTATIONS = [
     M("stiction: a servo's bias left out of the force map", "mjfuzzy/loop/operating_checks.py",
       "    return np.stack([bias - law @ Ki for Ki in K])",
       "    return np.stack([-law @ Ki for Ki in K])", ("tests/test_operating_checks.py",)),
+    M("sweep heatmap numbers coloured as if the map were viridis (white on magma_r's pale "
+      "low end)", "mjfuzzy/viz/sweep_figures.py",
+      "colour = readable_text_colour(im.to_rgba(v)) if np.isfinite(v) else _NAN_TEXT",
+      'colour = readable_text_colour(plt.get_cmap("viridis")(im.norm(v))) if np.isfinite(v) '
+      "else _NAN_TEXT", ("tests/test_sweep_figures.py",)),
+    M("line plot: episodes not run (status -1) counted as not settled",
+      "mjfuzzy/viz/sweep_figures.py", "run, settled = S[a] >= 0, S[a] == _SETTLED",
+      "run, settled = S[a] >= -1, S[a] == _SETTLED", ("tests/test_sweep_figures.py",)),
+    M("paired heatmap: a controller failing at the nominal cell not marked",
+      "mjfuzzy/viz/sweep_figures.py", "if name in failing:", "if name in ():",
+      ("tests/test_sweep_figures.py",)),
 ]
-
 def copy_tree(dst: Path) -> None:
     """The package, models and tests (not .git, the venv or outputs)."""
     for name in ("mjfuzzy", "models", "scenarios", "tests", "docs", "README.md",

@@ -39,6 +39,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ..errors import ConfigError, PlacementError
+from .weights import check_weights, resolved_weights
 
 __all__ = ["Controller", "ControlContext", "LQR", "CONTROLLERS", "PDC_CONTROLLERS",
            "check_controller", "make_controller", "lqr_gain", "check_weights"]
@@ -158,42 +159,6 @@ class LQR:
                 "K": self.K.tolist(), "u_eq": self.u_eq.tolist()}
 
 
-def check_weights(Q, R, n: int, m: int, where: str = "[controller]") -> tuple:
-    """Q (n x n, symmetric, positive semidefinite) and R (m x m, symmetric, positive
-    definite) as arrays; a list of n (m) numbers is a diagonal; None is the identity.
-
-    Raises
-    ------
-    ConfigError
-        Wrong shape, not finite, not symmetric, Q not positive semidefinite, R not
-        positive definite.
-    """
-    out = []
-    for name, value, size, strict in (("Q", Q, n, False), ("R", R, m, True)):
-        if value is None:
-            out.append(np.eye(size))
-            continue
-        try:
-            a = np.asarray(value, float)
-        except (TypeError, ValueError):
-            raise ConfigError(f"{where} {name} must be numbers: a {size}x{size} matrix or "
-                              f"{size} diagonal entries; got {value!r}") from None
-        if a.shape == (size,):
-            a = np.diag(a)
-        if a.shape != (size, size) or not np.isfinite(a).all():
-            raise ConfigError(f"{where} {name} must be a finite {size}x{size} matrix (or "
-                              f"{size} diagonal entries); got shape {a.shape}")
-        if not np.allclose(a, a.T, rtol=0, atol=1e-12 * (1 + np.abs(a).max())):
-            raise ConfigError(f"{where} {name} must be symmetric; got {a.tolist()}")
-        low = float(np.linalg.eigvalsh(a).min())
-        if (strict and low <= 0) or (not strict and low < -1e-12 * (1 + np.abs(a).max())):
-            what = "positive definite" if strict else "positive semidefinite"
-            raise ConfigError(f"{where} {name} must be {what}; its smallest eigenvalue is "
-                              f"{low:.3g}")
-        out.append(a)
-    return tuple(out)
-
-
 def check_controller(name) -> str:
     """The name if it is a built-in controller or a ``python:MODULE:CLASS`` that imports
     and follows :class:`Controller`.
@@ -272,8 +237,6 @@ def context_for(scenarios, nominal_origin, A_rules, B_rules, u_lo, u_hi, bounds=
     affine model ``offset(i) -> d``, the nominal model's offset at the origin; ``bounds``:
     the episodes' divergence bounds (E, n), for Bryson's rule where the scenario has no
     weights)."""
-    from .weights import resolved_weights  # (weights imports this module)
-
     sc0 = scenarios[0]
     E = len(scenarios)
     A0, B0 = zip(*(nominal_origin(i) for i in range(E)), strict=True)

@@ -331,9 +331,12 @@ SCENARIO: dict[str, Section] = {
             "own local models), `\"lqr\"` (discrete LQR on the nominal model at the origin) "
             "or `\"python:MODULE:CLASS\"` / `\"python:path/to/file.py:CLASS\"` (yours)"),
          _k("Q", "the LQR's state weight: an n x n matrix or n diagonal entries, symmetric "
-            "positive semidefinite (default identity)"),
+            "positive semidefinite (default: Bryson's rule, diag(1 / x_max^2) with x_max the "
+            "start's scale max abs(x0_i), capped by each state's divergence bound; `Q = [1, "
+            "1, ...]` for the identity of mjfuzzy 0.6)"),
          _k("R", "the LQR's input weight: an m x m matrix or m diagonal entries, symmetric "
-            "positive definite (default identity)"))),
+            "positive definite (default: Bryson's rule, diag(1 / u_max^2) with u_max each "
+            "input's limit, or the PDC law's first command from x0 where it has none)"))),
     "choices": Section(
         "`[choices]`", "Free text: what the file decided where the paper is silent, and why. "
         "Every run saves it in `summary.json`.",

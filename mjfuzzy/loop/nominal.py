@@ -26,8 +26,12 @@ from ..errors import ConfigError
 from ..plants.base import AnalyticPlant
 from ..plants.equilibrium import holding_input, is_held
 from ..ts.affine import local_offsets
+from ..ts.pdc import pdc_control
+from ..ts.placement import PolePlacer
+from .weights import bryson_scales, check_weights
 
-__all__ = ["ESTIMATES", "with_nominal", "check_estimates", "input_bounds", "limit_ratios"]
+__all__ = ["ESTIMATES", "with_nominal", "check_estimates", "input_bounds", "limit_ratios",
+           "with_weights", "run_bounds"]
 
 #: ``nominal``: the initial estimates from the nominal model (the default);
 #: ``true``: from the true plant (an oracle start).
@@ -88,8 +92,6 @@ def with_nominal(scenario, plant):
                    "any change the experiment makes to the true plant)"}
         changes["choices"] = choices
     # the LQR's weights where the scenario gives none: Bryson's rule on this nominal plant
-    from .weights import with_weights  # (weights defers its imports of this module)
-
     return with_weights(dataclasses.replace(scenario, **changes), plant)
 
 
@@ -113,6 +115,64 @@ def limit_ratios(u, lo, hi) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(u >= 0, u / hi, u / lo)
     return np.where(np.isfinite(ratio), ratio, 0.0)
+
+
+def run_bounds(scenario, plant) -> np.ndarray:
+    """|x_i| beyond which the run is diverged: the scenario's bounds, else the plant's."""
+    return plant.bounds if scenario.bounds is None else np.asarray(scenario.bounds, float)
+
+
+def _first_pdc_command(scenario, plant) -> np.ndarray:
+    """The PDC law's command at k = 0 from x0 on the initial estimates (the nominal
+    plant's local models where the scenario gives none)."""
+    x0 = np.asarray(scenario.x0, float)
+    A0, B0 = scenario.A0, scenario.B0
+    if A0 is None or B0 is None:
+        A0, B0 = plant.linearize(scenario.x_ops, scenario.u_ops)
+    K, ok = PolePlacer(scenario.poles, np.shape(B0)[-1]).gains(np.asarray(A0), np.asarray(B0))
+    if not np.all(ok):
+        return np.zeros(np.shape(B0)[-1])
+    alpha, _ = scenario.rules.alpha(x0)
+    return np.asarray(pdc_control(alpha, K, x0), float)
+
+
+def with_weights(scenario, plant):
+    """The scenario with its LQR weights resolved: those it gives, Bryson's rule for the
+    ones it does not (on its own x0, divergence bounds and input limits with ``plant``,
+    the nominal plant); its ``choices`` say which.
+
+    Call it on the scenario as the episodes will run it (input limits applied) but before
+    x0 is perturbed, so that every episode of a batch has the same weights.
+    """
+    if scenario.lqr_Q is not None and scenario.lqr_R is not None:
+        return scenario
+    n, m = len(scenario.x0), plant.n_inputs
+    lo, hi = input_bounds(scenario, plant)
+    try:
+        first = _first_pdc_command(scenario, plant)
+    except (ValueError, np.linalg.LinAlgError):  # (the run says what is wrong)
+        first = None
+    x_max, u_max = bryson_scales(scenario.x0, np.broadcast_to(run_bounds(scenario, plant),
+                                                              (n,)), lo, hi, first)
+    Q = scenario.lqr_Q if scenario.lqr_Q is not None else np.diag(1.0 / x_max ** 2)
+    R = scenario.lqr_R if scenario.lqr_R is not None else np.diag(1.0 / u_max ** 2)
+    Q, R = check_weights(Q, R, n, m)
+    what = []
+    if scenario.lqr_Q is None:
+        what.append(f"Q = diag(1 / x_max^2), x_max = {_show(x_max)} (the start's scale "
+                    "max|x0_i|, capped by each state's divergence bound)")
+    if scenario.lqr_R is None:
+        what.append(f"R = diag(1 / u_max^2), u_max = {_show(u_max)} (each input's limit; "
+                    "without one, the PDC law's first command from x0)")
+    choices = {**scenario.choices, "Q, R": "Bryson's rule: " + "; ".join(what)}
+
+    def tup(a):
+        return tuple(map(tuple, np.asarray(a, float).tolist()))
+    return dataclasses.replace(scenario, lqr_Q=tup(Q), lqr_R=tup(R), choices=choices)
+
+
+def _show(v) -> str:
+    return "[" + ", ".join(f"{x:.4g}" for x in np.asarray(v, float)) + "]"
 
 
 def holding_inputs(scenario, plant) -> np.ndarray:

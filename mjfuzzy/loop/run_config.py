@@ -10,16 +10,11 @@ from ..plants.base import ParamSchedule, param_table
 from ..ts.affine import MODELS
 from ..ts.estimator import EPS_FORMS, DeltaSchedule
 from .controllers import check_controller
-from .nominal import check_estimates
+from .nominal import check_estimates, run_bounds
 from .scenarios import Scenario
 from .settling import settle_from
 
 __all__ = ["scenario_config", "check_start", "run_bounds", "outside_ranges"]
-
-
-def run_bounds(scenario: Scenario, plant) -> np.ndarray:
-    """|x_i| beyond which the run is diverged: the scenario's bounds, else the plant's."""
-    return plant.bounds if scenario.bounds is None else np.asarray(scenario.bounds, float)
 
 
 def outside_ranges(plant, x) -> list[str]:

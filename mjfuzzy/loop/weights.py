@@ -15,19 +15,19 @@ so that no state or input dominates the cost by its units alone. Here:
   command from x0 on the nominal model (the effort the law it is compared with asks
   for), 1 where that is 0.
 
-Identity weights (the LQR of mjfuzzy 0.6 and earlier) stay available by writing them:
+:func:`~mjfuzzy.loop.nominal.with_weights` resolves them on a scenario (the CLI and sweeps
+call it through ``with_nominal``). Identity weights (the LQR of mjfuzzy 0.6 and earlier)
+stay available by writing them:
 ``[controller] Q = [1, 1, ...]``, ``R = [1, ...]``.
 """
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
-from .controllers import check_weights
+from ..errors import ConfigError
 
-__all__ = ["bryson_scales", "bryson_weights", "with_weights", "resolved_weights"]
+__all__ = ["bryson_scales", "bryson_weights", "resolved_weights", "check_weights"]
 
 
 def bryson_scales(x0, bounds, u_lo, u_hi, u_first=None) -> tuple[np.ndarray, np.ndarray]:
@@ -62,66 +62,10 @@ def bryson_weights(x0, bounds, u_lo, u_hi, u_first=None) -> tuple[np.ndarray, np
     return np.diag(1.0 / x_max ** 2), np.diag(1.0 / u_max ** 2)
 
 
-def _first_pdc_command(scenario, plant) -> np.ndarray:
-    """The PDC law's command at k = 0 from x0 on the initial estimates (the nominal
-    plant's local models where the scenario gives none)."""
-    from ..ts.pdc import pdc_control
-    from ..ts.placement import PolePlacer
-
-    x0 = np.asarray(scenario.x0, float)
-    A0, B0 = scenario.A0, scenario.B0
-    if A0 is None or B0 is None:
-        A0, B0 = plant.linearize(scenario.x_ops, scenario.u_ops)
-    K, ok = PolePlacer(scenario.poles, np.shape(B0)[-1]).gains(np.asarray(A0), np.asarray(B0))
-    if not np.all(ok):
-        return np.zeros(np.shape(B0)[-1])
-    alpha, _ = scenario.rules.alpha(x0)
-    return np.asarray(pdc_control(alpha, K, x0), float)
-
-
-def with_weights(scenario, plant):
-    """The scenario with its LQR weights resolved: those it gives, Bryson's rule for the
-    ones it does not (on its own x0, divergence bounds and input limits with ``plant``,
-    the nominal plant); its ``choices`` say which.
-
-    Call it on the scenario as the episodes will run it (input limits applied) but before
-    x0 is perturbed, so that every episode of a batch has the same weights.
-    """
-    # deferred: these import this module's users (a cycle otherwise)
-    from .nominal import input_bounds
-    from .run_config import run_bounds
-
-    if scenario.lqr_Q is not None and scenario.lqr_R is not None:
-        return scenario
-    n, m = len(scenario.x0), plant.n_inputs
-    lo, hi = input_bounds(scenario, plant)
-    try:
-        first = _first_pdc_command(scenario, plant)
-    except (ValueError, np.linalg.LinAlgError):  # (the run says what is wrong)
-        first = None
-    x_max, u_max = bryson_scales(scenario.x0, np.broadcast_to(run_bounds(scenario, plant),
-                                                              (n,)), lo, hi, first)
-    Q = scenario.lqr_Q if scenario.lqr_Q is not None else np.diag(1.0 / x_max ** 2)
-    R = scenario.lqr_R if scenario.lqr_R is not None else np.diag(1.0 / u_max ** 2)
-    Q, R = check_weights(Q, R, n, m)
-    what = []
-    if scenario.lqr_Q is None:
-        what.append(f"Q = diag(1 / x_max^2), x_max = {_show(x_max)} (the start's scale "
-                    "max|x0_i|, capped by each state's divergence bound)")
-    if scenario.lqr_R is None:
-        what.append(f"R = diag(1 / u_max^2), u_max = {_show(u_max)} (each input's limit; "
-                    "without one, the PDC law's first command from x0)")
-    choices = {**scenario.choices, "Q, R": "Bryson's rule: " + "; ".join(what)}
-
-    def tup(a):
-        return tuple(map(tuple, np.asarray(a, float).tolist()))
-    return dataclasses.replace(scenario, lqr_Q=tup(Q), lqr_R=tup(R), choices=choices)
-
-
 def resolved_weights(scenario, n: int, m: int, u_lo, u_hi, bounds) -> tuple:
     """``(Q, R)`` as arrays for a scenario that may not have been through
-    :func:`with_weights` (a Python caller's): Bryson's rule on its own x0 and the given
-    limits (no first-command fallback) for the ones it lacks."""
+    :func:`~mjfuzzy.loop.nominal.with_weights` (a Python caller's): Bryson's rule on its
+    own x0 and the given limits (no first-command fallback) for the ones it lacks."""
     if scenario.lqr_Q is not None and scenario.lqr_R is not None:
         return check_weights(scenario.lqr_Q, scenario.lqr_R, n, m)
     Qb, Rb = bryson_weights(scenario.x0, np.broadcast_to(bounds, (n,)), u_lo, u_hi)
@@ -129,5 +73,37 @@ def resolved_weights(scenario, n: int, m: int, u_lo, u_hi, bounds) -> tuple:
                          Rb if scenario.lqr_R is None else scenario.lqr_R, n, m)
 
 
-def _show(v) -> str:
-    return "[" + ", ".join(f"{x:.4g}" for x in np.asarray(v, float)) + "]"
+def check_weights(Q, R, n: int, m: int, where: str = "[controller]") -> tuple:
+    """Q (n x n, symmetric, positive semidefinite) and R (m x m, symmetric, positive
+    definite) as arrays; a list of n (m) numbers is a diagonal; None is the identity.
+
+    Raises
+    ------
+    ConfigError
+        Wrong shape, not finite, not symmetric, Q not positive semidefinite, R not
+        positive definite.
+    """
+    out = []
+    for name, value, size, strict in (("Q", Q, n, False), ("R", R, m, True)):
+        if value is None:
+            out.append(np.eye(size))
+            continue
+        try:
+            a = np.asarray(value, float)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{where} {name} must be numbers: a {size}x{size} matrix or "
+                              f"{size} diagonal entries; got {value!r}") from None
+        if a.shape == (size,):
+            a = np.diag(a)
+        if a.shape != (size, size) or not np.isfinite(a).all():
+            raise ConfigError(f"{where} {name} must be a finite {size}x{size} matrix (or "
+                              f"{size} diagonal entries); got shape {a.shape}")
+        if not np.allclose(a, a.T, rtol=0, atol=1e-12 * (1 + np.abs(a).max())):
+            raise ConfigError(f"{where} {name} must be symmetric; got {a.tolist()}")
+        low = float(np.linalg.eigvalsh(a).min())
+        if (strict and low <= 0) or (not strict and low < -1e-12 * (1 + np.abs(a).max())):
+            what = "positive definite" if strict else "positive semidefinite"
+            raise ConfigError(f"{where} {name} must be {what}; its smallest eigenvalue is "
+                              f"{low:.3g}")
+        out.append(a)
+    return tuple(out)

@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from ...errors import MjfuzzyError
+from ...plants.fields import resolve_field
 
 __all__ = ["ANY", "axis_nominal", "is_nominal", "with_nominal_cell", "fails_nominal",
            "nominal_index", "CHOICE_KINDS"]
@@ -54,8 +55,6 @@ def axis_nominal(axis, scenario, probe=None):
         return None
     try:
         if kind == "field":
-            from ...plants.fields import resolve_field
-
             model = probe.model()
             return float(resolve_field(model, axis.name).read(model))
         if kind == "plant_dt":

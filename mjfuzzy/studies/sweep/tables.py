@@ -14,6 +14,8 @@ import warnings
 import numpy as np
 
 from ...errors import MjfuzzyError
+from ...loop.nominal import with_nominal
+from .cell import base_scenario, proto_plant
 from .nominal import fails_nominal, nominal_index
 from .stats import ALPHA, bootstrap_median_interval, min_discordant, wilson_interval
 
@@ -230,9 +232,6 @@ def baselines_markdown(ds) -> list[str]:
 
 def _nominal_scenario(spec):
     """The base scenario with its nominal models and resolved weights (no axis applied)."""
-    from ...loop.nominal import with_nominal
-    from .cell import base_scenario, proto_plant
-
     sc = base_scenario(spec["base"])
     plant = proto_plant(spec["base"], sc)
     return with_nominal(sc, plant), plant
