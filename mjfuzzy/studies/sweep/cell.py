@@ -15,10 +15,9 @@ from ...errors import ConfigError
 from ...loop.batch import make_batch_plant, perturbed
 from ...loop.byo import adapt_scenario, mjcf_plant
 from ...loop.lockstep import run_lockstep
-from ...loop.nominal import with_nominal
+from ...loop.nominal import with_nominal, with_weights
 from ...loop.scenarios import Scenario, get_scenario, make_plant, with_init
 from ...loop.settling import settle_from
-from ...loop.weights import with_weights
 from ...plants.fields import resolve_field, with_fields
 from ...plants.mjcf import spec_from_dict
 
