@@ -1,5 +1,6 @@
 """A sweep's summary: per-cell numbers, the figures and ``report.md``, from the store
-alone (``mjfuzzy sweep-report DIR`` redraws them without simulating)."""
+alone (``mjfuzzy sweep-report DIR`` redraws them), except the time responses, whose
+few episodes are simulated again (:mod:`.responses`)."""
 
 from __future__ import annotations
 
