@@ -12,4 +12,4 @@ import os as _os
 # any mujoco import; a value the user set is kept.
 _os.environ.setdefault("MUJOCO_GL", "egl")
 
-__version__ = "0.6.0"
+__version__ = "0.7.0"

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import __version__  # the package's own (an editable install's metadata can lag)
 from ..errors import ConfigError
 from .certificates import lmi_summary
 from .settling import Settle, settle_from
@@ -32,8 +33,8 @@ MONITOR_METRICS = ("cond22_rho_fraction", "cond22_norm_fraction", "max_sum_rho",
 
 def package_versions() -> dict:
     """Versions of mjfuzzy and the libraries that shape its numbers."""
-    out = {"python": platform.python_version()}
-    for pkg in ("mjfuzzy", "numpy", "scipy", "numba", "mujoco", "dm-control", "control",
+    out = {"python": platform.python_version(), "mjfuzzy": __version__}
+    for pkg in ("numpy", "scipy", "numba", "mujoco", "dm-control", "control",
                 "matplotlib"):
         try:
             out[pkg] = metadata.version(pkg)
