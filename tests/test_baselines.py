@@ -46,6 +46,9 @@ def test_bryson_scales_by_hand():
     x_max, u_max = bryson_scales([0.0, 0.0], [math.inf, math.inf], [-math.inf], [math.inf])
     np.testing.assert_array_equal(x_max, [1.0, 1.0])  # no scale at all: 1, not inf
     np.testing.assert_array_equal(u_max, [1.0])
+    # a start so small its square underflows (a generated x0): weight 1, not inf
+    x_max, _ = bryson_scales([1e-170, 0.0], [math.inf, math.inf], [-1.0], [1.0])
+    np.testing.assert_array_equal(x_max, [1.0, 1.0])
 
 
 def test_lqr_default_weights_are_brysons_and_recorded(tmp_path):

@@ -84,8 +84,7 @@ def test_run_writes_trajectory_summary_and_figures(tmp_path):
     (["run", "pendulum", "--episodes", "2", "--certify", "10"], "drop it with --episodes"),
     (["run", "arm", "--model", "affine", "--engine", "numba"], "numpy engine"),
     (["run", "pendulum", "--model", "cubic"], "invalid choice"),
-    (["run", "pendulum", "--dead-zone", "-1"],
-     "(--dead-zone, or dead_zone in a scenario file) must be"),
+    (["run", "pendulum", "--dead-zone", "-1"], "--dead-zone must be"),
     (["run", "pendulum", "--eps-form", "regularized", "--engine", "numba"], "numpy engine"),
 ])
 def test_bad_input_is_one_line_and_exit_2(args, msg, tmp_path):
@@ -237,7 +236,7 @@ def test_run_on_mujoco_and_compare(tmp_path):
     (["--mjcf", "DMC", "--joints", "hinge_1", "--actuators", "slide", "--mass",
       "m=pole_1,m=cart"], "maps 'm' twice"),
     (["--mjcf", "DMC", "--joints", "hinge_1", "--actuators", "slide", "--init", "paper"],
-     "init 'paper' (--init, or a sweep's init axis) describes the paper's own model"),
+     "--init paper describes the paper's own model"),
 ])
 def test_byo_options_are_not_silently_ignored(extra, msg, tmp_path):
     import dm_control

@@ -52,7 +52,15 @@ def bryson_scales(x0, bounds, u_lo, u_hi, u_first=None) -> tuple[np.ndarray, np.
     first = np.zeros(lim.shape) if u_first is None else np.abs(np.asarray(u_first, float))
     fallback = np.where(np.isfinite(first) & (first > 0), first, 1.0)
     u_max = np.where(np.isfinite(lim) & (lim > 0), lim, fallback)
-    return x_max, u_max
+    return _weighable(x_max), _weighable(u_max)
+
+
+def _weighable(v) -> np.ndarray:
+    """``v`` where ``1 / v^2`` is a finite positive number, 1 elsewhere (a scale so small
+    or large that its square under- or overflows: 1e-170 from a generated x0)."""
+    with np.errstate(over="ignore", under="ignore", divide="ignore"):
+        w = 1.0 / np.square(v)
+    return np.where(np.isfinite(w) & (w > 0), v, 1.0)
 
 
 def bryson_weights(x0, bounds, u_lo, u_hi, u_first=None) -> tuple[np.ndarray, np.ndarray]:

@@ -121,6 +121,10 @@ def run_sweep(spec, out, *, workers: int | None = None, scheduler: str | None = 
         raise ConfigError(f"--workers must be >= 1; got {workers}")
     out = prepare_out(out)
     check_whole(spec)  # every kind of cell built and stepped once: nothing created yet
+    for axis, value in spec.added:  # (said once the sweep is known to run)
+        log.warning("mjfuzzy sweep: [axes] %s lacks its nominal value %s (no mismatch); "
+                    "added it, so that the report has its reference cell", axis,
+                    f"{value:g}" if isinstance(value, float) else value)
     with _client(workers, scheduler) as client:  # reached (or started) before any write
         out.mkdir(parents=True, exist_ok=True)
         with exclusive(out, "sweep"):  # one writer per folder (--force included)

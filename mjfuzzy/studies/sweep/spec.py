@@ -257,16 +257,8 @@ def resolve(source) -> SweepSpec:
         axes = _sample(axes, kind, n, dseed)
     else:  # the reference cell: every axis at the base's own value, added where missing
         axes, added, nominal = with_nominal_cell(axes, scenario, probe, probe.limits())
-        for axis_name, value in added:
-            log.warning("mjfuzzy sweep: [axes] %s lacks its nominal value %s (no mismatch); "
-                        "added it, so that the report has its reference cell", axis_name,
-                        _shown(value))
     return SweepSpec(base, tuple(axes), kind, str(raw.get("name", "sweep")),
                      str(raw.get("description", "")), nominal, tuple(added))
-
-
-def _shown(v) -> str:
-    return f"{v:g}" if isinstance(v, float) else str(v)
 
 
 def _int(raw, key, default, low):
