@@ -149,7 +149,7 @@ def test_the_lock_does_not_move_when_parent_folders_appear(tmp_path):
 def test_a_huge_sweep_grid_is_refused_before_anything_is_created(tmp_path):
     spec = tmp_path / "huge.toml"
     spec.write_text('scenario = "pendulum"\nsteps = 10\nseeds = 2\n[axes]\n'
-                    'm = { linspace = [1, 3, 10000] }\nM = { linspace = [1, 3, 10000] }\n'
+                    'm = { linspace = [2, 4, 10000] }\nM = { linspace = [8, 10, 10000] }\n'
                     'delay = [0, 1, 2]\n')
     r = _cli("sweep", str(spec), "--out", "sw", cwd=tmp_path)
     lines = r.stderr.strip().splitlines()
