@@ -404,7 +404,9 @@ MUTATIONS = [
       ("tests/test_fair_sweeps.py",)),
     M("significance: the stored interval is Newcombe's, not the test's own",
       "mjfuzzy/studies/sweep/report.py",
-      '("paired_ci_low", d["exact_low"])', '("paired_ci_low", d["ci_low"])',
+      '("paired_ci_low", d["exact_low"]),\n'
+      '                     ("paired_ci_high", d["exact_high"])',
+      '("paired_ci_low", d["ci_low"]),\n                     ("paired_ci_high", d["ci_high"])',
       ("tests/test_fair_sweeps.py",)),
     M("exact interval: not scaled by the discordant share", "mjfuzzy/studies/sweep/stats.py",
       "    scale = N / n\n", "    scale = 1.0\n", ("tests/test_fair_sweeps.py",)),

@@ -136,6 +136,18 @@ def test_the_report_marks_no_cell_four_seeds_cannot_make_significant(friction_sw
     done = np.isfinite(p)
     assert np.array_equal((lo > 0) | (hi < 0), p < 0.05, equal_nan=False) or \
         np.array_equal(((lo > 0) | (hi < 0))[done], (p < 0.05)[done])
+    # the stored interval is the test's own, re-derived from the stored statuses
+    for mass in ds["body_mass:l2"].values:
+        ref = ds["status"].sel({"body_mass:l2": mass, "controller": "adaptive"}).values == 0
+        got = ds["status"].sel({"body_mass:l2": mass, "controller": "fixed"}).values == 0
+        b, c, n = int(np.sum(ref & ~got)), int(np.sum(~ref & got)), ref.size
+        N = b + c
+        cl = 0.0 if c == 0 else stats.beta.ppf(0.025, c, N - c + 1)
+        cu = 1.0 if c == N else stats.beta.ppf(0.975, c + 1, N - c)
+        cell = ds.sel({"body_mass:l2": mass, "controller": "fixed"})
+        np.testing.assert_allclose([float(cell["paired_ci_low"]), float(cell["paired_ci_high"])],
+                                   [N / n * (2 * cl - 1), N / n * (2 * cu - 1)], atol=1e-9)
+        assert float(cell["paired_p_value"]) == pytest.approx(_p_by_hand(b, c), abs=1e-12)
     rows = [line for line in report.splitlines() if line.startswith("| 1 | fixed")]
     assert rows and all(" *" not in row for row in rows)
     assert "0.125" in rows[-1] and "(too few)" in rows[-1]
