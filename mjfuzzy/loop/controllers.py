@@ -72,8 +72,9 @@ class ControlContext:
     u_lo, u_hi : numpy.ndarray
         Per episode and input, the limits the command is clipped to (E, m).
     Q, R : numpy.ndarray
-        The LQR weights (n, n) and (m, m): the scenario's, by default Bryson's rule
-        (:mod:`mjfuzzy.loop.weights`).
+        The LQR weights (n, n) and (m, m): the scenario's; Bryson's rule where
+        :func:`~mjfuzzy.loop.nominal.with_nominal` resolved them (the CLI and sweeps do),
+        identity where a scenario built in Python gives none.
     u_eq : numpy.ndarray
         Per episode, the input that holds the origin on the nominal model (E, m):
         ``-B^+ d`` with d the affine model's offset at x = 0, u = 0 (zeros for the linear
@@ -234,16 +235,15 @@ def make_controller(name: str) -> Controller | None:
 def context_for(scenarios, nominal_origin, A_rules, B_rules, u_lo, u_hi, bounds=None,
                 offset=None) -> ControlContext:
     """The :class:`ControlContext` of a batch (``nominal_origin(i) -> (A, B)``; for the
-    affine model ``offset(i) -> d``, the nominal model's offset at the origin; ``bounds``:
-    the episodes' divergence bounds (E, n), for Bryson's rule where the scenario has no
-    weights)."""
+    affine model ``offset(i) -> d``, the nominal model's offset at the origin; ``bounds``
+    (E, n): the episodes' divergence bounds, unused since the weights are resolved on the
+    scenario, kept for callers)."""
     sc0 = scenarios[0]
     E = len(scenarios)
     A0, B0 = zip(*(nominal_origin(i) for i in range(E)), strict=True)
     A0, B0 = np.stack(A0), np.stack(B0)
     n, m = A_rules.shape[-1], B_rules.shape[-1]
-    bound = np.full(n, np.inf) if bounds is None else np.asarray(bounds, float)[0]
-    Q, R = resolved_weights(sc0, n, m, u_lo[0], u_hi[0], bound)
+    Q, R = resolved_weights(sc0, n, m)
     u_eq = np.zeros((E, m))
     if offset is not None:  # the input that makes the nominal affine model hold x = 0
         for i in range(E):

@@ -16,7 +16,8 @@ so that no state or input dominates the cost by its units alone. Here:
   for), 1 where that is 0.
 
 :func:`~mjfuzzy.loop.nominal.with_weights` resolves them on a scenario (the CLI and sweeps
-call it through ``with_nominal``). Identity weights (the LQR of mjfuzzy 0.6 and earlier)
+call it through ``with_nominal``); a scenario built in Python that has not been through
+it keeps the weights it gives, identity where none (:func:`resolved_weights`). Identity weights (the LQR of mjfuzzy 0.6 and earlier)
 stay available by writing them:
 ``[controller] Q = [1, 1, ...]``, ``R = [1, ...]``.
 """
@@ -70,15 +71,13 @@ def bryson_weights(x0, bounds, u_lo, u_hi, u_first=None) -> tuple[np.ndarray, np
     return np.diag(1.0 / x_max ** 2), np.diag(1.0 / u_max ** 2)
 
 
-def resolved_weights(scenario, n: int, m: int, u_lo, u_hi, bounds) -> tuple:
-    """``(Q, R)`` as arrays for a scenario that may not have been through
-    :func:`~mjfuzzy.loop.nominal.with_weights` (a Python caller's): Bryson's rule on its
-    own x0 and the given limits (no first-command fallback) for the ones it lacks."""
-    if scenario.lqr_Q is not None and scenario.lqr_R is not None:
-        return check_weights(scenario.lqr_Q, scenario.lqr_R, n, m)
-    Qb, Rb = bryson_weights(scenario.x0, np.broadcast_to(bounds, (n,)), u_lo, u_hi)
-    return check_weights(Qb if scenario.lqr_Q is None else scenario.lqr_Q,
-                         Rb if scenario.lqr_R is None else scenario.lqr_R, n, m)
+def resolved_weights(scenario, n: int, m: int) -> tuple:
+    """``(Q, R)`` as arrays: the scenario's, identity for one it lacks. A scenario the CLI
+    or a sweep runs has been through :func:`~mjfuzzy.loop.nominal.with_weights` (Bryson's
+    rule, fixed before x0 is perturbed); one a Python caller builds keeps what it gives,
+    so that a batch and the separate runs of its episodes (whose x0 differ) have the same
+    gains. Call ``with_nominal(scenario, plant)`` for Bryson's rule."""
+    return check_weights(scenario.lqr_Q, scenario.lqr_R, n, m)
 
 
 def check_weights(Q, R, n: int, m: int, where: str = "[controller]") -> tuple:
