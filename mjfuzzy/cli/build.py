@@ -9,10 +9,17 @@ option.
 
 from __future__ import annotations
 
-import math
 import sys
 
 from ..errors import ConfigError, MjfuzzyError
+from ..loop.validate import (
+    check_dead_zone,
+    check_limits,
+    check_noise,
+    check_u_max,
+    check_x0,
+    whole,
+)
 from .values import parse_delta, parse_floats
 
 __all__ = ["build", "check_steps", "report_findings", "scenario_from_args", "simulate_run",
@@ -42,28 +49,20 @@ def scenario_from_args(args):
     from ..loop.scenarios import get_scenario, with_init
     from ..ts.estimator import DeltaSchedule
 
-    sc = with_init(get_scenario(args.scenario, args.rules), args.init)
+    sc = with_init(get_scenario(args.scenario, args.rules,
+                                allow_python=getattr(args, "allow_python", False)), args.init)
     changes = {}
     if args.delta is not None:
         changes["delta"] = parse_delta(args.delta)
         DeltaSchedule(changes["delta"])  # 0 < delta < 2, checked now
     if args.x0 is not None:
-        x0 = parse_floats(args.x0, "--x0")
-        if len(x0) != len(sc.x0):
-            raise ConfigError(f"--x0 needs {len(sc.x0)} values for {sc.name}; got {len(x0)}")
-        changes["x0"] = x0
+        changes["x0"] = check_x0(parse_floats(args.x0, "--x0"), "--x0", len(sc.x0))
     if args.seed is not None:
-        if args.seed < 0:
-            raise ConfigError(f"--seed must be a whole number >= 0; got {args.seed}")
-        changes["seed"] = args.seed
+        changes["seed"] = whole(args.seed, "--seed")
     if args.noise is not None:
-        if not (args.noise >= 0 and math.isfinite(args.noise)):
-            raise ConfigError(f"--noise must be a finite number >= 0; got {args.noise}")
-        changes["noise_std"] = args.noise
+        changes["noise_std"] = check_noise(args.noise, "--noise")
     if args.u_max is not None:
-        if not (args.u_max > 0):
-            raise ConfigError(f"--u-max must be > 0; got {args.u_max}")
-        changes["u_max"] = args.u_max
+        changes["u_max"] = check_u_max(args.u_max, "--u-max")
     if getattr(args, "u_limits", None) is not None:
         if args.u_max is not None:
             raise ConfigError("give --u-max or --u-limits, not both")
@@ -74,7 +73,7 @@ def scenario_from_args(args):
             except ValueError:
                 raise ConfigError(f"--u-limits needs LO:HI per input, comma-separated "
                                   f"(e.g. -5:10,-2:2); got {item!r}") from None
-            pairs.append((lo, hi))
+            pairs.append(check_limits(lo, hi, "--u-limits"))
         changes["u_limits"] = tuple(pairs)
     if getattr(args, "no_schedule", False):
         changes["schedule"] = {}
@@ -83,9 +82,7 @@ def scenario_from_args(args):
     if getattr(args, "eps_form", "paper") != "paper":
         changes["eps_form"] = args.eps_form
     if getattr(args, "dead_zone", None) is not None:
-        if not (math.isfinite(args.dead_zone) and args.dead_zone >= 0):
-            raise ConfigError(f"--dead-zone must be a finite number >= 0; got {args.dead_zone}")
-        changes["dead_zone"] = args.dead_zone
+        changes["dead_zone"] = check_dead_zone(args.dead_zone, "--dead-zone")
     if getattr(args, "controller", None) is not None:
         # deferred: the controllers (python:MODULE:CLASS imports yours), for --controller
         from ..loop.controllers import check_controller
@@ -104,8 +101,8 @@ def check_steps(args) -> None:
     args : argparse.Namespace
         The command's options.
     """
-    if args.steps is not None and args.steps < 1:
-        raise ConfigError(f"--steps must be >= 1; got {args.steps}")
+    if args.steps is not None:
+        whole(args.steps, "--steps", low=1)
 
 
 def _plant_spec(args):

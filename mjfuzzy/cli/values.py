@@ -19,7 +19,8 @@ def parse_floats(text: str, name: str) -> tuple[float, ...]:
     Parameters
     ----------
     text : str
-        The option's value: numbers separated by commas (spaces and empty items ignored).
+        The option's value: numbers separated by commas (spaces ignored; an empty item,
+        as in ``0.3,0,``, is refused).
     name : str
         The option, as the error message names it (``"--x0"``).
 
@@ -33,8 +34,12 @@ def parse_floats(text: str, name: str) -> tuple[float, ...]:
     ConfigError
         An item is not a number, or a number is not finite.
     """
+    items = text.replace(" ", "").split(",")
+    if "" in items:  # "0.3,0," is not two numbers and a forgotten one
+        raise ConfigError(f"{name} must be comma-separated numbers like 0.3,0, with no empty "
+                          f"item (a comma too many?); got {text!r}")
     try:
-        values = tuple(float(v) for v in text.replace(" ", "").split(",") if v != "")
+        values = tuple(float(v) for v in items)
     except ValueError:
         raise ConfigError(f"{name} must be comma-separated numbers like 0.3,0; got {text!r}") \
             from None
@@ -65,8 +70,10 @@ def parse_delta(text: str):
     ConfigError
         The text is neither form, a step is negative, or a step appears twice.
     """
-    parts = [p for p in text.replace(" ", "").split(",") if p]
+    parts = text.replace(" ", "").split(",")
     usage = f"--delta must be a number in (0, 2) or a schedule like '1.5,200=0.5'; got {text!r}"
+    if "" in parts:  # "1.5,200=0.5," : an item left out
+        raise ConfigError(usage)
     if len(parts) == 1 and "=" not in parts[0]:
         try:
             return float(parts[0])

@@ -41,12 +41,24 @@ from ..ts import membership as mfs
 from ..ts.estimator import DeltaSchedule
 from ..ts.fuzzy import FuzzySet, RuleBase
 from ..ts.placement import validate_poles
-from .controllers import check_controller, check_weights, replace_weights
+from .controllers import check_file_controller, check_weights, replace_weights
 from .file_keys import SCENARIO as _SECTIONS
 from .fileformat import check_format
+from .names import check_output_name
 from .nominal import check_estimates
 from .scenario import PLANT_CLASSES, Scenario, analytic_init
 from .settling import settle_from
+from .validate import (
+    check_dead_zone,
+    check_delay,
+    check_dt,
+    check_limits,
+    check_names,
+    check_noise,
+    check_u_max,
+    check_x0,
+    whole,
+)
 
 __all__ = ["load_scenario_file", "scenarios_dir", "shipped_scenarios", "MEMBERSHIP_TYPES",
            "resolve_xml", "parse_number"]
@@ -167,9 +179,7 @@ def _str(value, where: str) -> str:
 
 
 def _int(value, where: str, low: int = 0) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise ConfigError(f"{where} must be a whole number >= {low}; got {value!r}")
-    return value
+    return whole(value, where, low=low)
 
 
 def _matrix(value, where: str, shape) -> np.ndarray:
@@ -204,7 +214,8 @@ def resolve_xml(text: str, folder: Path) -> Path:
 
 # ------------------------------------------------------------------------------- the loader
 
-def load_scenario_file(path, layout: str | None = None) -> Scenario:
+def load_scenario_file(path, layout: str | None = None, *,
+                       allow_python: bool = False) -> Scenario:
     """Read a scenario file (TOML) into a :class:`Scenario`.
 
     Parameters
@@ -212,6 +223,11 @@ def load_scenario_file(path, layout: str | None = None) -> Scenario:
     path : str or Path
     layout : str, optional
         Which ``[layouts.NAME]`` to use (default: the file's ``layout``, else its first).
+    allow_python : bool
+        Consent to a ``[controller] name = "python:MODULE:CLASS"``, which imports and
+        runs that module (the CLI's ``--allow-python``; ``MJFUZZY_ALLOW_PYTHON=1`` in the
+        environment gives it too). Without it such a file is refused before anything
+        is imported: a file from elsewhere runs no code by default.
 
     Raises
     ------
@@ -228,7 +244,7 @@ def load_scenario_file(path, layout: str | None = None) -> Scenario:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"scenario file {p} is not valid TOML: {exc}") from None
     try:
-        return _Reader(raw, p).scenario(layout)
+        return _Reader(raw, p, allow_python).scenario(layout)
     except MjfuzzyError as exc:
         text = str(exc)
         if str(p) in text:
@@ -239,17 +255,16 @@ def load_scenario_file(path, layout: str | None = None) -> Scenario:
 class _Reader:
     """One file's contents, read section by section (each method one section)."""
 
-    def __init__(self, raw: dict, path: Path):
+    def __init__(self, raw: dict, path: Path, allow_python: bool = False):
         check_format(raw, "the scenario file")  # before its keys: a newer file has new ones
         _check(raw, "top", "the file")
         self.raw, self.path, self.folder = raw, path, path.parent
-        self.dt = parse_number(raw.get("dt", 0.01), "dt")
-        if not (np.isfinite(self.dt) and self.dt > 0):
-            raise ConfigError(f"dt (Te) must be > 0 s; got {self.dt}")
+        self.allow_python = allow_python
+        self.dt = check_dt(parse_number(raw.get("dt", 0.01), "dt"), "dt")
 
     def scenario(self, layout):
         raw = self.raw
-        name = _str(raw["name"], "name")
+        name = check_output_name(_str(raw["name"], "name"), "name")  # out/NAME-PLANT
         system, params, spec, model = self._plant()
         self.system = system
         n_joints = len(spec.joints) if spec is not None else PLANT_CLASSES[system].n_states // 2
@@ -269,31 +284,33 @@ class _Reader:
         rules, poles, x_ops, u_ops = self._layout(chosen, layouts[chosen], premises, sets)
         schedule = self._schedule(params)
         A0, B0, D0, init = self._init(rules.n_rules)
-        x0 = tuple(parse_number(v, f"x0[{i}]")
-                   for i, v in enumerate(_list(raw.get("x0", [0.0] * n), "x0", n)))
+        x0 = check_x0([parse_number(v, f"x0[{i}]")
+                       for i, v in enumerate(_list(raw.get("x0", [0.0] * n), "x0", n))], "x0", n)
         if "u_max" in raw and u_limits is not None:
             raise ConfigError("give u_max or limits on [[inputs]], not both")
         u_max = None
         if "u_max" in raw:
-            u_max = parse_number(raw["u_max"], "u_max")
-            if not u_max > 0:
-                raise ConfigError(f"u_max must be > 0; got {u_max}")
+            u_max = check_u_max(parse_number(raw["u_max"], "u_max"), "u_max")
         choices = raw.get("choices", {})
         _check(choices, "choices", "choices", free=_own(choices))
         for k, v in choices.items():
             _str(v, f"choices.{k}")
-        headline = tuple(_str(h, "headline") for h in _list(raw.get("headline", []), "headline"))
+        headline = check_names(raw.get("headline", []), "headline",
+                               [f.name for f in dataclasses.fields(params)])
+        steps = _int(raw.get("steps", 500), "steps", 1)
         sc = Scenario(
             name=name, description=_str(raw.get("description", name), "description"),
             system=system, params=params, schedule=schedule,
             dt=self.dt, rules=rules, layout=chosen, poles=poles, A0=A0, B0=B0,
-            init=init, delta=self._delta(), x0=x0, steps=_int(raw.get("steps", 500), "steps", 1),
+            init=init, delta=self._delta(), x0=x0, steps=steps,
             u_max=u_max, u_limits=u_limits,
-            noise_std=parse_number(raw.get("noise", 0.0), "noise"),
-            seed=_int(raw.get("seed", 0), "seed"), delay=_int(raw.get("delay", 0), "delay"),
+            noise_std=check_noise(parse_number(raw.get("noise", 0.0), "noise"), "noise"),
+            seed=_int(raw.get("seed", 0), "seed"),
+            delay=check_delay(raw.get("delay", 0), "delay", steps),
             model=_str(raw.get("model", "linear"), "model"), D0=D0,
             eps_form=_str(raw.get("eps_form", "paper"), "eps_form"),
-            dead_zone=parse_number(raw.get("dead_zone", 0.0), "dead_zone"),
+            dead_zone=check_dead_zone(parse_number(raw.get("dead_zone", 0.0), "dead_zone"),
+                                      "dead_zone"),
             bounds=bounds, choices=dict(choices), headline=headline,
             ops_x=x_ops, ops_u=u_ops, plant_spec=spec, source=str(self.path),
             state_names=self.state_names, n_inputs=m,
@@ -308,8 +325,6 @@ class _Reader:
                               "it); add model = \"affine\" at the top of the file")
         if init == "analytic":
             sc = dataclasses.replace(analytic_init(sc), choices=sc.choices)
-        if sc.noise_std < 0:
-            raise ConfigError(f"noise must be >= 0; got {sc.noise_std}")
         return sc
 
     # -- sections
@@ -470,9 +485,7 @@ class _Reader:
         for i, t in enumerate(inputs):
             lim = _list(t.get("limits", ["-inf", "inf"]), f"[[inputs]] {i + 1} limits", 2)
             lo, hi = (parse_number(v, f"[[inputs]] {i + 1} limits") for v in lim)
-            if not lo < hi:
-                raise ConfigError(f"[[inputs]] {i + 1} limits need LO < HI; got {[lo, hi]}")
-            out.append((lo, hi))
+            out.append(check_limits(lo, hi, f"[[inputs]] {i + 1} limits"))
         return tuple(out)
 
     def _state_index(self, ref, where: str) -> int:
@@ -658,7 +671,8 @@ class _Reader:
         estimates = check_estimates(self.raw.get("estimates", "nominal"))
         table = self.raw.get("controller", {})
         _check(table, "controller", "[controller]")
-        name = check_controller(table.get("name", "adaptive"))
+        name = check_file_controller(table.get("name", "adaptive"), "[controller] name",
+                                     self.allow_python)
         Q, R = (table.get(k) for k in ("Q", "R"))
         if Q is not None or R is not None:
             Q, R = check_weights(Q, R, self.n, self.m)

@@ -35,15 +35,17 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import ConfigError, MjfuzzyError, UnknownNameError, read_text_file
-from ...loop.controllers import check_controller
+from ...loop.controllers import check_consent, check_controller
 from ...loop.failures import first_command_ratios
 from ...loop.file_keys import SWEEP as _SECTIONS
 from ...loop.fileformat import check_format
 from ...loop.layout import check_size
+from ...loop.names import check_output_name
 from ...loop.nominal import check_estimates, with_nominal
 from ...loop.preflight import outside_ranges
 from ...loop.scenarios import get_scenario, scenario_names, with_init
 from ...loop.settling import settle_from
+from ...loop.validate import check_delay, check_dt, check_noise, check_u_max
 from ...plants.fields import check_field_value, resolve_field
 from ...plants.mjcf import spec_from_dict
 from .cell import base_scenario, proto_plant, scaled_params
@@ -180,8 +182,19 @@ def load_spec(source) -> tuple[dict, Path | None]:
         raise ConfigError(f"sweep file {path} is not valid TOML: {exc}") from None
 
 
-def resolve(source) -> SweepSpec:
+def resolve(source, *, allow_python: bool = False) -> SweepSpec:
     """Read and check a sweep (a TOML path or a dict) without running anything.
+
+    Parameters
+    ----------
+    source : str, Path or dict
+        The sweep file or its table.
+    allow_python : bool
+        Consent to the ``python:MODULE:CLASS`` controllers the sweep names (``controller``,
+        ``[axes] controller``, its scenario file's ``[controller] name``), which import
+        and run those modules (the CLI's ``--allow-python``; ``MJFUZZY_ALLOW_PYTHON=1``
+        gives it too). Without it such a sweep is refused before anything is imported
+        or checked.
 
     Raises
     ------
@@ -190,6 +203,7 @@ def resolve(source) -> SweepSpec:
     """
     raw, folder = load_spec(source)
     check_format(raw, "the sweep")  # before its keys: a newer file has new ones
+    _python_consent(raw, source, allow_python)  # before anything could import one
     unknown = sorted(set(raw) - _TOP_KEYS)
     if unknown:
         raise ConfigError(f"unknown key(s) {unknown} in the sweep; known: {sorted(_TOP_KEYS)}")
@@ -202,7 +216,7 @@ def resolve(source) -> SweepSpec:
         name = str((Path(folder or Path.cwd()) / name).resolve())
     layout = raw.get("layout")
     try:
-        scenario = get_scenario(name, layout)
+        scenario = get_scenario(name, layout, allow_python=allow_python)
     except UnknownNameError as exc:
         raise ConfigError(str(exc)) from None
     steps = _int(raw, "steps", scenario.steps, 1)
@@ -233,6 +247,8 @@ def resolve(source) -> SweepSpec:
     if not isinstance(axes_raw, dict) or not axes_raw:
         raise ConfigError("the sweep needs an [axes] table with at least one axis, e.g. "
                           "[axes] m = [1.0, 2.0]")
+    sweep_name = check_output_name(str(raw.get("name", "sweep")),  # docs/sweep-NAME-*
+                                   "the sweep: name" if folder is None else f"{source}: name")
     design = raw.get("design", {"kind": "grid"})
     if not isinstance(design, dict):
         raise ConfigError("design must be a table: [design] kind = 'grid' | 'lhs' | 'sobol'")
@@ -240,7 +256,7 @@ def resolve(source) -> SweepSpec:
     base["design"] = {"kind": kind} if kind == "grid" else {"kind": kind, "n": n, "seed": dseed}
     if isinstance(plant, dict):  # the axes apply to the scenario adapted to that model
         try:
-            scenario = base_scenario(base)
+            scenario = base_scenario(base, allow_python=allow_python)
         except MjfuzzyError as exc:
             raise ConfigError(f"[plant]: {exc}") from None
     probe = _Probe(scenario, plant, base)
@@ -257,8 +273,24 @@ def resolve(source) -> SweepSpec:
         axes = _sample(axes, kind, n, dseed)
     else:  # the reference cell: every axis at the base's own value, added where missing
         axes, added, nominal = with_nominal_cell(axes, scenario, probe, probe.limits())
-    return SweepSpec(base, tuple(axes), kind, str(raw.get("name", "sweep")),
+    return SweepSpec(base, tuple(axes), kind, sweep_name,
                      str(raw.get("description", "")), nominal, tuple(added))
+
+
+def _python_consent(raw: dict, source, allow_python: bool) -> None:
+    """Refuse a sweep whose ``controller`` or ``[axes] controller`` names a ``python:``
+    controller without consent, importing nothing (its scenario file's own is refused
+    by the scenario loader, also before any import)."""
+    where = "the sweep" if isinstance(source, dict) else str(source)
+    axes = raw.get("axes")
+    named = [("controller", raw.get("controller"))]
+    if isinstance(axes, dict):
+        values = axes.get("controller")
+        named += [("[axes] controller", v)
+                  for v in (values if isinstance(values, list) else [values])]
+    for key, value in named:
+        if isinstance(value, str) and value.startswith("python:"):
+            check_consent(value, f"{where}: {key}", allow_python)
 
 
 def _int(raw, key, default, low):
@@ -499,8 +531,10 @@ def _check_value(name, kind, v, scale, probe, ref):
             base_value = ref.read(probe.model())
             check_field_value(ref, v * base_value if scale else v)
         elif kind in _INTEGER:
-            if float(v) != int(v) or v < 0:
+            if not math.isfinite(v) or float(v) != int(v) or v < 0:
                 raise ConfigError(f"needs whole numbers >= 0; got {v!r}")
+            if kind == "delay":
+                check_delay(int(v), "delay", probe.base["steps"])
             if kind == "change_step":
                 if len(sc.schedule) != 1:
                     raise ConfigError(f"scenario {sc.name!r} has {len(sc.schedule)} change "
@@ -510,11 +544,11 @@ def _check_value(name, kind, v, scale, probe, ref):
         elif kind in ("u_max", "plant_dt"):
             if not (v > 0):
                 raise ConfigError(f"needs values > 0; got {v!r}")
+            (check_u_max if kind == "u_max" else check_dt)(v, kind)
             if kind == "plant_dt":
                         proto_plant(probe.base, sc, plant_dt=float(v))
         elif kind == "noise":
-            if v < 0:
-                raise ConfigError(f"needs values >= 0; got {v!r}")
+            check_noise(v, "noise")
         elif kind == "delta":
             if not (0 < v < 2):
                 raise ConfigError(f"needs 0 < delta < 2 (eq. 15); got {v!r}")
