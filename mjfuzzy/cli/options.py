@@ -10,7 +10,9 @@
 * :func:`update_docs_option`: ``--update-docs`` (``reproduce``, ``beyond``, ``robots``,
   ``sweep``);
 * :func:`wait_option`: ``--wait`` (``run``, ``video``, ``compare``, ``reproduce``,
-  ``beyond``, ``robots``, ``sweep``, ``sweep-report``).
+  ``beyond``, ``robots``, ``sweep``, ``sweep-report``);
+* :func:`allow_python_option`: ``--allow-python`` (every command that reads a scenario
+  or sweep file: ``run``, ``check``, ``video``, ``compare``, ``sweep``).
 
 The order in which a command calls them is the order of its ``--help``.
 """
@@ -19,8 +21,8 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ["out_dir_option", "plant_options", "scenario_options", "update_docs_option",
-           "video_options", "wait_option"]
+__all__ = ["allow_python_option", "out_dir_option", "plant_options", "scenario_options",
+           "update_docs_option", "video_options", "wait_option"]
 
 
 def scenario_options(sp: argparse.ArgumentParser) -> None:
@@ -79,6 +81,24 @@ def scenario_options(sp: argparse.ArgumentParser) -> None:
                          "numpy calls (numpy: the reference), or auto (default): numba "
                          "where the run has a compiled version (the PDC controllers, "
                          "linear model, paper's eps), else numpy")
+    allow_python_option(sp)
+
+
+def allow_python_option(sp: argparse.ArgumentParser) -> None:
+    """``--allow-python``: consent to a file's ``python:`` controller.
+
+    Parameters
+    ----------
+    sp : argparse.ArgumentParser
+        The command's parser; read back as ``args.allow_python`` by the file loaders'
+        callers (:func:`mjfuzzy.cli.build.scenario_from_args`, ``sweep``).
+    """
+    sp.add_argument("--allow-python", action="store_true",
+                    help="let a scenario or sweep file that names a python:MODULE:CLASS "
+                         "controller import and run that module (default: refuse the "
+                         "file; MJFUZZY_ALLOW_PYTHON=1 in the environment does the same; "
+                         "--controller python:... on the command line needs no flag; "
+                         "check never imports)")
 
 
 def video_options(sp: argparse.ArgumentParser, flag: bool = True) -> None:
@@ -178,8 +198,26 @@ def wait_option(sp: argparse.ArgumentParser) -> None:
     Parameters
     ----------
     sp : argparse.ArgumentParser
-        The command's parser; ``--wait`` is its last option. :func:`mjfuzzy.cli.main`
-        hands it to :func:`mjfuzzy.loop.outputs.owning`.
+        The command's parser; ``--wait`` (no limit) or ``--wait SECONDS`` is its last
+        option. :func:`mjfuzzy.cli.main` hands it to :func:`mjfuzzy.loop.locks.owning`.
     """
-    sp.add_argument("--wait", action="store_true", help="if another mjfuzzy is writing the "
-                    "same output, wait for it to finish (default: refuse, naming its pid)")
+    sp.add_argument("--wait", nargs="?", const=True, default=False, type=_seconds,
+                    metavar="SECONDS", help="if another mjfuzzy is writing the same "
+                    "output, wait for it to finish: without a limit, or at most SECONDS "
+                    "(default: refuse, naming its pid)")
+
+
+def _seconds(text: str) -> float:
+    """``--wait``'s limit: a positive, finite number of seconds."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = None
+    if value is None:  # `run --wait pendulum`: the scenario read as the limit
+        raise argparse.ArgumentTypeError(
+            f"expected a number of seconds, got {text!r}; a --wait without a limit goes "
+            "after the scenario (and the other names)")
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a number of seconds > 0 (or nothing: no "
+                                         f"limit), got {text!r}")
+    return value

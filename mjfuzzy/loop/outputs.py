@@ -6,6 +6,11 @@ it into place when done (:func:`staged_dir`, :func:`staged_file`). An error or C
 removes the staging copy and any parent folder it had to create, so no partial file ever
 carries a final name, and a rerun into the same folder never mixes old and new files.
 
+A killed command's staging copies of a target are removed by the next command that claims
+it (:func:`clear_stale`); a full disk (or a quota, a read-only or failing one) while
+writing is one line naming the target (:func:`disk_error`), the staging removed. The
+claims themselves (one writer per target) are :mod:`mjfuzzy.loop.locks`'.
+
 A folder is replaced only if mjfuzzy wrote it (it holds the :data:`MARKER` file, or a
 ``summary.json``, ``report.md`` or ``comparison.json`` from an earlier version) or if it
 is empty: ``--out ~`` cannot wipe a home folder.
@@ -14,17 +19,21 @@ is empty: ``--out ~`` cannot wipe a home folder.
 from __future__ import annotations
 
 import contextlib
-import hashlib
+import errno
 import os
+import re
 import shutil
-import sys
+import stat
 import tempfile
 from pathlib import Path
 
 from ..errors import ConfigError
 
-__all__ = ["MARKER", "check_dir", "check_file", "staged_dir", "staged_file", "exclusive",
-           "claim", "owning"]
+# re-exported: the locks were defined here (benchmarks/bad_inputs.py imports _lock_path)
+from .locks import LOCK, _lock_path, _owned, claim, exclusive, owning  # noqa: F401
+
+__all__ = ["MARKER", "LOCK", "check_dir", "check_file", "staged_dir", "staged_file",
+           "exclusive", "claim", "owning", "clear_stale", "disk_error"]
 
 #: Written into every result folder; marks it as one mjfuzzy may replace.
 MARKER = ".mjfuzzy-result"
@@ -134,18 +143,81 @@ def _umask() -> int:
     return mask
 
 
+#: The faults of the disk itself: one line naming the target, never a traceback.
+_DISK = {errno.ENOSPC: ("no space left on device writing {}", "free space there or give "
+                        "another {}"),
+         errno.EDQUOT: ("disk quota exceeded writing {}", "free space there or give "
+                        "another {}"),
+         errno.EROFS: ("cannot write {}: a read-only file system", "give another {}"),
+         errno.EIO: ("input/output error writing {} (a failing disk or a lost network "
+                     "mount)", "give another {}")}
+_DISK_TEXT = {os.strerror(e): e for e in _DISK}
+
+
+def _disk_fault(exc: BaseException) -> int | None:
+    """The errno of a disk fault (:data:`_DISK`) behind ``exc``: an OSError of one (or a
+    subclass: numpy's, matplotlib's, Pillow's writes), or an encoder's error whose
+    message quotes one (ffmpeg's, through mediapy's RuntimeError), anywhere in its chain
+    of causes; None otherwise."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        if isinstance(exc, OSError) and exc.errno in _DISK:
+            return exc.errno
+        if isinstance(exc, (OSError, RuntimeError)):
+            text = str(exc)
+            for quoted, code in _DISK_TEXT.items():
+                if quoted in text:
+                    return code
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+def disk_error(exc: BaseException, target, option: str = "--out") -> ConfigError | None:
+    """The one-line error of a disk fault behind ``exc`` while writing ``target`` (no space,
+    over quota, read-only, an I/O error); None if ``exc`` is not one.
+
+    Examples
+    --------
+    >>> try:                                         # doctest: +SKIP
+    ...     write(tmp)
+    ... except OSError as exc:
+    ...     raise (disk_error(exc, out) or exc) from None
+    """
+    code = _disk_fault(exc)
+    if code is None:
+        return None
+    what, fix = _DISK[code]
+    return ConfigError(f"{what.format(target)}; {fix.format(option)}")
+
+
 @contextlib.contextmanager
 def _writing(target: Path, option: str, cleanup):
-    """OSError from mjfuzzy's own file moves -> one-line ConfigError; cleanup on any exit."""
+    """Any error while writing ``target``: ``cleanup`` first; a disk fault (no space, over
+    quota, read-only, I/O: :func:`disk_error`) raised anywhere inside, by mjfuzzy's moves
+    or by the writers of the block, is a one-line ConfigError; anything else is raised
+    as it came."""
     try:
         yield
-    except OSError as exc:
+    except BaseException as exc:
         cleanup()
-        raise ConfigError(f"cannot write {target}: {exc.strerror or exc}; choose another "
-                          f"{option}") from None
-    except BaseException:
-        cleanup()
+        disk = disk_error(exc, target, option)
+        if disk is not None:
+            raise disk from None
         raise
+
+
+@contextlib.contextmanager
+def _moving(target: Path, option: str, cleanup):
+    """mjfuzzy's own file moves: an OSError is a one-line ConfigError; cleanup first."""
+    with _writing(target, option, cleanup):
+        try:
+            yield
+        except OSError as exc:
+            if _disk_fault(exc) is not None:
+                raise
+            raise ConfigError(f"cannot write {target}: {exc.strerror or exc}; choose "
+                              f"another {option}") from None
 
 
 @contextlib.contextmanager
@@ -166,23 +238,25 @@ def staged_dir(out, option: str = "--out"):
             shutil.rmtree(d, ignore_errors=True)
         _remove_empty(made)
 
-    with _writing(out, option, cleanup):
+    with _moving(out, option, cleanup):
         made += _make_parents(out.parent)
         tmp.append(Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial",
                                          dir=out.parent)))
         (tmp[0] / MARKER).write_text("written by mjfuzzy; replaced whole on a rerun\n")
-    try:
+    with _writing(out, option, cleanup):  # the caller's writes: a full disk is one line
         yield tmp[0]
-    except BaseException:
-        cleanup()
-        raise
-    with _writing(out, option, cleanup):
+    with _moving(out, option, cleanup):
         tmp[0].chmod(0o777 & ~_umask())
         if out.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
             os.replace(out, old / out.name)
-            os.replace(tmp[0], out)
-            shutil.rmtree(old, ignore_errors=True)
+            try:
+                os.replace(tmp[0], out)
+            except BaseException:
+                os.replace(old / out.name, out)  # the earlier result back in place
+                raise
+            finally:
+                shutil.rmtree(old, ignore_errors=True)
         else:
             os.replace(tmp[0], out)
 
@@ -200,164 +274,75 @@ def staged_file(path, option: str = "--out"):
                 os.unlink(n)
         _remove_empty(made)
 
-    with _writing(path, option, cleanup):
+    with _moving(path, option, cleanup):
         made += _make_parents(path.parent)
         fd, name = tempfile.mkstemp(prefix=f".{path.stem}.",
                                     suffix=f".partial{path.suffix}", dir=path.parent)
         os.close(fd)
         names.append(name)
-    try:
+    with _writing(path, option, cleanup):  # the caller's writes: a full disk is one line
         yield Path(name)
-    except BaseException:
-        cleanup()
-        raise
-    with _writing(path, option, cleanup):
+    with _moving(path, option, cleanup):
         os.chmod(name, 0o666 & ~_umask())
         os.replace(name, path)
 
 
-#: The lock file of a folder that one process writes in place (a sweep's folder).
-LOCK = ".mjfuzzy-lock"
-
-
-@contextlib.contextmanager
-def exclusive(folder, what: str = "mjfuzzy", wait: bool | None = None):
-    """Hold an exclusive lock on ``folder`` (a ``fcntl.flock`` on its lock file, released on
-    any exit, a kill included) while the block runs.
-
-    Raises
-    ------
-    ConfigError
-        Another process holds it (the message names its pid).
+def _stale(target: Path) -> list[Path]:
+    """The staging copies of ``target`` a killed command left beside it: the exact names
+    :func:`staged_dir` and :func:`staged_file` give (``.NAME.XXXXXXXX.partial``,
+    ``.STEM.XXXXXXXX.partial.SUFFIX``; and ``.NAME.XXXXXXXX.old``, the earlier result
+    moved aside, once ``target`` is back in place), real folders or files of this user's.
     """
-    folder = Path(folder)
-    path = folder / LOCK
-    try:
-        import fcntl  # deferred: POSIX only: elsewhere no lock
-    except ImportError:  # pragma: no cover - not POSIX: no lock
-        yield
-        return
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
-    try:
-        wait = _owned["wait"] if wait is None else wait
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
-            if not wait:
-                raise ConfigError(f"{folder} is being written by another {what} (pid "
-                                  f"{holder}); wait for it (--wait), or give another --out") \
-                    from None
-            print(f"mjfuzzy: waiting for pid {holder} to finish writing {folder} ...",
-                  file=sys.stderr, flush=True)
-            fcntl.flock(fd, fcntl.LOCK_EX)
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, str(os.getpid()).encode(), 0)
-        yield
-    finally:
-        os.close(fd)  # releases the lock
-
-
-def _lock_path(target: Path) -> Path:
-    """The lock file of a result ``target`` that may not exist yet: in one per-user
-    folder of the system's temporary directory, named after the target's resolved path
-    (the real path of its nearest existing ancestor, then the rest). A fixed place: a
-    lock beside the target would move once its parent folders are created, and a killed
-    command's lock file would clutter the user's folders."""
-
     target = Path(os.path.abspath(target))
-    base = _existing_ancestor(target)
-    resolved = Path(os.path.realpath(base)) / target.relative_to(base)
-    digest = hashlib.sha1(str(resolved).encode()).hexdigest()[:20]
-    folder = Path(tempfile.gettempdir()) / f"mjfuzzy-locks-{os.getuid()}"
-    folder.mkdir(mode=0o700, exist_ok=True)
-    return folder / f"{digest}.lock"
-
-
-@contextlib.contextmanager
-def claim(target, what: str = "mjfuzzy", wait: bool = False, option: str = "--out"):
-    """Own result ``target`` (a folder or a file, existing or not) while the block runs:
-    a second mjfuzzy writing the same target is refused with one line naming the holder's
-    pid, or with ``wait`` waits for it. The lock (``fcntl.flock`` on a file of
-    :func:`_lock_path`'s per-user folder) is released on any exit, a kill included; its
-    file is removed on a normal exit (a killed command's stays in the temporary folder,
-    harmless: the next claim takes it).
-
-    Raises
-    ------
-    ConfigError
-        Another process holds ``target`` (and ``wait`` is False).
-    """
+    name, stem, suffix = target.name, target.stem, target.suffix
+    rand = "[a-z0-9_]{8}"  # tempfile's names
+    pattern = [re.escape(f".{name}.") + rand + r"\.partial",
+               re.escape(f".{stem}.") + rand + re.escape(f".partial{suffix}")]
+    if os.path.lexists(target):
+        pattern.append(re.escape(f".{name}.") + rand + r"\.old")
+    match = re.compile("|".join(f"(?:{p})" for p in pattern)).fullmatch
+    found = []
     try:
-        import fcntl  # deferred: POSIX only: elsewhere no lock
-    except ImportError:  # pragma: no cover - not POSIX: no lock
-        yield
-        return
-    path = _lock_path(target)
-    while True:
-        try:
-            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
-        except OSError as exc:
-            raise ConfigError(f"cannot lock {target} ({path.parent}: {exc.strerror}); set "
-                              "TMPDIR to a writable folder") from None
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
-            if not wait:
-                os.close(fd)
-                raise ConfigError(f"{target} is being written by another {what} (pid "
-                                  f"{holder}); wait for it (--wait), or give another "
-                                  f"{option}") from None
-            print(f"mjfuzzy: waiting for pid {holder} to finish writing {target} ...",
-                  file=sys.stderr, flush=True)
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX)
-            except BaseException:
-                os.close(fd)
-                raise
-        # the holder removes the file on release: a lock on an unlinked file is no lock
-        try:
-            same = os.fstat(fd).st_ino == os.stat(path).st_ino
-        except FileNotFoundError:
-            same = False
-        if same:
-            break
-        os.close(fd)
-    try:
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, str(os.getpid()).encode(), 0)
-        yield
-    finally:
-        with contextlib.suppress(OSError):
-            os.unlink(path)
-        os.close(fd)
+        with os.scandir(target.parent) as entries:
+            for e in entries:
+                if not match(e.name):
+                    continue
+                try:
+                    st = os.lstat(e.path)
+                except OSError:
+                    continue
+                if st.st_uid == os.getuid() and (stat.S_ISDIR(st.st_mode)
+                                                  or stat.S_ISREG(st.st_mode)):
+                    found.append(Path(e.path))
+    except OSError:  # no parent yet, or not readable: nothing to clear
+        pass
+    return sorted(found)
 
 
-# The targets a command owns: :func:`check_dir` and :func:`check_file` claim each target
-# they pass, for the rest of the command (:func:`owning`, entered by the CLI), so a second
-# command writing the same target is refused (or waits) before it simulates anything.
-_owned: dict = {"stack": None, "paths": set(), "wait": False, "what": "mjfuzzy"}
+def clear_stale(target) -> list[Path]:
+    """Remove the staging copies of ``target`` left by a killed command (:func:`_stale`).
+    Call it only while holding ``target``'s claim (:func:`claim`): no live writer's
+    staging is then beside it. Returns what was removed."""
+    removed = []
+    for p in _stale(Path(target)):
+        try:
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p)
+            else:
+                os.unlink(p)
+            removed.append(p)
+        except OSError:  # another user's file inside, a read-only folder: left as it was
+            continue
+    return removed
 
 
 def _own(target: Path, option: str) -> None:
+    """Claim ``target`` for the rest of the command (inside :func:`owning`), then clear
+    a killed command's staging copies of it."""
     stack = _owned["stack"]
     key = os.path.abspath(target)
     if stack is None or key in _owned["paths"]:
         return
     stack.enter_context(claim(target, _owned["what"], wait=_owned["wait"], option=option))
     _owned["paths"].add(key)
-
-
-@contextlib.contextmanager
-def owning(wait: bool = False, what: str = "mjfuzzy"):
-    """While the block runs, every target :func:`check_dir` or :func:`check_file` passes
-    is claimed (:func:`claim`) until the block ends; ``wait``: wait for another holder
-    instead of refusing; ``what``: how a refusal names the holder (the command). Outside
-    it (library use) nothing is claimed."""
-    with contextlib.ExitStack() as stack:
-        _owned.update(stack=stack, paths=set(), wait=wait, what=what)
-        try:
-            yield
-        finally:
-            _owned.update(stack=None, paths=set(), wait=False, what="mjfuzzy")
+    clear_stale(target)
