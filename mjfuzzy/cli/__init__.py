@@ -17,15 +17,37 @@ The package:
   statuses).
 """
 
-from . import videos as _videos
-from .entry import main
-from .parser import build_parser
-from .values import parse_delta, parse_floats
+from . import early as _early
+
+_early.hold()  # first: a Ctrl-C from here on is one line (see mjfuzzy.cli.early)
+
+from .entry import main  # noqa: E402 - the standard library only, after the hold
 
 __all__ = ["build_parser", "main", "parse_delta", "parse_floats"]
 
-#: The video helpers under their names from when the command line was one module. The
-#: commands call them from here (:func:`mjfuzzy.cli.videos.patchable`), so replacing one
-#: on this package reaches every command.
-_prepare_video = _videos.prepare_video
-_video_of = _videos.video_of
+#: The names this package gives, imported when first used (PEP 562), not on
+#: ``import mjfuzzy.cli``: the console script imports this package before
+#: :func:`main` has installed its SIGINT handler, and numpy, MuJoCo and the commands take
+#: most of a second to import. ``_prepare_video`` and ``_video_of`` are the video helpers
+#: under their names from when the command line was one module: the commands call them
+#: from here (:func:`mjfuzzy.cli.videos.patchable`), so replacing one on this package
+#: reaches every command.
+_LAZY = {"build_parser": (".parser", "build_parser"), "parse_delta": (".values", "parse_delta"),
+         "parse_floats": (".values", "parse_floats"),
+         "_prepare_video": (".videos", "prepare_video"), "_video_of": (".videos", "video_of")}
+
+
+def __getattr__(name):
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    # deferred: heavy (numpy, the commands), only once a name is asked for
+    import importlib
+
+    module, attr = _LAZY[name]
+    value = getattr(importlib.import_module(module, __name__), attr)
+    globals()[name] = value  # looked up once; a replacement (monkeypatch) then wins
+    return value
+
+
+def __dir__():
+    return sorted([*globals(), *_LAZY])
