@@ -71,6 +71,10 @@ def scenario_options(sp: argparse.ArgumentParser) -> None:
                     "oracle (the PDC on the true plant's models), lqr (on the nominal "
                     "model at the origin; Q, R from the scenario's [controller]) or "
                     "python:MODULE:CLASS (yours)")
+    sp.add_argument("--step-timeout", type=float, metavar="SECONDS",
+                    help="a python: controller's act() (and observe()) calls: each must "
+                         "return within SECONDS, or the run stops in one line (default: "
+                         "$MJFUZZY_STEP_TIMEOUT, else 10; 0: no limit)")
     sp.add_argument("--estimates", choices=("nominal", "true"),
                     help="where the controller's models come from: the nominal model "
                          "(default) or the true plant (an oracle start)")

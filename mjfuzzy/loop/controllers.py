@@ -39,6 +39,8 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ..errors import ConfigError, PlacementError
+from .usercode import call as call_user
+from .usercode import failure
 from .weights import check_weights, resolved_weights
 
 __all__ = ["Controller", "ControlContext", "LQR", "CONTROLLERS", "PDC_CONTROLLERS",
@@ -205,6 +207,8 @@ def _user_class(name: str):
     except Exception as exc:  # a user's module: any error it raises on import
         raise ConfigError(f"controller {name!r}: module {module} does not import "
                           f"({type(exc).__name__}: {exc})") from None
+    except BaseException as exc:  # sys.exit() or a KeyboardInterrupt of its own (user code)
+        raise failure(name, f"module {module} (on import)", exc) from None
     cls = getattr(mod, cls_name, None)
     if cls is None or not callable(cls):
         raise ConfigError(f"controller {name!r}: {module} has no class {cls_name!r}")
@@ -225,11 +229,7 @@ def make_controller(name: str) -> Controller | None:
     if name == "lqr":
         return LQR()
     cls = _user_class(name)
-    try:
-        return cls()
-    except Exception as exc:  # a user's constructor
-        raise ConfigError(f"controller {name!r}: {cls.__name__}() failed "
-                          f"({type(exc).__name__}: {exc})") from None
+    return call_user(name, f"{cls.__name__}()", cls, limit=0)  # a user's constructor
 
 
 def context_for(scenarios, nominal_origin, A_rules, B_rules, u_lo, u_hi, bounds=None,

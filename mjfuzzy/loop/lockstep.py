@@ -44,7 +44,7 @@ import threading
 import numpy as np
 from mujoco import mj_step
 
-from ..errors import ConfigError, MjfuzzyError, PlacementError
+from ..errors import ConfigError, PlacementError
 from ..plants.base import ParamSchedule
 from ..plants.batch import MujocoBatch, SingleBatch
 from ..plants.mujoco_plant import MujocoPlant
@@ -87,6 +87,7 @@ from .post_checks import joint_limits, outside_state
 from .results import BatchTrajectory
 from .run_config import check_start, run_bounds, scenario_config
 from .scenarios import Scenario
+from .usercode import call as call_user
 
 __all__ = ["run_lockstep", "MONITORS", "record_event", "array_bytes", "available_memory",
            "check_size"]
@@ -410,13 +411,7 @@ class _Run:
                 return np.asarray(f0, float)[0]
             context = context_for(scenarios, origin, A, B, self.u_lo, self.u_hi, self.bounds,
                                   offset if affine else None)
-            try:
-                ctl.reset(context)
-            except MjfuzzyError:
-                raise
-            except Exception as exc:  # a user's controller: one line, its error named
-                raise ConfigError(f"controller {name!r}: reset() failed "
-                                  f"({type(exc).__name__}: {exc})") from None
+            call_user(name, "reset()", ctl.reset, context, limit=0)  # failures: one line
             K_prev, ok = np.full((E, r, m, n), np.nan), np.ones((E, r), bool)
         else:
             K_prev, ok = placer.gains(A, B)
@@ -628,7 +623,8 @@ class _Run:
         if self.QP is not None:
             self.QP[k + 1, sel] = self.bplant.physics_qpos(rows)
         if self.ctl is not None and hasattr(self.ctl, "observe"):
-            self.ctl.observe(k, rows, st.Ya, st.U, Yn)
+            call_user(self.name, f"observe() at k = {k}", self.ctl.observe, k, rows, st.Ya,
+                      st.U, Yn)
         self.A[sel], self.B[sel], self.K_prev[sel], self.Y[sel] = An, Bn, st.K, Yn
         if self.affine:
             S["d_hat"][k + 1, sel] = Dn
@@ -956,12 +952,13 @@ def _external(ctl, name, k, episodes, Y, r, m, n, limits=None):
     loop's controller tuple for the rows whose command is finite (its PDC parts NaN; the
     command clipped to ``limits = (lo, hi)`` per row, if any) and ``{row: message}`` for
     the others (they stop as an overflow)."""
+    with np.errstate(all="ignore"):  # a user's: exits, raises, overruns are one line
+        u = call_user(name, f"act() at k = {k}", ctl.act, k, np.array(episodes), Y.copy())
     try:
-        with np.errstate(all="ignore"):
-            u = np.array(ctl.act(k, np.array(episodes), Y.copy()), float)
-    except Exception as exc:  # a user's controller: one line, its error named
-        raise ConfigError(f"controller {name!r}: act() failed at k = {k} "
-                          f"({type(exc).__name__}: {exc})") from None
+        u = np.array(u, float)
+    except Exception as exc:  # noqa: BLE001 - whatever it returned
+        raise ConfigError(f"controller {name!r}: act() at k = {k} returned no array of "
+                          f"numbers ({type(exc).__name__}: {exc}) (user code)") from None
     E = len(Y)
     if u.shape != (E, m):
         raise ConfigError(f"controller {name!r}: act() returned shape {u.shape} at k = {k}; "
