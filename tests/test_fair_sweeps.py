@@ -203,7 +203,7 @@ def test_a_sweep_with_one_cell_that_cannot_run_is_refused_before_any_runs(tmp_pa
         'scenario = "dmc_pendulum"\nsteps = 20\nseeds = 1\n[axes]\n'
         'm = { scale = [1.0, 2.0] }\n'
         'controller = ["adaptive", "python:refuse.py:Refuses"]\n')
-    r = _cli("sweep", "sweep.toml", "--out", "out", cwd=tmp_path)
+    r = _cli("sweep", "sweep.toml", "--out", "out", "--allow-python", cwd=tmp_path)
     assert r.returncode != 0
     lines = [line for line in r.stderr.strip().splitlines() if "error" in line]
     assert len(lines) == 1, r.stderr

@@ -242,18 +242,20 @@ def test_saturation_reaches_the_store(paired):
     assert (ds["max_abs_u_cmd"].values >= ds["max_abs_u"].values).all()
 
 
-@pytest.mark.parametrize("raw,msg", [
-    ({"estimates": "truee"}, "estimates must be one of"),
-    ({"controller": "lqrr"}, "unknown controller"),
-    ({"axes": {"controller": ["adaptive", "nope"]}}, "unknown controller 'nope'"),
-    ({"axes": {"controller": ["adaptive", "python:no_mod_q:C"]}}, "does not import"),
+@pytest.mark.parametrize("raw,allow,msg", [
+    ({"estimates": "truee"}, False, "estimates must be one of"),
+    ({"controller": "lqrr"}, False, "unknown controller"),
+    ({"axes": {"controller": ["adaptive", "nope"]}}, False, "unknown controller 'nope'"),
+    ({"axes": {"controller": ["adaptive", "python:no_mod_q:C"]}}, True, "does not import"),
+    ({"axes": {"controller": ["adaptive", "python:no_mod_q:C"]}}, False,
+     r"the sweep: \[axes\] controller = 'python:no_mod_q:C' would import and run code"),
 ])
-def test_bad_sweep_controller_input_is_one_line(raw, msg):
+def test_bad_sweep_controller_input_is_one_line(raw, allow, msg):
     from mjfuzzy.errors import ConfigError
 
     spec = {"scenario": "pendulum", "steps": 10, "axes": {"delta": [1.0]}, **raw}
     with pytest.raises(ConfigError, match=msg):
-        resolve(spec)
+        resolve(spec, allow_python=allow)
 
 
 def test_a_user_controller_runs_in_a_sweep(tmp_path):
@@ -261,5 +263,5 @@ def test_a_user_controller_runs_in_a_sweep(tmp_path):
     spec = {"scenario": "pendulum", "steps": 60, "seeds": 2, "x0_spread": 0.05,
             "axes": {"controller": ["python:mjfuzzy.examples.nominal_placement:"
                                     "NominalPlacement"]}}
-    ds = run_sweep(spec, tmp_path / "sw", progress=False, report=False)
+    ds = run_sweep(spec, tmp_path / "sw", progress=False, report=False, allow_python=True)
     assert (ds["status"].values == 0).all()

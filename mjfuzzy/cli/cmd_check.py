@@ -1,6 +1,13 @@
-"""``mjfuzzy check SCENARIO``: judge a scenario on its plant without simulating it."""
+"""``mjfuzzy check SCENARIO``: judge a scenario on its plant without simulating it.
+
+``check`` runs no code of the file's: a ``python:MODULE:CLASS`` controller is reported
+(what a run would import), never imported, with ``--allow-python`` or without.
+"""
 
 from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
 
 from .build import build
 from .options import plant_options, scenario_options
@@ -38,10 +45,15 @@ def cmd_check(args) -> int:
         1 if a finding is an error, else 0.
     """
     # deferred: the preflight check (MuJoCo), only when the command runs
-    from ..loop.preflight import preflight
+    from ..loop.controllers import names_only
+    from ..loop.preflight import Finding, preflight
 
-    sc, plant = build(args, preflight_run=False)
-    findings = preflight(sc, plant)
+    with names_only():  # no user controller is imported, whatever names one
+        sc, plant = build(args, preflight_run=False)
+        findings = preflight(sc, plant)
+    code = _python_finding(sc, args)
+    if code is not None:
+        findings.insert(0, Finding("warning", "controller", code))
     errors = [f for f in findings if f.level == "error"]
     warnings = [f for f in findings if f.level == "warning"]
     where = sc.source or sc.name
@@ -54,3 +66,34 @@ def cmd_check(args) -> int:
     print(f"{verdict}: {len(errors)} error(s), {len(warnings)} warning(s); nothing was "
           "simulated")
     return 1 if errors else 0
+
+
+def _python_finding(sc, args) -> str | None:
+    """What a ``python:`` controller would import on a run (nothing for the others);
+    looked up without importing it."""
+    # deferred: the controllers, only when the command runs
+    from ..loop.controllers import ALLOW_PYTHON_ENV, python_allowed, user_target
+
+    target = user_target(sc.controller)
+    if target is None:
+        return None
+    module, cls_name = target
+    if module.endswith(".py"):
+        found = "found" if Path(module).is_file() else "not found: a run would fail"
+        what = f"execute the file {module} ({found})"
+    else:
+        top = module.split(".")[0]
+        try:  # the top-level package only: finding a submodule imports its parents
+            known = importlib.util.find_spec(top) is not None
+        except (ImportError, ValueError):
+            known = False
+        what = (f"import the module {module} ({top} is installed)" if known
+                else f"import the module {module} ({top} is not installed: a run would fail)")
+    text = (f"{sc.controller}: a run would {what} and run its class {cls_name}; check "
+            "imported nothing")
+    if getattr(args, "controller", None) is not None:
+        return f"--controller {text}"
+    if python_allowed(getattr(args, "allow_python", False)):
+        return f"{text} (consent given: run, video and compare would)"
+    return (f"{text}; run, video and compare refuse this file without --allow-python "
+            f"(or {ALLOW_PYTHON_ENV}=1): read {module} first")

@@ -6,7 +6,7 @@ import re
 from pathlib import Path
 
 from ..errors import ConfigError
-from .options import update_docs_option, wait_option
+from .options import allow_python_option, update_docs_option, wait_option
 from .update_docs import docs_run
 
 __all__ = ["add_command", "cmd_sweep"]
@@ -37,6 +37,7 @@ def add_command(sub) -> None:
                     "(default 100000: a grid's cells multiply)")
     update_docs_option(sp, "also copy the report and figures to docs/sweep-NAME-* (run from "
                            "a checkout; pinned numerics)")
+    allow_python_option(sp)
     sp.set_defaults(func=cmd_sweep)
     wait_option(sp)
 
@@ -65,7 +66,7 @@ def cmd_sweep(args) -> int:
         if args.no_report:
             raise ConfigError("--update-docs copies the report: drop --no-report")
         docs_run(args, f"docs/sweep-{Path(args.spec).stem}-*")
-    spec = resolve(args.spec)
+    spec = resolve(args.spec, allow_python=args.allow_python)
     check_cells(spec, args.max_cells)
     out = Path(args.out) if args.out else Path("out") / f"sweep-{Path(args.spec).stem}"
     prepare_out(out)

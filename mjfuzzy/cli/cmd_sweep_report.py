@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .options import wait_option
+from .options import allow_python_option, wait_option
 
 __all__ = ["add_command", "cmd_sweep_report"]
 
@@ -18,6 +18,7 @@ def add_command(sub) -> None:
     sp = sub.add_parser("sweep-report", help="redraw a sweep's figures and report.md from its "
                         "store")
     sp.add_argument("dir", help="sweep folder (holding results.zarr)")
+    allow_python_option(sp)
     sp.set_defaults(func=cmd_sweep_report)
     wait_option(sp)
 
@@ -38,6 +39,6 @@ def cmd_sweep_report(args) -> int:
     # deferred: the sweep stack (xarray, zarr, matplotlib), only when the command runs
     from ..studies.sweep import sweep_report
 
-    files = sweep_report(args.dir)
+    files = sweep_report(args.dir, allow_python=args.allow_python)
     print("wrote " + ", ".join(str(f) for f in files))
     return 0

@@ -28,10 +28,12 @@ the same input limits (the scenario's and the plant's own), so the comparison is
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import importlib
 import importlib.util
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol, runtime_checkable
@@ -44,7 +46,9 @@ from .usercode import failure
 from .weights import check_weights, resolved_weights
 
 __all__ = ["Controller", "ControlContext", "LQR", "CONTROLLERS", "PDC_CONTROLLERS",
-           "check_controller", "make_controller", "lqr_gain", "check_weights"]
+           "check_controller", "make_controller", "lqr_gain", "check_weights",
+           "ALLOW_PYTHON_ENV", "python_allowed", "check_consent", "check_file_controller",
+           "names_only", "user_target"]
 
 #: The built-in controllers (``python:MODULE:CLASS`` names a user's).
 CONTROLLERS = ("adaptive", "fixed", "oracle", "lqr")
@@ -162,9 +166,86 @@ class LQR:
                 "K": self.K.tolist(), "u_eq": self.u_eq.tolist()}
 
 
+#: The environment variable that, set to ``1``, gives the consent ``--allow-python`` gives.
+ALLOW_PYTHON_ENV = "MJFUZZY_ALLOW_PYTHON"
+
+_NAMES_ONLY = [0]  # > 0 inside names_only(): no user module is imported, whatever asks
+
+
+def python_allowed(allow_python: bool = False) -> bool:
+    """Whether a ``python:`` controller named in a file may be imported: ``allow_python``
+    (the CLI's ``--allow-python``) or ``MJFUZZY_ALLOW_PYTHON=1`` in the environment."""
+    return bool(allow_python) or os.environ.get(ALLOW_PYTHON_ENV, "").strip() == "1"
+
+
+@contextlib.contextmanager
+def names_only():
+    """Within it, no user controller is imported: :func:`check_controller` checks a
+    ``python:`` name's form only, a file's ``python:`` name needs no consent (nothing
+    will run it), and anything that would import one (:func:`make_controller`) is a
+    :class:`~mjfuzzy.errors.ConfigError` instead. ``mjfuzzy check`` and the sweep
+    report read files this way."""
+    _NAMES_ONLY[0] += 1
+    try:
+        yield
+    finally:
+        _NAMES_ONLY[0] -= 1
+
+
+def user_target(name) -> tuple[str, str] | None:
+    """``(module, class)`` of a ``python:MODULE:CLASS`` name (MODULE may be a file
+    ``path/to/file.py``); None for any other name. Imports nothing.
+
+    Raises
+    ------
+    ConfigError
+        A ``python:`` name without both parts.
+    """
+    if not isinstance(name, str) or not name.startswith("python:"):
+        return None
+    module, sep, cls_name = name[len("python:"):].rpartition(":")
+    if not sep or not module or not cls_name:
+        raise ConfigError(f"a user controller is 'python:MODULE:CLASS' (e.g. "
+                          f"python:mjfuzzy.examples.nominal_placement:NominalPlacement); got "
+                          f"{name!r}")
+    return module, cls_name
+
+
+def check_consent(name, where: str, allow_python: bool = False) -> None:
+    """Refuse a ``python:`` controller name read from a file (``where``: the file and
+    its key, e.g. ``"sweep.toml: [axes] controller"``) unless :func:`python_allowed`
+    or inside :func:`names_only`. Imports nothing, whatever the answer.
+
+    Raises
+    ------
+    ConfigError
+        A ``python:`` name without consent, naming ``where``, the name and the flag.
+    """
+    if isinstance(name, str) and name.startswith("python:") and not _NAMES_ONLY[0] \
+            and not python_allowed(allow_python):
+        raise ConfigError(f"{where} = {name!r} would import and run code from the file; "
+                          f"pass --allow-python (or set {ALLOW_PYTHON_ENV}=1) if you trust it")
+
+
+def check_file_controller(name, where: str, allow_python: bool = False) -> str:
+    """:func:`check_controller` for a name read from a file: a ``python:`` name, which
+    would import and run the module it names, is refused by :func:`check_consent`
+    *before* anything is imported (inside :func:`names_only`: its form is checked,
+    nothing is imported).
+
+    Raises
+    ------
+    ConfigError
+        What :func:`check_consent` or :func:`check_controller` refuses.
+    """
+    check_consent(name, where, allow_python)
+    return check_controller(name)
+
+
 def check_controller(name) -> str:
     """The name if it is a built-in controller or a ``python:MODULE:CLASS`` that imports
-    and follows :class:`Controller`.
+    and follows :class:`Controller` (inside :func:`names_only`: of that form, not
+    imported).
 
     Raises
     ------
@@ -178,20 +259,24 @@ def check_controller(name) -> str:
     if name in CONTROLLERS:
         return name
     if name.startswith("python:"):
-        _user_class(name)
+        user_target(name)
+        if not _NAMES_ONLY[0]:
+            _user_class(name)
         return name
     raise ConfigError(f"unknown controller {name!r}; known: {list(CONTROLLERS)}, or "
                       "'python:MODULE:CLASS' for your own (see mjfuzzy.examples)")
 
 
-@functools.lru_cache(maxsize=64)  # every episode's check names it: import (or exec) once
 def _user_class(name: str):
-    target = name[len("python:"):]
-    module, sep, cls_name = target.rpartition(":")
-    if not sep or not module or not cls_name:
-        raise ConfigError(f"a user controller is 'python:MODULE:CLASS' (e.g. "
-                          f"python:mjfuzzy.examples.nominal_placement:NominalPlacement); got "
-                          f"{name!r}")
+    if _NAMES_ONLY[0]:  # the guarantee of names_only(), whatever path led here
+        raise ConfigError(f"controller {name!r}: not imported here (this command reads "
+                          "controller names only)")
+    return _import_user_class(name)
+
+
+@functools.lru_cache(maxsize=64)  # every episode's check names it: import (or exec) once
+def _import_user_class(name: str):
+    module, cls_name = user_target(name)
     try:
         if module.endswith(".py"):
             path = Path(module)

@@ -32,6 +32,7 @@ from ..plants.mujoco_plant import MujocoPlant
 from .fileformat import FORMAT
 from .init_bounds import VELOCITY_RATE, outside_bounds, state_bound
 from .init_poles import bandwidth_poles, fitting_bandwidth
+from .names import safe_output_name
 from .nominal import with_nominal
 from .preflight import preflight
 from .scenario_file import load_scenario_file
@@ -151,7 +152,7 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
         raise ConfigError(f"--rules must be a whole number >= 1; got {rules!r}")
     joints, acts = state_joints(model)
     all_joints, all_acts = joints_of(model), actuators_of(model)
-    name = xml.stem
+    name = safe_output_name(xml.stem)  # a scenario's name is part of its output paths
     if model.nu == 0:
         raise ConfigError(f"{xml} has no actuators: mjfuzzy drives a model through its "
                           "<actuator> elements; add one per joint you want to control, e.g. "

@@ -168,7 +168,12 @@ def _open_lock(name: str, dir_fd: int | None, shown) -> int:
     try:
         fd = os.open(name, _LOCK_FLAGS, 0o600, dir_fd=dir_fd)
     except OSError as exc:
-        problem = ("it is a symbolic link, which mjfuzzy never makes" if exc.errno == errno.ELOOP
+        try:  # a planted symbolic link: ELOOP, or EACCES in a sticky folder
+            st = os.stat(name, dir_fd=dir_fd, follow_symlinks=False)
+        except OSError:
+            st = None
+        problem = (f"it is a symbolic link (made by {_user(st.st_uid)}), which mjfuzzy never "
+                   "makes" if exc.errno == errno.ELOOP or (st and stat.S_ISLNK(st.st_mode))
                    else exc.strerror or str(exc))
         raise ConfigError(f"cannot use the lock file {shown}: {problem}; remove it") \
             from None

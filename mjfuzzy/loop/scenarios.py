@@ -119,9 +119,11 @@ PLANT_KINDS["mjcf"] = _file_mjcf
 PAPER_PLANTS = ("analytic", "mujoco")
 
 
-def get_scenario(name: str, layout: str | None = None) -> Scenario:
+def get_scenario(name: str, layout: str | None = None, *,
+                 allow_python: bool = False) -> Scenario:
     """A shipped scenario by name, or any scenario file by path (``*.toml``), optionally
-    with a rule layout.
+    with a rule layout; ``allow_python``: consent to a file's ``python:`` controller
+    (see :func:`~mjfuzzy.loop.scenario_file.load_scenario_file`).
 
     Raises
     ------
@@ -132,7 +134,7 @@ def get_scenario(name: str, layout: str | None = None) -> Scenario:
         raise ConfigError(f"{name} is an MJCF model, not a scenario file; write one for it "
                           f"with: mjfuzzy init {name} --out NAME.toml")
     if name.endswith(".toml") or "/" in name:
-        return load_scenario_file(name, layout)
+        return load_scenario_file(name, layout, allow_python=allow_python)
     shipped = shipped_scenarios()
     if name not in shipped:
         raise UnknownNameError(f"unknown scenario {name!r}; known: {list(shipped)} "

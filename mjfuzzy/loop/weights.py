@@ -17,8 +17,8 @@ so that no state or input dominates the cost by its units alone. Here:
 
 :func:`~mjfuzzy.loop.nominal.with_weights` resolves them on a scenario (the CLI and sweeps
 call it through ``with_nominal``); a scenario built in Python that has not been through
-it keeps the weights it gives, identity where none (:func:`resolved_weights`). Identity weights (the LQR of mjfuzzy 0.6 and earlier)
-stay available by writing them:
+it keeps the weights it gives, identity where none (:func:`resolved_weights`). Identity
+weights (the LQR of mjfuzzy 0.6 and earlier) stay available by writing them:
 ``[controller] Q = [1, 1, ...]``, ``R = [1, ...]``.
 """
 

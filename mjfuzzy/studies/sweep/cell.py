@@ -68,9 +68,13 @@ CELL_VARS = {
 }
 
 
-def base_scenario(base: dict, layout: str | None = None) -> Scenario:
-    """The sweep's scenario (for your own MJCF: adapted to its state, input and masses)."""
-    sc = get_scenario(base["scenario"], layout or base.get("layout"))
+def base_scenario(base: dict, layout: str | None = None, *,
+                  allow_python: bool = False) -> Scenario:
+    """The sweep's scenario (for your own MJCF: adapted to its state, input and masses);
+    ``allow_python``: consent to its file's ``python:`` controller (see
+    :func:`~mjfuzzy.loop.scenario_file.load_scenario_file`)."""
+    sc = get_scenario(base["scenario"], layout or base.get("layout"),
+                      allow_python=allow_python)
     if isinstance(base["plant"], dict):
         sc = adapt_scenario(sc, proto_plant(base, sc, params=False), where="sweep")
     return sc
@@ -116,8 +120,9 @@ def scaled_params(sc, name, v, scale):
     return params, schedule
 
 
-def build_cell(base: dict, axes: dict, values: dict):
-    """The cell's episodes and the plant they copy.
+def build_cell(base: dict, axes: dict, values: dict, *, allow_python: bool = False):
+    """The cell's episodes and the plant they copy (``allow_python``: consent to the base
+    scenario file's ``python:`` controller, as :func:`base_scenario` takes it).
 
     Parameters
     ----------
@@ -134,7 +139,7 @@ def build_cell(base: dict, axes: dict, values: dict):
     proto : Plant
     """
 
-    sc = base_scenario(base, values.get("layout"))
+    sc = base_scenario(base, values.get("layout"), allow_python=allow_python)
     init = values.get("init", "scenario")
     if init != "scenario":
         sc = with_init(sc, init)
@@ -216,7 +221,9 @@ def run_cell(base: dict, axes: dict, values: dict, nthread: int = 0) -> dict:
     """Run one cell: ``{variable: array (seeds,)}`` for :data:`EPISODE_VARS` and a scalar
     for each of :data:`CELL_VARS`."""
 
-    episodes, proto = build_cell(base, axes, values)
+    # a cell of a resolved sweep: resolve refused its files' python: controllers unless
+    # given consent
+    episodes, proto = build_cell(base, axes, values, allow_python=True)
     bplant = make_batch_plant(episodes, proto, nthread=nthread)
     bt = run_lockstep(episodes, bplant, steps=base["steps"], monitor="summary")
     rows = [episode_metrics(bt.episode(i)) for i in range(bt.n_episodes)]

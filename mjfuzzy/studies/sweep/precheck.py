@@ -60,7 +60,8 @@ def check_whole(spec) -> int:
     try:
         for values in combos:
             try:
-                episodes, proto = build_cell(base, meta, values)
+                episodes, proto = build_cell(base, meta, values,
+                                             allow_python=True)  # spec resolved: consented
                 one = episodes[:1]
                 run_lockstep(one, make_batch_plant(one, proto, nthread=1), steps=1,
                              monitor="off")

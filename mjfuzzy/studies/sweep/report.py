@@ -13,12 +13,13 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import ConfigError, MjfuzzyError
+from ...loop.controllers import names_only
 from ...loop.outputs import _probe, staged_file
 from ...viz.responses import time_response_plot
 from ...viz.sweep_figures import heatmap, line_plot, paired_heatmap, scatter_plot, tick_labels
 from ..pages import provenance
 from .cell import CELL_VARS, STATUS_CODES, base_scenario
-from .responses import response_panels
+from .responses import check_python_consent, response_panels
 from .stats import INTERVAL_VARS, cell_intervals, paired_difference, seeds_needed
 from .store import STORE_NAME
 from .tables import (
@@ -212,7 +213,8 @@ def nominal_values(spec: dict) -> dict | None:
     cannot be read (then no cell is called nominal). An axis with no known own value (an
     absolute model field, Te, the change step, delta) matches none of its values."""
     try:
-        sc = base_scenario(spec["base"])
+        with names_only():  # a store's scenario file runs none of its code here
+            sc = base_scenario(spec["base"])
     except MjfuzzyError:
         return None
     own = {"u_max": math.inf if sc.u_max is None else float(sc.u_max),
@@ -264,10 +266,15 @@ def _scalar(v):
     return float(v) if isinstance(v, float) else v
 
 
-def write_report(ds, out) -> list[Path]:
-    """Figures and ``report.md`` of a sweep into folder ``out``; returns the files."""
+def write_report(ds, out, *, allow_python: bool = False) -> list[Path]:
+    """Figures and ``report.md`` of a sweep into folder ``out``; returns the files
+    (``allow_python``: consent to the store's ``python:`` controllers, which the time
+    responses run again; without it such a store is refused before anything is written
+    or imported).
+    """
 
     out = Path(out)
+    check_python_consent(ds, str(out / STORE_NAME), allow_python)
     spec = json.loads(ds.attrs["spec"])
     axes = _axes(ds)
     grid = spec["design"] == "grid"
@@ -292,7 +299,7 @@ def write_report(ds, out) -> list[Path]:
     failing = failing_controllers(ds)
     if "paired_settled_diff" in ds and ds.sizes.get("controller", 0) > 1:
         fig("paired_settled_diff.png", lambda p: paired_heatmap(ds, p, failing=failing))
-    panels = response_panels(ds)
+    panels = response_panels(ds, allow_python)
     if panels:
         fig("time_response.png", lambda p: time_response_plot(
             panels, p, "every controller from the same start (each cell's first episode)"))
@@ -400,12 +407,14 @@ def _num(v) -> str:
     return "–" if v is None or not np.isfinite(v) else f"{v:.0f}"
 
 
-def sweep_report(folder) -> list[Path]:
-    """Redraw a sweep folder's figures and report from its store (into that folder)."""
+def sweep_report(folder, *, allow_python: bool = False) -> list[Path]:
+    """Redraw a sweep folder's figures and report from its store (into that folder);
+    ``allow_python``: consent to the store's ``python:`` controllers (see
+    :func:`write_report`)."""
 
     ds = open_sweep(folder)
     # the report goes beside the store: a read-only folder is one line, up front
     _probe(Path(folder), Path(folder) / "report.md", "", fix="sweep-report writes beside "
            "the sweep's store; make the folder writable, or copy it somewhere writable and "
            "report there")
-    return write_report(ds, folder)
+    return write_report(ds, folder, allow_python=allow_python)

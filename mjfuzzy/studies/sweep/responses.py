@@ -15,12 +15,38 @@ import numpy as np
 
 from ...errors import MjfuzzyError
 from ...loop.batch import make_batch_plant
+from ...loop.controllers import check_consent, names_only
 from ...loop.lockstep import run_lockstep
 from ...plants.mjlog import LOGGER
-from .cell import build_cell
+from .cell import base_scenario, build_cell
 from .nominal import nominal_index
 
-__all__ = ["response_cells", "response_panels"]
+__all__ = ["response_cells", "response_panels", "check_python_consent"]
+
+
+def check_python_consent(ds, where: str, allow_python: bool = False) -> None:
+    """Refuse to simulate a store's ``python:`` controllers (a coordinate ``controller``,
+    the base's, its scenario file's) without consent, importing nothing: the response
+    panels run them again, and a store may come from elsewhere.
+
+    Raises
+    ------
+    ConfigError
+        One line naming ``where`` (the store), the key, the name and ``--allow-python``.
+    """
+    spec = json.loads(ds.attrs["spec"])
+    base = spec["base"]
+    named = [("controller", base.get("controller"))]
+    if "controller" in ds.dims:
+        named += [("[axes] controller", str(c)) for c in ds["controller"].values]
+    try:
+        with names_only():  # its file's own, read as a name
+            named.append(("[controller] name of its scenario file",
+                          base_scenario(base).controller))
+    except MjfuzzyError:
+        pass  # the panels skip a scenario that does not load
+    for key, name in named:
+        check_consent(name, f"{where}: {key}", allow_python)
 
 
 def response_cells(ds) -> list[tuple[str, dict]]:
@@ -66,9 +92,11 @@ def _plain(v):
     return float(v) if isinstance(v, float) else v
 
 
-def response_panels(ds) -> list[dict]:
+def response_panels(ds, allow_python: bool = False) -> list[dict]:
     """The panels of :func:`mjfuzzy.viz.responses.time_response_plot`: per cell of
-    :func:`response_cells`, every controller's first episode (x, u, status)."""
+    :func:`response_cells`, every controller's first episode (x, u, status);
+    ``allow_python``: consent to the store's ``python:`` controllers (else a cell that
+    would import one is skipped, nothing imported)."""
     spec = json.loads(ds.attrs["spec"])
     base = spec["base"]
     meta = {a["name"]: {"kind": a["kind"], "scale": a["scale"]} for a in spec["axes"]}
@@ -83,7 +111,9 @@ def response_panels(ds) -> list[dict]:
             for name in names:
                 cell = dict(values) if name is None else {**values, "controller": name}
                 try:
-                    episodes, proto = build_cell(base, meta, cell)
+                    episodes, proto = build_cell(base, meta, cell,
+                                                 allow_python=allow_python)
+                    check_consent(episodes[0].controller, "the store", allow_python)
                     one = episodes[:1]
                     bt = run_lockstep(one, make_batch_plant(one, proto, nthread=1),
                                       steps=base["steps"], monitor="off")

@@ -78,7 +78,7 @@ def check_cells(spec, max_cells: int | None = None) -> None:
 
 def run_sweep(spec, out, *, workers: int | None = None, scheduler: str | None = None,
               force: bool = False, progress: bool = True, report: bool = True,
-              nthread: int = 0, max_cells: int | None = None):
+              nthread: int = 0, max_cells: int | None = None, allow_python: bool = False):
     """Run (or resume) a sweep and return its Dataset.
 
     Parameters
@@ -102,6 +102,9 @@ def run_sweep(spec, out, *, workers: int | None = None, scheduler: str | None = 
         MuJoCo threads per cell in-process (0: all CPUs).
     max_cells : int, optional
         Refuse more cells than this (default :data:`MAX_CELLS`).
+    allow_python : bool
+        Consent to the ``python:`` controllers a sweep file or table names (see
+        :func:`~.spec.resolve`; a resolved spec was given it or needed none).
 
     Returns
     -------
@@ -113,7 +116,7 @@ def run_sweep(spec, out, *, workers: int | None = None, scheduler: str | None = 
     ConfigError
         A bad spec, folder or option, before anything is written.
     """
-    spec = spec if isinstance(spec, SweepSpec) else resolve(spec)
+    spec = spec if isinstance(spec, SweepSpec) else resolve(spec, allow_python=allow_python)
     check_cells(spec, max_cells)
     if workers is not None and scheduler is not None:
         raise ConfigError("give --workers or --scheduler, not both")
@@ -131,8 +134,8 @@ def run_sweep(spec, out, *, workers: int | None = None, scheduler: str | None = 
             (out / MARKER).write_text("written by mjfuzzy: a sweep folder; rerun to resume\n")
             ds = cell_stats(_run_cells(spec, out, client, force, progress, nthread))
             warn_failing(ds)
-            if report:
-                write_report(ds, out)
+            if report:  # (the spec was resolved: with consent where it names python:)
+                write_report(ds, out, allow_python=True)
     return ds
 
 

@@ -14,6 +14,7 @@ import warnings
 import numpy as np
 
 from ...errors import MjfuzzyError
+from ...loop.controllers import names_only
 from ...loop.nominal import with_nominal
 from .cell import base_scenario, proto_plant
 from .nominal import fails_nominal, nominal_index
@@ -232,7 +233,8 @@ def baselines_markdown(ds) -> list[str]:
 
 def _nominal_scenario(spec):
     """The base scenario with its nominal models and resolved weights (no axis applied)."""
-    sc = base_scenario(spec["base"])
+    with names_only():  # a store's scenario file runs none of its code here
+        sc = base_scenario(spec["base"])
     plant = proto_plant(spec["base"], sc)
     return with_nominal(sc, plant), plant
 
