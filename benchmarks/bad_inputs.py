@@ -38,7 +38,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mjfuzzy.loop.outputs import _lock_path
+from mjfuzzy.loop.locks import _lock_path
 
 TINY = """name = "tiny"
 scenario = "pendulum"
