@@ -7,6 +7,9 @@ expected, what came, and how to fix it, in one line.
 
 from __future__ import annotations
 
+import os
+import stat
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +26,8 @@ __all__ = [
     "ClusterError",
     "check_array",
     "read_text_file",
+    "not_a_file",
+    "parse_toml",
 ]
 
 
@@ -107,6 +112,20 @@ def check_array(name: str, value, trailing: tuple[int, ...], *, dtype=float) -> 
     return arr
 
 
+def not_a_file(mode: int) -> str | None:
+    """What a path of this ``st_mode`` is where it is not a regular file (``"a FIFO"``,
+    ``"a device"``, ``"a socket"``), else None."""
+    if stat.S_ISREG(mode) or stat.S_ISDIR(mode):
+        return None
+    if stat.S_ISFIFO(mode):
+        return "a FIFO (named pipe)"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
 def read_text_file(path, what: str, missing=None) -> str:
     """The UTF-8 text of an input file, or a one-line error that names it.
 
@@ -126,7 +145,15 @@ def read_text_file(path, what: str, missing=None) -> str:
 
     p = Path(path)
     try:
-        return p.read_text(encoding="utf-8")
+        # opened without blocking and checked before reading: a FIFO given as a path
+        # would block forever on open, a device (/dev/zero) would fill the memory
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK)
+        with os.fdopen(fd, "rb") as f:
+            kind = not_a_file(os.fstat(f.fileno()).st_mode)
+            if kind:
+                raise ConfigError(f"{what} {p} is {kind}, not a file; give the path of a "
+                                  "regular file")
+            return f.read().decode("utf-8")
     except FileNotFoundError:
         raise (missing or ModelError)(f"{what} not found: {p}") from None
     except IsADirectoryError:
@@ -136,3 +163,22 @@ def read_text_file(path, what: str, missing=None) -> str:
                           "save it as UTF-8") from None
     except OSError as exc:
         raise ConfigError(f"cannot read {what} {p}: {exc.strerror}") from None
+
+
+def parse_toml(text: str, what: str, path) -> dict:
+    """The table of a TOML text, or a one-line error naming the file.
+
+    Raises
+    ------
+    ConfigError
+        Not valid TOML, or nested deeper than the parser can follow (``tomllib``
+        recurses: ``a = [[[[...]]]]`` a few thousand deep raised a RecursionError).
+    """
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{what} {path} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{what} {path} nests arrays or tables thousands of levels deep, "
+                          "deeper than Python's TOML parser reads; no mjfuzzy key needs more "
+                          "than a matrix (an array of arrays)") from None

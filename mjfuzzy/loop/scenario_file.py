@@ -17,13 +17,19 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import re
-import tomllib
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from ..errors import ConfigError, MjfuzzyError, ModelError, UnknownNameError, read_text_file
+from ..errors import (
+    ConfigError,
+    MjfuzzyError,
+    ModelError,
+    UnknownNameError,
+    parse_toml,
+    read_text_file,
+)
 from ..plants import ArmParams, PendulumParams
 from ..plants.inventory import actuators_of
 from ..plants.mjcf import (
@@ -239,10 +245,7 @@ def load_scenario_file(path, layout: str | None = None, *,
     """
     p = Path(path)
     text = read_text_file(p, "scenario file")
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"scenario file {p} is not valid TOML: {exc}") from None
+    raw = parse_toml(text, "scenario file", p)
     try:
         return _Reader(raw, p, allow_python).scenario(layout)
     except MjfuzzyError as exc:

@@ -10,7 +10,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from ..errors import ConfigError, ModelError, UnknownNameError, read_text_file
+from ..errors import ConfigError, ModelError, UnknownNameError, not_a_file, read_text_file
 from . import mjlog  # noqa: F401 - MuJoCo's warnings go to logging, not MUJOCO_LOG.TXT
 
 __all__ = ["JointMap", "PlantSpec", "load_model", "parse_joint_maps", "parse_spec_file",
@@ -160,6 +160,10 @@ def load_model(xml) -> mujoco.MjModel:
         found = sorted(p.name for p in path.glob("*.xml"))[:5]
         raise ModelError(f"{path} is a folder; give the path of an .xml model"
                          + (f" in it (e.g. {found})" if found else ""))
+    kind = not_a_file(path.stat().st_mode) if path.exists() else None
+    if kind:  # MuJoCo would block on a FIFO's open
+        raise ModelError(f"MJCF file {path} is {kind}, not a file; give the path of an .xml "
+                         "model")
     if not path.is_file():
         raise ModelError(f"MJCF file not found: {path} (give the path of an .xml model)")
     try:

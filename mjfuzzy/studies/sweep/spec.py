@@ -28,13 +28,12 @@ import itertools
 import json
 import logging
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ...errors import ConfigError, MjfuzzyError, UnknownNameError, read_text_file
+from ...errors import ConfigError, MjfuzzyError, UnknownNameError, parse_toml, read_text_file
 from ...loop.controllers import check_consent, check_controller
 from ...loop.failures import first_command_ratios
 from ...loop.file_keys import SWEEP as _SECTIONS
@@ -176,10 +175,7 @@ def load_spec(source) -> tuple[dict, Path | None]:
         return dict(source), None
     path = Path(source)
     text = read_text_file(path, "sweep file", missing=ConfigError)
-    try:
-        return tomllib.loads(text), path.parent
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"sweep file {path} is not valid TOML: {exc}") from None
+    return parse_toml(text, "sweep file", path), path.parent
 
 
 def resolve(source, *, allow_python: bool = False) -> SweepSpec:
