@@ -16,6 +16,11 @@ protected data survived. A summary line ends the output. Takes a few minutes on 
 (``mjfuzzy beyond``, case 26, most of it; it is skipped past ``--budget``).
 
     python benchmarks/bad_inputs.py [--timeout 300] [--budget 600] [--only 4,5,27]
+                                    [--hostile] [--before DIR]
+
+``--hostile`` then runs the cases of issue 31 too (a shared machine, files from elsewhere:
+``benchmarks/hostile_*.py``, through ``benchmarks/hostile.py``), before (``--before``, an
+older checkout) and after.
 
 Run it from anywhere (``MUJOCO_GL=egl`` is set unless given); it uses the ``mjfuzzy``
 next to this Python, else the one on ``PATH``, else ``python -m mjfuzzy.cli``.
@@ -684,6 +689,9 @@ def main(argv=None) -> int:
     ap.add_argument("--budget", type=float, default=600.0,
                     help="total seconds; case 26 (slow) is skipped past it")
     ap.add_argument("--only", default="", help="comma-separated case numbers")
+    ap.add_argument("--hostile", action="store_true",
+                    help="also run the hostile cases (benchmarks/hostile_*.py)")
+    ap.add_argument("--before", help="with --hostile: an older checkout to compare with")
     opts = ap.parse_args(argv)
     os.environ.setdefault("MUJOCO_GL", "egl")
     only = {s.strip() for s in opts.only.split(",") if s.strip()}
@@ -735,6 +743,12 @@ def main(argv=None) -> int:
         others.append(f"{r.num} ({why}; {tag})")
     print(f"\n{len(rows)} cases: {len(good)} exit 2 with one line and nothing left; "
           f"the others: {', '.join(others) or 'none'} ({time.monotonic() - t0:.0f} s)")
+    if opts.hostile:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import hostile  # noqa: PLC0415 - the sibling script, only when asked for
+
+        print()
+        return hostile.main(["--before", opts.before] if opts.before else [])
     return 0
 
 
