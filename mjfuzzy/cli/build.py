@@ -14,6 +14,7 @@ import sys
 from ..errors import ConfigError, MjfuzzyError
 from ..loop.validate import (
     check_dead_zone,
+    check_dt,
     check_limits,
     check_noise,
     check_u_max,
@@ -49,12 +50,23 @@ def scenario_from_args(args):
     from ..loop.scenarios import get_scenario, with_init
     from ..ts.estimator import DeltaSchedule
 
-    sc = with_init(get_scenario(args.scenario, args.rules,
-                                allow_python=getattr(args, "allow_python", False)), args.init)
+    try:
+        sc = get_scenario(args.scenario, args.rules,
+                          allow_python=getattr(args, "allow_python", False))
+    except MjfuzzyError as exc:
+        text = str(exc)
+        if args.rules is None or "unknown rule layout" not in text:
+            raise
+        # the layout came from --rules, not from the file the loader names
+        raise type(exc)(f"--rules: {text[text.index('unknown rule layout'):]}") from None
+    sc = with_init(sc, args.init)
     changes = {}
     if args.delta is not None:
         changes["delta"] = parse_delta(args.delta)
-        DeltaSchedule(changes["delta"])  # 0 < delta < 2, checked now
+        try:
+            DeltaSchedule(changes["delta"])  # 0 < delta < 2, checked now
+        except ConfigError as exc:  # the file's `delta` is named as "FILE: delta must ..."
+            raise ConfigError(f"--delta: {exc}") from None
     if args.x0 is not None:
         changes["x0"] = check_x0(parse_floats(args.x0, "--x0"), "--x0", len(sc.x0))
     if args.seed is not None:
@@ -107,7 +119,7 @@ def check_steps(args) -> None:
 
 def _plant_spec(args):
     # deferred: the MJCF reader (MuJoCo), only for --plant mjcf
-    from ..plants.mjcf import PlantSpec, parse_joint_maps, parse_spec_file
+    from ..plants.mjcf import INTEGRATORS, PlantSpec, parse_joint_maps, parse_spec_file
 
     if args.plant_spec:
         given = [f for f in _byo_flags(args) if f not in ("--plant-spec", "--schedule-mode")]
@@ -128,9 +140,13 @@ def _plant_spec(args):
             raise ConfigError(f"--mass maps {k.strip()!r} twice; give each name once")
         masses[k.strip()] = v.strip()
     actuators = tuple(a.strip() for a in args.actuators.split(",") if a.strip())
-    return PlantSpec(args.mjcf, parse_joint_maps(args.joints), actuators,
-                     args.te if args.te is not None else 0.01, args.substeps, args.integrator,
-                     masses)
+    te = check_dt(args.te, "--te") if args.te is not None else 0.01
+    substeps = whole(args.substeps, "--substeps", low=1) if args.substeps is not None else None
+    if args.integrator is not None and args.integrator.lower() not in INTEGRATORS:
+        raise ConfigError(f"--integrator must be one of {sorted(INTEGRATORS)}; got "
+                          f"{args.integrator!r}")
+    return PlantSpec(args.mjcf, parse_joint_maps(args.joints), actuators, te, substeps,
+                     args.integrator, masses)
 
 
 def _byo_flags(args) -> list[str]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -55,8 +56,8 @@ def cmd_init(args) -> int:
     if out is not None and out.is_dir():
         raise ConfigError(f"--out {out} is a folder; give the scenario file's name (e.g. "
                           f"{out / 'robot.toml'})")
-    if out is not None and out.exists() and not args.force:
-        raise ConfigError(f"{out} exists; give another --out or --force to replace it")
+    if out is not None and (out.exists() or out.is_symlink()):
+        _check_replaceable(out, Path(args.model), args.force)
     premises = tuple(p.strip() for p in args.premises.split(",") if p.strip()) \
         if args.premises else None
     if out is not None and not out.parent.is_dir():
@@ -80,3 +81,27 @@ def cmd_init(args) -> int:
             f"check finds {len(shown)} problem(s) above, also listed in its header"
         print(f"wrote {out} ({verdict}); next: mjfuzzy check {out}", file=sys.stderr)
     return 0
+
+
+def _check_replaceable(out: Path, model: Path, force: bool) -> None:
+    """Refuse an existing ``--out`` that is the model itself (even with ``--force``: the
+    scenario would replace the model it points at), that is not a scenario file ``init``
+    wrote (its first line says so: :data:`~mjfuzzy.loop.init_file.MARK`), or, without
+    ``--force``, any existing file."""
+    # deferred: the mark init writes (loop.init_file imports MuJoCo)
+    from ..loop.init_file import written_by_init
+
+    try:
+        same = model.exists() and os.path.samefile(out, model)
+    except OSError:
+        same = False
+    if same:
+        raise ConfigError(f"--out {out} is the model {model} itself: the scenario would "
+                          "replace the model it points at (--force does not apply); give "
+                          f"the scenario its own name, e.g. --out {model.with_suffix('.toml')}")
+    if not force:
+        raise ConfigError(f"{out} exists; give another --out or --force to replace it")
+    if not written_by_init(out):
+        raise ConfigError(f"--out {out} exists and is not a scenario file mjfuzzy init "
+                          "wrote (its first line would say so), so --force does not replace "
+                          "it; give another --out, or move the file away yourself")

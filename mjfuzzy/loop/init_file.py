@@ -37,11 +37,31 @@ from .nominal import with_nominal
 from .preflight import preflight
 from .scenario_file import load_scenario_file
 from .scenarios import make_plant
+from .validate import check_dt
 
-__all__ = ["scenario_text", "default_te", "bandwidth_poles", "MAX_RULES"]
+__all__ = ["scenario_text", "default_te", "bandwidth_poles", "MAX_RULES", "MARK",
+           "written_by_init"]
 
 #: More rules than this from ``--rules`` is refused (name premises with ``--premises``).
 MAX_RULES = 64
+
+
+#: How the first line of every file ``init`` writes begins and what it says, which
+#: :func:`written_by_init` looks for (``init --force`` replaces only such a file).
+MARK = ("# Scenario file for ", ", written by `mjfuzzy init` on ")
+
+
+def written_by_init(path) -> bool:
+    """Whether ``path`` is a regular file whose first line is the one ``init`` writes."""
+    p = Path(path)
+    if not p.is_file():
+        return False
+    try:
+        with open(p, "rb") as f:
+            first = f.readline(4096).decode("utf-8", errors="replace")
+    except OSError:
+        return False
+    return first.startswith(MARK[0]) and MARK[1] in first
 
 
 def default_te(timestep: float, target: float = 0.01) -> float:
@@ -167,7 +187,7 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
     if te is None:
         te = default_te(step)
     else:
-        te = float(te)
+        te = check_dt(te, "--te")
         k = te / step
         if not (math.isfinite(k) and k >= 1 - 1e-9 and abs(k - round(k)) <= 1e-9 * k):
             raise ConfigError(f"--te must be a whole multiple of the model's timestep "
@@ -214,8 +234,7 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
 
     L = []
     w = L.append
-    w(f"# Scenario file for {xml.name}, written by `mjfuzzy init` on "
-      f"{datetime.date.today().isoformat()}.")
+    w(f"{MARK[0]}{xml.name}{MARK[1]}{datetime.date.today().isoformat()}.")
     if problems:
         w("# `mjfuzzy check` finds problems with it that no default fixes; read them, edit:")
         for f in problems:

@@ -3,9 +3,14 @@ state and input (a "plant spec"), with one-line errors for every bad input."""
 
 from __future__ import annotations
 
+import copy
 import json
+import math
+import numbers
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from xml.etree import ElementTree
 
 import mujoco
 import numpy as np
@@ -31,6 +36,12 @@ class JointMap:
         if not np.isfinite(self.offset):  # NaN reached MuJoCo as a position
             raise ConfigError(f"joint {self.name!r}: offset must be a finite number; got "
                               f"{self.offset}")
+
+
+#: The longest Te (s) a plant spec may have: :data:`mjfuzzy.loop.validate.MAX_DT`, which
+#: checks the same ``dt`` of a scenario file and ``--te`` (the plants cannot import the loop;
+#: ``tests/test_hostile_files.py`` holds the two equal).
+MAX_TE = 1.0
 
 
 @dataclass(frozen=True)
@@ -91,11 +102,14 @@ class PlantSpec:
         if shared:
             raise ConfigError(f"masses map several parameters to the same body {shared}; "
                               "give each parameter its own body")
-        if not (self.dt > 0):
-            raise ConfigError(f"Te must be > 0 s; got {self.dt}")
-        if self.substeps is not None and (int(self.substeps) != self.substeps
-                                          or self.substeps < 1):
-            raise ConfigError(f"substeps must be a positive integer; got {self.substeps}")
+        dt = self.dt
+        if isinstance(dt, bool) or not isinstance(dt, numbers.Real) \
+                or not (0 < dt <= MAX_TE):  # (NaN fails the comparison)
+            raise ConfigError(f"dt must be a finite number in (0, {MAX_TE:g}] s; got {dt!r}")
+        s = self.substeps
+        if s is not None and (isinstance(s, bool) or not isinstance(s, numbers.Real)
+                              or not math.isfinite(s) or s != int(s) or s < 1):
+            raise ConfigError(f"substeps must be a whole number >= 1; got {s!r}")
         check_linearize(self.linearize)
 
     def linearize_options(self) -> dict:
@@ -166,11 +180,137 @@ def load_model(xml) -> mujoco.MjModel:
                          "model")
     if not path.is_file():
         raise ModelError(f"MJCF file not found: {path} (give the path of an .xml model)")
+    if _is_binary_model(path):
+        raise ModelError(f"{path} is a compiled binary MuJoCo model (.mjb), not MJCF: mjfuzzy "
+                         "needs the model's XML source (the .xml it was compiled from; "
+                         "mujoco.mj_saveLastXML writes one from a loaded model)")
+    st = path.stat()
+    key = (str(path.resolve()), st.st_ino, st.st_size, st.st_mtime_ns)
+    if key not in _COMPILED:
+        check_xml_numbers(path)
+        try:
+            model = mujoco.MjModel.from_xml_path(str(path))
+        except ValueError as exc:
+            msg = " ".join(str(exc).split())
+            raise ModelError(f"MuJoCo could not compile {path}: {msg}") from None
+        check_finite_bodies(model, path)
+        while len(_COMPILED) >= _COMPILED_KEPT:
+            _COMPILED.pop(next(iter(_COMPILED)))
+        _COMPILED[key] = model
+    return copy.deepcopy(_COMPILED[key])  # callers change theirs (masses, integrator)
+
+
+#: Compiled models by (path, inode, size, mtime): ``init`` builds a model's plant about ten
+#: times, and a 1500-body model takes 1.4 s to compile where a copy takes 10 ms. Each
+#: caller gets its own deep copy.
+_COMPILED: dict = {}
+_COMPILED_KEPT = 4
+
+
+#: An attribute value with a NaN or infinity in it, or a negative mass or density: the
+#: cheap test on the text before the XML is parsed to name the element.
+_SUSPECT = re.compile(r'(?i)=\s*["\'][^"\']*\b(nan|inf|infinity)\b'
+                      r'|\b(mass|density)\s*=\s*["\']\s*-')
+
+
+def check_xml_numbers(path) -> None:
+    """Refuse an MJCF whose attributes hold NaN (MuJoCo reads ``mass="nan"`` as not
+    given and substitutes a default from the density, warning only), or whose masses
+    or densities are infinite or negative, naming the body and the element.
+
+    Only the file itself is read (not the files it includes, which MuJoCo checks as it
+    compiles them).
+
+    Raises
+    ------
+    ModelError
+    """
+    path = Path(path)
     try:
-        return mujoco.MjModel.from_xml_path(str(path))
-    except ValueError as exc:
-        msg = " ".join(str(exc).split())
-        raise ModelError(f"MuJoCo could not compile {path}: {msg}") from None
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return  # MuJoCo's own open reports it
+    if not _SUSPECT.search(text):
+        return
+    try:
+        root = ElementTree.fromstring(text)
+    except ElementTree.ParseError:
+        return  # malformed: MuJoCo's message names the line
+    parents = {child: parent for parent in root.iter() for child in parent}
+    for el in root.iter():
+        for key, value in el.attrib.items():
+            words = value.lower().replace(",", " ").split()
+            bad = any(w.lstrip("+-") in ("nan", "inf", "infinity") for w in words)
+            if key in ("mass", "density"):
+                try:
+                    bad = bad or any(float(w) < 0 for w in words)
+                except ValueError:
+                    pass
+            elif not any(w.lstrip("+-") == "nan" for w in words):
+                bad = False  # an infinity elsewhere (a range) may be meant
+            if bad:
+                raise ModelError(f"{path}: {_where(el, parents)} has {key}=\"{value}\": "
+                                 + ("masses and densities must be finite numbers >= 0"
+                                    if key in ("mass", "density") else
+                                    "MuJoCo reads NaN as not given and puts a default in "
+                                    "its place") + "; give a number")
+
+
+def _where(el, parents) -> str:
+    """``body 'pole', its geom 'rod'``: an element and the body that holds it."""
+    def label(e):
+        name = e.get("name")
+        return f"{e.tag} {name!r}" if name else f"unnamed {e.tag}"
+
+    body = el if el.tag == "body" else None
+    up = parents.get(el)
+    while body is None and up is not None:
+        if up.tag in ("body", "worldbody"):
+            body = up
+        up = parents.get(up)
+    if body is None or body is el:
+        return label(el)
+    return f"{label(body)} (its {label(el)})"
+
+
+#: The first four bytes of a binary model (``mj_saveModel``): the int 54321, little-endian.
+_MJB_MAGIC = (54321).to_bytes(4, "little")
+
+
+def _is_binary_model(path: Path) -> bool:
+    """Whether ``path`` holds a compiled model (``.mjb``) rather than XML text: its
+    suffix, its magic number, or a NUL byte in its first KB."""
+    if path.suffix.lower() == ".mjb":
+        return True
+    try:
+        with open(path, "rb") as f:
+            head = f.read(1024)
+    except OSError:
+        return False  # MuJoCo's own open reports it
+    return head.startswith(_MJB_MAGIC) or b"\0" in head
+
+
+def check_finite_bodies(model, path) -> None:
+    """Refuse a model whose bodies' masses or inertias MuJoCo compiled to NaN or infinity
+    (``mass="nan"`` compiles; every step would then be NaN), naming the first such body.
+
+    Raises
+    ------
+    ModelError
+    """
+    bad = ~(np.isfinite(model.body_mass) & np.isfinite(model.body_inertia).all(axis=1)
+            & np.isfinite(model.body_ipos).all(axis=1))
+    if not bad.any():
+        return
+    ids = np.flatnonzero(bad)
+    b = int(ids[0])
+    name = model.body(b).name or f"#{b} (unnamed)"
+    more = f" (and {len(ids) - 1} more bod{'y' if len(ids) == 2 else 'ies'})" \
+        if len(ids) > 1 else ""
+    raise ModelError(f"{path}: body {name!r} has mass {model.body_mass[b]:g} and inertia "
+                     f"{np.round(model.body_inertia[b], 6).tolist()}{more}: masses and "
+                     "inertias must be finite numbers; fix the mass= (or inertial) of its "
+                     "geoms in the XML")
 
 
 def some_names(names, limit: int = 20) -> str:
