@@ -64,7 +64,8 @@ def cmd_init(args) -> int:
         raise ConfigError(f"--out {out}: folder {out.parent} does not exist")
     findings = []
     text = scenario_text(args.model, out, rules=args.rules, bandwidth=args.bandwidth,
-                         premises=premises, te=args.te, findings=findings)
+                         premises=premises, te=args.te, findings=findings,
+                         progress=True)
     if out is None:
         sys.stdout.write(text)
     else:

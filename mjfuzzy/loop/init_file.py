@@ -35,6 +35,7 @@ from .init_poles import bandwidth_poles, fitting_bandwidth
 from .names import safe_output_name
 from .nominal import with_nominal
 from .preflight import preflight
+from .progress import progress_bar
 from .scenario_file import load_scenario_file
 from .scenarios import make_plant
 from .validate import check_dt
@@ -94,7 +95,8 @@ def _xml_ref(xml: Path, out: Path | None) -> str:
 
 def scenario_text(xml, out=None, rules: int = 1, bandwidth: float | None = None,
                   premises: tuple[str, ...] | None = None, te: float | None = None,
-                  affine: bool | None = None, findings: list | None = None) -> str:
+                  affine: bool | None = None, findings: list | None = None,
+                  progress: bool = False) -> str:
     """The scenario file for ``xml`` (see the module docstring).
 
     Parameters
@@ -124,23 +126,35 @@ def scenario_text(xml, out=None, rules: int = 1, bandwidth: float | None = None,
     findings : list, optional
         Filled with ``check``'s findings on the file returned (its errors are also
         listed in the file's header).
+    progress : bool
+        A progress bar on stderr over the drafts and checks (at most eight; shown once
+        they take :data:`~mjfuzzy.loop.progress.DEFAULT_DELAY` s: a large model's).
     """
-    mode = {False: "linear", True: "hold", None: None}[affine]
-    if mode is None:
-        for mode in ("linear", "hold", "affine"):
-            found = _check_text(_draft(xml, None, rules, bandwidth, premises, te, mode),
-                                strict=False)
-            if found is not None and not any(
-                    f.level in ("error", "warning") and f.topic == "equilibrium"
-                    or f.level == "error" for f in found):
-                break
-        else:
-            mode = "affine"
-    probe = _check_text(_draft(xml, None, rules, bandwidth, premises, te, mode))
-    if findings is not None:
-        findings[:] = probe
-    problems = [f for f in probe if f.level == "error"]
-    return _draft(xml, out, rules, bandwidth, premises, te, mode, problems)
+    # one draft and one check per model choice tried (up to 3), the final check and text
+    with progress_bar(8, f"init {Path(xml).name}", unit="stage", enabled=progress) as bar:
+        mode = {False: "linear", True: "hold", None: None}[affine]
+        if mode is None:
+            for mode in ("linear", "hold", "affine"):
+                bar.set_postfix_str(f"{mode} model")
+                text = _draft(xml, None, rules, bandwidth, premises, te, mode)
+                bar.update()
+                found = _check_text(text, strict=False)
+                bar.update()
+                if found is not None and not any(
+                        f.level in ("error", "warning") and f.topic == "equilibrium"
+                        or f.level == "error" for f in found):
+                    break
+            else:
+                mode = "affine"
+        bar.set_postfix_str(f"check, {mode}")
+        probe = _check_text(_draft(xml, None, rules, bandwidth, premises, te, mode))
+        bar.update(max(1, bar.total - 1 - bar.n))
+        if findings is not None:
+            findings[:] = probe
+        problems = [f for f in probe if f.level == "error"]
+        text = _draft(xml, out, rules, bandwidth, premises, te, mode, problems)
+        bar.update(bar.total - bar.n)
+        return text
 
 
 def _check_text(text: str, strict: bool = True):
