@@ -210,12 +210,26 @@ def resolve_xml(text: str, folder: Path) -> Path:
     ``PACKAGE:PATH`` inside an installed Python package (``dm_control:suite/cartpole.xml``)."""
     m = re.match(r"^([A-Za-z_][A-Za-z0-9_.]+):(.+)$", text)
     if m:
-        spec = importlib.util.find_spec(m.group(1))
-        if spec is None or not spec.submodule_search_locations:
-            raise ModelError(f"xml {text!r}: no installed Python package {m.group(1)!r}")
-        return Path(list(spec.submodule_search_locations)[0]) / m.group(2)
+        return _package_file(text, m.group(1), m.group(2))
     p = Path(text)
     return p if p.is_absolute() else folder / p
+
+
+def _package_file(text: str, package: str, rest: str) -> Path:
+    """``rest`` inside the installed ``package`` (``dm_control.suite``), found without
+    importing anything: only the top-level name is looked up (``find_spec`` of a dotted
+    name imports its parents, which runs their code), the subpackages are its folders."""
+    top, *subs = package.split(".")
+    try:
+        spec = importlib.util.find_spec(top) if all(p.isidentifier() for p in subs) else None
+    except (ImportError, ValueError):
+        spec = None
+    if spec is None or not spec.submodule_search_locations:
+        raise ModelError(f"xml {text!r}: no installed Python package {package!r}")
+    folder = Path(list(spec.submodule_search_locations)[0]).joinpath(*subs)
+    if not folder.is_dir():
+        raise ModelError(f"xml {text!r}: the package {top!r} has no folder {folder}")
+    return folder / rest
 
 
 # ------------------------------------------------------------------------------- the loader
@@ -673,6 +687,9 @@ class _Reader:
 
         estimates = check_estimates(self.raw.get("estimates", "nominal"))
         table = self.raw.get("controller", {})
+        if isinstance(table, str):  # the sweep file's form; nothing is imported here
+            raise ConfigError(f"controller = {table!r}: a scenario file's controller is a "
+                              f"table; write [controller] then name = {table!r}")
         _check(table, "controller", "[controller]")
         name = check_file_controller(table.get("name", "adaptive"), "[controller] name",
                                      self.allow_python)
