@@ -135,7 +135,7 @@ def scenario_text(xml, out=None, rules: int = 1, bandwidth: float | None = None,
         mode = {False: "linear", True: "hold", None: None}[affine]
         if mode is None:
             for mode in ("linear", "hold", "affine"):
-                bar.set_postfix_str(f"{mode} model")
+                bar.set_postfix_str(f"{mode} model", refresh=False)
                 text = _draft(xml, None, rules, bandwidth, premises, te, mode)
                 bar.update()
                 found = _check_text(text, strict=False)
@@ -146,7 +146,7 @@ def scenario_text(xml, out=None, rules: int = 1, bandwidth: float | None = None,
                     break
             else:
                 mode = "affine"
-        bar.set_postfix_str(f"check, {mode}")
+        bar.set_postfix_str(f"check, {mode}", refresh=False)
         probe = _check_text(_draft(xml, None, rules, bandwidth, premises, te, mode))
         bar.update(max(1, bar.total - 1 - bar.n))
         if findings is not None:
