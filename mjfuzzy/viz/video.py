@@ -34,7 +34,7 @@ from ..loop.outputs import check_file, staged_file
 from ..loop.progress import progress_bar
 from ..plants import ArmParams, PendulumParams
 from ..plants.assets import model_path
-from ..plants.gl import GL_HINT, import_mujoco
+from ..plants.gl import GL_HINT, check_backend, import_mujoco, quiet_gl
 from ..plants.mjcf import load_model
 from ..plants.mujoco_models import variant_for
 from ..plants.pendulum import cart_positions
@@ -169,7 +169,29 @@ def scene_path(traj) -> Path:
     spec = traj.config["plant"].get("spec")
     if spec and traj.config["plant"]["name"].startswith("mjcf:"):
         return Path(spec["xml"])
-    return bundled_scene(traj.config.get("system", traj.config["scenario"]))
+    return bundled_scene(run_system(traj))
+
+
+def run_system(traj) -> str:
+    """The paper's model a run was on (``"pendulum"`` or ``"arm"``): its config's
+    ``system``, not the scenario's name (a copy of the pendulum's file under another name
+    is still the pendulum). A run saved without one: by its parameters' names.
+
+    Raises
+    ------
+    ConfigError
+        Neither model's parameters.
+    """
+    system = traj.config.get("system")
+    if system in ("pendulum", "arm"):
+        return system
+    names = set(traj.config.get("params", {}))
+    for system, cls in (("pendulum", PendulumParams), ("arm", ArmParams)):
+        if names and names <= {f.name for f in dataclasses.fields(cls)}:
+            return system
+    raise ConfigError(f"the run's system {system!r} is neither the paper's pendulum nor its "
+                      f"arm, and it names no MJCF model to render it in (parameters "
+                      f"{sorted(names)})")
 
 
 def scene_model(traj):
@@ -180,7 +202,7 @@ def scene_model(traj):
     if spec and traj.config["plant"]["name"].startswith("mjcf:"):
         return scene_path(traj)
 
-    system = "pendulum" if traj.config["scenario"] == "pendulum" else "arm"
+    system = run_system(traj)
     values = {k: v["value"] for k, v in traj.config["params"].items()}
     params = (PendulumParams if system == "pendulum" else ArmParams)(**values)
     if system == "pendulum" and params.input_sign != -1.0:
@@ -194,7 +216,7 @@ def trajectory_qpos(traj, nq: int) -> np.ndarray:
     if "qpos" in traj.arrays:
         return traj.arrays["qpos"]
     x = traj.arrays["x"]
-    if traj.config["scenario"] == "pendulum":
+    if run_system(traj) == "pendulum":
         hist = [PendulumParams(**p) for p in params_history(traj)]
         s = cart_positions(x, traj.arrays["u"], hist, traj.config["dt"])
         q = np.stack([s, x[:, 0]], axis=-1)
@@ -456,14 +478,19 @@ class Renderer:
         # The low-level MuJoCo calls, not mujoco.Renderer: it copies the scene flags and
         # makes the context current at every frame, 2.5 ms of a 10 ms llvmpipe frame.
         _GL["used"] = True
-        try:
-            self.ctx = mujoco.GLContext(w, h)
-            self.ctx.make_current()
-            self.con = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_150)
-            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.con)
-        except Exception as exc:  # noqa: BLE001
-            raise RenderError(f"could not create an offscreen OpenGL context "
-                              f"({' '.join(str(exc).split())}); {GL_HINT}") from None
+        error = None
+        with quiet_gl() as said:
+            try:
+                self.ctx = mujoco.GLContext(w, h)
+                self.ctx.make_current()
+                self.con = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_150)
+                mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.con)
+            except Exception as exc:  # noqa: BLE001
+                error = " ".join(str(exc).split())
+        if error is not None:
+            why = "; ".join(dict.fromkeys([*said, error]))
+            raise RenderError(f"could not create an offscreen OpenGL context ({why}); "
+                              f"{GL_HINT}")
         self.scene = mujoco.MjvScene(self.model, maxgeom=2 * self.model.ngeom + 100)
         self.rect = mujoco.MjrRect(0, 0, w, h)
         self._rgb = np.empty((h, w, 3), dtype=np.uint8)
@@ -533,18 +560,24 @@ class Renderer:
 def probe_gl() -> str:
     """The OpenGL renderer string of a throwaway offscreen context (e.g. 'llvmpipe')."""
     mujoco = import_mujoco()
+    check_backend()  # a backend that cannot work here: one line, before any context
     _GL["used"] = True
-    try:
-        ctx = mujoco.GLContext(16, 16)
-        ctx.make_current()
-        from OpenGL import GL  # deferred: the renderer's GL calls: only when rendering
+    with quiet_gl() as said:  # GLFW warns before it fails: its text joins the message
+        try:
+            ctx = mujoco.GLContext(16, 16)
+            ctx.make_current()
+            from OpenGL import GL  # deferred: the renderer's GL calls: only when rendering
 
-        name = GL.glGetString(GL.GL_RENDERER)
-        ctx.free()
-    except Exception as exc:  # noqa: BLE001 - EGL/OSMesa raise many kinds
+            name = GL.glGetString(GL.GL_RENDERER)
+            ctx.free()
+        except Exception as exc:  # noqa: BLE001 - EGL/OSMesa raise many kinds
+            error = " ".join(str(exc).split())
+        else:
+            error = None
+    if error is not None:
+        why = "; ".join(dict.fromkeys([*said, error]))
         raise RenderError(f"no usable OpenGL backend for MUJOCO_GL="
-                          f"{os.environ.get('MUJOCO_GL')!r} ({' '.join(str(exc).split())}); "
-                          f"{GL_HINT}") from None
+                          f"{os.environ.get('MUJOCO_GL')!r} ({why}); {GL_HINT}")
     return name.decode() if isinstance(name, bytes) else str(name)
 
 
