@@ -12,7 +12,8 @@
 * :func:`wait_option`: ``--wait`` (``run``, ``video``, ``compare``, ``reproduce``,
   ``beyond``, ``robots``, ``sweep``, ``sweep-report``);
 * :func:`allow_python_option`: ``--allow-python`` (every command that reads a scenario
-  or sweep file: ``run``, ``check``, ``video``, ``compare``, ``sweep``).
+  file, a sweep file or a sweep's store: ``run``, ``check``, ``video``, ``compare``,
+  ``sweep``, ``sweep-report``).
 
 The order in which a command calls them is the order of its ``--help``.
 """
@@ -98,11 +99,12 @@ def allow_python_option(sp: argparse.ArgumentParser) -> None:
         callers (:func:`mjfuzzy.cli.build.scenario_from_args`, ``sweep``).
     """
     sp.add_argument("--allow-python", action="store_true",
-                    help="let a scenario or sweep file that names a python:MODULE:CLASS "
-                         "controller import and run that module (default: refuse the "
-                         "file; MJFUZZY_ALLOW_PYTHON=1 in the environment does the same; "
-                         "--controller python:... on the command line needs no flag; "
-                         "check never imports)")
+                    help="let a scenario file, sweep file or sweep store that names a "
+                         "python:MODULE:CLASS controller import and run that module "
+                         "(default: refuse the file; MJFUZZY_ALLOW_PYTHON=1 in the "
+                         "environment does the same, no other value; --controller "
+                         "python:... on the command line needs no flag; check never "
+                         "imports; see docs/security.md)")
 
 
 def video_options(sp: argparse.ArgumentParser, flag: bool = True) -> None:

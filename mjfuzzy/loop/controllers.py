@@ -174,7 +174,9 @@ _NAMES_ONLY = [0]  # > 0 inside names_only(): no user module is imported, whatev
 
 def python_allowed(allow_python: bool = False) -> bool:
     """Whether a ``python:`` controller named in a file may be imported: ``allow_python``
-    (the CLI's ``--allow-python``) or ``MJFUZZY_ALLOW_PYTHON=1`` in the environment."""
+    (the CLI's ``--allow-python``) or ``MJFUZZY_ALLOW_PYTHON=1`` in the environment (the
+    value ``1`` only, spaces around it ignored: ``0``, an empty value, ``yes`` or
+    ``true`` are no consent)."""
     return bool(allow_python) or os.environ.get(ALLOW_PYTHON_ENV, "").strip() == "1"
 
 
