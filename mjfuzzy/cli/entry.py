@@ -16,7 +16,7 @@ import os
 import signal
 import sys
 
-from .early import PENDING
+from .early import PENDING, is_the_command
 
 __all__ = ["main"]
 
@@ -156,6 +156,29 @@ def _done(state: _State) -> str:
     return "its output was complete"
 
 
+#: The status the command returned, for :func:`_last` (None: it did not return one).
+_STATUS: list = [None]
+
+
+def _last() -> None:
+    """The last exit handler (registered first; they run in reverse): a Ctrl-C from here
+    on is ignored, and once the command returned a status the process ends at once with it
+    (its streams flushed): what is left of the interpreter's shutdown (tearing down
+    numpy, MuJoCo, numba: a third of a second and more) writes nothing of the command's,
+    and during it Python would reset a handler of its own to the default, so a Ctrl-C
+    then killed the process silently."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    rc = _STATUS[0]
+    if rc is None or not is_the_command():
+        return
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # noqa: BLE001, S110 - exiting anyway; reported before if it was
+            pass
+    os._exit(rc if isinstance(rc, int) and 0 <= rc <= 255 else 1)
+
+
 def _quiet_stdout() -> None:
     """Point fd 1 at /dev/null, so Python's flush at exit cannot fail again."""
     devnull = os.open(os.devnull, os.O_WRONLY)
@@ -195,9 +218,8 @@ def main(argv=None) -> int:
         if process and PENDING.seen:  # a Ctrl-C while the package was importing
             raise KeyboardInterrupt
         if process:
-            # last of the exit handlers (they run in reverse): past it, Python resets a
-            # handler of its own to the default, and a Ctrl-C would kill it silently
-            atexit.register(signal.signal, signal.SIGINT, signal.SIG_IGN)
+            # the last of the exit handlers (they run in reverse): see _last
+            atexit.register(_last)
             if 1 in _devnull_on_closed_fds():
                 sys.stderr.write(f"{state.prog}: error: standard output is closed; give "
                                  "it a file, a pipe or /dev/null (> /dev/null)\n")
@@ -206,6 +228,8 @@ def main(argv=None) -> int:
             sys.stdout = _GuardedStdout(_degrading(sys.stdout))
             _degrading(sys.stderr)
         rc = _run(state)
+        if process:
+            _STATUS[0] = 0 if rc is None else rc
         return rc
     except BrokenPipeError:  # the reader went away (mjfuzzy list | head): no traceback
         _quiet_stdout()
@@ -234,6 +258,8 @@ def main(argv=None) -> int:
             return rc
         raise
     finally:
+        if process and rc is not None:
+            _STATUS[0] = rc
         if previous is not None:
             if not process:
                 signal.signal(signal.SIGINT, previous)
