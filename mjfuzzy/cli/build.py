@@ -99,7 +99,10 @@ def scenario_from_args(args):
         # deferred: the controllers (python:MODULE:CLASS imports yours), for --controller
         from ..loop.controllers import check_controller
 
-        changes["controller"] = check_controller(args.controller)
+        try:
+            changes["controller"] = check_controller(args.controller)
+        except ConfigError as exc:  # a file's is named as "FILE: unknown controller ..."
+            raise ConfigError(f"--controller: {exc}") from None
     if getattr(args, "estimates", None) is not None:
         changes["estimates"] = args.estimates
     return sc.replace(**changes) if changes else sc
