@@ -136,3 +136,34 @@ def test_the_affine_lqr_holds_the_origin_with_the_nominal_offsets_input(affine_f
     np.testing.assert_allclose(ctl["u_eq"][0], u_eq, rtol=1e-9, atol=1e-12)
     K = np.asarray(ctl["K"])[0]
     np.testing.assert_allclose(tr.u_cmd, u_eq - tr.y[:-1] @ K.T, rtol=1e-10, atol=1e-12)
+
+
+def test_bryson_input_scale_is_the_room_from_the_holding_input_by_hand():
+    # on the affine model the LQR moves about u_eq: the room to the nearer limit is what
+    # -K x can use before it is clipped (a position servo held at -1.58 in [-3.32, 0.174]
+    # has 1.74 down and 1.754 up, not the 0.174 its limits have from 0). Catches: the limits
+    # read from 0 on the affine model, the farther limit taken, a centre outside its
+    # limits giving a negative scale.
+    _, u_max = bryson_scales([0.1], [math.inf], [-3.32, -1.0, -1.0], [0.174, 1.0, 1.0],
+                             u_first=[0.5, 0.5, 0.3], u_center=[-1.58, 0.25, 2.0])
+    np.testing.assert_allclose(u_max, [3.32 - 1.58, 0.75, 0.3], rtol=1e-15)  # nearer: below
+    _, u_zero = bryson_scales([0.1], [math.inf], [-3.32], [0.174])  # the linear model's
+    np.testing.assert_array_equal(u_zero, [0.174])
+
+
+def test_the_affine_lqrs_r_is_measured_from_its_holding_input(affine_file):
+    # the weights an affine file's run uses are Bryson's about u_eq = -B^+ d (re-derived
+    # here from the nominal plant and the input limits). Catches: with_weights ignoring
+    # the offset, or a centre other than the LQR's own feedforward.
+    sc = get_scenario(str(affine_file)).replace(controller="lqr")
+    plant = make_plant(sc, "mjcf")
+    n, m = len(sc.x0), plant.n_inputs
+    d = np.asarray(plant.local_map(np.zeros((1, n)), np.zeros((1, m))))[0]
+    _, B = plant.linearize(np.zeros(n), np.zeros(m))
+    u_eq = -np.linalg.pinv(B) @ d
+    lo, hi = plant.input_limits()
+    room = np.minimum(u_eq - lo, hi - u_eq)
+    assert np.all(np.isfinite(room)) and np.all(room > 0)
+    assert not np.allclose(room, np.minimum(-lo, hi))  # the centre matters here
+    R = np.asarray(with_nominal(sc, plant).lqr_R)
+    np.testing.assert_allclose(np.diag(R), 1 / room ** 2, rtol=1e-9)

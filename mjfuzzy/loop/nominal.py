@@ -152,8 +152,9 @@ def with_weights(scenario, plant):
         first = _first_pdc_command(scenario, plant)
     except (ValueError, np.linalg.LinAlgError):  # (the run says what is wrong)
         first = None
+    center = holding_origin(scenario)
     x_max, u_max = bryson_scales(scenario.x0, np.broadcast_to(run_bounds(scenario, plant),
-                                                              (n,)), lo, hi, first)
+                                                              (n,)), lo, hi, first, center)
     Q = scenario.lqr_Q if scenario.lqr_Q is not None else np.diag(1.0 / x_max ** 2)
     R = scenario.lqr_R if scenario.lqr_R is not None else np.diag(1.0 / u_max ** 2)
     Q, R = check_weights(Q, R, n, m)
@@ -162,13 +163,26 @@ def with_weights(scenario, plant):
         what.append(f"Q = diag(1 / x_max^2), x_max = {_show(x_max)} (the start's scale "
                     "max|x0_i|, capped by each state's divergence bound)")
     if scenario.lqr_R is None:
-        what.append(f"R = diag(1 / u_max^2), u_max = {_show(u_max)} (each input's limit; "
-                    "without one, the PDC law's first command from x0)")
+        what.append(f"R = diag(1 / u_max^2), u_max = {_show(u_max)} (each input's limit"
+                    + ("" if center is None else f" measured from u_eq = {_show(center)}, "
+                       "the input that holds the origin on the affine model")
+                    + "; without one, the PDC law's first command from x0)")
     choices = {**scenario.choices, "Q, R": "Bryson's rule: " + "; ".join(what)}
 
     def tup(a):
         return tuple(map(tuple, np.asarray(a, float).tolist()))
     return dataclasses.replace(scenario, lqr_Q=tup(Q), lqr_R=tup(R), choices=choices)
+
+
+def holding_origin(scenario) -> np.ndarray | None:
+    """The affine model's u_eq = -B^+ d at the origin (the LQR's feedforward, from the
+    scenario's nominal model: :func:`with_nominal` sets ``nominal_origin`` and
+    ``nominal_offset``); None for the linear model, where the law moves about 0."""
+    if scenario.model != "affine" or scenario.nominal_offset is None \
+            or scenario.nominal_origin is None:
+        return None
+    B0 = np.asarray(scenario.nominal_origin[1], float)
+    return -np.linalg.pinv(B0) @ np.asarray(scenario.nominal_offset, float)
 
 
 def _show(v) -> str:

@@ -11,9 +11,11 @@ so that no state or input dominates the cost by its units alone. Here:
   measured against (an episode settles when every ``|x_i|`` stays within 2% of it), capped
   by state i's own divergence bound where that is smaller; 1 where x0 is 0;
 * ``u_max_j`` is input j's limit (the smaller side of the scenario's limits within the
-  plant's ctrlrange); for an input without a limit, the magnitude of the PDC law's first
-  command from x0 on the nominal model (the effort the law it is compared with asks
-  for), 1 where that is 0.
+  plant's ctrlrange), measured on the affine model from ``u_eq``, the input that holds the
+  origin and that the LQR's ``-K x`` moves about (a position servo held at -1.58 within
+  [-3.32, 0.174] has 1.74 of room, not 0.174); for an input without a limit, the
+  magnitude of the PDC law's first command from x0 on the nominal model (the effort the
+  law it is compared with asks for), 1 where that is 0.
 
 :func:`~mjfuzzy.loop.nominal.with_weights` resolves them on a scenario (the CLI and sweeps
 call it through ``with_nominal``); a scenario built in Python that has not been through
@@ -31,7 +33,8 @@ from ..errors import ConfigError
 __all__ = ["bryson_scales", "bryson_weights", "resolved_weights", "check_weights"]
 
 
-def bryson_scales(x0, bounds, u_lo, u_hi, u_first=None) -> tuple[np.ndarray, np.ndarray]:
+def bryson_scales(x0, bounds, u_lo, u_hi, u_first=None,
+                  u_center=None) -> tuple[np.ndarray, np.ndarray]:
     """``(x_max, u_max)`` of Bryson's rule (see the module's docstring).
 
     Parameters
@@ -44,12 +47,21 @@ def bryson_scales(x0, bounds, u_lo, u_hi, u_first=None) -> tuple[np.ndarray, np.
         The input limits the command is clipped to (-inf / inf: none).
     u_first : array_like, shape (m,), optional
         The PDC law's first command from x0 (for inputs without a limit).
+    u_center : array_like, shape (m,), optional
+        The input the law moves about (the affine model's u_eq, which holds the origin;
+        default 0): u_max is the room from it to the nearer limit, the LQR's ``-K x``
+        having only that room before it is clipped. A centre outside its limits leaves
+        no room: that input falls back as an unlimited one does.
     """
     x0 = np.abs(np.asarray(x0, float))
     scale = float(x0.max()) if x0.size and x0.max() > 0 else 1.0
     bounds = np.broadcast_to(np.asarray(bounds, float), x0.shape)
     x_max = np.minimum(scale, np.where(bounds > 0, bounds, np.inf))
-    lim = np.minimum(-np.asarray(u_lo, float), np.asarray(u_hi, float))
+    lo, hi = np.asarray(u_lo, float), np.asarray(u_hi, float)
+    c = np.zeros(lo.shape) if u_center is None else np.asarray(u_center, float)
+    with np.errstate(invalid="ignore"):  # inf - inf where a centre is not finite
+        lim = np.minimum(c - lo, hi - c)
+    lim = np.where(np.isfinite(c), lim, np.inf)
     first = np.zeros(lim.shape) if u_first is None else np.abs(np.asarray(u_first, float))
     fallback = np.where(np.isfinite(first) & (first > 0), first, 1.0)
     u_max = np.where(np.isfinite(lim) & (lim > 0), lim, fallback)
@@ -64,10 +76,11 @@ def _weighable(v) -> np.ndarray:
     return np.where(np.isfinite(w) & (w > 0), v, 1.0)
 
 
-def bryson_weights(x0, bounds, u_lo, u_hi, u_first=None) -> tuple[np.ndarray, np.ndarray]:
+def bryson_weights(x0, bounds, u_lo, u_hi, u_first=None,
+                   u_center=None) -> tuple[np.ndarray, np.ndarray]:
     """``(Q, R)`` of Bryson's rule: ``diag(1 / x_max^2)``, ``diag(1 / u_max^2)``
     (:func:`bryson_scales`)."""
-    x_max, u_max = bryson_scales(x0, bounds, u_lo, u_hi, u_first)
+    x_max, u_max = bryson_scales(x0, bounds, u_lo, u_hi, u_first, u_center)
     return np.diag(1.0 / x_max ** 2), np.diag(1.0 / u_max ** 2)
 
 
