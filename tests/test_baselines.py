@@ -124,14 +124,18 @@ def test_the_affine_lqr_holds_the_origin_with_the_nominal_offsets_input(affine_f
     # u = u_eq - K x with u_eq = -B^+ d, d = f(0, 0) of the nominal plant's one-period map
     # (gravity, here). Catches: no feedforward (the arm sags under gravity), the offset
     # taken from the true plant, the sign of u_eq.
+    # The file holds its points (equilibrium = "hold"): the model is taken about u0, the
+    # input that holds the origin, d = f(0, u0) - B u0.
     sc = get_scenario(str(affine_file)).replace(controller="lqr")
     plant = make_plant(sc, "mjcf")
-    n, m = len(sc.x0), plant.n_inputs
-    d = np.asarray(plant.local_map(np.zeros((1, n)), np.zeros((1, m))))[0]
-    A, B = plant.linearize(np.zeros(n), np.zeros(m))
+    n = len(sc.x0)
+    nominal = with_nominal(sc, plant)
+    u0 = np.asarray(nominal.origin_u, float)
+    A, B = plant.linearize(np.zeros(n), u0)
+    d = np.asarray(plant.local_map(np.zeros((1, n)), u0[None]))[0] - B @ u0
     u_eq = -np.linalg.pinv(B) @ d
     assert np.linalg.norm(u_eq) > 1e-3  # gravity needs holding: the test has teeth
-    tr = simulate(with_nominal(sc, plant), plant, steps=5, monitor="off")
+    tr = simulate(nominal, plant, steps=5, monitor="off")
     ctl = tr.config["controller"]
     np.testing.assert_allclose(ctl["u_eq"][0], u_eq, rtol=1e-9, atol=1e-12)
     K = np.asarray(ctl["K"])[0]
@@ -157,13 +161,64 @@ def test_the_affine_lqrs_r_is_measured_from_its_holding_input(affine_file):
     # the offset, or a centre other than the LQR's own feedforward.
     sc = get_scenario(str(affine_file)).replace(controller="lqr")
     plant = make_plant(sc, "mjcf")
-    n, m = len(sc.x0), plant.n_inputs
-    d = np.asarray(plant.local_map(np.zeros((1, n)), np.zeros((1, m))))[0]
-    _, B = plant.linearize(np.zeros(n), np.zeros(m))
+    n = len(sc.x0)
+    nominal = with_nominal(sc, plant)
+    u0 = np.asarray(nominal.origin_u, float)
+    _, B = plant.linearize(np.zeros(n), u0)
+    d = np.asarray(plant.local_map(np.zeros((1, n)), u0[None]))[0] - B @ u0
     u_eq = -np.linalg.pinv(B) @ d
     lo, hi = plant.input_limits()
     room = np.minimum(u_eq - lo, hi - u_eq)
     assert np.all(np.isfinite(room)) and np.all(room > 0)
     assert not np.allclose(room, np.minimum(-lo, hi))  # the centre matters here
-    R = np.asarray(with_nominal(sc, plant).lqr_R)
+    R = np.asarray(nominal.lqr_R)
     np.testing.assert_allclose(np.diag(R), 1 / room ** 2, rtol=1e-9)
+
+
+@pytest.fixture(scope="module")
+def capped_servo_file(tmp_path_factory):
+    """`mjfuzzy init` on position servos whose force saturates at u = 0 (affine, hold)."""
+    folder = tmp_path_factory.mktemp("capped")
+    r = _cli("init", ROBOTS / "arm2_servo_capped.xml", "--out", "c.toml", cwd=folder)
+    assert r.returncode == 0, r.stderr
+    text = (folder / "c.toml").read_text()
+    assert 'model = "affine"' in text and 'equilibrium = "hold"' in text
+    return folder / "c.toml"
+
+
+def test_the_affine_lqr_is_linearized_at_the_input_that_holds_the_origin(capped_servo_file):
+    # at u = 0 both servos saturate (forcerange): the model linearized there has no input
+    # gain. The LQR's model is the one at (0, u_hold), its offset f(0, u_hold) - B u_hold,
+    # re-derived here with the plant's own holding input. Catches: the origin's model
+    # taken at u = 0 (an uncontrollable LQR: the arm runs into its joint limit), the
+    # offset left as f(0, u0) without - B u0 (the feedforward off by u_hold).
+    from mjfuzzy.plants.equilibrium import holding_input
+
+    sc = get_scenario(str(capped_servo_file)).replace(controller="lqr")
+    plant = make_plant(sc, "mjcf")
+    n, m = len(sc.x0), plant.n_inputs
+    _, B_zero = plant.linearize(np.zeros(n), np.zeros(m))
+    assert np.abs(B_zero).max() < 1e-12  # the trap: no gain at u = 0
+    u_hold = holding_input(plant, np.zeros(n)).u
+    A, B = plant.linearize(np.zeros(n), u_hold)
+    d = np.asarray(plant.local_map(np.zeros((1, n)), u_hold[None]))[0] - B @ u_hold
+    nominal = with_nominal(sc, plant)
+    np.testing.assert_allclose(nominal.origin_u, u_hold, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(nominal.nominal_origin[1], B, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(nominal.nominal_offset, d, rtol=1e-9, atol=1e-12)
+    tr = simulate(nominal, plant, steps=500, monitor="off")
+    np.testing.assert_allclose(tr.config["controller"]["u_eq"][0], -np.linalg.pinv(B) @ d,
+                               rtol=1e-9, atol=1e-12)
+    assert tr.status == "ok" and np.abs(tr.y[-1]).max() < 0.01  # it holds the origin
+
+
+def test_a_linear_scenario_keeps_the_origin_model_at_zero_input():
+    # dm_control's cart-pole (the linear model): no holding input, the model at u = 0.
+    # Catches: a holding input forced on every file.
+    sc = get_scenario("dmc_cartpole").replace(controller="lqr")
+    plant = make_plant(sc, "mjcf")
+    nominal = with_nominal(sc, plant)
+    assert nominal.model == "linear" and nominal.origin_u is None
+    n, m = len(sc.x0), plant.n_inputs
+    _, B = plant.linearize(np.zeros(n), np.zeros(m))
+    np.testing.assert_array_equal(nominal.nominal_origin[1], B)

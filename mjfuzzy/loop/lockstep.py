@@ -397,18 +397,22 @@ class _Run:
         if ctl is not None:
             zero_x, zero_u = np.zeros(n), np.zeros(m)
 
+            def u0(i):  # the input the origin's model is linearized at (origin_u)
+                sc = scenarios[i]
+                return zero_u if sc.origin_u is None else np.asarray(sc.origin_u, float)
+
             def origin(i):
                 sc = scenarios[i]
                 if sc.nominal_origin is not None and sc.estimates == "nominal":
                     return sc.nominal_origin
-                return bplant.linearize(zero_x, zero_u, bplant.params[i])
+                return bplant.linearize(zero_x, u0(i), bplant.params[i])
 
-            def offset(i):  # the affine model's offset at the origin
+            def offset(i):  # the affine model's offset at the origin: f(0, u0) - B u0
                 sc = scenarios[i]
                 if sc.nominal_offset is not None and sc.estimates == "nominal":
                     return np.asarray(sc.nominal_offset, float)
-                f0 = bplant.step_map(zero_x[None], zero_u[None], bplant.params[i])
-                return np.asarray(f0, float)[0]
+                f0 = bplant.step_map(zero_x[None], u0(i)[None], bplant.params[i])
+                return np.asarray(f0, float)[0] - np.asarray(origin(i)[1]) @ u0(i)
             context = context_for(scenarios, origin, A, B, self.u_lo, self.u_hi, self.bounds,
                                   offset if affine else None)
             call_user(name, "reset()", ctl.reset, context, limit=0)  # failures: one line

@@ -76,11 +76,15 @@ def with_nominal(scenario, plant):
                               "point; the layout gives u_ops too: drop one of them")
         scenario = dataclasses.replace(scenario, ops_u=holding_inputs(scenario, plant),
                                        equilibrium="held")
-    n, m = plant.n_states, plant.n_inputs
-    changes = {"nominal_origin": tuple(plant.linearize(np.zeros(n), np.zeros(m)))}
+    n = plant.n_states
+    u0 = origin_input(scenario, plant)
+    A, B = plant.linearize(np.zeros(n), u0)
+    changes = {"nominal_origin": (A, B)}
     if scenario.model == "affine":  # the offset the LQR's feedforward holds at x = 0
-        f0 = _step_map(plant)(np.zeros((1, n)), np.zeros((1, m)))
-        changes["nominal_offset"] = tuple(float(v) for v in np.asarray(f0, float)[0])
+        f0 = np.asarray(_step_map(plant)(np.zeros((1, n)), u0[None]), float)[0]
+        changes["nominal_offset"] = tuple(float(v) for v in f0 - np.asarray(B) @ u0)
+        if np.any(u0 != 0):
+            changes["origin_u"] = tuple(float(v) for v in u0)
     if scenario.A0 is None and scenario.estimates == "nominal":
         x_ops, u_ops = scenario.x_ops, scenario.u_ops
         A0, B0 = plant.linearize(x_ops, u_ops)
@@ -93,6 +97,22 @@ def with_nominal(scenario, plant):
         changes["choices"] = choices
     # the LQR's weights where the scenario gives none: Bryson's rule on this nominal plant
     return with_weights(dataclasses.replace(scenario, **changes), plant)
+
+
+def origin_input(scenario, plant) -> np.ndarray:
+    """The input the origin's model is linearized at (``Scenario.origin_u``): on the
+    affine model whose rules hold their points (``equilibrium = "hold"``, resolved), the
+    origin rule's holding input, or the input that holds the origin where no rule sits
+    there; 0 otherwise, and where nothing inside the limits holds the origin."""
+    m = plant.n_inputs
+    if scenario.model != "affine" or scenario.equilibrium != "held":
+        return np.zeros(m)
+    x_ops = np.asarray(scenario.x_ops, float)
+    at_origin = np.nonzero(np.all(x_ops == 0, axis=1))[0]
+    if at_origin.size and scenario.ops_u is not None:
+        return np.asarray(scenario.ops_u, float)[at_origin[0]].copy()
+    eq = holding_input(plant, np.zeros(plant.n_states), bounds=input_bounds(scenario, plant))
+    return np.asarray(eq.u, float) if is_held(eq, plant._vadr) else np.zeros(m)
 
 
 def input_bounds(scenario, plant) -> tuple[np.ndarray, np.ndarray]:

@@ -117,9 +117,14 @@ class Scenario:
         ``(A, B)`` of the nominal model linearized at the origin, fixed by
         :func:`~mjfuzzy.loop.nominal.with_nominal`; None: the running plant's own.
     nominal_offset : tuple or None
-        The affine model's offset ``d = f(0, 0)`` of the nominal model at the origin (the
-        LQR's feedforward holds it), fixed by :func:`~mjfuzzy.loop.nominal.with_nominal`;
-        None: the linear model, or the running plant's own.
+        The affine model's offset ``d`` of the nominal model at the origin, in
+        ``x+ = A x + B u + d`` about ``origin_u`` (``d = f(0, u0) - B u0``; the LQR's
+        feedforward holds it), fixed by :func:`~mjfuzzy.loop.nominal.with_nominal`; None:
+        the linear model, or the running plant's own.
+    origin_u : tuple or None
+        The input the origin's model (the LQR's) is linearized at: on the affine model with
+        ``[init] equilibrium = "hold"``, the input that holds the origin (a position servo
+        whose force saturates at u = 0 has no input gain there); None: u = 0.
     settle : Settle or None
         When a run counts as settled (:mod:`mjfuzzy.loop.settling`); None: the default.
     equilibrium : str
@@ -168,6 +173,7 @@ class Scenario:
     lqr_R: tuple | None = None
     nominal_origin: tuple | None = None
     nominal_offset: tuple | None = None
+    origin_u: tuple | None = None
     settle: object | None = None
     equilibrium: str = "none"
 
