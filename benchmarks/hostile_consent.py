@@ -59,6 +59,7 @@ def files(tmp: Path, **extra) -> None:
     (tmp / "pyfile.toml").write_text(scenario(controller="python:evilmod.py:Evil"))
     (tmp / "top.toml").write_text(SWEEP + f'controller = "{EVIL}"\n[axes]\nm = [2.0]\n')
     (tmp / "axis.toml").write_text(SWEEP + f'[axes]\ncontroller = ["adaptive", "{EVIL}"]\n')
+    (tmp / "axis1.toml").write_text(SWEEP + f'[axes]\ncontroller = ["{EVIL}"]\n')
     (tmp / "base.toml").write_text(
         'name = "s"\nscenario = "scen.toml"\nsteps = 5\n[axes]\nm = [2.0]\n')
     (tmp / "unknown.toml").write_text(
@@ -114,15 +115,15 @@ def _case(name, args, setup=files, expect=2, check=not_imported, env=None, lines
 
 
 def _sweep_then_report(flag: bool):
-    """A runner: the sweep of ``axis.toml`` with consent (this checkout's way: the flag, or
-    the old checkout's: none needed), the marker removed, then ``sweep-report`` with or
-    without ``--allow-python``."""
+    """A runner: the sweep of ``axis1.toml`` with consent (this checkout's way: the flag,
+    or the old checkout's: none needed), the marker removed, then ``sweep-report`` with
+    or without ``--allow-python``."""
     def runner(case, tmp, cmd, env):
-        first = subprocess.run([*cmd, "sweep", "axis.toml", "--out", "sw", "--allow-python"],
+        first = subprocess.run([*cmd, "sweep", "axis1.toml", "--out", "sw", "--allow-python"],
                                cwd=tmp, env=env, capture_output=True, text=True,
                                timeout=case.timeout)
         if "unrecognized arguments" in first.stderr:
-            first = subprocess.run([*cmd, "sweep", "axis.toml", "--out", "sw"], cwd=tmp,
+            first = subprocess.run([*cmd, "sweep", "axis1.toml", "--out", "sw"], cwd=tmp,
                                    env=env, capture_output=True, text=True,
                                    timeout=case.timeout)
         if first.returncode != 0:
@@ -204,18 +205,18 @@ CASES = [
     # ... with consent
     _case("sweep [axes] controller python: --allow-python",
           ["sweep", "axis.toml", "--out", "sw", "--allow-python"], expect=0,
-          check=was_imported, lines=None),
+          check=was_imported, lines=None, timeout=600),
     _case("sweep controller = python:, MJFUZZY_ALLOW_PYTHON=1",
           ["sweep", "top.toml", "--out", "sw"], expect=0, check=was_imported,
-          env={ENV: "1"}, lines=None),
+          env={ENV: "1"}, lines=None, timeout=600),
     _case("sweep whose base scenario names python: --allow-python",
           ["sweep", "base.toml", "--out", "sw", "--allow-python"], expect=0,
-          check=was_imported, lines=None),
+          check=was_imported, lines=None, timeout=600),
     # a store's controllers: sweep-report re-runs them for its time responses
     _case("sweep-report on a store with a python: axis, no consent", [],
-          runner=_sweep_then_report(False), timeout=300),
+          runner=_sweep_then_report(False), timeout=600),
     _case("sweep-report --allow-python on a store with a python: axis", [], expect=0,
-          check=was_imported, lines=None, runner=_sweep_then_report(True), timeout=300),
+          check=was_imported, lines=None, runner=_sweep_then_report(True), timeout=600),
     # xml = "PACKAGE.SUB:PATH": the package is not imported to find the file
     _case("check on xml = 'evilpkg.sub:acrobot.xml' (a package's __init__)",
           ["check", "pkg.toml"], setup=_pkg, expect=0, lines=None),

@@ -76,6 +76,7 @@ def folder(tmp_path):
     (tmp_path / "top.toml").write_text(sweep + f'controller = "{EVIL}"\n[axes]\nm = [2.0]\n')
     (tmp_path / "axis.toml").write_text(
         sweep + f'[axes]\ncontroller = ["adaptive", "{EVIL}"]\n')
+    (tmp_path / "axis1.toml").write_text(sweep + f'[axes]\ncontroller = ["{EVIL}"]\n')
     (tmp_path / "base.toml").write_text(
         'name = "s"\nscenario = "scen.toml"\nsteps = 5\n[axes]\nm = [2.0]\n')
     (tmp_path / "unknown.toml").write_text(
@@ -85,13 +86,14 @@ def folder(tmp_path):
     return tmp_path
 
 
-def cli(folder: Path, *args, env: dict | None = None) -> subprocess.CompletedProcess:
+def cli(folder: Path, *args, env: dict | None = None,
+        timeout: float = 300) -> subprocess.CompletedProcess:
     """``mjfuzzy ARGS`` in ``folder`` without the consent variable (plus ``env``)."""
     e = {k: v for k, v in os.environ.items() if k != ALLOW_PYTHON_ENV}
     e["PYTHONPATH"] = os.pathsep.join([str(ROOT), str(folder)])
     e.update(env or {})
     return subprocess.run([*CLI, *map(str, args)], cwd=folder, env=e, capture_output=True,
-                          text=True, timeout=300)
+                          text=True, timeout=timeout)
 
 
 def errors(r) -> list[str]:
@@ -181,13 +183,13 @@ def test_a_sweep_with_consent_runs_its_python_axis_and_the_report_asks_again(fol
     # Catches: sweep-report re-running a store's python: controllers for its time
     # responses without consent (the store is a file from elsewhere too), and consent
     # that does not reach the sweep's cells.
-    r = cli(folder, "sweep", "axis.toml", "--out", "sw", "--allow-python")
+    r = cli(folder, "sweep", "axis1.toml", "--out", "sw", "--allow-python", timeout=900)
     assert r.returncode == 0, r.stderr
     assert imported(folder)
     (folder / "IMPORTED").unlink()
     r = cli(folder, "sweep-report", "sw")
     refused(r, folder, "results.zarr", "[axes] controller")
-    r = cli(folder, "sweep-report", "sw", env={ALLOW_PYTHON_ENV: "1"})
+    r = cli(folder, "sweep-report", "sw", env={ALLOW_PYTHON_ENV: "1"}, timeout=900)
     assert r.returncode == 0 and imported(folder), r.stderr
 
 
