@@ -38,7 +38,9 @@ def cmd_sweep_report(args) -> int:
     """
     # deferred: the sweep stack (xarray, zarr, matplotlib), only when the command runs
     from ..studies.sweep import sweep_report
+    from ..studies.sweep.cluster import check_dask_env
 
+    check_dask_env(cluster=False)  # a Dask config file xarray cannot read: one line
     files = sweep_report(args.dir, allow_python=args.allow_python)
     print("wrote " + ", ".join(str(f) for f in files))
     return 0

@@ -19,6 +19,7 @@ from ...viz.responses import time_response_plot
 from ...viz.sweep_figures import heatmap, line_plot, paired_heatmap, scatter_plot, tick_labels
 from ..pages import provenance
 from .cell import CELL_VARS, STATUS_CODES, base_scenario
+from .integrity import check_status, check_store
 from .responses import check_python_consent, response_panels
 from .stats import INTERVAL_VARS, cell_intervals, paired_difference, seeds_needed
 from .store import STORE_NAME
@@ -157,11 +158,16 @@ def open_sweep(folder):
                           "'mjfuzzy sweep SPEC --out DIR' first")
     import xarray as xr  # deferred: xarray: ~0.5 s to import, only for sweeps
 
+    check_store(path)  # its attributes and chunk files: a damaged store is one line
     try:
         with xr.open_zarr(str(path), mask_and_scale=False) as ds:
             ds = ds.load()
     except Exception as exc:  # noqa: BLE001 - any unreadable store is the same error
-        raise ConfigError(f"cannot read the sweep store {path}: {exc}") from None
+        text = " ".join(str(exc).split())[:200]
+        raise ConfigError(f"cannot read the sweep store {path} ({type(exc).__name__}: "
+                          f"{text}); restore it from a copy, or rerun the sweep with --force "
+                          "to recompute every cell") from None
+    check_status(ds["status"].values, ds["cell_key"].values, path)
     return cell_stats(ds)
 
 

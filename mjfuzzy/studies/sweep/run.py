@@ -17,24 +17,23 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import signal
-import threading
 from concurrent.futures import CancelledError
 from pathlib import Path
 
 from ...errors import ClusterError, ConfigError, MjfuzzyError
-from ...loop.outputs import MARKER, check_dir, exclusive
+from ...loop.outputs import LOCK, MARKER, check_dir, disk_error, exclusive
 from ...loop.progress import progress_bar
 from ...loop.results import package_versions
 from ...plants.mjlog import LOGGER
 from .cell import run_cell
+from .cluster import check_workers, client
 from .precheck import check_whole
 from .report import cell_stats, write_report
-from .spec import SweepSpec, resolve
+from .spec import MAX_CELLS, SweepSpec, check_limit, resolve, too_many
 from .store import STORE_NAME, SweepStore
 from .tables import warn_failing
 
-__all__ = ["run_sweep", "prepare_out", "axes_meta", "check_cells", "MAX_CELLS"]
+__all__ = ["run_sweep", "prepare_out", "axes_meta", "check_cells", "MAX_CELLS", "stored"]
 
 log = logging.getLogger("mjfuzzy.sweep")
 
@@ -57,23 +56,13 @@ def prepare_out(out) -> Path:
     return out
 
 
-#: The most cells a sweep runs unless told otherwise (``max_cells``, ``--max-cells``): a
-#: grid's cells multiply, and a store is created for all of them before the first runs.
-MAX_CELLS = 100_000
-
-
 def check_cells(spec, max_cells: int | None = None) -> None:
     """Refuse a sweep of more than ``max_cells`` (default :data:`MAX_CELLS`) cells, in one
-    line with its size, before anything is created."""
-    limit = MAX_CELLS if max_cells is None else max_cells
-    if isinstance(limit, bool) or not isinstance(limit, int) or limit < 1:
-        raise ConfigError(f"--max-cells must be a whole number >= 1; got {limit!r}")
+    line with its size, before anything is created (:func:`~.spec.resolve` refuses an
+    axis too long for the limit before it makes its values)."""
+    limit = check_limit(max_cells)
     if spec.n_cells > limit:
-        shape = " x ".join(f"{d} {n}" for d, n in zip(spec.dims, spec.shape, strict=True))
-        raise ConfigError(f"the sweep has {spec.n_cells:,} cells ({shape}) x {spec.seeds} "
-                          f"seeds, more than the limit of {limit:,}; use fewer axis values, "
-                          f"a random design ([design] kind = 'lhs', n = ...), or raise the "
-                          f"limit with --max-cells {spec.n_cells}")
+        raise ConfigError(too_many(spec.n_cells, spec.dims, spec.shape, spec.seeds, limit))
 
 
 def run_sweep(spec, out, *, workers: int | None = None, scheduler: str | None = None,
@@ -89,11 +78,14 @@ def run_sweep(spec, out, *, workers: int | None = None, scheduler: str | None = 
         The sweep's folder: ``results.zarr``, then ``report.md`` and the figures.
         Cells already stored there for this spec are not run again.
     workers : int, optional
-        Run on a local Dask cluster of this many worker processes.
+        Run on a local Dask cluster of this many worker processes (1 to
+        :data:`~.cluster.WORKERS_PER_CPU` x the CPUs).
     scheduler : str, optional
-        Address of a running Dask scheduler to run on (``tcp://host:8786``).
+        Address of a running Dask scheduler to run on (``tcp://host:8786``), checked with
+        a connect timeout first (:func:`~.cluster.check_scheduler`).
     force : bool
-        Discard a store that holds another sweep instead of refusing.
+        Discard the store (and recompute every cell) where it holds another sweep, or
+        cells the axes no longer reach, instead of refusing.
     progress : bool
         A progress bar of cells done / total with an ETA.
     report : bool
@@ -116,34 +108,77 @@ def run_sweep(spec, out, *, workers: int | None = None, scheduler: str | None = 
     ConfigError
         A bad spec, folder or option, before anything is written.
     """
-    spec = spec if isinstance(spec, SweepSpec) else resolve(spec, allow_python=allow_python)
-    check_cells(spec, max_cells)
+    check_limit(max_cells)
     if workers is not None and scheduler is not None:
         raise ConfigError("give --workers or --scheduler, not both")
-    if workers is not None and workers < 1:
-        raise ConfigError(f"--workers must be >= 1; got {workers}")
+    workers = check_workers(workers)
+    if not isinstance(spec, SweepSpec):
+        spec = resolve(spec, allow_python=allow_python, max_cells=max_cells)
+    check_cells(spec, max_cells)
     out = prepare_out(out)
     check_whole(spec)  # every kind of cell built and stepped once: nothing created yet
     for axis, value in spec.added:  # (said once the sweep is known to run)
         log.warning("mjfuzzy sweep: [axes] %s lacks its nominal value %s (no mismatch); "
                     "added it, so that the report has its reference cell", axis,
                     f"{value:g}" if isinstance(value, float) else value)
-    with _client(workers, scheduler) as client:  # reached (or started) before any write
-        out.mkdir(parents=True, exist_ok=True)
-        with exclusive(out, "sweep"):  # one writer per folder (--force included)
-            (out / MARKER).write_text("written by mjfuzzy: a sweep folder; rerun to resume\n")
-            ds = cell_stats(_run_cells(spec, out, client, force, progress, nthread))
+    with client(workers, scheduler) as c:  # reached (or started) before any write
+        with _whole_or_absent(out):
+            with exclusive(out, "sweep"):  # one writer per folder (--force included)
+                (out / MARKER).write_text("written by mjfuzzy: a sweep folder; rerun to "
+                                          "resume\n")
+                ds = cell_stats(_run_cells(spec, out, c, force, progress, nthread))
+            stored[0] = True
             warn_failing(ds)
             if report:  # (the spec was resolved: with consent where it names python:)
                 write_report(ds, out, allow_python=True)
     return ds
 
 
+#: ``stored[0]``: the last :func:`run_sweep` of this process had stored every cell (its
+#: report may not be written): the CLI's answer to a Ctrl-C after that says so.
+stored = [False]
+
+
+@contextlib.contextmanager
+def _whole_or_absent(out: Path):
+    """Create the sweep folder ``out`` (and its missing parents) for the block; on any
+    error or Ctrl-C before a store exists there, remove what the block made (the marker,
+    the lock file, the folders it created): no lone marker is left. A disk fault (no
+    space, over quota) is one line naming the folder, the cells stored so far kept."""
+    stored[0] = False
+    made = []
+    p = out.absolute()
+    while not p.exists():
+        made.append(p)
+        p = p.parent
+    empty = not made and not any(out.iterdir())
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        yield
+    except BaseException as exc:
+        store = out / STORE_NAME
+        if not store.exists() and (made or empty):
+            for name in (MARKER, LOCK):
+                with contextlib.suppress(OSError):
+                    (out / name).unlink()
+            for d in made:  # deepest first
+                with contextlib.suppress(OSError):
+                    d.rmdir()
+        if isinstance(exc, MjfuzzyError):
+            raise
+        disk = disk_error(exc, out)
+        if disk is None:
+            raise
+        kept = (f"; the cells stored in {store} are kept: free space and rerun the same "
+                "command to resume" if store.exists() else "; nothing was left there")
+        raise ConfigError(f"{disk}{kept}") from None
+
+
 def _run_cells(spec, out, client, force, progress, nthread):
     """Open (or make) the store and run the cells it lacks; return its Dataset."""
     store = SweepStore.open(out / STORE_NAME, spec, force=force)
     try:
-        done = store.done()
+        done = store.done()  # (and the stored cells' status codes checked)
         if done and store.versions() != package_versions():
             log.warning("mjfuzzy sweep: %d cells in %s were stored by other package versions "
                         "(%s); they are kept, --force recomputes them", len(done), store.path,
@@ -205,68 +240,3 @@ def _cell(base, meta, values, nthread, index):
         raise type(exc)(f"cell {values}: {exc}") from None
     finally:
         LOGGER.setLevel(level)
-
-
-@contextlib.contextmanager
-def _client(workers, scheduler):
-    """None (in-process), a client of a new LocalCluster of ``workers`` one-thread
-    processes, or a client of the cluster at ``scheduler`` (left running)."""
-    if workers is None and scheduler is None:
-        yield None
-        return
-    try:
-        # deferred: dask.distributed: ~1 s to import, only for sweeps
-        from dask.distributed import Client, LocalCluster
-    except ImportError:  # pragma: no cover - a dependency
-        raise ConfigError("--workers/--scheduler need dask[distributed]: pip install "
-                          "'dask[distributed]'") from None
-    if scheduler is not None:
-        # What --scheduler guarantees: the cells run on that cluster's workers; each stored
-        # cell is written by this process as its result arrives, so a lost worker costs at
-        # most its running cells (Dask reruns them elsewhere) and a lost scheduler ends the
-        # sweep with one line, its stored cells kept for a rerun to resume.
-        try:
-            client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError, ValueError, TypeError) as exc:  # ValueError: no URL
-            raise ConfigError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") \
-                from None
-        with _quiet_dask(), client:  # a lost scheduler: one line (from _execute), not 40
-            yield client
-        return
-    # The workers ignore SIGINT (an ignored signal stays ignored across the exec that
-    # starts them): a Ctrl-C at the terminal reaches the whole process group, and only this
-    # process should answer it, with one line. They still stop when the cluster closes.
-    # (signals can be set only from the main thread; elsewhere the workers keep SIGINT.)
-    # A worker the nanny restarts after a crash starts with SIGINT set again: a Ctrl-C
-    # after such a restart may print that worker's traceback too.
-    main = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
-    try:
-        # silence_logs reaches the worker processes: a worker whose heartbeat fails while
-        # the cluster closes (after Ctrl-C, a lost scheduler) logs an ERROR traceback there
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.CRITICAL)
-    finally:
-        if main:
-            signal.signal(signal.SIGINT, previous)
-    with _quiet_dask(), cluster, Client(cluster) as client:
-        yield client
-
-
-@contextlib.contextmanager
-def _quiet_dask():
-    """Silence distributed's loggers while a sweep holds a client: a lost scheduler, a
-    killed worker or a Ctrl-C makes it log reconnect and cancelled-task tracebacks that
-    say nothing the sweep's own one-line message does not (cell errors reach the sweep
-    through the futures, not the logs). Restored afterwards."""
-    names = [n for n in logging.root.manager.loggerDict  # children may set their own
-             if n.split(".")[0] in ("distributed", "tornado", "asyncio")]
-    names += ["distributed", "tornado", "asyncio"]
-    levels = {n: logging.getLogger(n).level for n in names}
-    for n in names:
-        logging.getLogger(n).setLevel(logging.CRITICAL + 1)
-    try:
-        yield
-    finally:
-        for n, level in levels.items():
-            logging.getLogger(n).setLevel(level)

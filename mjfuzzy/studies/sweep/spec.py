@@ -52,7 +52,8 @@ from .nominal import with_nominal_cell
 
 log = logging.getLogger("mjfuzzy.sweep")
 
-__all__ = ["SweepSpec", "Axis", "resolve", "load_spec", "AXIS_KINDS", "cell_key"]
+__all__ = ["SweepSpec", "Axis", "resolve", "load_spec", "AXIS_KINDS", "cell_key", "MAX_CELLS",
+           "check_limit", "too_many"]
 
 # The keys of each table: the sections of mjfuzzy.loop.file_keys.SWEEP.
 _TOP_KEYS = set(_SECTIONS["top"].names)
@@ -67,6 +68,61 @@ _GRID_FORMS, _RANDOM_FORMS = ("linspace", "logspace"), ("range", "logrange")
 AXIS_KINDS = {k.name: k.description for k in _SECTIONS["axes"].keys}
 _INTEGER = {"delay", "change_step"}
 _TEXT = {"layout", "init", "controller"}
+
+
+#: The most cells a sweep runs unless told otherwise (``max_cells``, ``--max-cells``): a
+#: grid's cells multiply, and a store is created for all of them before the first runs.
+MAX_CELLS = 100_000
+
+
+def check_limit(max_cells) -> int:
+    """``max_cells`` (None: :data:`MAX_CELLS`) checked: a whole number >= 1."""
+    limit = MAX_CELLS if max_cells is None else max_cells
+    if isinstance(limit, bool) or not isinstance(limit, int) or limit < 1:
+        raise ConfigError(f"--max-cells must be a whole number >= 1; got {limit!r}")
+    return limit
+
+
+def too_many(n: int, dims, shape, seeds, limit: int) -> str:
+    """The refusal of a sweep of ``n`` cells over the limit (its shape, the ways out)."""
+    size = " x ".join(f"{d} {k:,}" for d, k in zip(dims, shape, strict=True))
+    return (f"the sweep has {n:,} cells ({size}) x {seeds} seeds, more than the limit of "
+            f"{limit:,}; use fewer axis values, a random design ([design] kind = 'lhs', n = "
+            f"...), or raise the limit with --max-cells {n}")
+
+
+def _axis_size(value) -> int | None:
+    """How many values an ``[axes]`` entry will have, from its text alone (None: not a
+    form whose size is known; its own check says what is wrong)."""
+    if isinstance(value, dict) and set(value) == {"scale"}:
+        value = value["scale"]
+    if isinstance(value, list):
+        return len(value)
+    if isinstance(value, dict) and len(value) == 1:
+        (form, args), = value.items()
+        if form in _GRID_FORMS and isinstance(args, list) and len(args) == 3:
+            n = args[2]
+            if isinstance(n, int) and not isinstance(n, bool) and n >= 1:
+                return n
+            if isinstance(n, float) and math.isfinite(n) and n >= 1:
+                return int(n)  # refused later as not whole; its size is still too big
+    return None
+
+
+def _check_sizes(axes_raw: dict, kind: str, n, seeds: int, max_cells) -> None:
+    """Refuse a sweep whose axes (a grid) or design (``n``) have more cells than the limit
+    before any value is made or checked (``linspace = [1, 2, 100000000]`` is refused at
+    once, not after building its 10^8 values)."""
+    limit = check_limit(max_cells)
+    if kind != "grid":
+        if n > limit:
+            raise ConfigError(too_many(n, ("sample",), (n,), seeds, limit))
+        return
+    sizes = {name: _axis_size(v) for name, v in axes_raw.items()}
+    known = {k: v for k, v in sizes.items() if v is not None}
+    total = math.prod(known.values())
+    if total > limit:
+        raise ConfigError(too_many(total, tuple(known), tuple(known.values()), seeds, limit))
 
 
 @dataclass(frozen=True)
@@ -178,7 +234,7 @@ def load_spec(source) -> tuple[dict, Path | None]:
     return parse_toml(text, "sweep file", path), path.parent
 
 
-def resolve(source, *, allow_python: bool = False) -> SweepSpec:
+def resolve(source, *, allow_python: bool = False, max_cells: int | None = None) -> SweepSpec:
     """Read and check a sweep (a TOML path or a dict) without running anything.
 
     Parameters
@@ -191,6 +247,9 @@ def resolve(source, *, allow_python: bool = False) -> SweepSpec:
         and run those modules (the CLI's ``--allow-python``; ``MJFUZZY_ALLOW_PYTHON=1``
         gives it too). Without it such a sweep is refused before anything is imported
         or checked.
+    max_cells : int, optional
+        The cell limit (default :data:`MAX_CELLS`): axes whose sizes (or a design's
+        ``n``) multiply past it are refused before their values are made.
 
     Raises
     ------
@@ -249,6 +308,7 @@ def resolve(source, *, allow_python: bool = False) -> SweepSpec:
     if not isinstance(design, dict):
         raise ConfigError("design must be a table: [design] kind = 'grid' | 'lhs' | 'sobol'")
     kind, n, dseed = _design(design)
+    _check_sizes(axes_raw, kind, n, seeds, max_cells)  # before any value is made
     base["design"] = {"kind": kind} if kind == "grid" else {"kind": kind, "n": n, "seed": dseed}
     if isinstance(plant, dict):  # the axes apply to the scenario adapted to that model
         try:

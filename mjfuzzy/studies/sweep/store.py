@@ -15,6 +15,20 @@ the process that runs the sweep writes, so workers need no access to the folder.
 format 2: a stable specification for every dtype used here (format 3 has none yet for
 fixed-length strings, the text axes).
 
+Changing a sweep's axes. A store is one dense grid (or one design's samples) over its own
+spec's values, and its report describes that spec, so a store is never the union of two
+sweeps (the union of two grids holds cells neither ran). A rerun whose axes only add
+values rebuilds the store around the stored cells (each kept by its key); one whose axes
+no longer reach some stored cell (a value removed or changed, other samples) is refused
+in one line, nothing changed, unless ``--force``, which discards the store and recomputes
+every cell (its documented meaning). Other axes, another scenario, plant, steps or seeds
+are another sweep: refused the same way.
+
+The store is whole or absent under its final name: it is made in ``.results.zarr.partial``
+and renamed into place; a rebuild writes ``.results.zarr.new``, moves the old store to
+``.results.zarr.old`` and the new one into place; a killed sweep's staging is removed (or
+the earlier store moved back) by the next sweep in that folder (:func:`recover`).
+
 Why not ``Dataset.to_zarr(region=...)`` per cell: it opens and checks the store on every
 call (~21 ms per cell measured here with 13 variables; the chunk files written directly
 take ~1 ms, and a pendulum cell of 8 episodes simulates in ~0.15 s).
@@ -36,9 +50,10 @@ from ...errors import ConfigError
 from ...loop.outputs import SWEEP_STORE
 from ...loop.results import package_versions
 from .cell import EPISODE_VARS
+from .integrity import check_status, check_store, read_attrs
 from .spec import SweepSpec, _keyed, cell_key
 
-__all__ = ["SweepStore", "STORE_NAME"]
+__all__ = ["SweepStore", "STORE_NAME", "recover"]
 
 STORE_NAME = SWEEP_STORE  # the name result folders are checked against
 _UMASK = os.umask(0)
@@ -98,6 +113,25 @@ def _create_store(path: Path, spec: SweepSpec) -> None:
     zarr.consolidate_metadata(str(path))
 
 
+def _staging(path: Path, kind: str) -> Path:
+    """``.results.zarr.partial`` (a new store), ``.new`` (a rebuild), ``.old`` (the store a
+    rebuild replaces)."""
+    return path.with_name(f".{path.name}.{kind}")
+
+
+def recover(path) -> None:
+    """Clear a killed sweep's staging beside store ``path`` (call it holding the folder's
+    lock): a store moved aside by a rebuild that was killed before the new one took its
+    place is moved back; then every staging folder is removed."""
+    path = Path(path)
+    old = _staging(path, "old")
+    if not path.exists() and (old / ".zmetadata").is_file():
+        old.rename(path)  # complete: the rebuild moves it aside only once .new is whole
+    for kind in ("partial", "new", "old"):
+        if _staging(path, kind).is_dir():
+            shutil.rmtree(_staging(path, kind))
+
+
 class SweepStore:
     """The Zarr store of one sweep.
 
@@ -113,22 +147,25 @@ class SweepStore:
     @classmethod
     def open(cls, path, spec: SweepSpec, force: bool = False) -> SweepStore:
         """The store at ``path`` for ``spec``: made if absent; reused if it holds this
-        sweep (cells already stored are kept); rebuilt keeping the matching cells if only
-        axis values changed.
+        sweep (cells already stored are kept); rebuilt keeping every stored cell if the
+        axes only gained values (see the module's docstring).
 
         Raises
         ------
         ConfigError
             The store holds another sweep (other scenario, plant, steps, seeds, design or
-            axes) and ``force`` is False.
+            axes), or cells the new axis values no longer reach, and ``force`` is False;
+            or it is damaged (:func:`~.integrity.check_store`).
         """
         store = cls(path, spec)
         path = store.path
+        recover(path)
         if path.exists() and force:
             shutil.rmtree(path)
         if not path.exists():
             store._create(path)
             return store
+        check_store(path, "--force")
         old = store._read_spec(path)
         mine = spec.describe()
         if _keyed(old["base"]) != _keyed(mine["base"]) or \
@@ -138,24 +175,51 @@ class SweepStore:
             raise ConfigError(f"{path} holds another sweep ({_differs(old, mine)}); give "
                               "another --out, or --force to discard its results")
         if [a["values"] for a in old["axes"]] != [a["values"] for a in mine["axes"]]:
+            dropped, what = store._dropped(path, old)
+            if dropped:
+                raise ConfigError(f"{path} holds {dropped} stored cell(s) that the sweep's "
+                                  f"axes no longer reach ({what}); rerunning would discard "
+                                  "them: keep those values (adding values keeps every "
+                                  "stored cell), give another --out, or --force to discard "
+                                  "the store and recompute every cell")
             store._rebuild(path)
         return store
 
-    def _read_spec(self, path: Path) -> dict:
+    def _dropped(self, path: Path, old: dict) -> tuple[int, str]:
+        """How many of the store's cells (as ``old`` describes it) the spec's axes no
+        longer reach, and which values or samples went."""
         import zarr  # deferred: zarr: only for sweep stores
 
-        try:
-            attrs = zarr.open_group(str(path), mode="r").attrs
-            return json.loads(attrs["spec"])
-        except Exception as exc:  # noqa: BLE001 - any unreadable store is the same error
-            raise ConfigError(f"{path} is not a sweep store mjfuzzy can read ({exc}); give "
-                              "another --out, or --force to replace it") from None
+        keys = zarr.open_array(str(path / "cell_key"), mode="r")[...]
+        stored = [tuple(int(i) for i in idx) for idx in np.argwhere(keys != 0)]
+        axes = old["axes"]
+        if old["design"] == "grid":
+            now = [set(map(_hashable, a.values)) for a in self.spec.axes]
+            lost = [idx for idx in stored
+                    if any(_hashable(a["values"][i]) not in now[d]
+                           for d, (a, i) in enumerate(zip(axes, idx, strict=True)))]
+            gone = [f"{a['name']} = {_hashable(v)!r}" for d, a in enumerate(axes)
+                    for v in sorted({a["values"][idx[d]] for idx in lost}, key=str)
+                    if _hashable(v) not in now[d]]
+            return len(lost), ", ".join(gone[:4]) + (" ..." if len(gone) > 4 else "") \
+                + " no longer on the axes"
+        now = set(tuple(map(_hashable, c.values())) for _, c in self.spec.cells())
+        lost = [idx for idx in stored
+                if tuple(_hashable(a["values"][idx[0]]) for a in axes) not in now]
+        return len(lost), f"the {old['design']} design's samples changed"
+
+    def _read_spec(self, path: Path) -> dict:
+        return read_attrs(path, "--force")["spec"]
 
     def _create(self, path: Path) -> None:
-        tmp = path.with_name(f".{path.name}.partial")
+        tmp = _staging(path, "partial")
         shutil.rmtree(tmp, ignore_errors=True)
-        _create_store(tmp, self.spec)
-        tmp.rename(path)
+        try:
+            _create_store(tmp, self.spec)
+            tmp.rename(path)
+        except BaseException:  # a full disk, a Ctrl-C: no staging left behind
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
 
     def _rebuild(self, path: Path) -> None:
         """A store for the new axis values holding the old store's cells that still
@@ -165,10 +229,23 @@ class SweepStore:
         with xr.open_zarr(str(path), mask_and_scale=False, chunks=None) as ds:
             old = ds.load()
         old_index = {int(k): idx for idx, k in np.ndenumerate(old["cell_key"].values) if k}
-        new = path.with_name(f".{path.name}.new")
+        new, gone = _staging(path, "new"), _staging(path, "old")
         shutil.rmtree(new, ignore_errors=True)
+        try:
+            self._fill(new, old, old_index)
+            path.rename(gone)
+            new.rename(path)
+        except BaseException:  # the earlier store stays (or is moved back) whole
+            if not path.exists() and gone.is_dir():
+                gone.rename(path)
+            shutil.rmtree(new, ignore_errors=True)
+            raise
+        shutil.rmtree(gone, ignore_errors=True)
+
+    def _fill(self, new: Path, old, old_index: dict) -> None:
+        """Store ``new`` for this spec, holding ``old``'s cells that still belong."""
         fresh = SweepStore(new, self.spec)
-        fresh._create(new)
+        _create_store(new, self.spec)
         arrays = fresh._open_arrays()
         keys = np.zeros(self.spec.shape, np.uint64)
         data = {k: np.full(self.spec.shape + (self.spec.seeds,), fill, dtype)
@@ -183,17 +260,10 @@ class SweepStore:
             arrays[k][...] = v
         arrays["cell_key"][...] = keys
         fresh.close()
-        gone = path.with_name(f".{path.name}.old")
-        shutil.rmtree(gone, ignore_errors=True)
-        path.rename(gone)
-        new.rename(path)
-        shutil.rmtree(gone, ignore_errors=True)
 
     def versions(self) -> dict:
         """The package versions the store was made with."""
-        import zarr  # deferred: zarr: only for sweep stores
-
-        return json.loads(zarr.open_group(str(self.path), mode="r").attrs["versions"])
+        return read_attrs(self.path, "--force")["versions"]
 
     # ------------------------------------------------------------------ cells
     def done(self) -> set:
@@ -201,6 +271,8 @@ class SweepStore:
         import zarr  # deferred: zarr: only for sweep stores
 
         stored = zarr.open_array(str(self.path / "cell_key"), mode="r")[...]
+        status = zarr.open_array(str(self.path / "status"), mode="r")[...]
+        check_status(status, stored, self.path, "--force")  # bytes overwritten in place
         return {index for index, key in self.keys.items() if int(stored[index]) == key}
 
     def _open_arrays(self) -> dict:
@@ -240,8 +312,14 @@ class SweepStore:
         or not run; a plain ``xarray.open_zarr`` masks them to NaN instead)."""
         import xarray as xr  # deferred: xarray: ~0.5 s to import, only for sweeps
 
-        with xr.open_zarr(str(self.path), mask_and_scale=False, chunks=None) as ds:
-            return ds.load()
+        try:
+            with xr.open_zarr(str(self.path), mask_and_scale=False, chunks=None) as ds:
+                return ds.load()
+        except Exception as exc:  # noqa: BLE001 - damage check_store cannot see (.zmetadata)
+            text = " ".join(str(exc).split())[:200]
+            raise ConfigError(f"cannot read the sweep store {self.path} "
+                              f"({type(exc).__name__}: {text}); restore it from a copy, or "
+                              "rerun the sweep with --force to recompute every cell") from None
 
 
 def _put(path: Path, data: bytes) -> None:
@@ -256,6 +334,11 @@ def _put(path: Path, data: bytes) -> None:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def _hashable(v):
+    """An axis value as a set member (a JSON list back as a tuple)."""
+    return tuple(v) if isinstance(v, list) else v
 
 
 def _differs(old: dict, new: dict) -> str:
