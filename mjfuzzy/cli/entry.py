@@ -104,7 +104,14 @@ class _State:
 
     @property
     def wrote(self) -> list:
-        return list(getattr(self.args, "wrote", []) or [])
+        """What the command said it wrote, then every other target it moved into place
+        (:mod:`mjfuzzy.loop.locks` records them), each once."""
+        wrote = list(getattr(self.args, "wrote", []) or [])
+        locks = sys.modules.get("mjfuzzy.loop.locks")  # imported by then, if it wrote
+        for path in (locks._owned.get("written", []) if locks is not None else []):
+            if str(path).rstrip("/") not in {str(w).rstrip("/") for w in wrote}:
+                wrote.append(path)
+        return wrote
 
 
 def _devnull_on_closed_fds() -> set:
@@ -155,6 +162,15 @@ def _done(state: _State) -> str:
         return f"{', '.join(map(str, wrote))} had been written whole"
     return "its output was complete"
 
+
+#: The exit statuses, as ``mjfuzzy --help`` ends with them.
+EXIT_STATUSES = ("exit status: 0 done (whatever the run's outcome); 1 check found an error; "
+                 "2 bad input or a fault, one line on stderr (a user controller that raised, "
+                 "exited or ran past --step-timeout; a full disk; a standard output that "
+                 "cannot be written or is closed); 3 run --strict did not settle; 130 "
+                 "interrupted (Ctrl-C at any moment: nothing partial is left under a final "
+                 "name, and the line names what had been written whole); 141 the reader of "
+                 "the output went away (mjfuzzy list | head)")
 
 #: The status the command returned, for :func:`_last` (None: it did not return one).
 _STATUS: list = [None]
@@ -207,6 +223,9 @@ def main(argv=None) -> int:
         The exit status (``check`` also returns 1 when it finds an error).
     """
     process = argv is None
+    locks = sys.modules.get("mjfuzzy.loop.locks")
+    if locks is not None:  # an earlier call's in this process
+        locks._owned["written"] = []
     state = _State(list(sys.argv[1:] if argv is None else argv))
     _Interrupt.seen = False
     try:
@@ -294,6 +313,8 @@ def _run(state: _State) -> int:
     from .parser import build_parser
 
     parser = build_parser()
+    if parser.epilog is None:
+        parser.epilog = EXIT_STATUSES
     args = parser.parse_args(state.argv)
     args.argv = list(state.argv)
     state.args = args

@@ -348,7 +348,10 @@ def exclusive(folder, what: str = "mjfuzzy", wait=None):
 # The targets a command owns (see mjfuzzy.loop.outputs._own): claimed for the rest of the
 # command (:func:`owning`, entered by the CLI), so a second command writing the same
 # target is refused (or waits) before it simulates anything.
-_owned: dict = {"stack": None, "paths": set(), "wait": False, "what": "mjfuzzy"}
+# ``written``: the targets it has moved into place, whole (kept past the block, for the
+# command's last line: a Ctrl-C or a failing stdout then says what had been written).
+_owned: dict = {"stack": None, "paths": set(), "wait": False, "what": "mjfuzzy",
+                "written": []}
 
 
 @contextlib.contextmanager
@@ -359,7 +362,7 @@ def owning(wait=False, what: str = "mjfuzzy"):
     number: at most that many seconds); ``what``: how a refusal names the holder (the
     command). Outside it (library use) nothing is claimed."""
     with contextlib.ExitStack() as stack:
-        _owned.update(stack=stack, paths=set(), wait=wait, what=what)
+        _owned.update(stack=stack, paths=set(), wait=wait, what=what, written=[])
         try:
             yield
         finally:

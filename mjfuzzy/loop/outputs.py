@@ -259,6 +259,7 @@ def staged_dir(out, option: str = "--out"):
                 shutil.rmtree(old, ignore_errors=True)
         else:
             os.replace(tmp[0], out)
+    _written(f"{out}/")
 
 
 @contextlib.contextmanager
@@ -285,6 +286,13 @@ def staged_file(path, option: str = "--out"):
     with _moving(path, option, cleanup):
         os.chmod(name, 0o666 & ~_umask())
         os.replace(name, path)
+    _written(str(path))
+
+
+def _written(shown: str) -> None:
+    """Record a target moved into place whole, inside a command (:func:`owning`)."""
+    if _owned["stack"] is not None and shown not in _owned["written"]:
+        _owned["written"].append(shown)
 
 
 def _stale(target: Path) -> list[Path]:
