@@ -342,3 +342,17 @@ def test_run_system_reads_the_config_then_the_parameters():
     assert run_system(traj(scenario="pendulum", params={"m1": 1, "L1": 1})) == "arm"
     with pytest.raises(ConfigError, match="neither the paper's pendulum nor its arm"):
         run_system(traj(scenario="x", params={"banana": 1}))
+
+
+def test_build_shows_its_stages_only_when_asked(monkeypatch, capsys):
+    """check on a large model had no progress: build(progress=True) draws a bar over the
+    scenario, the plant and the nominal models (check asks for it); a run does not."""
+    from mjfuzzy.cli.build import build
+    from mjfuzzy.cli.parser import build_parser
+
+    monkeypatch.setenv("MJFUZZY_PROGRESS_DELAY", "0")
+    for progress in (True, False):
+        args = build_parser().parse_args(["check", "pendulum"])
+        build(args, preflight_run=False, progress=progress)
+        err = capsys.readouterr().err
+        assert ("reading pendulum" in err and "3/3" in err) == progress, err

@@ -160,7 +160,7 @@ def _byo_flags(args) -> list[str]:
             if getattr(args, n, None) is not None]
 
 
-def build(args, preflight_run: bool = True):
+def build(args, preflight_run: bool = True, progress: bool = False):
     """Scenario and plant from the run/compare options.
 
     Parameters
@@ -173,6 +173,9 @@ def build(args, preflight_run: bool = True):
     preflight_run : bool
         Refuse the :mod:`~mjfuzzy.loop.preflight` findings that make a run meaningless,
         and print its errors and warnings to stderr.
+    progress : bool
+        A progress bar on stderr over the stages (the scenario, the plant, the nominal
+        models), shown once they take two seconds (a large model: ``check``).
 
     Returns
     -------
@@ -180,7 +183,11 @@ def build(args, preflight_run: bool = True):
         ``(scenario, plant)``: the scenario with the controller's models from the
         nominal plant, and the plant it runs on.
     """
-    sc, plant = _build_plant(args)
+    # deferred: the progress bar (tqdm), only when a command builds a plant
+    from ..loop.progress import progress_bar
+
+    with progress_bar(3, f"reading {args.scenario}", unit="stage", enabled=progress) as bar:
+        sc, plant = _build_plant(args, bar.update)
     if preflight_run:
         # deferred: the preflight check (MuJoCo), only when a command runs
         from ..loop.preflight import preflight, refuse_problems
@@ -204,12 +211,13 @@ def report_findings(args) -> None:
         print(f"mjfuzzy: check found: {f.topic}: {f.text}", file=sys.stderr)
 
 
-def _build_plant(args):
+def _build_plant(args, stage=lambda: None):
     """Scenario and plant from the run/compare options."""
     # deferred: the scenario registry and the plants (MuJoCo), only when a command runs
     from ..loop.scenarios import make_plant
 
     sc = scenario_from_args(args)
+    stage()
     if sc.plant_spec is not None:  # a scenario file with its own MJCF plant
         if args.plant is None:
             args.plant = "mjcf"
@@ -223,8 +231,10 @@ def _build_plant(args):
 
         try:
             plant = make_plant(sc, "mjcf")
+            stage()
             check_start(sc, plant)
             sc = _nominal(sc, plant)
+            stage()
         except MjfuzzyError as exc:  # name the file whose contents are wrong
             raise type(exc)(f"{sc.source}: {exc}") from None
         return sc, plant
@@ -240,6 +250,7 @@ def _build_plant(args):
         from ..loop.byo import adapt_scenario, mjcf_plant
 
         plant = mjcf_plant(_plant_spec(args))
+        stage()
         sc = adapt_scenario(sc, plant, keep_schedule=not args.no_schedule,
                             schedule_mode=args.schedule_mode or "relative")
     else:
@@ -252,11 +263,14 @@ def _build_plant(args):
                               f"--mjcf FILE ...); --plant {args.plant} has its own timing and "
                               "masses: drop them")
         plant = make_plant(sc, args.plant)
+        stage()
     # deferred: the closed loop (MuJoCo), only when a command runs
     from ..loop.simulate import check_start
 
     check_start(sc, plant)
-    return _nominal(sc, plant), plant
+    sc = _nominal(sc, plant)
+    stage()
+    return sc, plant
 
 
 def _nominal(sc, plant):
