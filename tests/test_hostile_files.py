@@ -356,3 +356,16 @@ def test_build_shows_its_stages_only_when_asked(monkeypatch, capsys):
         build(args, preflight_run=False, progress=progress)
         err = capsys.readouterr().err
         assert ("reading pendulum" in err and "3/3" in err) == progress, err
+
+
+def test_schedule_steps_are_checked_as_delta_s_are():
+    """--delta 1.5,-3=0.5 is refused; the validator the file's delta table can call says
+    the same (a file's { "-3" = 0.5 } still runs: scenario_file has yet to call it)."""
+    from mjfuzzy.cli.values import parse_delta
+    from mjfuzzy.loop.validate import check_schedule_steps
+
+    with pytest.raises(ConfigError, match=r"--delta schedule steps must be >= 0; got -3"):
+        parse_delta("1.5,-3=0.5")
+    with pytest.raises(ConfigError, match=r"^delta schedule steps must be >= 0; got -3$"):
+        check_schedule_steps({0: 1.0, -3: 0.5}, "delta")
+    check_schedule_steps({0: 1.0, 200: 0.5}, "delta")

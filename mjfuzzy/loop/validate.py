@@ -18,8 +18,8 @@ import numbers
 from ..errors import ConfigError
 
 __all__ = ["MAX_DT", "check_dead_zone", "check_delay", "check_dt", "check_limits",
-           "check_names", "check_noise", "check_u_max", "check_x0", "finite", "float_list",
-           "one_of", "whole"]
+           "check_names", "check_noise", "check_schedule_steps", "check_u_max", "check_x0",
+           "finite", "float_list", "one_of", "whole"]
 
 #: The longest sampling period Te (s) a scenario may have: the T-S models are discrete in
 #: time; beyond a second the Euler models and a plant's Te-step Jacobians mean nothing
@@ -178,3 +178,12 @@ def check_limits(lo, hi, key: str) -> tuple[float, float]:
 def check_x0(values, key: str, n: int) -> tuple[float, ...]:
     """An initial state: ``n`` finite numbers."""
     return float_list(values, key, n)
+
+
+def check_schedule_steps(steps, key: str) -> None:
+    """The steps of a schedule (``delta = { "0" = 1.5, "200" = 0.5 }``): whole numbers
+    ``>= 0``, as :func:`mjfuzzy.cli.values.parse_delta` requires of ``--delta``'s
+    (``--delta schedule steps must be >= 0; got -3 in ...``)."""
+    for k in steps:
+        if isinstance(k, bool) or not isinstance(k, numbers.Integral) or k < 0:
+            raise ConfigError(f"{key} schedule steps must be >= 0; got {k!r}")
