@@ -351,15 +351,48 @@ def full(tmp_path):
         subprocess.run(["umount", str(d)], check=False)
 
 
-@pytest.mark.parametrize("command", ["run", "init"])
+FULL = {"run": (RUN, "o"), "compare": (["compare", "pendulum", "--steps", "5"], "o"),
+        "init": (["init", Path(__file__).parents[1] / "models" / "acrobot" / "acrobot.xml"],
+                 "s.toml"),
+        "reproduce": (["reproduce"], "o"),
+        "video": (["video", "pendulum", "--steps", "5", "--size", "160x120"], "v.mp4")}
+
+
+@pytest.mark.parametrize("command", list(FULL))
 def test_a_full_disk_is_one_line_and_leaves_nothing(full, env, command):
-    out = full / ("o" if command == "run" else "s.toml")
-    model = Path(__file__).parents[1] / "models" / "acrobot" / "acrobot.xml"
-    args = [*RUN, "--out", out] if command == "run" else ["init", model, "--out", out]
-    line = _one_line(_cli(*args, env=env, cwd=full.parent))
+    """Bug: ENOSPC was 19 to 59 lines of traceback (run, compare, init, reproduce)."""
+    args, name = FULL[command]
+    out = full / name
+    r = _cli(*args, "--out", out, env=env, cwd=full.parent)
+    r.stderr = "\n".join(x for x in r.stderr.replace("\r", "\n").splitlines()
+                         if "%|" not in x)  # no progress bars
+    line = _one_line(r)
     assert line == (f"mjfuzzy {command}: error: no space left on device writing {out}; free "
                     "space there or give another --out")
     assert os.listdir(full) == ["fill"]
+
+
+@pytest.mark.timing
+def test_a_kill_9_mid_compare_leaves_staging_that_the_next_compare_clears(tmp_path, env):
+    """Bug: after kill -9, the hidden ``.o.XXXX.partial/`` stayed for good."""
+    err = tmp_path.parent / f"{tmp_path.name}.err"
+    with open(err, "w") as f:
+        p = subprocess.Popen([*CLI, "compare", "pendulum", "--steps", "200000", "--out", "o"],
+                             cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=f,
+                             env={**env, "MJFUZZY_PROGRESS_DELAY": "0"},
+                             start_new_session=True)
+        deadline = time.monotonic() + 240
+        while "compare pendulum:" not in err.read_text() and time.monotonic() < deadline \
+                and p.poll() is None:
+            time.sleep(0.1)
+        time.sleep(0.5)
+        os.killpg(p.pid, 9)
+        p.wait()
+    left = [n for n in os.listdir(tmp_path) if n.startswith(".o.")]
+    assert left and all(n.endswith(".partial") for n in left), os.listdir(tmp_path)
+    r = _cli("compare", "pendulum", "--steps", "5", "--out", "o", env=env, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert os.listdir(tmp_path) == ["o"]
 
 
 def test_a_disk_fault_raised_by_any_writer_is_one_line(tmp_path):
