@@ -32,6 +32,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -44,6 +45,7 @@ ACROBOT = str(REPO / "models" / "acrobot" / "acrobot.xml")
 PRECIOUS = "precious\n"
 SHARED_ENV = {"TMPDIR": "{tmp}/shared", "XDG_RUNTIME_DIR": None}
 _USER: list = []
+_MAKING = threading.Lock()
 
 
 def _need_root() -> str | None:
@@ -65,8 +67,11 @@ def _need_user() -> str | None:
 
 def _intruder() -> str:
     """The second local user's name (made on first use, removed at exit)."""
-    if _USER:
-        return _USER[0]
+    with _MAKING:  # the cases run on threads: one useradd
+        return _USER[0] if _USER else _make_user()
+
+
+def _make_user() -> str:
     name = f"mjhl{os.getpid() % 100000}"
     for _ in range(40):
         r = subprocess.run(["useradd", "-M", "-s", "/bin/sh", name], capture_output=True,
