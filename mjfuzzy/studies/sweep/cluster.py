@@ -71,9 +71,9 @@ def _address(address: str) -> tuple[str, str, int]:
     scheme, sep, rest = text.partition("://")
     if not sep:
         scheme, rest = "tcp", text
-    bad = ConfigError(f"--scheduler {address!r} is not a scheduler address; give "
-                      "tcp://HOST:PORT, e.g. tcp://10.0.0.5:8786 (the address 'dask "
-                      "scheduler' prints)")
+    bad = ConfigError(f"cannot reach the Dask scheduler at --scheduler {address!r}: not a "
+                      "scheduler address; give tcp://HOST:PORT, e.g. tcp://10.0.0.5:8786 "
+                      "(the address 'dask scheduler' prints)")
     if scheme not in _SCHEMES:
         raise bad
     rest = rest.rstrip("/")
@@ -103,7 +103,7 @@ def check_scheduler(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
     not accept a connection within ``timeout`` seconds, or (``tcp://``) that answers
     without a Dask scheduler's handshake."""
     scheme, host, port = _address(address)
-    where = f"--scheduler {address}"
+    where = f"cannot reach the Dask scheduler at --scheduler {address}"
     try:
         sock = socket.create_connection((host, port), timeout=timeout)
     except TimeoutError:
@@ -120,8 +120,8 @@ def check_scheduler(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
     with sock:
         if scheme != "tcp":  # TLS and websockets: their handshake is theirs
             return
-        not_dask = (f"{where}: {host}:{port} answers but is not a Dask scheduler "
-                    "({}); give the address 'dask scheduler' prints")
+        not_dask = (f"--scheduler {address}: {host}:{port} answers but is not a Dask "
+                    "scheduler ({}); give the address 'dask scheduler' prints")
         try:
             sock.settimeout(timeout)
             head = _recv(sock, 8)
