@@ -49,7 +49,7 @@ def cmd_check(args) -> int:
     from ..loop.preflight import Finding, preflight
 
     with names_only():  # no user controller is imported, whatever names one
-        sc, plant = build(args, preflight_run=False)
+        sc, plant = build(args, preflight_run=False, progress=True)  # a large model: a bar
         findings = preflight(sc, plant)
     code = _python_finding(sc, args)
     if code is not None:
