@@ -10,6 +10,7 @@ of its own, with ``MJFUZZY_ALLOW_PYTHON`` removed from its environment.
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -177,6 +178,17 @@ def test_a_controller_given_on_the_command_line_needs_no_flag(folder):
     r = cli(folder, "run", "pendulum", "--controller", EVIL, *TINY)
     assert r.returncode == 0, r.stderr
     assert imported(folder)
+
+
+def test_a_controller_given_on_the_command_line_replaces_the_files_unimported(folder):
+    # scen.toml names the marker module; --controller lqr replaces it: the file needs no
+    # consent and its module is never imported. Catches: the replaced controller
+    # imported anyway (or refused, though it would never run).
+    r = cli(folder, "run", "scen.toml", "--controller", "lqr", *TINY)
+    assert r.returncode == 0, r.stderr
+    assert not imported(folder)
+    s = json.loads(next((folder / "out").glob("*/summary.json")).read_text())
+    assert s["config"]["controller"]["name"] == "lqr"
 
 
 def test_a_sweep_with_consent_runs_its_python_axis_and_the_report_asks_again(folder):

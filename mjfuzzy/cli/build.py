@@ -9,6 +9,7 @@ option.
 
 from __future__ import annotations
 
+import contextlib
 import sys
 
 from ..errors import ConfigError, MjfuzzyError
@@ -47,12 +48,17 @@ def scenario_from_args(args):
         An option's value is out of range or does not fit the scenario.
     """
     # deferred: the scenario registry (MuJoCo, bundled models), only when a command runs
+    from ..loop.controllers import names_only
     from ..loop.scenarios import get_scenario, with_init
     from ..ts.estimator import DeltaSchedule
 
+    # --controller replaces the file's controller: that one is never imported, so the
+    # file is read for names only and needs no consent
+    replaced = getattr(args, "controller", None) is not None
     try:
-        sc = get_scenario(args.scenario, args.rules,
-                          allow_python=getattr(args, "allow_python", False))
+        with names_only() if replaced else contextlib.nullcontext():
+            sc = get_scenario(args.scenario, args.rules,
+                              allow_python=getattr(args, "allow_python", False))
     except MjfuzzyError as exc:
         text = str(exc)
         if args.rules is None or "unknown rule layout" not in text:
