@@ -369,3 +369,27 @@ def test_schedule_steps_are_checked_as_delta_s_are():
     with pytest.raises(ConfigError, match=r"^delta schedule steps must be >= 0; got -3$"):
         check_schedule_steps({0: 1.0, -3: 0.5}, "delta")
     check_schedule_steps({0: 1.0, 200: 0.5}, "delta")
+
+
+@pytest.mark.parametrize("line, message", [
+    ('delta = { "0" = 1.0, "-3" = 0.5 }', "delta schedule steps must be >= 0; got -3"),
+    ('model = "afine"', "model must be one of ['linear', 'affine']; got 'afine'"),
+    ("eps_form = 3", "eps_form must be one of ['paper', 'regularized']; got 3"),
+])
+def test_a_files_schedule_model_and_eps_form_are_refused_as_the_flags_are(tmp_path, line,
+                                                                         message):
+    # --delta 1.0,-3=0.5 is refused; the file's schedule with step -3 ran (exit 0); a bad
+    # model or eps_form was refused without the file's name. Catches: either gap back.
+    import re
+
+    from mjfuzzy.errors import ConfigError
+    from mjfuzzy.loop.scenario_file import load_scenario_file
+
+    text = (Path(__file__).parents[1] / "scenarios" / "pendulum.toml").read_text()
+    text = re.sub(r"(?m)^delta = .*\n", "", text)
+    i = text.index("\n[")
+    path = tmp_path / "s.toml"
+    path.write_text(text[:i + 1] + line + "\n" + text[i + 1:])
+    with pytest.raises(ConfigError) as info:
+        load_scenario_file(path)
+    assert str(info.value) == f"{path}: {message}"

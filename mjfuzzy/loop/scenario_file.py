@@ -44,7 +44,8 @@ from ..plants.mjcf import (
 from ..plants.mujoco_plant import mass_params_for
 from ..plants.outside import OutsideBound
 from ..ts import membership as mfs
-from ..ts.estimator import DeltaSchedule
+from ..ts.affine import MODELS
+from ..ts.estimator import EPS_FORMS, DeltaSchedule
 from ..ts.fuzzy import FuzzySet, RuleBase
 from ..ts.placement import validate_poles
 from .controllers import check_file_controller, check_weights, replace_weights
@@ -61,8 +62,10 @@ from .validate import (
     check_limits,
     check_names,
     check_noise,
+    check_schedule_steps,
     check_u_max,
     check_x0,
+    one_of,
     whole,
 )
 
@@ -324,8 +327,8 @@ class _Reader:
             noise_std=check_noise(parse_number(raw.get("noise", 0.0), "noise"), "noise"),
             seed=_int(raw.get("seed", 0), "seed"),
             delay=check_delay(raw.get("delay", 0), "delay", steps),
-            model=_str(raw.get("model", "linear"), "model"), D0=D0,
-            eps_form=_str(raw.get("eps_form", "paper"), "eps_form"),
+            model=one_of(raw.get("model", "linear"), "model", MODELS), D0=D0,
+            eps_form=one_of(raw.get("eps_form", "paper"), "eps_form", EPS_FORMS),
             dead_zone=check_dead_zone(parse_number(raw.get("dead_zone", 0.0), "dead_zone"),
                                       "dead_zone"),
             bounds=bounds, choices=dict(choices), headline=headline,
@@ -709,6 +712,7 @@ class _Reader:
                                   f"{sorted(value)}") from None
             if 0 not in out:
                 raise ConfigError("a delta schedule needs a value from step \"0\"")
+            check_schedule_steps(out, "delta")  # as --delta's: steps >= 0
             delta = out
         else:
             delta = parse_number(value, "delta")
