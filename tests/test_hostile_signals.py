@@ -450,3 +450,33 @@ def test_the_exit_statuses_are_in_the_help(capsys):
     for said in ("exit status: 0 done", "2 bad input or a fault", "3 run --strict",
                  "130 interrupted", "141 the reader of the output went away"):
         assert said in text, said
+
+
+HOLD = """import sys, time
+from mjfuzzy.loop.outputs import claim
+with claim(sys.argv[1]):
+    print("ready", flush=True)
+    time.sleep(60)
+"""
+
+
+@pytest.mark.timing
+def test_ctrl_c_while_waiting_for_another_writer_is_its_own_line(tmp_path):
+    """Bug: the waiting line was printed in two writes (text, then newline): a Ctrl-C as it
+    showed ran the interruption onto it."""
+    holder = subprocess.Popen([sys.executable, "-c", HOLD, str(tmp_path / "o")],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "ready"
+        proc, err = _start(["run", "pendulum", *TINY, "--out", tmp_path / "o", "--wait"],
+                           tmp_path)
+        assert _wait_for(proc, lambda: "waiting for" in _stderr(err)), _stderr(err)
+        proc.send_signal(signal.SIGINT)
+        rc, lines = _finish(proc, err)
+    finally:
+        holder.kill()
+        holder.wait()
+    assert rc == 130 and len(lines) == 2, lines
+    assert lines[0] == (f"mjfuzzy: waiting for pid {holder.pid} to finish writing "
+                        f"{tmp_path / 'o'} (no limit; Ctrl-C to stop) ..."), lines
+    assert lines[1] == "mjfuzzy run: interrupted; nothing was left under a final name"

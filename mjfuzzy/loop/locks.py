@@ -246,8 +246,11 @@ class _Waiter:
             self.deadline = time.monotonic() + self.limit
             bound = ("no limit; Ctrl-C to stop" if math.isinf(self.limit)
                      else f"at most {self.limit:g} s")
-            print(f"mjfuzzy: waiting for {_pid(fd)} to finish writing {self.target} "
-                  f"({bound}) ...", file=sys.stderr, flush=True)
+            # one write, its newline included (print writes the end apart: a Ctrl-C
+            # between the two ran the next line onto this one)
+            sys.stderr.write(f"mjfuzzy: waiting for {_pid(fd)} to finish writing "
+                             f"{self.target} ({bound}) ...\n")
+            sys.stderr.flush()
         pause = 0.05
         while True:
             if time.monotonic() >= self.deadline:
