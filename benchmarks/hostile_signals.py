@@ -455,10 +455,14 @@ def _stream_cases() -> list[Case]:
                 "--version": ["--version"], "run --help": ["run", "--help"],
                 "robots": ["robots"]}
     for name, args in commands.items():
-        wrote = "run" in args and "--help" not in args or "init" in args
-        cases.append(Case(f"stdout /dev/full: {name}", args, runner=_stdout_to("/dev/full"),
-                          timeout=120, check=(written_whole("o/summary.json") if "run" in args
-                                              and wrote else None)))
+        if name == "init":  # it writes nothing to stdout: it works (its own two lines)
+            cases.append(Case("stdout /dev/full: init (nothing on stdout: it works)", args,
+                              runner=_stdout_to("/dev/full"), expect=0, lines=None,
+                              check=written_whole("s.toml"), timeout=120))
+        else:
+            cases.append(Case(f"stdout /dev/full: {name}", args, timeout=120,
+                              runner=_stdout_to("/dev/full"),
+                              check=written_whole("o/summary.json") if name == "run" else None))
         cases.append(Case(f"stdout closed (>&-): {name}", args, runner=closed_stdout,
                           check=nothing_left, timeout=120))
     for name in ("list", "run", "check", "robots"):
