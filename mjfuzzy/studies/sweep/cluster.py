@@ -15,12 +15,14 @@ and the ``DASK_*`` settings, each fault one line naming what to change.
 from __future__ import annotations
 
 import contextlib
+import importlib
 import logging
 import os
 import signal
 import socket
 import struct
 import threading
+import warnings
 
 from ...errors import ClusterError, ConfigError
 
@@ -214,8 +216,8 @@ def check_dask_env(environ=None, cluster: bool = True) -> list[str]:
         # deferred: Dask, only for sweeps; distributed's defaults with it for a cluster
         import dask.config
 
-        if cluster:
-            import distributed  # noqa: F401 - registers its defaults
+        if cluster:  # deferred: distributed: ~1 s, only for a cluster; registers its defaults
+            import distributed  # noqa: F401
     except Exception as exc:  # noqa: BLE001 - a config file Dask cannot read
         text = " ".join(str(exc).split())[:160]
         named = ", ".join(config_files or names) or "its configuration"
@@ -290,19 +292,30 @@ def client(workers, scheduler):
         try:
             # silence_logs reaches the worker processes: a worker whose heartbeat fails
             # while the cluster closes (after Ctrl-C, a lost scheduler) logs an ERROR there
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.CRITICAL)
+            with warnings.catch_warnings():  # its HTTP server's port taken: said by Dask
+                warnings.filterwarnings("ignore", message="Port .* is already in use")
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                       processes=True, dashboard_address=None,
+                                       silence_logs=logging.CRITICAL)
         except Exception as exc:  # noqa: BLE001 - a bad setting Dask found: one line
             raise _failed(exc, names) from None
         finally:
             if main:
                 signal.signal(signal.SIGINT, previous)
         with cluster, Client(cluster) as c:
-            # deferred: the plugin's module imports distributed
-            from .worker_plugin import IgnoreInterrupt
-
-            c.register_plugin(IgnoreInterrupt())
+            c.register_plugin(_ignore_interrupt())
             yield c
+
+
+def _ignore_interrupt():
+    """The worker plugin that makes workers ignore SIGINT
+    (:class:`~.worker_plugin.IgnoreInterrupt`). Its module subclasses distributed's base
+    class at import, so it is imported only here, once distributed is (by name: a
+    module-level class that workers unpickle by reference; made inside a function, the
+    class broke the restart of a worker)."""
+    # deferred: the plugin's module imports distributed, only for --workers
+    module = importlib.import_module(f"{__package__}.worker_plugin")
+    return module.IgnoreInterrupt()
 
 
 @contextlib.contextmanager
