@@ -32,6 +32,11 @@ from pathlib import Path
 
 from ..errors import ConfigError
 
+try:
+    import pwd
+except ImportError:  # pragma: no cover - not POSIX: users shown by uid
+    pwd = None
+
 __all__ = ["LOCK", "claim", "exclusive", "lock_folder", "owning"]
 
 #: The lock file of a folder that one process writes in place (a sweep's folder).
@@ -49,10 +54,8 @@ _LOCK_FLAGS = os.O_RDWR | os.O_CREAT | _NOFOLLOW | _CLOEXEC | _NONBLOCK
 def _user(uid: int) -> str:
     """``uid``'s user name (``uid 1234`` where it has none)."""
     try:
-        import pwd  # deferred: POSIX only
-
         return pwd.getpwuid(uid).pw_name
-    except (ImportError, KeyError):
+    except (AttributeError, KeyError):  # no pwd module (not POSIX), or no such user
         return f"uid {uid}"
 
 
