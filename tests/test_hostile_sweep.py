@@ -242,7 +242,7 @@ DAMAGE = {
     "status-chunk-garbage": lambda s: (s / "status" / "0.0").write_bytes(os.urandom(100)),
     "status-chunk-wrong-code": lambda s: (s / "status" / "1.0").write_bytes(b"\x7f"),
     "status-chunk-empty": lambda s: (s / "status" / "2.0").write_bytes(b""),
-    "chunk-missing": lambda s: (s / "iae" / "2.0").unlink(),
+    "chunk-missing": lambda s: (s / "status" / "2.0").unlink(),
     "zarray-garbage": lambda s: (s / "status" / ".zarray").write_text("garbage"),
 }
 
@@ -258,6 +258,22 @@ def test_a_damaged_store_is_refused_by_the_sweep_naming_the_fix(stored, tmp_path
                                           r"--force"):
         _run(str(stored / "s.toml"), out)
     assert _digest(out) == before
+
+
+def test_a_stored_cell_whose_chunks_are_all_fill_value_resumes(stored, tmp_path):
+    # zarr writes no chunk that is all fill value: a cell where no episode diverged has
+    # no diverged_step chunk. Catches: such a store refused as damaged on resume ("the
+    # stored cell 0 lacks its chunk diverged_step/0.0"), which broke every resume.
+    # A rebuild (a value added) copies the stored cells into a new store, and zarr
+    # skips their all -1 chunks; the next resume read them.
+    out = _copy(stored, tmp_path)
+    store = out / "results.zarr"
+    _run(str(_toml(tmp_path / "s.toml", "[1.0, 2.0, 3.0, 4.0]")), out)
+    absent = [c for c in ("0.0", "1.0", "2.0") if not (store / "diverged_step" / c).exists()]
+    assert absent, "every copied cell kept its chunks: the test lost its teeth"
+    ds = _run(str(_toml(tmp_path / "s.toml", "[1.0, 2.0, 3.0, 4.0, 5.0]")), out)
+    assert (ds["cell_key"].values != 0).all()
+    assert (ds["diverged_step"].values == -1).all()  # read back as the fill value
 
 
 @pytest.mark.parametrize("damage", ["attrs-removed", "status-chunk-garbage"])

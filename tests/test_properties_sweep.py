@@ -1,7 +1,8 @@
 """Properties of sweeps: what makes a cell the same cell, resume and rebuild after edits,
 the sweep's seed, and a writer that fails after any of its writes.
 
-* A store resumed or rebuilt after a random edit of its spec (values added, removed,
+* A store resumed or rebuilt after a random edit of its spec (values added, removed --
+  refused without --force, the store unchanged --
   reordered or inserted before existing ones; a scale written as absolute values) equals
   a fresh run of the edited spec, cell by cell, keys included.
 * The sweep's seed changes the perturbed starts and the noise seeds, and nothing else.
@@ -20,6 +21,7 @@ from hypothesis import strategies as st
 from mjfuzzy.studies.sweep import resolve, run_sweep
 from mjfuzzy.studies.sweep import store as store_mod
 from mjfuzzy.studies.sweep.cell import EPISODE_VARS, build_cell
+from mjfuzzy.studies.sweep.report import open_sweep
 from mjfuzzy.studies.sweep.run import axes_meta
 from mjfuzzy.studies.sweep.spec import cell_key
 
@@ -82,10 +84,24 @@ def test_a_rebuilt_store_equals_a_fresh_run_of_the_edited_spec(tmp_path_factory,
     # catches: a key that depends on a value's position, a rebuild that keeps a cell
     # under another value, or a scale axis taken for the absolute one (a scale also
     # multiplies the scheduled value: another sweep, refused)
+    # Since 0.7.1 an edit that no longer reaches a stored cell (a value removed) is
+    # refused naming --force, the store unchanged; with --force it is rebuilt. Which
+    # edits remove one is re-derived from the resolved grids (nominal values added).
+    from mjfuzzy.errors import ConfigError
+
     first, second, scale = case
     root = tmp_path_factory.mktemp("edit")
-    _run(_spec(first), root / "a")
-    resumed = _run(_spec(second), root / "a")
+    stored = _cells(_run(_spec(first), root / "a"))
+    grids = [{a.name: set(a.values) for a in resolve(_spec(x)).axes} for x in (first, second)]
+    removes = any(grids[0][name] - grids[1][name] for name in grids[0])
+    if removes:
+        with pytest.raises(ConfigError, match="--force"):
+            _run(_spec(second), root / "a")
+        _same_cells(_cells(open_sweep(root / "a")), stored)
+        resumed = run_sweep(_spec(second), root / "a", progress=False, report=False,
+                            force=True)
+    else:
+        resumed = _run(_spec(second), root / "a")
     fresh = _run(_spec(second), root / "b")
     _same_cells(_cells(resumed), _cells(fresh))
     if scale:  # the same numbers as scales: another axis kind, so another sweep

@@ -154,10 +154,12 @@ def check_store(path, flag: str = "") -> None:
                 continue  # written as 0 by a rebuild: not stored
         except OSError:
             continue
-        for name in EPISODE_VARS:
-            if f"{chunk}.0" not in sizes[name]:
-                raise ConfigError(f"{path}: the stored cell {chunk} lacks its chunk "
-                                  f"{name}/{chunk}.0; {_fix(path, flag)}")
+        # zarr writes no chunk that is all fill value (a cell where no episode diverged
+        # has no diverged_step chunk, one without an estimator no rms_e chunk): only
+        # status, whose fill -1 is no status a run records, must have one
+        if f"{chunk}.0" not in sizes["status"]:
+            raise ConfigError(f"{path}: the stored cell {chunk} lacks its chunk "
+                              f"status/{chunk}.0; {_fix(path, flag)}")
 
 
 def check_status(status, keys, path, flag: str = "") -> None:
