@@ -159,9 +159,12 @@ def test_a_huge_sweep_grid_is_refused_before_anything_is_created(tmp_path):
     from mjfuzzy.studies.sweep import resolve
     from mjfuzzy.studies.sweep.run import check_cells
 
-    check_cells(resolve(spec), max_cells=300_000_000)  # raised: passes
+    # the axis sizes are checked before any value is made: resolve refuses too
+    with pytest.raises(ConfigError, match="300,000,000 cells"):
+        resolve(spec)
+    check_cells(resolve(spec, max_cells=300_000_000), max_cells=300_000_000)  # raised: passes
     with pytest.raises(ConfigError, match="--max-cells must be"):
-        check_cells(resolve(spec), max_cells=0)
+        check_cells(resolve(spec, max_cells=300_000_000), max_cells=0)
 
 
 def test_ctrl_c_after_the_run_folder_was_written_says_it_is_kept(tmp_path, monkeypatch,
