@@ -212,7 +212,9 @@ def cell_key(base: dict, values: dict) -> int:
     which marks a cell not done in the store)."""
     key = {"base": _keyed(base), "cell": values}
     if values.get("controller", base.get("controller")) == "lqr":
-        key["lqr_weights"] = "bryson"  # 0.7: LQR cells stored with identity weights rerun
+        # 0.7: LQR cells stored with identity weights rerun; 0.7.1: on the affine model R is
+        # measured from u_eq and the model taken at the holding input, so those rerun too
+        key["lqr_weights"] = "bryson-u_eq"
     text = json.dumps(key, sort_keys=True, default=str)
     return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "big") >> 1 | 1
 
