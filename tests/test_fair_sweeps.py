@@ -256,6 +256,11 @@ def test_lqr_cells_of_an_older_store_rerun_and_the_others_resume():
     for name in ("adaptive", "fixed", "oracle"):
         assert cell_key(base, {"controller": name}) == old({"controller": name})
     assert cell_key(base, {"controller": "lqr"}) != old({"controller": "lqr"})
+    # 0.7.0's LQR key ("lqr_weights": "bryson") changes too: the affine LQR changed
+    text = json.dumps({"base": _keyed(base), "cell": {"controller": "lqr"},
+                       "lqr_weights": "bryson"}, sort_keys=True, default=str)
+    v070 = int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "big") >> 1 | 1
+    assert cell_key(base, {"controller": "lqr"}) != v070
     lqr_base = {**base, "controller": "lqr"}
     assert cell_key(lqr_base, {"m": 1.0}) != \
         int.from_bytes(hashlib.sha256(json.dumps({"base": _keyed(lqr_base), "cell": {"m": 1.0}},
