@@ -312,7 +312,7 @@ DAMAGE = {
         bytes(range(100))),
     "status chunk of the right size, no status code": lambda s: (s / "status" / "1.0")
     .write_bytes(b"\x7f"),
-    "a chunk missing": lambda s: (s / "iae" / "2.0").unlink(),
+    "a status chunk missing": lambda s: (s / "status" / "2.0").unlink(),
     "status .zarray garbage": lambda s: (s / "status" / ".zarray").write_text("garbage"),
 }
 
@@ -329,7 +329,8 @@ def _damaged(what: str, command: str):
 
 
 DAMAGED = [_damaged(w, c) for w in DAMAGE for c in ("sweep", "sweep-report")
-           if not (c == "sweep-report" and w in ("status .zarray garbage", "a chunk missing"))]
+           if not (c == "sweep-report"
+                   and w in ("status .zarray garbage", "a status chunk missing"))]
 
 # ------------------------------------------------------------------ 4. --workers
 
