@@ -22,7 +22,7 @@ import numpy as np
 from closed_loop import ControlPlacer  # same folder
 
 from mjfuzzy.loop.batch import perturbed, simulate_batch
-from mjfuzzy.loop.scenarios import get_scenario
+from mjfuzzy.scenario.registry import get_scenario
 from mjfuzzy.studies.numerics import describe_pinning, is_pinned, pinned_env
 from mjfuzzy.ts.placement import PolePlacer
 

@@ -43,7 +43,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mjfuzzy.loop.locks import _lock_path
+from mjfuzzy.output.locks import _lock_path
 
 TINY = """name = "tiny"
 scenario = "pendulum"

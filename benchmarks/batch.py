@@ -43,8 +43,8 @@ from mujoco import rollout
 
 from mjfuzzy.loop.batch import make_batch_plant, perturbed, simulate_batch
 from mjfuzzy.loop.layout import array_bytes
-from mjfuzzy.loop.scenarios import get_scenario, make_plant
 from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.scenario.registry import get_scenario, make_plant
 
 
 def median_time(fn, repeats):
@@ -126,7 +126,7 @@ def raw_mj_step(sc, U):
 def compile_time() -> float:
     """Seconds for the first numba-engine runs (pendulum and arm) in a fresh process with an
     empty cache, minus the same process's runs once compiled."""
-    code = ("import time\nfrom mjfuzzy.loop.scenarios import get_scenario\n"
+    code = ("import time\nfrom mjfuzzy.scenario.registry import get_scenario\n"
             "from mjfuzzy.loop.simulate import simulate\n"
             "def go():\n    t0 = time.perf_counter()\n"
             "    for n in ('pendulum', 'arm'):\n"
@@ -143,7 +143,7 @@ def compile_time() -> float:
 def cache_load_time() -> float:
     """Seconds a new process spends on its first compiled-engine episode beyond its
     second one (numba's import and its cache load), with the cache already filled."""
-    code = ("import time\nfrom mjfuzzy.loop.scenarios import get_scenario, make_plant\n"
+    code = ("import time\nfrom mjfuzzy.scenario.registry import get_scenario, make_plant\n"
             "from mjfuzzy.loop.simulate import simulate\nsc = get_scenario('arm')\n"
             "def go():\n    p = make_plant(sc, 'mujoco'); t0 = time.perf_counter()\n"
             "    simulate(sc, p, steps=5, monitor='summary')\n"

@@ -21,7 +21,7 @@ import numpy as np
 
 import mjfuzzy.loop.lockstep as ls
 import mjfuzzy.loop.simulate as sim
-from mjfuzzy.loop.scenarios import get_scenario, make_plant
+from mjfuzzy.scenario.registry import get_scenario, make_plant
 from mjfuzzy.ts.placement import PolePlacer
 
 

@@ -17,12 +17,12 @@ from pathlib import Path
 
 from mjfuzzy import __version__
 from mjfuzzy.errors import MjfuzzyError
-from mjfuzzy.loop.init_file import scenario_text
-from mjfuzzy.loop.nominal import with_nominal
-from mjfuzzy.loop.preflight import preflight
-from mjfuzzy.loop.scenario_file import load_scenario_file, resolve_xml
-from mjfuzzy.loop.scenarios import make_plant
 from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.onboard.init_file import scenario_text
+from mjfuzzy.onboard.preflight import preflight
+from mjfuzzy.scenario.nominal import with_nominal
+from mjfuzzy.scenario.reader import load_scenario_file, resolve_xml
+from mjfuzzy.scenario.registry import make_plant
 
 #: (model, what it shows)
 MODELS = [("dm_control:suite/acrobot.xml", "unactuated unlimited shoulder"),

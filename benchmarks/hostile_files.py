@@ -2,7 +2,7 @@
 ``init``'s outputs and inputs, MUJOCO_GL, ``video`` of a copied scenario.
 
 Run through ``benchmarks/hostile.py --topic files``. The flag/key pairs (one validator,
-:mod:`mjfuzzy.loop.validate`, for both): each bad value is tried as the flag and as the
+:mod:`mjfuzzy.scenario.validate`, for both): each bad value is tried as the flag and as the
 scenario file's key (and the sweep file's, where it has the key); a case is met when the
 command refuses in one line (exit 2) whose text holds the pair's common core and names the
 flag (command line) or ``FILE: key`` (file).

@@ -266,7 +266,7 @@ def _user_cases() -> list[Case]:
 
 
 HOLD = """import os, sys, time
-from mjfuzzy.loop.outputs import _lock_path, claim
+from mjfuzzy.output.staging import _lock_path, claim
 target, text = sys.argv[1], sys.argv[2]
 with claim(target):
     if text:

@@ -337,7 +337,7 @@ def _ctrl_c_cases() -> list[Case]:
 
 
 HOLD = """import sys, time
-from mjfuzzy.loop.outputs import claim
+from mjfuzzy.output.staging import claim
 with claim(sys.argv[1]):
     print("ready", flush=True)
     time.sleep(60)

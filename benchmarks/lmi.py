@@ -22,8 +22,8 @@ import time
 import numpy as np
 
 from mjfuzzy.loop.certificates import certify_run
-from mjfuzzy.loop.scenarios import get_scenario
 from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.scenario.registry import get_scenario
 from mjfuzzy.ts import lmi
 from mjfuzzy.ts.lmi import certify, closed_loop_pairs
 

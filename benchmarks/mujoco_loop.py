@@ -21,8 +21,8 @@ import time
 import numpy as np
 from closed_loop import episode  # same folder (run from benchmarks/ or with it on sys.path)
 
-from mjfuzzy.loop.scenarios import get_scenario, make_plant
 from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.scenario.registry import get_scenario, make_plant
 from mjfuzzy.ts.placement import PolePlacer
 
 

@@ -27,8 +27,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from mjfuzzy.loop.scenarios import get_scenario, make_plant
 from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.scenario.registry import get_scenario, make_plant
 from mjfuzzy.viz.video import VideoOptions, frame_steps, make_video, read_video, render_workers
 
 
@@ -74,7 +74,7 @@ def gl_name() -> str:
 
 GL_CODE = """
 import os, statistics, time, numpy as np
-from mjfuzzy.loop.scenarios import get_scenario, make_plant
+from mjfuzzy.scenario.registry import get_scenario, make_plant
 from mjfuzzy.loop.simulate import simulate
 from mjfuzzy.viz.video import Renderer, scene_model, trajectory_qpos
 sc = get_scenario("arm"); tr = simulate(sc, make_plant(sc, "mujoco"), steps=300)

@@ -5,7 +5,7 @@ cannot drift from it.
   (:func:`mjfuzzy.cli.build_parser`);
 * ``reference/scenario-keys.md``, ``reference/sweep-keys.md``: every key of scenario files
   and sweep specs from the table their readers check against
-  (:func:`mjfuzzy.loop.file_keys.keys_markdown`);
+  (:func:`mjfuzzy.scenario.keys.keys_markdown`);
 * ``changelog.md``: the repository's ``CHANGELOG.md``.
 
 ``tests/test_docs.py`` compares the generated pages with ``--help`` and the readers.
@@ -85,11 +85,11 @@ def cli_markdown() -> str:
 
 
 def keys_page(kind: str) -> str:
-    from mjfuzzy.loop.file_keys import keys_markdown
+    from mjfuzzy.scenario.keys import keys_markdown
 
     title = {"scenario": "Scenario-file keys", "sweep": "Sweep-file keys"}[kind]
     return (f"# {title}\n\nGenerated when the site is built from the table the reader "
-            f"checks every file against (`mjfuzzy/loop/file_keys.py`): a key not listed "
+            f"checks every file against (`mjfuzzy/scenario/keys.py`): a key not listed "
             f"here is refused, with the keys it could have been.\n\n" + keys_markdown(kind))
 
 

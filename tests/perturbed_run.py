@@ -6,7 +6,7 @@ import sys
 
 import numpy as np
 
-import mjfuzzy.loop.scenarios as scenarios
+import mjfuzzy.scenario.registry as scenarios
 
 _load = scenarios.load_scenario_file
 

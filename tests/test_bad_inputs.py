@@ -102,8 +102,8 @@ def test_the_memory_estimate_counts_the_arrays_a_run_allocates():
     import numpy as np
 
     from mjfuzzy.loop.layout import array_bytes
-    from mjfuzzy.loop.scenarios import get_scenario
     from mjfuzzy.loop.simulate import simulate
+    from mjfuzzy.scenario.registry import get_scenario
 
     tr = simulate(get_scenario("arm", "grid"), steps=50)
     loop = sum(v.nbytes for k, v in tr.arrays.items() if k != "t")

@@ -19,10 +19,10 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_are
 
-from mjfuzzy.loop.nominal import with_nominal
-from mjfuzzy.loop.scenarios import get_scenario, make_plant
 from mjfuzzy.loop.simulate import simulate
-from mjfuzzy.loop.weights import bryson_scales, bryson_weights
+from mjfuzzy.scenario.nominal import with_nominal
+from mjfuzzy.scenario.registry import get_scenario, make_plant
+from mjfuzzy.scenario.weights import bryson_scales, bryson_weights
 
 ROBOTS = __import__("pathlib").Path(__file__).parent / "robots"
 
@@ -87,7 +87,7 @@ def test_an_unlimited_input_takes_the_pdcs_first_command_as_its_scale():
 
 def test_identity_stays_available_by_writing_it(tmp_path):
     # catches: Bryson's rule overriding weights the file gives
-    from mjfuzzy.loop.scenario_file import shipped_scenarios
+    from mjfuzzy.scenario.reader import shipped_scenarios
 
     text = shipped_scenarios()["dmc_cartpole"].read_text()
     path = tmp_path / "identity.toml"

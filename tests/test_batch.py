@@ -13,11 +13,11 @@ import pytest
 from mjfuzzy.errors import ConfigError
 from mjfuzzy.loop.batch import make_batch_plant, perturbed, simulate_batch
 from mjfuzzy.loop.results import aggregate
-from mjfuzzy.loop.scenarios import get_scenario, make_plant
 from mjfuzzy.loop.simulate import simulate
 from mjfuzzy.plants import PendulumParams
 from mjfuzzy.plants.fidelity import reference_trajectory
 from mjfuzzy.plants.mujoco_models import cartpole_plant
+from mjfuzzy.scenario.registry import get_scenario, make_plant
 
 
 def _max_diff(a, b, upto=None):

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mjfuzzy.cli import main, parse_delta
-from mjfuzzy.loop.progress import DELAY_ENV
+from mjfuzzy.output.progress import DELAY_ENV
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -17,10 +17,11 @@ from scipy.linalg import solve_discrete_are
 
 from mjfuzzy.errors import ConfigError
 from mjfuzzy.loop.batch import perturbed, simulate_batch
-from mjfuzzy.loop.controllers import check_weights, lqr_gain
-from mjfuzzy.loop.nominal import with_nominal
-from mjfuzzy.loop.scenarios import get_scenario, make_plant
+from mjfuzzy.loop.controllers import lqr_gain
 from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.scenario.nominal import with_nominal
+from mjfuzzy.scenario.registry import get_scenario, make_plant
+from mjfuzzy.scenario.weights import check_weights
 
 EXAMPLE = "python:mjfuzzy.examples.nominal_placement:NominalPlacement"
 
@@ -137,7 +138,7 @@ def test_lqr_uses_the_nominal_model_not_the_true_one():
 def _scenario_file(tmp_path, extra: str):
     """The paper's pendulum file with ``extra`` appended (top-level keys, before any
     table, go first)."""
-    from mjfuzzy.loop.scenario_file import shipped_scenarios
+    from mjfuzzy.scenario.reader import shipped_scenarios
 
     text = shipped_scenarios()["pendulum"].read_text()
     path = tmp_path / "pend.toml"

@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 
 from mjfuzzy.cli import build_parser
-from mjfuzzy.loop.file_keys import keys_markdown
+from mjfuzzy.scenario.keys import keys_markdown
 
 ROOT = Path(__file__).resolve().parent.parent
 

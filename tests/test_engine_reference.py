@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mjfuzzy.loop.scenarios import get_scenario, make_plant
 from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.scenario.registry import get_scenario, make_plant
 from mjfuzzy.ts.placement import PolePlacer
 
 STEPS = 40

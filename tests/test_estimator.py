@@ -130,8 +130,8 @@ def test_regularized_step_and_dead_zone_beyond_the_paper():
 
 
 def test_robust_forms_in_the_loop():
-    from mjfuzzy.loop.scenarios import get_scenario
     from mjfuzzy.loop.simulate import simulate
+    from mjfuzzy.scenario.registry import get_scenario
 
     sc = get_scenario("pendulum")
     paper = simulate(sc)

@@ -29,8 +29,8 @@ from mjfuzzy.loop.batch import perturbed, simulate_batch
 from mjfuzzy.loop.compiled import PARALLEL_ROWS, deferred_interrupt
 from mjfuzzy.loop.lockstep import resolve_engine
 from mjfuzzy.loop.results import monitor_summary
-from mjfuzzy.loop.scenarios import get_scenario, make_plant
 from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.scenario.registry import get_scenario, make_plant
 from mjfuzzy.ts.eigen import lambda_max_compiled, lambda_max_steps, norm2, spectral_radius
 from mjfuzzy.ts.placement import PolePlacer
 from mjfuzzy.ts.stability import closed_loop_matrices, lambda_max
@@ -92,8 +92,8 @@ def test_the_default_engine_runs_the_paper_examples_as_the_reference(name, kind)
 @pytest.mark.slow
 @pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.toml")), ids=lambda p: p.stem)
 def test_every_shipped_scenario_file_keeps_its_outcome(path):
-    from mjfuzzy.loop.nominal import with_nominal
-    from mjfuzzy.loop.scenario_file import load_scenario_file
+    from mjfuzzy.scenario.nominal import with_nominal
+    from mjfuzzy.scenario.reader import load_scenario_file
 
     sc = load_scenario_file(path)
     kind = "mujoco" if sc.system in ("pendulum", "arm") else "mjcf"

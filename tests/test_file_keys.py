@@ -1,4 +1,4 @@
-"""The keys of scenario files and sweep specs: one table (``mjfuzzy/loop/file_keys.py``)
+"""The keys of scenario files and sweep specs: one table (``mjfuzzy/scenario/keys.py``)
 that the readers check against and the documentation is generated from.
 
 What each test catches:
@@ -47,13 +47,13 @@ import dm_control
 import pytest
 
 from mjfuzzy.errors import ConfigError, MjfuzzyError
-from mjfuzzy.loop.file_keys import KINDS, SCENARIO, SWEEP, keys_markdown
-from mjfuzzy.loop.init_file import scenario_text
-from mjfuzzy.loop.scenario_file import MEMBERSHIP_TYPES, load_scenario_file
-from mjfuzzy.loop.scenarios import get_scenario
-from mjfuzzy.loop.settling import Settle
+from mjfuzzy.onboard.init_file import scenario_text
 from mjfuzzy.plants import ArmParams, PendulumParams
 from mjfuzzy.plants.mjcf import LINEARIZE_DEFAULTS, SPEC_KEYS, JointMap
+from mjfuzzy.scenario.keys import KINDS, SCENARIO, SWEEP, keys_markdown
+from mjfuzzy.scenario.reader import MEMBERSHIP_TYPES, load_scenario_file
+from mjfuzzy.scenario.registry import get_scenario
+from mjfuzzy.scenario.settling import Settle
 from mjfuzzy.studies.sweep import resolve
 from mjfuzzy.studies.sweep import spec as sweep_spec
 
@@ -403,7 +403,7 @@ def _keys_read(path: Path) -> set:
 
 
 @pytest.mark.parametrize("kind, module", [
-    ("scenario", "mjfuzzy/loop/scenario_file.py"), ("sweep", "mjfuzzy/studies/sweep/spec.py")])
+    ("scenario", "mjfuzzy/scenario/reader.py"), ("sweep", "mjfuzzy/studies/sweep/spec.py")])
 def test_every_key_the_readers_read_is_in_the_table(kind, module):
     read = _keys_read(ROOT / module)
     assert len(read) > 15  # the scan sees the reader's keys

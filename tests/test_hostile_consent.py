@@ -23,15 +23,15 @@ from hypothesis import strategies as st
 
 from mjfuzzy.cli import build_parser
 from mjfuzzy.errors import ConfigError
-from mjfuzzy.loop.controllers import (
+from mjfuzzy.output.names import MAX_NAME, check_output_name, safe_output_name
+from mjfuzzy.scenario.controller_choice import (
     ALLOW_PYTHON_ENV,
     check_consent,
     check_file_controller,
     names_only,
     python_allowed,
 )
-from mjfuzzy.loop.names import MAX_NAME, check_output_name, safe_output_name
-from mjfuzzy.loop.scenario_file import load_scenario_file
+from mjfuzzy.scenario.reader import load_scenario_file
 from mjfuzzy.studies.sweep.spec import resolve
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -20,10 +20,10 @@ import pytest
 
 from mjfuzzy.cli import main
 from mjfuzzy.errors import ConfigError, ModelError, RenderError
-from mjfuzzy.loop.init_file import written_by_init
-from mjfuzzy.loop.validate import MAX_DT
+from mjfuzzy.onboard.init_file import written_by_init
 from mjfuzzy.plants import gl
 from mjfuzzy.plants.mjcf import MAX_TE, JointMap, PlantSpec, load_model
+from mjfuzzy.scenario.validate import MAX_DT
 
 ROOT = Path(__file__).resolve().parent.parent
 PENDULUM = (ROOT / "scenarios" / "pendulum.toml").read_text(encoding="utf-8")
@@ -362,7 +362,7 @@ def test_schedule_steps_are_checked_as_delta_s_are():
     """--delta 1.5,-3=0.5 is refused; the validator the file's delta table can call says
     the same (a file's { "-3" = 0.5 } still runs: scenario_file has yet to call it)."""
     from mjfuzzy.cli.values import parse_delta
-    from mjfuzzy.loop.validate import check_schedule_steps
+    from mjfuzzy.scenario.validate import check_schedule_steps
 
     with pytest.raises(ConfigError, match=r"--delta schedule steps must be >= 0; got -3"):
         parse_delta("1.5,-3=0.5")
@@ -383,7 +383,7 @@ def test_a_files_schedule_model_and_eps_form_are_refused_as_the_flags_are(tmp_pa
     import re
 
     from mjfuzzy.errors import ConfigError
-    from mjfuzzy.loop.scenario_file import load_scenario_file
+    from mjfuzzy.scenario.reader import load_scenario_file
 
     text = (Path(__file__).parents[1] / "scenarios" / "pendulum.toml").read_text()
     text = re.sub(r"(?m)^delta = .*\n", "", text)

@@ -25,8 +25,8 @@ from pathlib import Path
 import pytest
 
 from mjfuzzy.errors import ConfigError
-from mjfuzzy.loop.locks import _lock_name, claim, exclusive, lock_folder
-from mjfuzzy.loop.outputs import check_file, disk_error, owning, staged_dir
+from mjfuzzy.output.locks import _lock_name, claim, exclusive, lock_folder
+from mjfuzzy.output.staging import check_file, disk_error, owning, staged_dir
 
 CLI = [sys.executable, "-m", "mjfuzzy.cli"]
 RUN = ["run", "pendulum", "--steps", "5", "--no-figures"]
@@ -91,7 +91,7 @@ def _one_line(r, rc=2) -> str:
 
 HOLD = """
 import os, sys
-from mjfuzzy.loop.locks import claim, lock_folder, _lock_name
+from mjfuzzy.output.locks import claim, lock_folder, _lock_name
 target, text = sys.argv[1], sys.argv[2]
 with claim(target):
     if text:

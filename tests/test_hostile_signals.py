@@ -21,7 +21,7 @@ import pytest
 
 from mjfuzzy.cli import main
 from mjfuzzy.errors import ConfigError
-from mjfuzzy.loop import usercode
+from mjfuzzy.scenario import usercode
 
 CLI = [sys.executable, "-m", "mjfuzzy.cli"]
 TINY = ["--steps", "5", "--no-figures"]
@@ -453,7 +453,7 @@ def test_the_exit_statuses_are_in_the_help(capsys):
 
 
 HOLD = """import sys, time
-from mjfuzzy.loop.outputs import claim
+from mjfuzzy.output.staging import claim
 with claim(sys.argv[1]):
     print("ready", flush=True)
     time.sleep(60)

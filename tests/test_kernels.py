@@ -6,8 +6,8 @@ import pytest
 
 from mjfuzzy.errors import ConfigError
 from mjfuzzy.loop.batch import perturbed, simulate_batch
-from mjfuzzy.loop.scenarios import get_scenario, make_plant
 from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.scenario.registry import get_scenario, make_plant
 from mjfuzzy.ts.estimator import adaptation_gain, predict_next_state, update_consequents
 from mjfuzzy.ts.fuzzy import FuzzySet, RuleBase
 from mjfuzzy.ts.kernels import CompiledController

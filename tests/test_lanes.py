@@ -22,8 +22,8 @@ import pytest
 from mjfuzzy.loop import lockstep
 from mjfuzzy.loop.batch import make_batch_plant, simulate_batch
 from mjfuzzy.loop.lockstep import _lane_count, _Run, run_lockstep
-from mjfuzzy.loop.scenarios import get_scenario
 from mjfuzzy.plants.batch import MujocoLane
+from mjfuzzy.scenario.registry import get_scenario
 from mjfuzzy.ts import kernels
 
 pytestmark = pytest.mark.skipif(kernels.numba is None, reason="lanes run on the compiled engine")

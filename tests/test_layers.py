@@ -1,4 +1,5 @@
-"""The package's layers import only downward (ts < plants < loop < viz < studies < cli).
+"""The package's rooms import only downward:
+ts, plants < output < scenario < loop < onboard, viz < studies < cli.
 
 Checked on the source, so a lazy import inside a function is caught too."""
 
@@ -11,15 +12,20 @@ import pytest
 
 PKG = Path(__file__).resolve().parent.parent / "mjfuzzy"
 
-# What each layer may not import: mjfuzzy subpackages (or third-party top-level modules).
-FORBIDDEN = {
-    "ts": {"mujoco", "dm_control", "mjfuzzy.plants", "mjfuzzy.loop", "mjfuzzy.viz",
-           "mjfuzzy.studies", "mjfuzzy.cli"},
-    "plants": {"mjfuzzy.ts", "mjfuzzy.loop", "mjfuzzy.viz", "mjfuzzy.studies", "mjfuzzy.cli"},
-    "loop": {"mjfuzzy.viz", "mjfuzzy.studies", "mjfuzzy.cli"},
-    "viz": {"mjfuzzy.studies", "mjfuzzy.cli"},
-    "studies": {"mjfuzzy.cli"},
+_ABOVE = {  # what stands above each room (it may import none of them)
+    "ts": ["plants", "output", "scenario", "loop", "onboard", "viz", "studies", "cli"],
+    "plants": ["ts", "output", "scenario", "loop", "onboard", "viz", "studies", "cli"],
+    "output": ["ts", "plants", "scenario", "loop", "onboard", "viz", "studies", "cli"],
+    "scenario": ["loop", "onboard", "viz", "studies", "cli"],
+    "loop": ["onboard", "viz", "studies", "cli"],
+    "onboard": ["viz", "studies", "cli"],
+    "viz": ["onboard", "studies", "cli"],
+    "studies": ["cli"],
 }
+# What each room may not import: mjfuzzy subpackages (or third-party top-level modules).
+FORBIDDEN = {room: {f"mjfuzzy.{a}" for a in above} for room, above in _ABOVE.items()}
+FORBIDDEN["ts"] |= {"mujoco", "dm_control"}
+FORBIDDEN["output"] |= {"mujoco", "dm_control", "numpy"}
 
 
 def imported_modules(path: Path, text: str | None = None) -> set[str]:
@@ -67,7 +73,9 @@ def test_the_checker_sees_relative_and_lazy_imports():
 
 def test_every_module_lives_in_a_layer():
     top = sorted(p.name for p in PKG.glob("*.py"))
-    assert top == ["__init__.py", "__main__.py", "errors.py"]
+    assert top == ["__init__.py", "__main__.py", "_version.py", "errors.py"]
+    rooms = sorted(p.name for p in PKG.iterdir() if (p / "__init__.py").is_file())
+    assert rooms == sorted([*FORBIDDEN, "cli", "examples"])
     # the command line is the package on top (FORBIDDEN's "mjfuzzy.cli" covers its modules)
     assert (PKG / "cli" / "__init__.py").is_file() and (PKG / "cli" / "__main__.py").is_file()
 

@@ -10,8 +10,8 @@ import pytest
 
 from mjfuzzy.cli import main
 from mjfuzzy.loop.certificates import certified_steps, certify_run, lmi_summary
-from mjfuzzy.loop.scenarios import get_scenario, make_plant
 from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.scenario.registry import get_scenario, make_plant
 from mjfuzzy.ts import lmi
 from mjfuzzy.ts.affine import affine_gain, offset_inputs, predict_offsets, update_offsets
 from mjfuzzy.ts.estimator import predict_next_state, update_consequents

@@ -105,8 +105,8 @@ def test_estimates_true_overrides_given_estimates():
     # the paper's pendulum gives printed matrices; estimates = "true" starts from the
     # running MJCF's own local models instead (catches: "true" honoured only where the
     # scenario gives no estimates)
-    from mjfuzzy.loop.scenarios import get_scenario, make_plant
     from mjfuzzy.loop.simulate import simulate
+    from mjfuzzy.scenario.registry import get_scenario, make_plant
 
     sc = get_scenario("pendulum").replace(estimates="true")
     plant = make_plant(sc, "mujoco")

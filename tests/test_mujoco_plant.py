@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from mjfuzzy.errors import ConfigError, ModelError, UnknownNameError
-from mjfuzzy.loop.byo import adapt_scenario, mjcf_plant
-from mjfuzzy.loop.scenarios import get_scenario, make_plant, with_init
 from mjfuzzy.loop.simulate import simulate
 from mjfuzzy.plants import ArmPlant, PendulumParams, PendulumPlant
 from mjfuzzy.plants.assets import model_path, models_dir
 from mjfuzzy.plants.mjcf import JointMap, PlantSpec, load_model, parse_joint_maps, parse_spec_file
 from mjfuzzy.plants.mujoco_models import arm_plant, cartpole_plant
+from mjfuzzy.scenario.byo import adapt_scenario, mjcf_plant
+from mjfuzzy.scenario.registry import get_scenario, make_plant, with_init
 from mjfuzzy.ts.placement import PolePlacer
 
 DMC_CARTPOLE = Path(os.path.dirname(dm_control.__file__)) / "suite" / "cartpole.xml"

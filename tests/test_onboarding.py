@@ -19,17 +19,17 @@ import numpy as np
 import pytest
 
 from mjfuzzy.errors import ConfigError, ModelError
-from mjfuzzy.loop.init_file import bandwidth_poles, scenario_text
-from mjfuzzy.loop.nominal import with_nominal
-from mjfuzzy.loop.preflight import pbh, preflight
 from mjfuzzy.loop.results import LEGACY_SETTLE, Trajectory, describe_outcome
-from mjfuzzy.loop.scenario_file import load_scenario_file, resolve_xml
-from mjfuzzy.loop.scenarios import make_plant
-from mjfuzzy.loop.settling import Settle, settle_from
 from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.onboard.init_file import bandwidth_poles, scenario_text
+from mjfuzzy.onboard.preflight import pbh, preflight
 from mjfuzzy.plants.equilibrium import holding_input, inverse_force
 from mjfuzzy.plants.mjcf import JointMap, PlantSpec
 from mjfuzzy.plants.mujoco_plant import MujocoPlant
+from mjfuzzy.scenario.nominal import with_nominal
+from mjfuzzy.scenario.reader import load_scenario_file, resolve_xml
+from mjfuzzy.scenario.registry import make_plant
+from mjfuzzy.scenario.settling import Settle, settle_from
 
 ROBOTS = Path(__file__).parent / "robots"
 CLI = [sys.executable, "-m", "mjfuzzy.cli"]
@@ -290,8 +290,8 @@ def test_limits_on_one_input_only_run_and_clip_that_input(tmp_path):
 
 
 def test_the_sweep_message_names_the_sweep_files_key_not_cli_flags():
-    from mjfuzzy.loop.byo import adapt_scenario
-    from mjfuzzy.loop.scenarios import get_scenario
+    from mjfuzzy.scenario.byo import adapt_scenario
+    from mjfuzzy.scenario.registry import get_scenario
 
     spec = PlantSpec(ROBOTS / "arm2_friction.xml", (JointMap("shoulder"), JointMap("elbow")),
                      ("m1", "m2"), 0.01)
@@ -525,7 +525,7 @@ def test_simulate_refuses_a_hold_that_was_not_resolved(tmp_path):
 
 def test_init_writes_the_current_file_format(tmp_path):
     # catches: a file written by init without the format it was written for
-    from mjfuzzy.loop.fileformat import FORMAT
+    from mjfuzzy.scenario.fileformat import FORMAT
 
     text = _file_path(ROBOTS / "arm2_friction.xml").read_text()
     lines = [ln for ln in text.splitlines() if ln.startswith("format")]

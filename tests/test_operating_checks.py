@@ -1,5 +1,5 @@
 """``mjfuzzy check``'s warnings on what the local models leave out near the rules
-(:mod:`mjfuzzy.loop.operating_checks`): a frictionloss the linear law cannot break inside
+(:mod:`mjfuzzy.onboard.operating_checks`): a frictionloss the linear law cannot break inside
 the settle band, and contacts at a rule's operating point.
 
 The references are by hand: the force on the hinge of ``robots/hinge_friction.xml`` is
@@ -20,11 +20,11 @@ import numpy as np
 import pytest
 from scipy.signal import place_poles
 
-from mjfuzzy.loop.nominal import with_nominal
-from mjfuzzy.loop.operating_checks import contact_findings, contacts_at, law_force_maps, stalls
-from mjfuzzy.loop.preflight import preflight
-from mjfuzzy.loop.scenario_file import load_scenario_file
-from mjfuzzy.loop.scenarios import make_plant
+from mjfuzzy.onboard.operating_checks import contact_findings, contacts_at, law_force_maps, stalls
+from mjfuzzy.onboard.preflight import preflight
+from mjfuzzy.scenario.nominal import with_nominal
+from mjfuzzy.scenario.reader import load_scenario_file
+from mjfuzzy.scenario.registry import make_plant
 
 ROBOTS = Path(__file__).parent / "robots"
 CLI = [sys.executable, "-m", "mjfuzzy.cli"]

@@ -4,7 +4,7 @@ import stat
 import pytest
 
 from mjfuzzy.errors import ConfigError
-from mjfuzzy.loop.outputs import MARKER, check_dir, staged_dir, staged_file
+from mjfuzzy.output.staging import MARKER, check_dir, staged_dir, staged_file
 
 
 def _tree(root):

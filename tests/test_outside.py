@@ -18,13 +18,13 @@ import numpy as np
 import pytest
 
 from mjfuzzy.errors import ConfigError
-from mjfuzzy.loop.init_file import scenario_text
-from mjfuzzy.loop.nominal import with_nominal
-from mjfuzzy.loop.preflight import preflight
 from mjfuzzy.loop.results import aggregate, partition_text, status_counts
-from mjfuzzy.loop.scenarios import get_scenario, make_plant
 from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.onboard.init_file import scenario_text
+from mjfuzzy.onboard.preflight import preflight
 from mjfuzzy.plants.outside import tilt
+from mjfuzzy.scenario.nominal import with_nominal
+from mjfuzzy.scenario.registry import get_scenario, make_plant
 
 ROOT = Path(__file__).resolve().parent.parent
 ROBOTS = ROOT / "tests" / "robots"

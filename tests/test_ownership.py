@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from mjfuzzy.errors import ConfigError
-from mjfuzzy.loop.outputs import _lock_path, claim, owning
+from mjfuzzy.output.staging import _lock_path, claim, owning
 
 # they wait on other processes or on the clock: CI also runs them beside two busy
 # processes (.ci/run, pytest -m timing)
@@ -93,7 +93,7 @@ def test_wait_waits_for_the_holder_then_writes(tmp_path, holder):
 
 def test_claims_are_per_target_and_released(tmp_path):
     with owning():
-        from mjfuzzy.loop.outputs import check_dir
+        from mjfuzzy.output.staging import check_dir
 
         check_dir(tmp_path / "a")
         assert _lock_path(tmp_path / "a").exists()

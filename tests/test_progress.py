@@ -5,7 +5,7 @@ import time
 import pytest
 
 from mjfuzzy.errors import ConfigError
-from mjfuzzy.loop.progress import DEFAULT_DELAY, DELAY_ENV, _default_delay, progress_bar
+from mjfuzzy.output.progress import DEFAULT_DELAY, DELAY_ENV, _default_delay, progress_bar
 
 # they wait on other processes or on the clock: CI also runs them beside two busy
 # processes (.ci/run, pytest -m timing)

@@ -24,9 +24,9 @@ from hypothesis import strategies as st
 
 from mjfuzzy.loop.batch import make_batch_plant
 from mjfuzzy.loop.lockstep import run_lockstep
-from mjfuzzy.loop.nominal import with_nominal
-from mjfuzzy.loop.scenarios import get_scenario, make_plant
 from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.scenario.nominal import with_nominal
+from mjfuzzy.scenario.registry import get_scenario, make_plant
 
 STEPS = 120
 

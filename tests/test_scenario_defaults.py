@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjfuzzy.loop.scenarios import get_scenario, make_plant
+from mjfuzzy.scenario.registry import get_scenario, make_plant
 from mjfuzzy.studies.sweep.cell import build_cell
 from mjfuzzy.studies.sweep.run import axes_meta
 from mjfuzzy.studies.sweep.spec import resolve

@@ -15,8 +15,8 @@ import pytest
 
 from mjfuzzy.cli import main
 from mjfuzzy.errors import ConfigError, MjfuzzyError
-from mjfuzzy.loop.scenario_file import load_scenario_file, parse_number, shipped_scenarios
-from mjfuzzy.loop.scenarios import get_scenario, make_plant
+from mjfuzzy.scenario.reader import load_scenario_file, parse_number, shipped_scenarios
+from mjfuzzy.scenario.registry import get_scenario, make_plant
 
 ROOT = Path(__file__).resolve().parent.parent
 SUITE = Path(dm_control.__file__).parent / "suite"
@@ -344,7 +344,7 @@ def test_format_1_is_the_default_and_a_newer_format_is_one_line(tmp_path):
     import subprocess
     import sys
 
-    from mjfuzzy.loop.fileformat import FORMAT
+    from mjfuzzy.scenario.fileformat import FORMAT
 
     text = shipped_scenarios()["pendulum"].read_text()
     plain = load_scenario_file(shipped_scenarios()["pendulum"])

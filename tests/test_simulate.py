@@ -4,9 +4,9 @@ import pytest
 from mjfuzzy.errors import ConfigError, PlacementError
 from mjfuzzy.loop.batch import perturbed, simulate_batch
 from mjfuzzy.loop.results import Trajectory
-from mjfuzzy.loop.scenarios import get_scenario
 from mjfuzzy.loop.simulate import simulate
 from mjfuzzy.plants import ArmParams, PendulumParams
+from mjfuzzy.scenario.registry import get_scenario
 from mjfuzzy.ts.placement import PolePlacer
 from mjfuzzy.ts.stability import closed_loop_matrices
 
@@ -144,7 +144,7 @@ def test_bad_steps():
 
 @pytest.mark.parametrize("kind", ["analytic", "mujoco"])
 def test_saved_config_holds_the_initial_parameters_and_the_schedule(kind):
-    from mjfuzzy.loop.scenarios import make_plant
+    from mjfuzzy.scenario.registry import make_plant
 
     sc = get_scenario("pendulum")
     tr = simulate(sc, make_plant(sc, kind), steps=25)  # the change at k = 20 happened

@@ -75,8 +75,8 @@ def test_the_reports_verdicts_follow_the_trajectory():
 def test_figures_drawn_by_the_pool_are_the_same_bytes(tmp_path):
     """reproduce draws figures in forked workers beside the simulations: the PNGs must
     equal the ones drawn in this process."""
-    from mjfuzzy.loop.scenarios import get_scenario, make_plant
     from mjfuzzy.loop.simulate import simulate
+    from mjfuzzy.scenario.registry import get_scenario, make_plant
     from mjfuzzy.studies.reproduce import figure_pool
     from mjfuzzy.viz.figures import paper_figures
 

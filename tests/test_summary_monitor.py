@@ -22,11 +22,11 @@ import numpy as np
 import pytest
 
 from mjfuzzy.loop.batch import perturbed, simulate_batch
-from mjfuzzy.loop.nominal import with_nominal
 from mjfuzzy.loop.results import MONITOR_METRICS, PrunedLambda, cond22_summary
-from mjfuzzy.loop.scenario_file import load_scenario_file
-from mjfuzzy.loop.scenarios import get_scenario, make_plant
 from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.scenario.nominal import with_nominal
+from mjfuzzy.scenario.reader import load_scenario_file
+from mjfuzzy.scenario.registry import get_scenario, make_plant
 from mjfuzzy.ts.eigen import lambda_max_steps, norm2, spectral_radius
 from mjfuzzy.ts.stability import lyapunov_terms
 

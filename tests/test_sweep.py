@@ -128,7 +128,7 @@ def test_parameter_axes_set_or_scale_the_initial_and_the_scheduled_values():
     assert (ep.params.m, ep.params.M) == (3.0, 16.0)  # paper: m = 2, M = 8
     assert ep.schedule == {20: {"m": 3.0, "M": 22.0}}  # paper: m = 4, M = 11 from k = 20
     # the controller's initial estimates stay the paper's (the mismatch being swept)
-    from mjfuzzy.loop.scenarios import paper_pendulum_matrices
+    from mjfuzzy.scenario.registry import paper_pendulum_matrices
 
     assert np.array_equal(ep.A0, paper_pendulum_matrices()[0])
 
@@ -145,7 +145,7 @@ def test_change_step_delay_noise_u_max_delta_and_plant_te():
 
 
 def test_layout_and_init_axes_change_the_rule_base_and_the_initial_estimates():
-    from mjfuzzy.loop.scenarios import get_scenario, with_init
+    from mjfuzzy.scenario.registry import get_scenario, with_init
 
     spec = {"scenario": "arm", "plant": "analytic", "seeds": 1, "steps": 20,
             "axes": {"layout": ["pairs", "grid"], "init": ["analytic", "plant"]}}
@@ -178,8 +178,8 @@ def test_model_field_axis_holds_on_every_compiled_model():
 
 
 def test_input_delay_feeds_the_plant_the_command_of_d_steps_before():
-    from mjfuzzy.loop.scenarios import get_scenario
     from mjfuzzy.plants import PendulumPlant
+    from mjfuzzy.scenario.registry import get_scenario
 
     sc = get_scenario("pendulum").replace(delay=3)
     tr = simulate(sc, steps=80)
@@ -528,7 +528,7 @@ def test_a_second_writer_on_a_sweep_folder_is_refused_while_the_first_runs(tmp_p
 def test_a_sweep_for_a_newer_format_is_one_line_and_format_1_is_the_default(tmp_path):
     # catches: a spec written for a later format judged key by key (its new keys reported
     # as mistakes), and a stated format = 1 read otherwise than no format at all
-    from mjfuzzy.loop.fileformat import FORMAT
+    from mjfuzzy.scenario.fileformat import FORMAT
 
     plain = resolve(spec_file(tmp_path, "m = [1.0, 2.0]", name="a.toml"))
     stated = resolve(spec_file(tmp_path, "m = [1.0, 2.0]", base=f"format = {FORMAT}\n" + BASE,
@@ -600,8 +600,8 @@ def test_a_sweep_warns_when_its_starts_saturate_the_first_command(tmp_path, capl
     # catches: a sweep whose baselines saturate from the first step run with no word said
     import logging
 
-    from mjfuzzy.loop.failures import first_command_ratios
-    from mjfuzzy.loop.scenarios import get_scenario, make_plant
+    from mjfuzzy.onboard.failures import first_command_ratios
+    from mjfuzzy.scenario.registry import get_scenario, make_plant
     from mjfuzzy.studies.sweep.spec import resolve
 
     with caplog.at_level(logging.WARNING, logger="mjfuzzy.sweep"):

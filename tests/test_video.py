@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from mjfuzzy.errors import ConfigError, UnknownNameError
-from mjfuzzy.loop.progress import DELAY_ENV
-from mjfuzzy.loop.scenarios import get_scenario, make_plant
 from mjfuzzy.loop.simulate import simulate
+from mjfuzzy.output.progress import DELAY_ENV
+from mjfuzzy.scenario.registry import get_scenario, make_plant
 from mjfuzzy.viz.video import (
     Renderer,
     VideoOptions,
@@ -277,7 +277,7 @@ def test_the_writer_thread_keeps_frame_order_and_reports_a_dead_encoder():
 
 DRAW_IN_PROCESSES = """
 import sys, numpy as np
-from mjfuzzy.loop.scenarios import get_scenario, make_plant
+from mjfuzzy.scenario.registry import get_scenario, make_plant
 from mjfuzzy.loop.simulate import simulate
 from mjfuzzy.viz import video
 sc = get_scenario("arm")

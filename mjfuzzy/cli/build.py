@@ -13,7 +13,7 @@ import contextlib
 import sys
 
 from ..errors import ConfigError, MjfuzzyError
-from ..loop.validate import (
+from ..scenario.validate import (
     check_dead_zone,
     check_dt,
     check_limits,
@@ -48,8 +48,8 @@ def scenario_from_args(args):
         An option's value is out of range or does not fit the scenario.
     """
     # deferred: the scenario registry (MuJoCo, bundled models), only when a command runs
-    from ..loop.controllers import names_only
-    from ..loop.scenarios import get_scenario, with_init
+    from ..scenario.controller_choice import names_only
+    from ..scenario.registry import get_scenario, with_init
     from ..ts.estimator import DeltaSchedule
 
     # --controller replaces the file's controller: that one is never imported, so the
@@ -103,7 +103,7 @@ def scenario_from_args(args):
         changes["dead_zone"] = check_dead_zone(args.dead_zone, "--dead-zone")
     if getattr(args, "controller", None) is not None:
         # deferred: the controllers (python:MODULE:CLASS imports yours), for --controller
-        from ..loop.controllers import check_controller
+        from ..scenario.controller_choice import check_controller
 
         try:
             changes["controller"] = check_controller(args.controller)
@@ -177,7 +177,7 @@ def build(args, preflight_run: bool = True, progress: bool = False):
         kind used; with ``preflight_run``, ``args.findings`` to the check's errors the run
         goes on despite (see :func:`report_findings`).
     preflight_run : bool
-        Refuse the :mod:`~mjfuzzy.loop.preflight` findings that make a run meaningless,
+        Refuse the :mod:`~mjfuzzy.onboard.preflight` findings that make a run meaningless,
         and print its errors and warnings to stderr.
     progress : bool
         A progress bar on stderr over the stages (the scenario, the plant, the nominal
@@ -190,13 +190,13 @@ def build(args, preflight_run: bool = True, progress: bool = False):
         nominal plant, and the plant it runs on.
     """
     # deferred: the progress bar (tqdm), only when a command builds a plant
-    from ..loop.progress import progress_bar
+    from ..output.progress import progress_bar
 
     with progress_bar(3, f"reading {args.scenario}", unit="stage", enabled=progress) as bar:
         sc, plant = _build_plant(args, bar.update)
     if preflight_run:
         # deferred: the preflight check (MuJoCo), only when a command runs
-        from ..loop.preflight import preflight, refuse_problems
+        from ..onboard.preflight import preflight, refuse_problems
 
         findings = preflight(sc, plant)
         refuse_problems(findings, f"{sc.source}: " if sc.source else "")
@@ -220,7 +220,7 @@ def report_findings(args) -> None:
 def _build_plant(args, stage=lambda: None):
     """Scenario and plant from the run/compare options."""
     # deferred: the scenario registry and the plants (MuJoCo), only when a command runs
-    from ..loop.scenarios import make_plant
+    from ..scenario.registry import make_plant
 
     sc = scenario_from_args(args)
     stage()
@@ -253,7 +253,7 @@ def _build_plant(args, stage=lambda: None):
                           "starts from its own local models (--init plant, the default there)")
     if args.plant == "mjcf":
         # deferred: your own MJCF as a plant (MuJoCo), only for --plant mjcf
-        from ..loop.byo import adapt_scenario, mjcf_plant
+        from ..scenario.byo import adapt_scenario, mjcf_plant
 
         plant = mjcf_plant(_plant_spec(args))
         stage()
@@ -283,7 +283,7 @@ def _nominal(sc, plant):
     """The scenario with the controller's models from the nominal plant (here the plant
     as built: a run changes it only through its schedule, after k = 0)."""
     # deferred: the nominal models (MuJoCo linearization), only when a command runs
-    from ..loop.nominal import with_nominal
+    from ..scenario.nominal import with_nominal
 
     return with_nominal(sc, plant)
 
@@ -310,8 +310,8 @@ def simulate_run(sc, plant, steps, label, monitor="full", engine="auto", placer=
         The run.
     """
     # deferred: the closed loop (MuJoCo) and its progress bar (tqdm), only for a run
-    from ..loop.progress import progress_bar
     from ..loop.simulate import simulate
+    from ..output.progress import progress_bar
 
     n = sc.steps if steps is None else steps
     with progress_bar(n, label) as bar:

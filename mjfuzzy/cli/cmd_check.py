@@ -45,8 +45,8 @@ def cmd_check(args) -> int:
         1 if a finding is an error, else 0.
     """
     # deferred: the preflight check (MuJoCo), only when the command runs
-    from ..loop.controllers import names_only
-    from ..loop.preflight import Finding, preflight
+    from ..onboard.preflight import Finding, preflight
+    from ..scenario.controller_choice import names_only
 
     with names_only():  # no user controller is imported, whatever names one
         sc, plant = build(args, preflight_run=False, progress=True)  # a large model: a bar
@@ -72,7 +72,7 @@ def _python_finding(sc, args) -> str | None:
     """What a ``python:`` controller would import on a run (nothing for the others);
     looked up without importing it."""
     # deferred: the controllers, only when the command runs
-    from ..loop.controllers import ALLOW_PYTHON_ENV, python_allowed, user_target
+    from ..scenario.controller_choice import ALLOW_PYTHON_ENV, python_allowed, user_target
 
     target = user_target(sc.controller)
     if target is None:

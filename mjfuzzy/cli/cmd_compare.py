@@ -44,8 +44,8 @@ def cmd_compare(args) -> int:
         0.
     """
     # deferred: the outputs and the comparison (MuJoCo, matplotlib), only for this command
-    from ..loop.outputs import check_dir, staged_dir
-    from ..loop.progress import progress_bar
+    from ..output.progress import progress_bar
+    from ..output.staging import check_dir, staged_dir
     from ..studies.compare import compare
 
     check_steps(args)

@@ -50,7 +50,7 @@ def cmd_init(args) -> int:
         0 (a file with problems is still written, its header listing them).
     """
     # deferred: the scenario-file writer (MuJoCo), only when the command runs
-    from ..loop.init_file import scenario_text
+    from ..onboard.init_file import scenario_text
 
     out = Path(args.out) if args.out else None
     if out is not None and out.is_dir():
@@ -70,7 +70,7 @@ def cmd_init(args) -> int:
         sys.stdout.write(text)
     else:
         # deferred: the output folders, only when a file is written
-        from ..loop.outputs import staged_file
+        from ..output.staging import staged_file
 
         with staged_file(out) as tmp:
             tmp.write_text(text, encoding="utf-8")
@@ -87,10 +87,10 @@ def cmd_init(args) -> int:
 def _check_replaceable(out: Path, model: Path, force: bool) -> None:
     """Refuse an existing ``--out`` that is the model itself (even with ``--force``: the
     scenario would replace the model it points at), that is not a scenario file ``init``
-    wrote (its first line says so: :data:`~mjfuzzy.loop.init_file.MARK`), or, without
+    wrote (its first line says so: :data:`~mjfuzzy.onboard.init_file.MARK`), or, without
     ``--force``, any existing file."""
     # deferred: the mark init writes (loop.init_file imports MuJoCo)
-    from ..loop.init_file import written_by_init
+    from ..onboard.init_file import written_by_init
 
     try:
         same = model.exists() and os.path.samefile(out, model)

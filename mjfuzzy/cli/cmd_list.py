@@ -43,8 +43,8 @@ def cmd_list(args) -> int:
         0; a scenario file that cannot be read is one line of the listing.
     """
     # deferred: the scenario files and registry (MuJoCo), only when the command runs
-    from ..loop.scenario_file import shipped_scenarios
-    from ..loop.scenarios import get_scenario
+    from ..scenario.reader import shipped_scenarios
+    from ..scenario.registry import get_scenario
 
     print("scenarios (scenarios/NAME.toml; 'mjfuzzy run PATH.toml' runs any scenario file):")
     for name in shipped_scenarios():

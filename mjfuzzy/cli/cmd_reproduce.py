@@ -47,7 +47,7 @@ def cmd_reproduce(args) -> int:
         0.
     """
     # deferred: the output folders and the reproduction (MuJoCo, matplotlib), only here
-    from ..loop.outputs import check_dir, staged_dir
+    from ..output.staging import check_dir, staged_dir
     from ..studies.reproduce import reproduce
 
     out = check_dir(Path(args.out))
@@ -70,7 +70,7 @@ def cmd_reproduce(args) -> int:
     print(f"report: {out / report.name}")
     if args.update_docs:
         # deferred: the staged writes and the findings page, only with --update-docs
-        from ..loop.outputs import staged_file
+        from ..output.staging import staged_file
         from ..studies.findings import findings_body, replace_readme_block
 
         text = (out / "findings.md").read_text()

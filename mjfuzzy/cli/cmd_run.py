@@ -85,7 +85,7 @@ def _certify(tr, every):
     """--certify: the LMI certificates along the run, into its arrays and events."""
     # deferred: the LMI certificates (cvxpy, Clarabel), only for --certify
     from ..loop.certificates import certify_run, lmi_summary
-    from ..loop.progress import progress_bar
+    from ..output.progress import progress_bar
 
     with progress_bar(1, "LMI certificates", unit="run"):
         tr.arrays.update(certify_run(tr, every, events=tr.events))
@@ -124,7 +124,7 @@ def _episodes(args, sc, plant=None):
                           f"{len(spread)}")
     if plant is not None:  # every start inside the joints' ranges: x0 +- the spread
         # deferred: the preflight check (MuJoCo), only for --episodes
-        from ..loop.preflight import outside_ranges
+        from ..onboard.preflight import outside_ranges
 
         x0, s = np.asarray(sc.x0, float), np.broadcast_to(np.asarray(spread, float),
                                                            (len(sc.x0),))
@@ -141,8 +141,8 @@ def _run_batch(args, sc, plant, starts, out, placer=None) -> int:
     # deferred: the batch runs (MuJoCo) and their figure (matplotlib), only for --episodes
     from ..loop.batch import make_batch_plant
     from ..loop.lockstep import run_lockstep
-    from ..loop.outputs import staged_dir
-    from ..loop.progress import progress_bar
+    from ..output.progress import progress_bar
+    from ..output.staging import staged_dir
     from ..viz.figures import ensemble_figure
 
     # run_lockstep checks every episode's start ("episode i: ...") before it simulates
@@ -178,7 +178,7 @@ def cmd_run(args) -> int:
         0 when the run finished; 3 with ``--strict`` unless it (every episode) settled.
     """
     # deferred: the output folders and the figures (matplotlib), only when the command runs
-    from ..loop.outputs import check_dir, staged_dir
+    from ..output.staging import check_dir, staged_dir
     from ..viz.figures import paper_figures
 
     check_steps(args)

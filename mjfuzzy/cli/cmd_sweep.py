@@ -110,7 +110,7 @@ def _copy_report(name: str, out: Path) -> None:
     """``--update-docs``: the report and figures of ``out`` as ``docs/sweep-NAME-*`` (an
     earlier report's files removed; the report's figure links renamed to match)."""
     # deferred: the staged writes, only with --update-docs
-    from ..loop.outputs import staged_file
+    from ..output.staging import staged_file
 
     copied = []
     for old in Path("docs").glob(f"sweep-{name}-*"):  # an earlier report's

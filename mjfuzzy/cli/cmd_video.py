@@ -65,7 +65,7 @@ def cmd_video(args) -> int:
     ghost = None
     if args.ghost:
         # deferred: the plants (MuJoCo), only for --ghost
-        from ..loop.scenarios import make_plant
+        from ..scenario.registry import make_plant
 
         ghost = simulate_run(sc, make_plant(sc, "analytic"), args.steps,
                              f"{sc.name} on analytic")

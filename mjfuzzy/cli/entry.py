@@ -27,7 +27,7 @@ class _Interrupt:
     A terminal's Ctrl-C also reaches ffmpeg, which may die first; the failure that then
     surfaces (a broken pipe, a RenderError) is still reported as the interruption. The
     ``seen`` flag also tells a KeyboardInterrupt that user code raised itself from a real
-    signal (:func:`mjfuzzy.loop.usercode.real_interrupt` reads it).
+    signal (:func:`mjfuzzy.scenario.usercode.real_interrupt` reads it).
     """
 
     seen = False
@@ -105,9 +105,9 @@ class _State:
     @property
     def wrote(self) -> list:
         """What the command said it wrote, then every other target it moved into place
-        (:mod:`mjfuzzy.loop.locks` records them), each once."""
+        (:mod:`mjfuzzy.output.locks` records them), each once."""
         wrote = list(getattr(self.args, "wrote", []) or [])
-        locks = sys.modules.get("mjfuzzy.loop.locks")  # imported by then, if it wrote
+        locks = sys.modules.get("mjfuzzy.output.locks")  # imported by then, if it wrote
         for path in (locks._owned.get("written", []) if locks is not None else []):
             if str(path).rstrip("/") not in {str(w).rstrip("/") for w in wrote}:
                 wrote.append(path)
@@ -223,7 +223,7 @@ def main(argv=None) -> int:
         The exit status (``check`` also returns 1 when it finds an error).
     """
     process = argv is None
-    locks = sys.modules.get("mjfuzzy.loop.locks")
+    locks = sys.modules.get("mjfuzzy.output.locks")
     if locks is not None:  # an earlier call's in this process
         locks._owned["written"] = []
     state = _State(list(sys.argv[1:] if argv is None else argv))
@@ -324,8 +324,8 @@ def _run(state: _State) -> int:
                          f"got {args.out!r} (see 'mjfuzzy {args.command} --help')\n")
         return 2
     # deferred: the output claims (fcntl), only once a command runs
-    from ..loop import usercode
-    from ..loop.outputs import owning
+    from ..output.staging import owning
+    from ..scenario import usercode
 
     limit = (usercode._LIMIT[0], os.environ.get(usercode.STEP_TIMEOUT_ENV))
     try:

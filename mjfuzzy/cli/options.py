@@ -36,7 +36,7 @@ def scenario_options(sp: argparse.ArgumentParser) -> None:
         :func:`mjfuzzy.cli.build.scenario_from_args`.
     """
     # deferred: the scenario registry (MuJoCo), not on `import mjfuzzy.cli` (parse_delta)
-    from ..loop.scenarios import INIT_CHOICES
+    from ..scenario.registry import INIT_CHOICES
 
     sp.add_argument("scenario", help="scenario name (see 'mjfuzzy list') or the path of a "
                     "scenario file (.toml)")
@@ -205,7 +205,7 @@ def wait_option(sp: argparse.ArgumentParser) -> None:
     ----------
     sp : argparse.ArgumentParser
         The command's parser; ``--wait`` (no limit) or ``--wait SECONDS`` is its last
-        option. :func:`mjfuzzy.cli.main` hands it to :func:`mjfuzzy.loop.locks.owning`.
+        option. :func:`mjfuzzy.cli.main` hands it to :func:`mjfuzzy.output.locks.owning`.
     """
     sp.add_argument("--wait", nargs="?", const=True, default=False, type=_seconds,
                     metavar="SECONDS", help="if another mjfuzzy is writing the same "

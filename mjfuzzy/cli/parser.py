@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .. import __version__
+from .._version import __version__
 from .cmd_beyond import add_command as add_beyond
 from .cmd_check import add_command as add_check
 from .cmd_compare import add_command as add_compare

@@ -66,8 +66,8 @@ def run_study(args, name: str, n_runs: int, runs, markdown, show: bool = False,
         0, the exit status.
     """
     # deferred: the output folders and the progress bar (tqdm), only when a study runs
-    from ..loop.outputs import check_dir, staged_dir, staged_file
-    from ..loop.progress import progress_bar
+    from ..output.progress import progress_bar
+    from ..output.staging import check_dir, staged_dir, staged_file
 
     out = check_dir(Path(args.out))
     if args.update_docs:

@@ -1,6 +1,6 @@
 """Many episodes at once: :func:`simulate_batch` and the batch plants it builds.
 
-Each episode is a :class:`~mjfuzzy.loop.scenarios.Scenario`; they share the rule base,
+Each episode is a :class:`~mjfuzzy.scenario.registry.Scenario`; they share the rule base,
 the poles and Te, and may differ in anything else: x0, noise and its seed, the physical
 parameters and their schedule, delta, the actuator limit, the initial estimates. All run
 in lock-step through the loop that :func:`~mjfuzzy.loop.simulate.simulate` runs for one
@@ -17,9 +17,9 @@ from ..errors import ConfigError
 from ..plants.base import AnalyticPlant
 from ..plants.batch import AnalyticBatch, MujocoBatch
 from ..plants.mujoco_plant import MujocoPlant
+from ..scenario.registry import Scenario, make_plant
 from .lockstep import run_lockstep
 from .results import BatchTrajectory
-from .scenarios import Scenario, make_plant
 
 __all__ = ["simulate_batch", "make_batch_plant", "perturbed"]
 

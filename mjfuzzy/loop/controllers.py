@@ -13,10 +13,11 @@ fixed      the same PDC on the initial (nominal) local models, never updated: th
 oracle     the same fixed PDC on the *true* plant's own local models (eq. 6) with the
            parameters in force at each step (a scheduled change reaches it at once)
 lqr        discrete LQR on the nominal model linearized at the origin, u = -K x; Q and
-           R from the scenario, by default Bryson's rule (:mod:`mjfuzzy.loop.weights`);
+           R from the scenario, by default Bryson's rule (:mod:`mjfuzzy.scenario.weights`);
            on the affine model u = u_eq - K x, u_eq the input that holds the origin
 python:M:C a user's class C from module M (or a file ``path/to/file.py``) that
-           follows :class:`Controller`
+           follows :class:`Controller` (the names, and the consent a user's class
+           needs: :mod:`mjfuzzy.scenario.controller_choice`)
 ========== ======================================================================
 
 The PDC family (adaptive, fixed, oracle) runs in the loop's own PDC path
@@ -28,32 +29,18 @@ the same input limits (the scenario's and the plant's own), so the comparison is
 
 from __future__ import annotations
 
-import contextlib
-import dataclasses
-import functools
-import importlib
-import importlib.util
-import os
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ..errors import ConfigError, PlacementError
-from .usercode import call as call_user
-from .usercode import failure
-from .weights import check_weights, resolved_weights
+from ..errors import PlacementError
+from ..scenario.controller_choice import PDC_CONTROLLERS, check_controller, user_class
+from ..scenario.usercode import call as call_user
+from ..scenario.weights import resolved_weights
 
-__all__ = ["Controller", "ControlContext", "LQR", "CONTROLLERS", "PDC_CONTROLLERS",
-           "check_controller", "make_controller", "lqr_gain", "check_weights",
-           "ALLOW_PYTHON_ENV", "python_allowed", "check_consent", "check_file_controller",
-           "names_only", "user_target"]
-
-#: The built-in controllers (``python:MODULE:CLASS`` names a user's).
-CONTROLLERS = ("adaptive", "fixed", "oracle", "lqr")
-#: The ones that run the loop's PDC path (rule weights, estimates, per-rule gains).
-PDC_CONTROLLERS = ("adaptive", "fixed", "oracle")
+__all__ = ["Controller", "ControlContext", "LQR", "make_controller", "lqr_gain",
+           "context_for", "describe"]
 
 
 @dataclass(frozen=True)
@@ -79,7 +66,7 @@ class ControlContext:
         Per episode and input, the limits the command is clipped to (E, m).
     Q, R : numpy.ndarray
         The LQR weights (n, n) and (m, m): the scenario's; Bryson's rule where
-        :func:`~mjfuzzy.loop.nominal.with_nominal` resolved them (the CLI and sweeps do),
+        :func:`~mjfuzzy.scenario.nominal.with_nominal` resolved them (the CLI and sweeps do),
         identity where a scenario built in Python gives none.
     u_eq : numpy.ndarray
         Per episode, the input that holds the origin on the nominal model (E, m):
@@ -166,147 +153,6 @@ class LQR:
                 "K": self.K.tolist(), "u_eq": self.u_eq.tolist()}
 
 
-#: The environment variable that, set to ``1``, gives the consent ``--allow-python`` gives.
-ALLOW_PYTHON_ENV = "MJFUZZY_ALLOW_PYTHON"
-
-_NAMES_ONLY = [0]  # > 0 inside names_only(): no user module is imported, whatever asks
-
-
-def python_allowed(allow_python: bool = False) -> bool:
-    """Whether a ``python:`` controller named in a file may be imported: ``allow_python``
-    (the CLI's ``--allow-python``) or ``MJFUZZY_ALLOW_PYTHON=1`` in the environment (the
-    value ``1`` only, spaces around it ignored: ``0``, an empty value, ``yes`` or
-    ``true`` are no consent)."""
-    return bool(allow_python) or os.environ.get(ALLOW_PYTHON_ENV, "").strip() == "1"
-
-
-@contextlib.contextmanager
-def names_only():
-    """Within it, no user controller is imported: :func:`check_controller` checks a
-    ``python:`` name's form only, a file's ``python:`` name needs no consent (nothing
-    will run it), and anything that would import one (:func:`make_controller`) is a
-    :class:`~mjfuzzy.errors.ConfigError` instead. ``mjfuzzy check`` and the sweep
-    report read files this way."""
-    _NAMES_ONLY[0] += 1
-    try:
-        yield
-    finally:
-        _NAMES_ONLY[0] -= 1
-
-
-def user_target(name) -> tuple[str, str] | None:
-    """``(module, class)`` of a ``python:MODULE:CLASS`` name (MODULE may be a file
-    ``path/to/file.py``); None for any other name. Imports nothing.
-
-    Raises
-    ------
-    ConfigError
-        A ``python:`` name without both parts.
-    """
-    if not isinstance(name, str) or not name.startswith("python:"):
-        return None
-    module, sep, cls_name = name[len("python:"):].rpartition(":")
-    if not sep or not module or not cls_name:
-        raise ConfigError(f"a user controller is 'python:MODULE:CLASS' (e.g. "
-                          f"python:mjfuzzy.examples.nominal_placement:NominalPlacement); got "
-                          f"{name!r}")
-    return module, cls_name
-
-
-def check_consent(name, where: str, allow_python: bool = False) -> None:
-    """Refuse a ``python:`` controller name read from a file (``where``: the file and
-    its key, e.g. ``"sweep.toml: [axes] controller"``) unless :func:`python_allowed`
-    or inside :func:`names_only`. Imports nothing, whatever the answer.
-
-    Raises
-    ------
-    ConfigError
-        A ``python:`` name without consent, naming ``where``, the name and the flag.
-    """
-    if isinstance(name, str) and name.startswith("python:") and not _NAMES_ONLY[0] \
-            and not python_allowed(allow_python):
-        raise ConfigError(f"{where} = {name!r} would import and run code from the file; "
-                          f"pass --allow-python (or set {ALLOW_PYTHON_ENV}=1) if you trust it")
-
-
-def check_file_controller(name, where: str, allow_python: bool = False) -> str:
-    """:func:`check_controller` for a name read from a file: a ``python:`` name, which
-    would import and run the module it names, is refused by :func:`check_consent`
-    *before* anything is imported (inside :func:`names_only`: its form is checked,
-    nothing is imported).
-
-    Raises
-    ------
-    ConfigError
-        What :func:`check_consent` or :func:`check_controller` refuses.
-    """
-    check_consent(name, where, allow_python)
-    return check_controller(name)
-
-
-def check_controller(name) -> str:
-    """The name if it is a built-in controller or a ``python:MODULE:CLASS`` that imports
-    and follows :class:`Controller` (inside :func:`names_only`: of that form, not
-    imported).
-
-    Raises
-    ------
-    ConfigError
-        Unknown name, a module that does not import, no such class, or a class without
-        ``reset`` and ``act``.
-    """
-    if not isinstance(name, str):
-        raise ConfigError(f"a controller is a name ({list(CONTROLLERS)}) or "
-                          f"'python:MODULE:CLASS'; got {name!r}")
-    if name in CONTROLLERS:
-        return name
-    if name.startswith("python:"):
-        user_target(name)
-        if not _NAMES_ONLY[0]:
-            _user_class(name)
-        return name
-    raise ConfigError(f"unknown controller {name!r}; known: {list(CONTROLLERS)}, or "
-                      "'python:MODULE:CLASS' for your own (see mjfuzzy.examples)")
-
-
-def _user_class(name: str):
-    if _NAMES_ONLY[0]:  # the guarantee of names_only(), whatever path led here
-        raise ConfigError(f"controller {name!r}: not imported here (this command reads "
-                          "controller names only)")
-    return _import_user_class(name)
-
-
-@functools.lru_cache(maxsize=64)  # every episode's check names it: import (or exec) once
-def _import_user_class(name: str):
-    module, cls_name = user_target(name)
-    try:
-        if module.endswith(".py"):
-            path = Path(module)
-            if not path.is_file():
-                raise ConfigError(f"controller {name!r}: file {module} not found")
-            spec = importlib.util.spec_from_file_location(f"mjfuzzy_user_{path.stem}", path)
-            mod = importlib.util.module_from_spec(spec)
-            spec.loader.exec_module(mod)
-        else:
-            mod = importlib.import_module(module)
-    except ConfigError:
-        raise
-    except Exception as exc:  # a user's module: any error it raises on import
-        raise ConfigError(f"controller {name!r}: module {module} does not import "
-                          f"({type(exc).__name__}: {exc})") from None
-    except BaseException as exc:  # sys.exit() or a KeyboardInterrupt of its own (user code)
-        raise failure(name, f"module {module} (on import)", exc) from None
-    cls = getattr(mod, cls_name, None)
-    if cls is None or not callable(cls):
-        raise ConfigError(f"controller {name!r}: {module} has no class {cls_name!r}")
-    missing = [m for m in ("reset", "act") if not callable(getattr(cls, m, None))]
-    if missing:
-        raise ConfigError(f"controller {name!r}: {cls_name} lacks {missing}; a controller "
-                          "has reset(context) and act(k, episodes, y) -> u "
-                          "(mjfuzzy.loop.controllers.Controller)")
-    return cls
-
-
 def make_controller(name: str) -> Controller | None:
     """A fresh controller object for ``name``; None for the PDC family (the loop runs
     those itself)."""
@@ -315,7 +161,7 @@ def make_controller(name: str) -> Controller | None:
         return None
     if name == "lqr":
         return LQR()
-    cls = _user_class(name)
+    cls = user_class(name)
     return call_user(name, f"{cls.__name__}()", cls, limit=0)  # a user's constructor
 
 
@@ -350,8 +196,3 @@ def describe(controller, name: str) -> dict:
     return out
 
 
-def replace_weights(scenario, Q=None, R=None):
-    """The scenario with LQR weights (nested tuples, so scenarios stay hashable)."""
-    def tup(a):
-        return None if a is None else tuple(map(tuple, np.asarray(a, float).tolist()))
-    return dataclasses.replace(scenario, lqr_Q=tup(Q), lqr_R=tup(R))

@@ -48,6 +48,9 @@ from ..errors import ConfigError, PlacementError
 from ..plants.base import ParamSchedule
 from ..plants.batch import MujocoBatch, SingleBatch
 from ..plants.mujoco_plant import MujocoPlant
+from ..scenario.controller_choice import PDC_CONTROLLERS
+from ..scenario.registry import Scenario
+from ..scenario.usercode import call as call_user
 from ..ts import kernels
 from ..ts.affine import (
     affine_gain,
@@ -78,7 +81,7 @@ from .compiled import (
     mujoco_estimate_step,
     warm,
 )
-from .controllers import PDC_CONTROLLERS, context_for, make_controller
+from .controllers import context_for, make_controller
 from .controllers import describe as describe_controller
 from .events import record_event
 from .layout import _allocate, array_bytes, available_memory, check_size
@@ -86,8 +89,6 @@ from .monitor import Truth, monitor_arrays, monitor_summaries
 from .post_checks import joint_limits, outside_state
 from .results import BatchTrajectory
 from .run_config import check_start, run_bounds, scenario_config
-from .scenarios import Scenario
-from .usercode import call as call_user
 
 __all__ = ["run_lockstep", "MONITORS", "record_event", "array_bytes", "available_memory",
            "check_size"]
@@ -357,7 +358,7 @@ class _Run:
         check_size(steps, E, n, m, r, monitor, sc0.model == "affine")
         if any(sc.equilibrium == "hold" for sc in scenarios):  # not resolved into u_ops yet
             raise ConfigError("equilibrium = 'hold' needs the holding inputs, which "
-                              "mjfuzzy.loop.nominal.with_nominal(scenario, plant) computes on "
+                              "mjfuzzy.scenario.nominal.with_nominal(scenario, plant) computes on "
                               "the nominal plant: call it before simulating (the CLI and "
                               "sweeps do)")
         for i, sc in enumerate(scenarios):

@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__  # the package's own (an editable install's metadata can lag)
+from .._version import __version__  # the package's own (an editable install's metadata can lag)
 from ..errors import ConfigError
+from ..scenario.settling import Settle, settle_from
 from .certificates import lmi_summary
-from .settling import Settle, settle_from
 
 __all__ = ["Trajectory", "BatchTrajectory", "settle_step", "package_versions", "outcome",
            "run_status", "STATUSES", "saturation",

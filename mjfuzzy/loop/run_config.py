@@ -7,12 +7,12 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..plants.base import ParamSchedule, param_table
+from ..scenario.controller_choice import check_controller
+from ..scenario.nominal import check_estimates, run_bounds
+from ..scenario.registry import Scenario
+from ..scenario.settling import settle_from
 from ..ts.affine import MODELS
 from ..ts.estimator import EPS_FORMS, DeltaSchedule
-from .controllers import check_controller
-from .nominal import check_estimates, run_bounds
-from .scenarios import Scenario
-from .settling import settle_from
 
 __all__ = ["scenario_config", "check_start", "run_bounds", "outside_ranges"]
 

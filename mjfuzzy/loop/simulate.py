@@ -8,10 +8,10 @@ from __future__ import annotations
 
 from ..errors import ConfigError
 from ..plants.batch import SingleBatch
+from ..scenario.registry import Scenario, make_plant
 from .lockstep import run_lockstep
 from .results import Trajectory
 from .run_config import check_start, run_bounds, scenario_config
-from .scenarios import Scenario, make_plant
 
 __all__ = ["simulate", "scenario_config", "check_start", "run_bounds"]
 

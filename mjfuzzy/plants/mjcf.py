@@ -38,7 +38,7 @@ class JointMap:
                               f"{self.offset}")
 
 
-#: The longest Te (s) a plant spec may have: :data:`mjfuzzy.loop.validate.MAX_DT`, which
+#: The longest Te (s) a plant spec may have: :data:`mjfuzzy.scenario.validate.MAX_DT`, which
 #: checks the same ``dt`` of a scenario file and ``--te`` (the plants cannot import the loop;
 #: ``tests/test_hostile_files.py`` holds the two equal).
 MAX_TE = 1.0

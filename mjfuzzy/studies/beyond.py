@@ -9,8 +9,8 @@ import numpy as np
 
 from ..loop.certificates import certify_run, lmi_summary
 from ..loop.results import when
-from ..loop.scenarios import get_scenario, make_plant
 from ..loop.simulate import simulate
+from ..scenario.registry import get_scenario, make_plant
 from ..ts.affine import offset_inputs
 from ..ts.lmi import LmiDesigner
 from .numerics import path_phrase

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..loop.scenarios import Scenario, make_plant
 from ..loop.simulate import simulate
+from ..scenario.registry import Scenario, make_plant
 from ..viz.figures import overlay
 
 __all__ = ["compare", "difference_table", "markdown_table"]

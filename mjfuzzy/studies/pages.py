@@ -26,7 +26,7 @@ import platform
 import re
 from importlib import metadata
 
-from .. import __version__
+from .._version import __version__
 from .numerics import describe_pinning
 
 __all__ = ["MADE_WITH", "KEY_PACKAGES", "provenance", "magnitude", "page_differences",

@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 
 from ..loop.results import when
-from ..loop.scenarios import paper_pendulum_matrices
 from ..plants import PendulumParams
 from ..plants.linearize import jacobians
 from ..plants.pendulum import pendulum_transition
+from ..scenario.registry import paper_pendulum_matrices
 
 __all__ = ["claims", "errata_checks", "write_report"]
 

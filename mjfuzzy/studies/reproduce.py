@@ -12,12 +12,12 @@ from pathlib import Path
 import numpy as np
 
 from ..loop.batch import perturbed, simulate_batch
-from ..loop.byo import adapt_scenario, mjcf_plant
-from ..loop.progress import progress_bar
 from ..loop.results import describe_outcome
-from ..loop.scenarios import PAPER_PLANTS, get_scenario, make_plant
 from ..loop.simulate import simulate
+from ..output.progress import progress_bar
 from ..plants.mjcf import JointMap, PlantSpec
+from ..scenario.byo import adapt_scenario, mjcf_plant
+from ..scenario.registry import PAPER_PLANTS, get_scenario, make_plant
 from ..viz.figures import overlay, paper_figures
 from ..viz.video import make_video
 from .compare import difference_table, markdown_table

@@ -11,13 +11,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..loop.byo import adapt_scenario, mjcf_plant
 from ..loop.results import when
-from ..loop.scenario_file import resolve_xml
-from ..loop.scenarios import get_scenario, make_plant
 from ..loop.simulate import simulate
 from ..plants.assets import model_path
 from ..plants.mjcf import JointMap, PlantSpec
+from ..scenario.byo import adapt_scenario, mjcf_plant
+from ..scenario.reader import resolve_xml
+from ..scenario.registry import get_scenario, make_plant
 from .numerics import path_phrase
 from .pages import provenance
 

@@ -30,8 +30,8 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import ConfigError, RenderError, UnknownNameError
-from ..loop.outputs import check_file, staged_file
-from ..loop.progress import progress_bar
+from ..output.progress import progress_bar
+from ..output.staging import check_file, staged_file
 from ..plants import ArmParams, PendulumParams
 from ..plants.assets import model_path
 from ..plants.gl import GL_HINT, check_backend, import_mujoco, quiet_gl

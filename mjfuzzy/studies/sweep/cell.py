@@ -13,13 +13,13 @@ import numpy as np
 
 from ...errors import ConfigError
 from ...loop.batch import make_batch_plant, perturbed
-from ...loop.byo import adapt_scenario, mjcf_plant
 from ...loop.lockstep import run_lockstep
-from ...loop.nominal import with_nominal, with_weights
-from ...loop.scenarios import Scenario, get_scenario, make_plant, with_init
-from ...loop.settling import settle_from
 from ...plants.fields import resolve_field, with_fields
 from ...plants.mjcf import spec_from_dict
+from ...scenario.byo import adapt_scenario, mjcf_plant
+from ...scenario.nominal import with_nominal, with_weights
+from ...scenario.registry import Scenario, get_scenario, make_plant, with_init
+from ...scenario.settling import settle_from
 
 __all__ = ["base_scenario", "proto_plant", "scaled_params", "build_cell", "run_cell",
            "episode_metrics", "cell_summary", "EPISODE_VARS", "CELL_VARS", "STATUS_CODES"]
@@ -72,7 +72,7 @@ def base_scenario(base: dict, layout: str | None = None, *,
                   allow_python: bool = False) -> Scenario:
     """The sweep's scenario (for your own MJCF: adapted to its state, input and masses);
     ``allow_python``: consent to its file's ``python:`` controller (see
-    :func:`~mjfuzzy.loop.scenario_file.load_scenario_file`)."""
+    :func:`~mjfuzzy.scenario.reader.load_scenario_file`)."""
     sc = get_scenario(base["scenario"], layout or base.get("layout"),
                       allow_python=allow_python)
     if isinstance(base["plant"], dict):

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import ConfigError, MjfuzzyError
-from ...loop.controllers import names_only
-from ...loop.outputs import _probe, staged_file
+from ...output.staging import _probe, staged_file
+from ...scenario.controller_choice import names_only
 from ...viz.responses import time_response_plot
 from ...viz.sweep_figures import heatmap, line_plot, paired_heatmap, scatter_plot, tick_labels
 from ..pages import provenance

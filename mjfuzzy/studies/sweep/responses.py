@@ -15,9 +15,9 @@ import numpy as np
 
 from ...errors import MjfuzzyError
 from ...loop.batch import make_batch_plant
-from ...loop.controllers import check_consent, names_only
 from ...loop.lockstep import run_lockstep
 from ...plants.mjlog import LOGGER
+from ...scenario.controller_choice import check_consent, names_only
 from .cell import base_scenario, build_cell
 from .nominal import nominal_index
 

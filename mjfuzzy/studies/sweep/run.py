@@ -21,9 +21,9 @@ from concurrent.futures import CancelledError
 from pathlib import Path
 
 from ...errors import ClusterError, ConfigError, MjfuzzyError
-from ...loop.outputs import LOCK, MARKER, check_dir, disk_error, exclusive
-from ...loop.progress import progress_bar
 from ...loop.results import package_versions
+from ...output.progress import progress_bar
+from ...output.staging import LOCK, MARKER, check_dir, disk_error, exclusive
 from ...plants.mjlog import LOGGER
 from .cell import run_cell
 from .cluster import check_workers, client

@@ -16,7 +16,7 @@
 
 Everything is checked by :func:`resolve` before anything runs or is written; each bad
 entry is one :class:`~mjfuzzy.errors.ConfigError` line naming the key, what it needs and
-what it got. The keys each table allows are those of :data:`mjfuzzy.loop.file_keys.SWEEP`,
+what it got. The keys each table allows are those of :data:`mjfuzzy.scenario.keys.SWEEP`,
 the table the documentation's key reference is generated from.
 """
 
@@ -34,19 +34,19 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import ConfigError, MjfuzzyError, UnknownNameError, parse_toml, read_text_file
-from ...loop.controllers import check_consent, check_controller
-from ...loop.failures import first_command_ratios
-from ...loop.file_keys import SWEEP as _SECTIONS
-from ...loop.fileformat import check_format
 from ...loop.layout import check_size
-from ...loop.names import check_output_name
-from ...loop.nominal import check_estimates, with_nominal
-from ...loop.preflight import outside_ranges
-from ...loop.scenarios import get_scenario, scenario_names, with_init
-from ...loop.settling import settle_from
-from ...loop.validate import check_delay, check_dt, check_noise, check_u_max
+from ...onboard.failures import first_command_ratios
+from ...onboard.preflight import outside_ranges
+from ...output.names import check_output_name
 from ...plants.fields import check_field_value, resolve_field
 from ...plants.mjcf import spec_from_dict
+from ...scenario.controller_choice import check_consent, check_controller
+from ...scenario.fileformat import check_format
+from ...scenario.keys import SWEEP as _SECTIONS
+from ...scenario.nominal import check_estimates, with_nominal
+from ...scenario.registry import get_scenario, scenario_names, with_init
+from ...scenario.settling import settle_from
+from ...scenario.validate import check_delay, check_dt, check_noise, check_u_max
 from .cell import base_scenario, proto_plant, scaled_params
 from .nominal import with_nominal_cell
 
@@ -55,7 +55,7 @@ log = logging.getLogger("mjfuzzy.sweep")
 __all__ = ["SweepSpec", "Axis", "resolve", "load_spec", "AXIS_KINDS", "cell_key", "MAX_CELLS",
            "check_limit", "too_many"]
 
-# The keys of each table: the sections of mjfuzzy.loop.file_keys.SWEEP.
+# The keys of each table: the sections of mjfuzzy.scenario.keys.SWEEP.
 _TOP_KEYS = set(_SECTIONS["top"].names)
 _PLANT_KEYS = set(_SECTIONS["plant"].names)
 _DESIGN_KEYS = set(_SECTIONS["design"].names)
@@ -64,7 +64,7 @@ _SCALE_KEYS = set(_SECTIONS["axes.scale"].names)
 _GRID_FORMS, _RANDOM_FORMS = ("linspace", "logspace"), ("range", "logrange")
 
 #: Axes that are not physical parameters or model fields: name -> what a value means (the
-#: fixed keys of the ``axes`` section of :data:`mjfuzzy.loop.file_keys.SWEEP`).
+#: fixed keys of the ``axes`` section of :data:`mjfuzzy.scenario.keys.SWEEP`).
 AXIS_KINDS = {k.name: k.description for k in _SECTIONS["axes"].keys}
 _INTEGER = {"delay", "change_step"}
 _TEXT = {"layout", "init", "controller"}

@@ -47,8 +47,8 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import ConfigError
-from ...loop.outputs import SWEEP_STORE
 from ...loop.results import package_versions
+from ...output.staging import SWEEP_STORE
 from .cell import EPISODE_VARS
 from .integrity import check_status, check_store, read_attrs
 from .spec import SweepSpec, _keyed, cell_key

@@ -14,8 +14,8 @@ import warnings
 import numpy as np
 
 from ...errors import MjfuzzyError
-from ...loop.controllers import names_only
-from ...loop.nominal import with_nominal
+from ...scenario.controller_choice import names_only
+from ...scenario.nominal import with_nominal
 from .cell import base_scenario, proto_plant
 from .nominal import fails_nominal, nominal_index
 from .stats import ALPHA, bootstrap_median_interval, min_discordant, wilson_interval

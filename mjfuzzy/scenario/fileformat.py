@@ -8,7 +8,7 @@ before anything else in it is judged, so that its new keys are not reported as m
 
 from __future__ import annotations
 
-from .. import __version__
+from .._version import __version__
 from ..errors import ConfigError
 
 __all__ = ["FORMAT", "check_format"]

@@ -2,7 +2,7 @@
 
 Every table (section) a reader accepts is a :class:`Section` here, with each of its
 keys: name, whether it is required, one line on what it means. The readers
-(:mod:`mjfuzzy.loop.scenario_file`, :mod:`mjfuzzy.studies.sweep.spec`) take the keys
+(:mod:`mjfuzzy.scenario.reader`, :mod:`mjfuzzy.studies.sweep.spec`) take the keys
 they allow and require from this table, and :func:`keys_markdown` turns it into the
 reference pages of the documentation site (``docs/hooks.py``), so that the keys a reader
 accepts, the keys the table lists and the keys the documentation shows are the same.
@@ -11,7 +11,7 @@ Sections whose keys the user chooses (names of membership functions, of pole set
 parameters) say what their keys are in :attr:`Section.free`; a section can have both
 fixed keys and free ones (a ``[[schedule.change]]`` has ``step`` and parameter names).
 Some sections are read by helpers shared with other inputs (``settle`` by
-:func:`mjfuzzy.loop.settling.settle_from`, ``[linearize]`` by
+:func:`mjfuzzy.scenario.settling.settle_from`, ``[linearize]`` by
 :func:`mjfuzzy.plants.mjcf.check_linearize`, the entries of a sweep's ``[plant] joints``
 by :class:`mjfuzzy.plants.mjcf.JointMap`); ``tests/test_file_keys.py`` holds them to
 this table.
@@ -107,7 +107,7 @@ _FORMAT = _k("format", "the file format it is written for (`CHANGELOG.md`); a fi
 _SETTLE = Section(
     "`settle`", "When a run counts as settled, an inline table `settle = { tol = 0.02, norm = "
     "\"max\", scale = \"x0\", hold = 10 }` (missing keys take these defaults, defined in "
-    "`mjfuzzy/loop/settling.py`).",
+    "`mjfuzzy/scenario/settling.py`).",
     (_k("tol", "the band: a fraction of |x(0)| (`scale = \"x0\"`; 1e-3 when x(0) = 0) or its "
         "size (`scale = \"absolute\"`), a finite number > 0 (default 0.02)"),
      _k("norm", "the norm of x: `\"max\"` (the largest entry, the default) or `\"2\"` (the "
@@ -134,7 +134,7 @@ _INPUT_LIMITS = _k("limits", "`[LO, HI]`: the input's limits, LO < HI (an xml pl
 _INPUT_NAME = _k("name", "a name for the input (accepted; nothing reads it)")
 
 #: The membership functions' types and their parameters, in the order their classes take
-#: them (``mjfuzzy.loop.scenario_file.MEMBERSHIP_TYPES`` pairs each with its class).
+#: them (``mjfuzzy.scenario.reader.MEMBERSHIP_TYPES`` pairs each with its class).
 _MEMBERSHIP = {
     "gaussian": ("`exp(-(z - center)^2 / (2 sigma^2))`",
                  (("center", "the peak (degree 1)"), ("sigma", "the width, > 0"))),

@@ -19,8 +19,8 @@ import math
 import numpy as np
 
 from ..errors import ConfigError, MjfuzzyError
+from ..scenario.nominal import limit_ratios
 from ..ts.placement import PolePlacer
-from .nominal import limit_ratios
 
 __all__ = ["bandwidth_poles", "first_command_ratio", "fitting_bandwidth", "DEFAULT_HZ",
            "SLOWEST"]

@@ -8,7 +8,7 @@ paper's own examples are files in this format (``scenarios/pendulum.toml`` and
 ``scenarios/arm.toml``); ``docs/scenario-files.md`` is the reference. Every key is checked:
 an unknown or repeated name, a wrong type or a wrong size is a one-line
 :class:`~mjfuzzy.errors.ConfigError` naming the file and the key. The keys each table
-allows and requires are those of :data:`mjfuzzy.loop.file_keys.SCENARIO`, the table the
+allows and requires are those of :data:`mjfuzzy.scenario.keys.SCENARIO`, the table the
 documentation's key reference is generated from.
 """
 
@@ -30,6 +30,7 @@ from ..errors import (
     parse_toml,
     read_text_file,
 )
+from ..output.names import check_output_name
 from ..plants import ArmParams, PendulumParams
 from ..plants.inventory import actuators_of
 from ..plants.mjcf import (
@@ -48,12 +49,11 @@ from ..ts.affine import MODELS
 from ..ts.estimator import EPS_FORMS, DeltaSchedule
 from ..ts.fuzzy import FuzzySet, RuleBase
 from ..ts.placement import validate_poles
-from .controllers import check_file_controller, check_weights, replace_weights
-from .file_keys import SCENARIO as _SECTIONS
+from .controller_choice import check_file_controller, replace_weights
 from .fileformat import check_format
-from .names import check_output_name
+from .keys import SCENARIO as _SECTIONS
 from .nominal import check_estimates
-from .scenario import PLANT_CLASSES, Scenario, analytic_init
+from .record import PLANT_CLASSES, Scenario, analytic_init
 from .settling import settle_from
 from .validate import (
     check_dead_zone,
@@ -68,6 +68,7 @@ from .validate import (
     one_of,
     whole,
 )
+from .weights import check_weights
 
 __all__ = ["load_scenario_file", "scenarios_dir", "shipped_scenarios", "MEMBERSHIP_TYPES",
            "resolve_xml", "parse_number"]
@@ -77,7 +78,7 @@ _MEMBERSHIP_CLASSES = {"gaussian": mfs.Gaussian, "sigmoid": mfs.Sigmoid,
                        "trapezoidal": mfs.Trapezoidal, "complement": mfs.Complement}
 
 #: ``type`` of a membership function -> (class, its parameters in the order the class
-#: takes them: the ``membership.TYPE`` section of :mod:`mjfuzzy.loop.file_keys`).
+#: takes them: the ``membership.TYPE`` section of :mod:`mjfuzzy.scenario.keys`).
 MEMBERSHIP_TYPES = {t: (cls, _SECTIONS[f"membership.{t}"].names)
                     for t, cls in _MEMBERSHIP_CLASSES.items()}
 
@@ -162,7 +163,7 @@ def _keys(table, allowed, where: str, required=()) -> None:
 
 
 def _check(table, section: str, where: str, free=()) -> None:
-    """``table`` against one section of the keys' table (:mod:`mjfuzzy.loop.file_keys`):
+    """``table`` against one section of the keys' table (:mod:`mjfuzzy.scenario.keys`):
     its fixed keys and the free keys ``free`` allowed, its required keys needed."""
     sec = _SECTIONS[section]
     _keys(table, sec.allowed(free), where, required=sec.required)

@@ -351,7 +351,7 @@ def exclusive(folder, what: str = "mjfuzzy", wait=None):
         os.close(fd)  # releases the lock
 
 
-# The targets a command owns (see mjfuzzy.loop.outputs._own): claimed for the rest of the
+# The targets a command owns (see mjfuzzy.output.staging._own): claimed for the rest of the
 # command (:func:`owning`, entered by the CLI), so a second command writing the same
 # target is refused (or waits) before it simulates anything.
 # ``written``: the targets it has moved into place, whole (kept past the block, for the
@@ -362,8 +362,8 @@ _owned: dict = {"stack": None, "paths": set(), "wait": False, "what": "mjfuzzy",
 
 @contextlib.contextmanager
 def owning(wait=False, what: str = "mjfuzzy"):
-    """While the block runs, every target :func:`mjfuzzy.loop.outputs.check_dir` or
-    :func:`~mjfuzzy.loop.outputs.check_file` passes is claimed (:func:`claim`) until the
+    """While the block runs, every target :func:`mjfuzzy.output.staging.check_dir` or
+    :func:`~mjfuzzy.output.staging.check_file` passes is claimed (:func:`claim`) until the
     block ends; ``wait``: wait for another holder instead of refusing (True: no limit; a
     number: at most that many seconds); ``what``: how a refusal names the holder (the
     command). Outside it (library use) nothing is claimed."""

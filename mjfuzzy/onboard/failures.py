@@ -9,13 +9,14 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import MjfuzzyError
+from ..loop.controllers import lqr_gain
+from ..loop.simulate import run_bounds
 from ..plants.inventory import joints_of
+from ..scenario.nominal import input_bounds, limit_ratios
+from ..scenario.weights import check_weights
 from ..ts.pdc import pdc_control
 from ..ts.placement import PolePlacer
-from .controllers import check_weights, lqr_gain
 from .init_bounds import outside_bounds, robot_joints
-from .nominal import input_bounds, limit_ratios
-from .simulate import run_bounds
 
 __all__ = ["base_joints", "bound_findings", "first_commands", "first_command_ratios",
            "command_findings"]
@@ -24,7 +25,7 @@ __all__ = ["base_joints", "bound_findings", "first_commands", "first_command_rat
 def base_joints(model, state_labels) -> list[str]:
     """The joints outside the state that carry the robot as a whole under gravity: a free
     joint, or a hinge or slide of a body attached to the world (a planar base's root
-    joints), in the robot's tree (:func:`~mjfuzzy.loop.init_bounds.robot_joints`). Where
+    joints), in the robot's tree (:func:`~mjfuzzy.onboard.init_bounds.robot_joints`). Where
     there is one, a model held at rest (``mj_inverse``) is not what a run does: the base
     falls, lands, pushes on the ground."""
     if not np.any(np.asarray(model.opt.gravity) != 0):

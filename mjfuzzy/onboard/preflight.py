@@ -11,7 +11,7 @@ with its condition number); the equilibrium residual at the origin and at each r
 operating point (MuJoCo's inverse dynamics: the generalized force needed to hold it,
 against what the actuators can give); notes on frictionloss, servos and tendons; a
 frictionloss the linear law cannot break inside the settle band, and contacts at a rule's
-operating point (:mod:`~mjfuzzy.loop.operating_checks`); and the settle and divergence
+operating point (:mod:`~mjfuzzy.onboard.operating_checks`); and the settle and divergence
 thresholds that will apply.
 """
 
@@ -23,16 +23,16 @@ import mujoco
 import numpy as np
 
 from ..errors import ConfigError, MjfuzzyError
+from ..loop.run_config import outside_ranges
+from ..loop.simulate import run_bounds
 from ..plants.base import AnalyticPlant
 from ..plants.equilibrium import actuator_map, holding_input, is_held, residual, state_acceleration
 from ..plants.inventory import actuators_of, joints_of
+from ..scenario.nominal import input_bounds
+from ..scenario.settling import settle_from
 from ..ts.placement import PolePlacer, place_poles
 from .failures import base_joints, bound_findings, command_findings
-from .nominal import input_bounds
 from .operating_checks import operating_findings
-from .run_config import outside_ranges
-from .settling import settle_from
-from .simulate import run_bounds
 
 __all__ = ["Finding", "preflight", "pbh", "refuse_problems", "outside_ranges", "LEVELS",
            "ILL_CONDITIONED"]
@@ -91,7 +91,7 @@ def preflight(scenario, plant) -> list[Finding]:
     Parameters
     ----------
     scenario : Scenario
-        After :func:`~mjfuzzy.loop.nominal.with_nominal` (its A0, B0 are what the
+        After :func:`~mjfuzzy.scenario.nominal.with_nominal` (its A0, B0 are what the
         controller starts from).
     plant : Plant
     """

@@ -17,7 +17,7 @@ so that no state or input dominates the cost by its units alone. Here:
   magnitude of the PDC law's first command from x0 on the nominal model (the effort the
   law it is compared with asks for), 1 where that is 0.
 
-:func:`~mjfuzzy.loop.nominal.with_weights` resolves them on a scenario (the CLI and sweeps
+:func:`~mjfuzzy.scenario.nominal.with_weights` resolves them on a scenario (the CLI and sweeps
 call it through ``with_nominal``); a scenario built in Python that has not been through
 it keeps the weights it gives, identity where none (:func:`resolved_weights`). Identity
 weights (the LQR of mjfuzzy 0.6 and earlier) stay available by writing them:
@@ -86,7 +86,7 @@ def bryson_weights(x0, bounds, u_lo, u_hi, u_first=None,
 
 def resolved_weights(scenario, n: int, m: int) -> tuple:
     """``(Q, R)`` as arrays: the scenario's, identity for one it lacks. A scenario the CLI
-    or a sweep runs has been through :func:`~mjfuzzy.loop.nominal.with_weights` (Bryson's
+    or a sweep runs has been through :func:`~mjfuzzy.scenario.nominal.with_weights` (Bryson's
     rule, fixed before x0 is perturbed); one a Python caller builds keeps what it gives,
     so that a batch and the separate runs of its episodes (whose x0 differ) have the same
     gains. Call ``with_nominal(scenario, plant)`` for Bryson's rule."""

@@ -66,7 +66,7 @@ def with_nominal(scenario, plant):
         nominal model linearized at x = 0, u = 0 (the LQR's model), and for the affine
         model ``nominal_offset``, its offset there.
         ``lqr_Q``, ``lqr_R`` where the scenario gives none: Bryson's rule
-        (:func:`~mjfuzzy.loop.weights.with_weights`).
+        (:func:`~mjfuzzy.scenario.weights.with_weights`).
     """
 
     check_estimates(scenario.estimates)

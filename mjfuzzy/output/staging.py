@@ -9,7 +9,7 @@ carries a final name, and a rerun into the same folder never mixes old and new f
 A killed command's staging copies of a target are removed by the next command that claims
 it (:func:`clear_stale`); a full disk (or a quota, a read-only or failing one) while
 writing is one line naming the target (:func:`disk_error`), the staging removed. The
-claims themselves (one writer per target) are :mod:`mjfuzzy.loop.locks`'.
+claims themselves (one writer per target) are :mod:`mjfuzzy.output.locks`'.
 
 A folder is replaced only if mjfuzzy wrote it (it holds the :data:`MARKER` file, or a
 ``summary.json``, ``report.md`` or ``comparison.json`` from an earlier version) or if it

@@ -3,7 +3,7 @@
 A :class:`Scenario` is everything a closed-loop run needs except the plant object: the
 physical parameters and their schedule, Te, the rule base, the poles of each rule, the
 initial estimates, delta, the initial state and the run length. Scenarios are read from
-TOML files (:mod:`mjfuzzy.loop.scenario_file`); the paper's examples are the shipped
+TOML files (:mod:`mjfuzzy.scenario.reader`); the paper's examples are the shipped
 ``scenarios/pendulum.toml`` and ``scenarios/arm.toml``. Where the paper is silent
 (membership functions, initial states, delta for the pendulum) the file makes the choice,
 documents it in ``choices``, and every run saves it.
@@ -20,7 +20,8 @@ from ..errors import ConfigError, UnknownNameError
 from ..plants import ParamSchedule
 from ..plants.mujoco_models import arm_plant, cartpole_plant
 from .byo import mjcf_plant
-from .scenario import (
+from .reader import load_scenario_file, shipped_scenarios
+from .record import (
     INIT_CHOICES,
     PLANT_CLASSES,
     Scenario,
@@ -29,7 +30,6 @@ from .scenario import (
     plant_init,
     record_init_choice,
 )
-from .scenario_file import load_scenario_file, shipped_scenarios
 
 __all__ = ["Scenario", "PLANT_CLASSES", "get_scenario", "scenario_names",
            "paper_pendulum_matrices", "make_plant", "PLANT_KINDS", "PAPER_PLANTS",
@@ -123,7 +123,7 @@ def get_scenario(name: str, layout: str | None = None, *,
                  allow_python: bool = False) -> Scenario:
     """A shipped scenario by name, or any scenario file by path (``*.toml``), optionally
     with a rule layout; ``allow_python``: consent to a file's ``python:`` controller
-    (see :func:`~mjfuzzy.loop.scenario_file.load_scenario_file`).
+    (see :func:`~mjfuzzy.scenario.reader.load_scenario_file`).
 
     Raises
     ------

@@ -28,8 +28,8 @@ import mujoco
 import numpy as np
 
 from ..errors import MjfuzzyError
+from ..scenario.settling import settle_from
 from ..ts.placement import PolePlacer
-from .settling import settle_from
 
 __all__ = ["operating_findings", "stiction_findings", "contact_findings", "Stall", "stalls",
            "law_force_maps", "moment_matrix", "ctrl_gains", "contacts_at", "MARGIN_EPS"]
@@ -51,11 +51,11 @@ def operating_findings(scenario, plant, finding) -> list:
     Parameters
     ----------
     scenario : Scenario
-        After :func:`~mjfuzzy.loop.nominal.with_nominal` (A0, B0 are the initial local
+        After :func:`~mjfuzzy.scenario.nominal.with_nominal` (A0, B0 are the initial local
         models the gains are placed on).
     plant : MujocoPlant
     finding : type
-        The finding class (:class:`~mjfuzzy.loop.preflight.Finding`).
+        The finding class (:class:`~mjfuzzy.onboard.preflight.Finding`).
 
     Returns
     -------
@@ -113,7 +113,7 @@ def stalls(scenario, plant) -> list[Stall]:
     Parameters
     ----------
     scenario : Scenario
-        After :func:`~mjfuzzy.loop.nominal.with_nominal`.
+        After :func:`~mjfuzzy.scenario.nominal.with_nominal`.
     plant : MujocoPlant
 
     Returns

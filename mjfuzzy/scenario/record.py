@@ -1,6 +1,6 @@
 """The :class:`Scenario` record: everything a closed-loop run needs except the plant
 object, and the choices of initial estimates that need no scenario file (the registry of
-named scenarios and the plants that run them are in :mod:`mjfuzzy.loop.scenarios`).
+named scenarios and the plants that run them are in :mod:`mjfuzzy.scenario.registry`).
 """
 
 from __future__ import annotations
@@ -110,27 +110,27 @@ class Scenario:
         ``"nominal"``: the controller's models come from the nominal model (the
         scenario's plant with its own parameters); ``"true"``: the initial estimates are
         the true plant's own local models (an oracle start). See
-        :mod:`mjfuzzy.loop.nominal`.
+        :mod:`mjfuzzy.scenario.nominal`.
     lqr_Q, lqr_R : tuple or None
         The LQR's weights (nested tuples; None: identity).
     nominal_origin : tuple or None
         ``(A, B)`` of the nominal model linearized at the origin, fixed by
-        :func:`~mjfuzzy.loop.nominal.with_nominal`; None: the running plant's own.
+        :func:`~mjfuzzy.scenario.nominal.with_nominal`; None: the running plant's own.
     nominal_offset : tuple or None
         The affine model's offset ``d`` of the nominal model at the origin, in
         ``x+ = A x + B u + d`` about ``origin_u`` (``d = f(0, u0) - B u0``; the LQR's
-        feedforward holds it), fixed by :func:`~mjfuzzy.loop.nominal.with_nominal`; None:
+        feedforward holds it), fixed by :func:`~mjfuzzy.scenario.nominal.with_nominal`; None:
         the linear model, or the running plant's own.
     origin_u : tuple or None
         The input the origin's model (the LQR's) is linearized at: on the affine model with
         ``[init] equilibrium = "hold"``, the input that holds the origin (a position servo
         whose force saturates at u = 0 has no input gain there); None: u = 0.
     settle : Settle or None
-        When a run counts as settled (:mod:`mjfuzzy.loop.settling`); None: the default.
+        When a run counts as settled (:mod:`mjfuzzy.scenario.settling`); None: the default.
     equilibrium : str
         ``"none"``: the rules' input operating points are the file's (zero by default);
         ``"hold"``: the input that holds each rule's operating point at rest (an MJCF
-        plant's inverse dynamics), set by :func:`~mjfuzzy.loop.nominal.with_nominal`.
+        plant's inverse dynamics), set by :func:`~mjfuzzy.scenario.nominal.with_nominal`.
     """
 
     name: str

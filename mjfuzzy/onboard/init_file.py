@@ -25,20 +25,20 @@ import mujoco
 import numpy as np
 
 from ..errors import ConfigError, MjfuzzyError
+from ..output.names import safe_output_name
+from ..output.progress import progress_bar
 from ..plants.equilibrium import holding_input, inverse_force
 from ..plants.inventory import actuators_of, joints_of, state_joints
 from ..plants.mjcf import JointMap, PlantSpec, load_model
 from ..plants.mujoco_plant import MujocoPlant
-from .fileformat import FORMAT
+from ..scenario.fileformat import FORMAT
+from ..scenario.nominal import with_nominal
+from ..scenario.reader import load_scenario_file
+from ..scenario.registry import make_plant
+from ..scenario.validate import check_dt
 from .init_bounds import VELOCITY_RATE, outside_bounds, state_bound
 from .init_poles import bandwidth_poles, fitting_bandwidth
-from .names import safe_output_name
-from .nominal import with_nominal
 from .preflight import preflight
-from .progress import progress_bar
-from .scenario_file import load_scenario_file
-from .scenarios import make_plant
-from .validate import check_dt
 
 __all__ = ["scenario_text", "default_te", "bandwidth_poles", "MAX_RULES", "MARK",
            "written_by_init"]
@@ -111,7 +111,7 @@ def scenario_text(xml, out=None, rules: int = 1, bandwidth: float | None = None,
     bandwidth : float, optional
         Closed-loop bandwidth in Hz (1 Hz: poles 0.939 at Te = 0.01 s). Default: the
         fastest up to 1 Hz whose first command from x0 fits the input limits
-        (:func:`~mjfuzzy.loop.init_poles.fitting_bandwidth`).
+        (:func:`~mjfuzzy.onboard.init_poles.fitting_bandwidth`).
     premises : tuple of str, optional
         The joints the rules are on (default: every state joint).
     te : float, optional
@@ -119,7 +119,7 @@ def scenario_text(xml, out=None, rules: int = 1, bandwidth: float | None = None,
     affine : bool, optional
         False: the paper's linear model; True: the affine model with the holding inputs
         (``[init] equilibrium = "hold"``). Default: chosen by what ``mjfuzzy check``
-        (:func:`~mjfuzzy.loop.preflight.preflight`) finds: linear where the origin and
+        (:func:`~mjfuzzy.onboard.preflight.preflight`) finds: linear where the origin and
         every operating point are equilibria; else affine with the holding inputs where
         that file checks clean; else affine without them (its offsets from the local
         models).
@@ -128,7 +128,7 @@ def scenario_text(xml, out=None, rules: int = 1, bandwidth: float | None = None,
         listed in the file's header).
     progress : bool
         A progress bar on stderr over the drafts and checks (at most eight; shown once
-        they take :data:`~mjfuzzy.loop.progress.DEFAULT_DELAY` s: a large model's).
+        they take :data:`~mjfuzzy.output.progress.DEFAULT_DELAY` s: a large model's).
     """
     # one draft and one check per model choice tried (up to 3), the final check and text
     with progress_bar(8, f"init {Path(xml).name}", unit="stage", enabled=progress) as bar:

@@ -13,7 +13,7 @@ from pathlib import Path
 from ..errors import ConfigError
 from ..plants.mjcf import PlantSpec
 from ..plants.mujoco_plant import MujocoPlant
-from .scenario import Scenario, plant_init
+from .record import Scenario, plant_init
 
 __all__ = ["mjcf_plant", "adapt_scenario", "SCHEDULE_MODES"]
 
