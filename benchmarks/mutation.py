@@ -37,10 +37,16 @@ class Mutation:
 
 M = Mutation
 LOCK = "mjfuzzy/loop/lockstep.py"
+NUMPY_STEPS = "mjfuzzy/loop/numpy_steps.py"
+RUN_SETUP = "mjfuzzy/loop/run_setup.py"
+FUSED = "mjfuzzy/loop/fused.py"
+NUMPY_STEPS = "mjfuzzy/loop/numpy_steps.py"
+RUN_SETUP = "mjfuzzy/loop/run_setup.py"
+FUSED = "mjfuzzy/loop/fused.py"
 SCENARIO_FILE = "mjfuzzy/scenario/reader.py"
 MUTATIONS = [
     # ---- the loop (Fig. 1)
-    M("PDC on the true state x instead of the measurement y", LOCK,
+    M("PDC on the true state x instead of the measurement y", NUMPY_STEPS,
       "u = pdc_control(alpha, K, Ya[j])", "u = pdc_control(alpha, K, S['x'][k, sel][j])",
       ("tests/test_rederived.py",)),
     M("parameter change applied one step late", LOCK,
@@ -49,15 +55,15 @@ MUTATIONS = [
       "            if k - 1 in change_steps:\n                for i in rows:\n"
       "                    change = schedules[i].at(k - 1)",
       ("tests/test_rederived.py",)),
-    M("estimator fed the applied (delayed) input instead of the commanded one", LOCK,
+    M("estimator fed the applied (delayed) input instead of the commanded one", NUMPY_STEPS,
       "xh = predict_next_state(alpha[j], Aa[j], Ba[j], Ya[j], U[j])",
       "xh = predict_next_state(alpha[j], Aa[j], Ba[j], Ya[j], Up[j])",
       ("tests/test_rederived.py",)),
-    M("estimator regressor on the new measurement y(k+1) instead of y(k)", LOCK,
+    M("estimator regressor on the new measurement y(k+1) instead of y(k)", NUMPY_STEPS,
       "An, Bn = update_consequents(Aa[j], Ba[j], eps, alpha[j], e, Ya[j], U[j])",
       "An, Bn = update_consequents(Aa[j], Ba[j], eps, alpha[j], e, Yn[j], U[j])",
       ("tests/test_rederived.py",)),
-    M("input delay one period short", LOCK,
+    M("input delay one period short", NUMPY_STEPS,
       "late = (d > 0) & (k - d >= 0)\n    Up[late] = u_past[k - d[late], rows[late]]",
       "late = (d > 0) & (k - d + 1 >= 0)\n    Up[late] = u_past[k - d[late] + 1, rows[late]]",
       ("tests/test_sweep.py",)),
@@ -65,10 +71,10 @@ MUTATIONS = [
       "return np.clip(u, -np.asarray(u_max), np.asarray(u_max))",
       "return np.clip(u, -np.inf, np.asarray(u_max))",
       ("tests/test_simulate.py", "tests/test_pdc.py")),
-    M("the loop's input limits: the lower one dropped", LOCK,
+    M("the loop's input limits: the lower one dropped", NUMPY_STEPS,
       "np.clip(u, ul[j], ua[j])", "np.clip(u, -np.inf, ua[j])",
       ("tests/test_rederived.py", "tests/test_cli_options.py")),
-    M("the plant's ctrlrange not applied to the command", LOCK,
+    M("the plant's ctrlrange not applied to the command", RUN_SETUP,
       "return np.maximum(lo, plo), np.minimum(hi, phi)", "return lo, hi",
       ("tests/test_cli_options.py",)),
     # ---- the controller's math
@@ -183,11 +189,11 @@ MUTATIONS = [
       "                        if oracle:  # the oracle knows the true plant at once",
       "                        if False:  # the oracle knows the true plant at once",
       ("tests/test_controllers.py",)),
-    M("oracle starts from the nominal estimates", LOCK,
+    M("oracle starts from the nominal estimates", RUN_SETUP,
       'return sc.A0 is None or sc.estimates == "true" or sc.controller == "oracle"',
       'return sc.A0 is None or sc.estimates == "true"',
       ("tests/test_controllers.py",)),
-    M("estimates = 'true' ignored where the nominal ones are given", LOCK,
+    M("estimates = 'true' ignored where the nominal ones are given", RUN_SETUP,
       'return sc.A0 is None or sc.estimates == "true" or sc.controller == "oracle"',
       'return sc.A0 is None or sc.controller == "oracle"',
       ("tests/test_mismatch.py",)),
@@ -200,10 +206,10 @@ MUTATIONS = [
       "self.K = np.stack([lqr_gain(A, B, np.eye(len(A)) * context.R.trace(), "
       "np.eye(B.shape[1]) * context.Q.trace())",
       ("tests/test_controllers.py",)),
-    M("LQR on the true plant instead of the nominal one", LOCK,
+    M("LQR on the true plant instead of the nominal one", RUN_SETUP,
       'if sc.nominal_origin is not None and sc.estimates == "nominal":',
       'if False:', ("tests/test_controllers.py",)),
-    M("external controller: its command not clipped to the limits", LOCK,
+    M("external controller: its command not clipped to the limits", NUMPY_STEPS,
       "(ul, ua) if limited else None)", "None)",
       ("tests/test_controllers.py",)),
     M("user controller state indexed by row position", LOCK,
@@ -217,7 +223,7 @@ MUTATIONS = [
     M("sweep cell: the estimates choice not reaching the cells", "mjfuzzy/studies/sweep/cell.py",
       'estimates=base.get("estimates", "nominal"))', 'estimates="nominal")',
       ("tests/test_mismatch.py",)),
-    M("u_cmd saved after the clipping", LOCK,
+    M("u_cmd saved after the clipping", NUMPY_STEPS,
       "return alpha, vanished, K, ok, (np.clip(u, ul[j], ua[j]) if limited else u), u",
       "return alpha, vanished, K, ok, (np.clip(u, ul[j], ua[j]) if limited else u), "
       "(np.clip(u, ul[j], ua[j]) if limited else u)",
@@ -327,7 +333,7 @@ MUTATIONS = [
       'return float(stats.binomtest(b, b + c, 0.5, alternative="less").pvalue)',
       ("tests/test_stats.py", "tests/test_mismatch.py")),
     # ---- every failure counted (issue 29)
-    M("joints outside the state never checked", LOCK,
+    M("joints outside the state never checked", RUN_SETUP,
       "            outside_state(self.bplant, QP, S, taken, self.status, self.diverged, "
       "self.events)\n", "", ("tests/test_outside.py",)),
     M("an outside-the-state failure one step late", "mjfuzzy/plants/outside.py",
@@ -368,7 +374,7 @@ MUTATIONS = [
       '    counts = status_counts(m["status"] for m in metrics)',
       '    counts = status_counts("settled" if m["outcome"] == "settled" else m["status"] '
       'for m in metrics)', ("tests/test_outside.py",)),
-    M("oracle: the saved estimates at the change are the old models", LOCK,
+    M("oracle: the saved estimates at the change are the old models", RUN_SETUP,
       '                    self.S["A_hat"][k, i], self.S["B_hat"][k, i] = At, Bt\n', "",
       ("tests/test_controllers.py",)),
     M("sweep report: a saturated cell not flagged", "mjfuzzy/studies/sweep/report.py",

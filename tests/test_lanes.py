@@ -19,9 +19,11 @@ import threading
 import numpy as np
 import pytest
 
-from mjfuzzy.loop import lockstep
+from mjfuzzy.loop import lanes
 from mjfuzzy.loop.batch import make_batch_plant, simulate_batch
-from mjfuzzy.loop.lockstep import _lane_count, _Run, run_lockstep
+from mjfuzzy.loop.lanes import lane_count
+from mjfuzzy.loop.lockstep import run_lockstep
+from mjfuzzy.loop.run_setup import Run
 from mjfuzzy.plants.batch import MujocoLane
 from mjfuzzy.scenario.registry import get_scenario
 from mjfuzzy.ts import kernels
@@ -34,9 +36,9 @@ STEPS = 120
 @pytest.fixture
 def small_lanes(monkeypatch):
     """Lanes of single episodes, up to three of them, on any machine."""
-    monkeypatch.setattr(lockstep, "LANE_ROWS", 1)
-    monkeypatch.setattr(lockstep, "LANE_BLOCK", 1)
-    monkeypatch.setattr(lockstep, "cpu_threads", lambda: 3)
+    monkeypatch.setattr(lanes, "LANE_ROWS", 1)
+    monkeypatch.setattr(lanes, "LANE_BLOCK", 1)
+    monkeypatch.setattr(lanes, "cpu_threads", lambda: 3)
 
 
 def _mixed_arm():
@@ -72,7 +74,7 @@ def test_lanes_equal_one_loop_bit_for_bit(small_lanes, monitor):
     episodes = _mixed_arm()
     laned, lp = _run(episodes, 3, monitor)
     one, op = _run(episodes, 1, monitor)
-    assert _lane_count(_Run(episodes, make_batch_plant(episodes, "mujoco", nthread=3), STEPS,
+    assert lane_count(Run(episodes, make_batch_plant(episodes, "mujoco", nthread=3), STEPS,
                             None, monitor, "numba")) == 3
     _assert_same(laned, one)
     # the kinds of episode the test is about are there: a change, a divergence, an end
@@ -124,25 +126,25 @@ def test_progress_comes_from_the_slowest_lane_and_an_error_in_one_stops_all(smal
 
 
 def test_lanes_are_taken_only_for_big_enough_mujoco_batches(monkeypatch):
-    monkeypatch.setattr(lockstep, "cpu_threads", lambda: 2)
+    monkeypatch.setattr(lanes, "cpu_threads", lambda: 2)
     sc = get_scenario("arm")
 
     def count(E, kind="mujoco", nthread=2):
         eps = [sc] * E
-        return _lane_count(_Run(eps, make_batch_plant(eps, kind, nthread=nthread), 5, None,
-                                "off", "numba"))
+        return lane_count(Run(eps, make_batch_plant(eps, kind, nthread=nthread), 5, None,
+                              "off", "numba"))
 
-    need = 2 * max(lockstep.LANE_ROWS, lockstep.LANE_BLOCK)
+    need = 2 * max(lanes.LANE_ROWS, lanes.LANE_BLOCK)
     assert count(need) == 2 and count(need - 1) == 1
     assert count(need, nthread=1) == 1  # one MuJoCo thread asked for: one loop
     assert count(need, kind="analytic") == 1  # numpy physics: nothing to split
     # a lane steps its own rows by the batch's episode ids
     bp = make_batch_plant([sc] * 4, "mujoco", nthread=2)
-    lanes = bp.lanes(2, block=1)
-    assert [lane.rows.tolist() for lane in lanes] == [[0, 2], [1, 3]]
-    assert isinstance(lanes[1], MujocoLane)
+    split = bp.lanes(2, block=1)
+    assert [lane.rows.tolist() for lane in split] == [[0, 2], [1, 3]]
+    assert isinstance(split[1], MujocoLane)
     with pytest.raises(NotImplementedError):
-        lanes[0].reset(np.zeros((4, 4)))
+        split[0].reset(np.zeros((4, 4)))
 
 
 def test_a_big_batch_takes_lanes_by_default_and_equals_one_thread():
