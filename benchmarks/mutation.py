@@ -43,6 +43,9 @@ FUSED = "mjfuzzy/loop/fused.py"
 NUMPY_STEPS = "mjfuzzy/loop/numpy_steps.py"
 RUN_SETUP = "mjfuzzy/loop/run_setup.py"
 FUSED = "mjfuzzy/loop/fused.py"
+NUMPY_STEPS = "mjfuzzy/loop/numpy_steps.py"
+RUN_SETUP = "mjfuzzy/loop/run_setup.py"
+FUSED = "mjfuzzy/loop/fused.py"
 SCENARIO_FILE = "mjfuzzy/scenario/reader.py"
 MUTATIONS = [
     # ---- the loop (Fig. 1)
@@ -153,7 +156,7 @@ MUTATIONS = [
       "return 0 if outside.size == 0 else int(outside[-1] + 1)",
       "return 0 if outside.size == 0 else int(outside[-1])",
       ("tests/test_simulate.py",)),
-    M("video one frame short", "mjfuzzy/viz/video.py",
+    M("video one frame short", "mjfuzzy/viz/options.py",
       "n_frames = int(np.floor(duration * fps + 1e-9)) + 1",
       "n_frames = int(np.floor(duration * fps + 1e-9))",
       ("tests/test_video.py",)),
@@ -322,7 +325,7 @@ MUTATIONS = [
     M("video: a frame draws the previous step's pose", "mjfuzzy/viz/video.py",
       "            frame = r.frame(qpos[k], g)",
       "            frame = r.frame(qpos[max(k - 1, 0)], g)", ("tests/test_video.py",)),
-    M("video: the overlay's time one step late", "mjfuzzy/viz/video.py",
+    M("video: the overlay's time one step late", "mjfuzzy/viz/overlay.py",
       '    t = k * traj.config["dt"]', '    t = (k + 1) * traj.config["dt"]',
       ("tests/test_video.py",)),
     M("eq. (22) holds at equality", "mjfuzzy/ts/stability.py",

@@ -101,14 +101,11 @@ def gl_frame_ms(threads: str | None) -> float:
 
 def profile(tr, n):
     """The fast video's parts timed alone, and the CPU floor they imply."""
-    from mjfuzzy.viz.video import (
-        _Frames,
-        _overlay_lines,
-        _TextOverlay,
-        params_history,
-        render_frames,
-        write_video,
-    )
+    from mjfuzzy.viz.frames import Frames as _Frames
+    from mjfuzzy.viz.overlay import TextOverlay as _TextOverlay
+    from mjfuzzy.viz.overlay import overlay_lines as _overlay_lines
+    from mjfuzzy.viz.scene import params_history
+    from mjfuzzy.viz.video import render_frames, write_video
 
     gl, gl1 = gl_frame_ms(None), gl_frame_ms("1")
     t0 = time.perf_counter()

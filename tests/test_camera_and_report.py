@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from mjfuzzy.plants.mjcf import load_model
-from mjfuzzy.viz.video import Renderer, _reach, bundled_scene, default_view, motion_plane
+from mjfuzzy.viz.video import Renderer, bundled_scene, default_view, motion_plane
+from mjfuzzy.viz.view import _reach
 
 DMC = Path(dm_control.__file__).parent
 REACHER = DMC / "suite" / "reacher.xml"

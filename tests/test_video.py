@@ -11,6 +11,7 @@ from mjfuzzy.errors import ConfigError, UnknownNameError
 from mjfuzzy.loop.simulate import simulate
 from mjfuzzy.output.progress import DELAY_ENV
 from mjfuzzy.scenario.registry import get_scenario, make_plant
+from mjfuzzy.viz.scene import scene_path
 from mjfuzzy.viz.video import (
     Renderer,
     VideoOptions,
@@ -18,7 +19,6 @@ from mjfuzzy.viz.video import (
     make_video,
     read_video,
     render_frames,
-    scene_path,
 )
 
 pytestmark = pytest.mark.render
@@ -200,13 +200,9 @@ def test_each_decoded_frame_shows_its_own_step_and_time(runs, tmp_path):
     its overlay ("k = ..., t = ... s") are closer to frame i rendered directly than the
     neighbouring steps' are (catches: a frame drawing k - 1 or k + 1, a stale overlay, the
     overlay's time off by a step). H.264 is lossy, so closeness, not equality."""
-    from mjfuzzy.viz.video import (
-        _overlay_lines,
-        _TextOverlay,
-        params_history,
-        scene_model,
-        trajectory_qpos,
-    )
+    from mjfuzzy.viz.overlay import TextOverlay as _TextOverlay
+    from mjfuzzy.viz.overlay import overlay_lines as _overlay_lines
+    from mjfuzzy.viz.scene import params_history, scene_model, trajectory_qpos
 
     tr = runs["pendulum"][0]
     opts = VideoOptions(fps=25, size=(320, 240))
@@ -249,7 +245,8 @@ def test_each_decoded_frame_shows_its_own_step_and_time(runs, tmp_path):
 def test_the_writer_thread_keeps_frame_order_and_reports_a_dead_encoder():
     # catches: frames reordered or dropped between the renderer and ffmpeg, and a
     # producer that blocks for ever once ffmpeg has gone (Ctrl-C reaches it first)
-    from mjfuzzy.viz.video import WRITE_AHEAD, _write_behind
+    from mjfuzzy.viz.encode import WRITE_AHEAD
+    from mjfuzzy.viz.encode import write_behind as _write_behind
 
     class Sink:
         def __init__(self, fail_at=None):
@@ -280,11 +277,12 @@ import sys, numpy as np
 from mjfuzzy.scenario.registry import get_scenario, make_plant
 from mjfuzzy.loop.simulate import simulate
 from mjfuzzy.viz import video
+from mjfuzzy.viz.renderer import GL_STATE
 sc = get_scenario("arm")
 mj, an = simulate(sc, make_plant(sc, "mujoco"), steps=60), simulate(sc, steps=60)
 opts = video.VideoOptions(fps=50, size=(160, 120), ghost=True, plot=True)
 frames = np.asarray(list(video.render_frames(mj, opts, ghost=an, workers=3)))
-assert not video._GL["used"]  # the drawers made the contexts, not this process
+assert not GL_STATE["used"]  # the drawers made the contexts, not this process
 np.save(sys.argv[1], frames)
 """
 
