@@ -46,6 +46,9 @@ FUSED = "mjfuzzy/loop/fused.py"
 NUMPY_STEPS = "mjfuzzy/loop/numpy_steps.py"
 RUN_SETUP = "mjfuzzy/loop/run_setup.py"
 FUSED = "mjfuzzy/loop/fused.py"
+NUMPY_STEPS = "mjfuzzy/loop/numpy_steps.py"
+RUN_SETUP = "mjfuzzy/loop/run_setup.py"
+FUSED = "mjfuzzy/loop/fused.py"
 SCENARIO_FILE = "mjfuzzy/scenario/reader.py"
 MUTATIONS = [
     # ---- the loop (Fig. 1)
@@ -172,7 +175,7 @@ MUTATIONS = [
     M("scenario file: a relative schedule taken as absolute values", SCENARIO_FILE,
       "values = {n: getattr(params, n) * v for n, v in values.items()}",
       "values = dict(values)", ("tests/test_scenario_files.py",)),
-    M("scenario file: a joint's offset dropped", SCENARIO_FILE,
+    M("scenario file: a joint's offset dropped", "mjfuzzy/scenario/read_plant.py",
       'parse_number(s.get("offset", 0.0), f"{where} offset"), sign))',
       '0.0, sign))', ("tests/test_scenario_files.py",)),
     M("scenario: the file's operating points ignored", "mjfuzzy/scenario/registry.py",

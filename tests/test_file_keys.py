@@ -402,10 +402,12 @@ def _keys_read(path: Path) -> set:
     return {k for k in found if isinstance(k, str) and k.isidentifier()}
 
 
-@pytest.mark.parametrize("kind, module", [
-    ("scenario", "mjfuzzy/scenario/reader.py"), ("sweep", "mjfuzzy/studies/sweep/spec.py")])
-def test_every_key_the_readers_read_is_in_the_table(kind, module):
-    read = _keys_read(ROOT / module)
+@pytest.mark.parametrize("kind, modules", [
+    ("scenario", "mjfuzzy/scenario/read*.py"), ("sweep", "mjfuzzy/studies/sweep/spec*.py")])
+def test_every_key_the_readers_read_is_in_the_table(kind, modules):
+    paths = sorted(ROOT.glob(modules))
+    assert paths  # the reader's modules (the file by section)
+    read = set().union(*(_keys_read(p) for p in paths))
     assert len(read) > 15  # the scan sees the reader's keys
     listed = set().union(*(sec.names for sec in KINDS[kind].values()))
     assert read - listed == set()

@@ -15,12 +15,7 @@ documentation's key reference is generated from.
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
-import re
 from pathlib import Path
-
-import mujoco
-import numpy as np
 
 from ..errors import (
     ConfigError,
@@ -31,56 +26,31 @@ from ..errors import (
     read_text_file,
 )
 from ..output.names import check_output_name
-from ..plants import ArmParams, PendulumParams
-from ..plants.inventory import actuators_of
-from ..plants.mjcf import (
-    JointMap,
-    PlantSpec,
-    actuator_indices,
-    check_linearize,
-    joint_indices,
-    load_model,
-    some_names,
-)
-from ..plants.mujoco_plant import mass_params_for
-from ..plants.outside import OutsideBound
-from ..ts import membership as mfs
 from ..ts.affine import MODELS
 from ..ts.estimator import EPS_FORMS, DeltaSchedule
-from ..ts.fuzzy import FuzzySet, RuleBase
-from ..ts.placement import validate_poles
 from .controller_choice import check_file_controller, replace_weights
 from .fileformat import check_format
-from .keys import SCENARIO as _SECTIONS
 from .nominal import check_estimates
+from .read_plant import PlantSections, resolve_xml
+from .read_rules import MEMBERSHIP_TYPES, RuleSections
 from .record import PLANT_CLASSES, Scenario, analytic_init
 from .settling import settle_from
+from .toml_values import _check, _int, _list, _matrix, _own, _str, parse_number
 from .validate import (
     check_dead_zone,
     check_delay,
     check_dt,
-    check_limits,
     check_names,
     check_noise,
     check_schedule_steps,
     check_u_max,
     check_x0,
     one_of,
-    whole,
 )
 from .weights import check_weights
 
 __all__ = ["load_scenario_file", "scenarios_dir", "shipped_scenarios", "MEMBERSHIP_TYPES",
            "resolve_xml", "parse_number"]
-
-_MEMBERSHIP_CLASSES = {"gaussian": mfs.Gaussian, "sigmoid": mfs.Sigmoid,
-                       "sigmoid_band": mfs.SigmoidBand, "triangular": mfs.Triangular,
-                       "trapezoidal": mfs.Trapezoidal, "complement": mfs.Complement}
-
-#: ``type`` of a membership function -> (class, its parameters in the order the class
-#: takes them: the ``membership.TYPE`` section of :mod:`mjfuzzy.scenario.keys`).
-MEMBERSHIP_TYPES = {t: (cls, _SECTIONS[f"membership.{t}"].names)
-                    for t, cls in _MEMBERSHIP_CLASSES.items()}
 
 
 def scenarios_dir() -> Path:
@@ -100,140 +70,6 @@ def shipped_scenarios() -> dict[str, Path]:
     order = {"pendulum": 0, "arm": 1}
     files.sort(key=lambda p: (order.get(p.stem, 2), p.stem))
     return {p.stem: p for p in files}
-
-
-# ------------------------------------------------------------------ small checked readers
-
-_PI = re.compile(r"^\s*(-)?\s*(\d*\.?\d*)\s*\*?\s*pi\s*(?:/\s*(\d+\.?\d*))?\s*$")
-_DEG = re.compile(r"^\s*(-?\d*\.?\d+(?:[eE][-+]?\d+)?)\s*deg\s*$")
-
-
-def parse_number(value, where: str) -> float:
-    """A number from TOML: an int or float, or a string ``"88 deg"`` or ``"-pi/4"``,
-    ``"3*pi/2"`` (radians); ``"inf"`` and ``"-inf"`` too."""
-    if isinstance(value, bool):
-        raise ConfigError(f"{where} must be a number; got {value!r}")
-    if isinstance(value, (int, float)):
-        return float(value)
-    if isinstance(value, str):
-        text = value.strip()
-        if text in ("inf", "+inf", "-inf"):
-            return float(text)
-        m = _DEG.match(text)
-        if m:
-            return float(np.deg2rad(float(m.group(1))))
-        m = _PI.match(text)
-        if m:
-            k = float(m.group(2)) if m.group(2) not in ("", ".") else 1.0
-            out = k * np.pi / (float(m.group(3)) if m.group(3) else 1.0)
-            return -out if m.group(1) else out
-    raise ConfigError(f"{where} must be a number, 'N deg' or a multiple of pi like '-pi/4'; "
-                      f"got {value!r}")
-
-
-def _complex(value, where: str) -> complex:
-    if isinstance(value, str):
-        try:
-            return complex(value.replace(" ", ""))
-        except ValueError:
-            pass
-    elif isinstance(value, (int, float)) and not isinstance(value, bool):
-        return complex(value)
-    raise ConfigError(f"{where} must be a number or a complex number like '0.7+0.02j'; got "
-                      f"{value!r}")
-
-
-def _is_complex(text: str) -> bool:
-    try:
-        complex(text.replace(" ", ""))
-        return True
-    except ValueError:
-        return False
-
-
-def _keys(table, allowed, where: str, required=()) -> None:
-    if not isinstance(table, dict):
-        raise ConfigError(f"{where} must be a table; got {table!r}")
-    unknown = sorted(set(table) - set(allowed))
-    if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {unknown}; known: {sorted(allowed)}")
-    missing = [k for k in required if k not in table]
-    if missing:
-        raise ConfigError(f"{where} needs {missing}")
-
-
-def _check(table, section: str, where: str, free=()) -> None:
-    """``table`` against one section of the keys' table (:mod:`mjfuzzy.scenario.keys`):
-    its fixed keys and the free keys ``free`` allowed, its required keys needed."""
-    sec = _SECTIONS[section]
-    _keys(table, sec.allowed(free), where, required=sec.required)
-
-
-def _own(table) -> tuple:
-    """A free section's keys: every key it has (none where it is not a table)."""
-    return tuple(table) if isinstance(table, dict) else ()
-
-
-def _list(value, where: str, n: int | None = None) -> list:
-    if not isinstance(value, list):
-        raise ConfigError(f"{where} must be a list; got {value!r}")
-    if n is not None and len(value) != n:
-        raise ConfigError(f"{where} needs {n} entries; got {len(value)}")
-    return value
-
-
-def _str(value, where: str) -> str:
-    if not isinstance(value, str) or not value:
-        raise ConfigError(f"{where} must be a non-empty string; got {value!r}")
-    return value
-
-
-def _int(value, where: str, low: int = 0) -> int:
-    return whole(value, where, low=low)
-
-
-def _matrix(value, where: str, shape) -> np.ndarray:
-    try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{where} must be nested lists of numbers of shape {shape}") from None
-    if a.shape != tuple(shape) or not np.isfinite(a).all():
-        raise ConfigError(f"{where} must be finite numbers of shape {tuple(shape)}; got shape "
-                          f"{a.shape}")
-    return a
-
-
-def _unique(names, where: str) -> None:
-    repeated = sorted({n for n in names if names.count(n) > 1})
-    if repeated:
-        raise ConfigError(f"{where}: {repeated} appear more than once; give each once")
-
-
-def resolve_xml(text: str, folder: Path) -> Path:
-    """An MJCF path from a scenario file: relative to the file, absolute, or
-    ``PACKAGE:PATH`` inside an installed Python package (``dm_control:suite/cartpole.xml``)."""
-    m = re.match(r"^([A-Za-z_][A-Za-z0-9_.]+):(.+)$", text)
-    if m:
-        return _package_file(text, m.group(1), m.group(2))
-    p = Path(text)
-    return p if p.is_absolute() else folder / p
-
-
-def _package_file(text: str, package: str, rest: str) -> Path:
-    """``rest`` inside the installed ``package`` (``dm_control.suite``), found without
-    importing anything: only the top-level name is looked up (``find_spec`` of a dotted
-    name imports its parents, which runs their code), the subpackages are its folders."""
-    top, *subs = package.split(".")
-    try:
-        spec = importlib.util.find_spec(top) if all(p.isidentifier() for p in subs) else None
-    except (ImportError, ValueError):
-        spec = None
-    if spec is None or not spec.submodule_search_locations:
-        raise ModelError(f"xml {text!r}: no installed Python package {package!r}")
-    folder = Path(list(spec.submodule_search_locations)[0]).joinpath(*subs)
-    if not folder.is_dir():
-        raise ModelError(f"xml {text!r}: the package {top!r} has no folder {folder}")
-    return folder / rest
 
 
 # ------------------------------------------------------------------------------- the loader
@@ -273,8 +109,10 @@ def load_scenario_file(path, layout: str | None = None, *,
         raise type(exc)(f"{p}: {text}") from None
 
 
-class _Reader:
-    """One file's contents, read section by section (each method one section)."""
+class _Reader(PlantSections, RuleSections):
+    """One file's contents, read section by section (each method one section; the plant's
+    in :class:`~mjfuzzy.scenario.read_plant.PlantSections`, the rule base's in
+    :class:`~mjfuzzy.scenario.read_rules.RuleSections`)."""
 
     def __init__(self, raw: dict, path: Path, allow_python: bool = False):
         check_format(raw, "the scenario file")  # before its keys: a newer file has new ones
@@ -347,288 +185,6 @@ class _Reader:
         if init == "analytic":
             sc = dataclasses.replace(analytic_init(sc), choices=sc.choices)
         return sc
-
-    # -- sections
-
-    def _plant(self):
-        plant = self.raw["plant"]
-        _check(plant, "plant", "[plant]")
-        if ("system" in plant) == ("xml" in plant):
-            raise ConfigError("[plant] needs either system = 'pendulum' | 'arm' (the paper's "
-                              "models) or xml = 'PATH' (an MJCF model), not both")
-        if "system" in plant:
-            system = plant["system"]
-            if not isinstance(system, str) or system not in PLANT_CLASSES:
-                raise UnknownNameError(f"[plant] system must be one of {sorted(PLANT_CLASSES)}; "
-                                       f"got {system!r}")
-            extra = sorted(set(plant) - {"system"})
-            if extra:
-                raise ConfigError(f"[plant] {extra} apply to an xml plant; the paper's "
-                                  f"{system} model takes [params]")
-            if "linearize" in self.raw:
-                raise ConfigError("[linearize] chooses which MuJoCo terms an xml plant's local "
-                                  f"models leave out; the paper's {system} model is smooth: "
-                                  "drop it")
-            return system, self._system_params(system), None, None
-        if "params" in self.raw:
-            raise ConfigError("[params] sets the paper's models' parameters; an xml plant "
-                              "takes its own from the model ([plant] masses names bodies)")
-
-        xml = resolve_xml(_str(plant["xml"], "[plant] xml"), self.folder)
-        model = load_model(xml)
-        masses = plant.get("masses", {})
-        _check(masses, "plant.masses", "[plant] masses", free=_own(masses))
-        for k, v in masses.items():
-            _str(v, f"[plant] masses.{k}")
-        states = _list(self.raw.get("states", []), "[[states]]")
-        if not states:
-            raise ConfigError("an xml plant needs [[states]] tables, one per joint "
-                              "(joint = 'NAME')")
-        joints = []
-        for i, s in enumerate(states):
-            where = f"[[states]] {i + 1}"
-            _check(s, "states", where)
-            sign = parse_number(s.get("sign", 1), f"{where} sign")
-            joints.append(JointMap(_str(s["joint"], f"{where} joint"),
-                                   parse_number(s.get("offset", 0.0), f"{where} offset"), sign))
-        actuators = tuple(self._actuator(model, i, a)
-                          for i, a in enumerate(_list(self.raw.get("inputs", []),
-                                                      "[[inputs]]")))
-        if not actuators:
-            raise ConfigError("an xml plant needs [[inputs]] tables, one per input (actuator = "
-                              "'NAME', index = K or joint = 'NAME')")
-        substeps = plant.get("substeps")
-        if substeps is not None:
-            _int(substeps, "[plant] substeps", 1)
-
-        spec = PlantSpec(xml, tuple(joints), actuators, self.dt, substeps,
-                         plant.get("integrator"), dict(masses),
-                         check_linearize(self.raw.get("linearize", {})), self._outside())
-
-        joint_indices(model, spec.joints)  # unknown joints and actuators, named here
-        actuator_indices(model, spec.actuators)
-        return "mjcf", mass_params_for(model, spec.masses), spec, model
-
-    def _outside(self) -> tuple:
-        """The ``[[outside]]`` tables as :class:`~mjfuzzy.plants.outside.OutsideBound`."""
-        out = []
-        for i, t in enumerate(_list(self.raw.get("outside", []), "[[outside]]")):
-            where = f"[[outside]] {i + 1}"
-            _check(t, "outside", where)
-            name = _str(t["joint"], f"{where} joint")
-            lo, hi = (parse_number(v, f"{where} range") for v in
-                      _list(t.get("range", ["-inf", "inf"]), f"{where} range", 2))
-            out.append(OutsideBound(
-                name, lo, hi, parse_number(t.get("min_height", "-inf"), f"{where} min_height"),
-                parse_number(t.get("max_tilt", "inf"), f"{where} max_tilt")))
-        return tuple(out)
-
-    def _system_params(self, system):
-
-        cls = {"pendulum": PendulumParams, "arm": ArmParams}[system]
-        given = self.raw.get("params", {})
-        names = [f.name for f in dataclasses.fields(cls)]
-        _check(given, "params", "[params]", free=names)
-        return cls(**{k: parse_number(v, f"params.{k}") for k, v in given.items()})
-
-    def _actuator(self, model, i, table) -> str:
-
-        where = f"[[inputs]] {i + 1}"
-        _check(table, "inputs", where)
-        how = [k for k in ("actuator", "index", "joint") if k in table]
-        if len(how) != 1:
-            raise ConfigError(f"{where} needs exactly one of actuator = 'NAME', index = K or "
-                              f"joint = 'NAME'; got {how or 'none'}")
-        if how == ["actuator"]:
-            return _str(table["actuator"], f"{where} actuator")
-        if how == ["index"]:
-            return f"#{_int(table['index'], f'{where} index')}"
-        joint = _str(table["joint"], f"{where} joint")
-
-        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
-        if jid < 0:
-            known = [model.joint(k).name for k in range(model.njnt)]
-            raise UnknownNameError(f"{where}: no joint named {joint!r} in the model; joints: "
-                                   f"{some_names(known)}")
-        if model.nu == 0:
-            raise ConfigError(f"{where}: the model has no actuators at all, so nothing drives "
-                              f"joint {joint!r}; add an <actuator> (e.g. <motor joint="
-                              f"\"{joint}\" gear=\"1\" ctrlrange=\"-1 1\"/>) to the MJCF")
-
-        # an actuator drives the joint if its force reaches that joint only: a joint
-        # transmission, or a tendon over that one joint (dm_control's point_mass)
-        acts = actuators_of(model)
-        found = [a for a in acts if a.joints == (joint,)]
-        if len(found) != 1:
-            shown = [f"{a.label} ({a.transmission} {a.target}: joints {list(a.joints)})"
-                     for a in acts]
-            raise ConfigError(f"{where}: joint {joint!r} is driven by {len(found)} actuators "
-                              f"that reach it alone; name the one you mean with actuator = "
-                              f"'NAME' or index = K (the model's actuators: "
-                              f"{some_names(shown)})")
-        return found[0].label
-
-    def _states(self, spec, n_joints):
-        states = self.raw.get("states", [])
-        _list(states, "[[states]]")
-        if spec is None and states and len(states) != n_joints:
-            raise ConfigError(f"the paper's {self.system} model has {n_joints} position(s); "
-                              f"[[states]] gives {len(states)}")
-        names, pos_b, vel_b = [], [], []
-        for i in range(n_joints):
-            s = states[i] if states else {}
-            where = f"[[states]] {i + 1}"
-            if spec is None:
-                _check(s, "states.paper", where + " (the paper's model: no joint, offset or "
-                       "sign)")
-            names.append(_str(s["name"], f"{where} name") if "name" in s
-                         else (spec.joints[i].name if spec is not None else f"x{i + 1}"))
-            pos_b.append(parse_number(s.get("bound", "inf"), f"{where} bound"))
-            vel_b.append(parse_number(s.get("velocity_bound", "inf"), f"{where} velocity_bound"))
-        _unique(names, "[[states]] names")
-        bounds = tuple(pos_b + vel_b)
-        if any(not b > 0 for b in bounds):
-            raise ConfigError(f"[[states]] bounds must be > 0; got {list(bounds)}")
-        return tuple(names), (None if all(np.isinf(bounds)) else bounds)
-
-    def _input_limits(self):
-        inputs = self.raw.get("inputs", [])
-        _list(inputs, "[[inputs]]")
-        if self.system != "mjcf":
-            if inputs and len(inputs) != self.m:
-                raise ConfigError(f"the paper's {self.system} model has {self.m} input(s); "
-                                  f"[[inputs]] gives {len(inputs)}")
-            for i, t in enumerate(inputs):
-                _check(t, "inputs.paper", f"[[inputs]] {i + 1} (the paper's model)")
-        if not any("limits" in t for t in inputs):
-            return None
-        out = []
-        for i, t in enumerate(inputs):
-            lim = _list(t.get("limits", ["-inf", "inf"]), f"[[inputs]] {i + 1} limits", 2)
-            lo, hi = (parse_number(v, f"[[inputs]] {i + 1} limits") for v in lim)
-            out.append(check_limits(lo, hi, f"[[inputs]] {i + 1} limits"))
-        return tuple(out)
-
-    def _state_index(self, ref, where: str) -> int:
-        if isinstance(ref, str):
-            m = re.fullmatch(r"x(\d+)", ref)
-            if m and 1 <= int(m.group(1)) <= self.n:
-                return int(m.group(1)) - 1
-            if ref in self.state_names:
-                return self.state_names.index(ref)
-        raise ConfigError(f"{where} must name a position ({list(self.state_names)}) or a state "
-                          f"x1..x{self.n}; got {ref!r}")
-
-    def _membership(self):
-        table = self.raw.get("membership", {})
-        _check(table, "membership", "[membership]", free=_own(table))
-        out = {}
-
-        def build(name, spec, seen=()):
-            if name in out:
-                return out[name]
-            where = f"membership.{name}"
-            if name in seen:
-                raise ConfigError(f"{where}: complements refer to each other in a loop")
-            _check(spec, "membership.NAME", where,
-                   free=tuple(k for _, ks in MEMBERSHIP_TYPES.values() for k in ks))
-            kind = spec["type"]
-            if not isinstance(kind, str) or kind not in MEMBERSHIP_TYPES:
-                raise UnknownNameError(f"{where}: unknown type {kind!r}; known: "
-                                       f"{sorted(MEMBERSHIP_TYPES)}")
-            cls, params = MEMBERSHIP_TYPES[kind]
-            _keys(spec, _SECTIONS["membership.NAME"].names + params, where,
-                  required=_SECTIONS[f"membership.{kind}"].required)
-            if kind == "complement":
-                of = spec["of"]
-                if not isinstance(of, str) or of not in table:
-                    raise UnknownNameError(f"{where}: complement of unknown function {of!r}; "
-                                           f"known: {sorted(table)}")
-                out[name] = cls(build(of, table[of], seen + (name,)))
-            else:
-                out[name] = cls(*(parse_number(spec[k], f"{where}.{k}") for k in params))
-            return out[name]
-        for name, spec in table.items():
-            build(name, spec)
-        return out
-
-    def _premises(self):
-        functions = self._membership()
-        premises, sets = [], []
-        for i, p in enumerate(_list(self.raw["premises"], "[[premises]]")):
-            where = f"[[premises]] {i + 1}"
-            _check(p, "premises", where)
-            premises.append(self._state_index(p["state"], f"{where} state"))
-            row = []
-            for j, s in enumerate(_list(p["sets"], f"{where} sets")):
-                w = f"{where} set {j + 1}"
-                _check(s, "premises.sets", w)
-                mf = s["mf"]
-                if isinstance(mf, str):
-                    if mf not in functions:
-                        raise UnknownNameError(f"{w}: unknown membership function {mf!r}; "
-                                               f"[membership] defines {sorted(functions)}")
-                    mf = functions[mf]
-                else:
-                    raise ConfigError(f"{w} mf must name a function of [membership]; got {mf!r}")
-                row.append(FuzzySet(_str(s["name"], f"{w} name"), mf,
-                                    parse_number(s.get("center", 0.0), f"{w} center")))
-            if not row:
-                raise ConfigError(f"{where} needs at least one set")
-            _unique([s.name for s in row], f"{where} set names")
-            sets.append(tuple(row))
-        if not premises:
-            raise ConfigError("[[premises]] needs at least one premise")
-        _unique(premises, "[[premises]] states")
-        return tuple(premises), tuple(sets)
-
-    def _layout(self, name, table, premises, sets):
-        where = f"layouts.{name}"
-        _check(table, "layouts.NAME", where)
-        given = table["rules"]
-        if given == "grid":
-            rules = RuleBase.grid(self.n, premises, sets)
-        else:
-            picked = []
-            for i, rule in enumerate(_list(given, f"{where} rules")):
-                rule = [rule] if isinstance(rule, str) else rule
-                _list(rule, f"{where} rule {i + 1}", len(premises))
-                idx = []
-                for j, label in enumerate(rule):
-                    labels = [s.name for s in sets[j]]
-                    if label not in labels:
-                        raise UnknownNameError(f"{where} rule {i + 1}: premise {j + 1} has no "
-                                               f"set {label!r}; its sets: {labels}")
-                    idx.append(labels.index(label))
-                picked.append(tuple(idx))
-            _unique(picked, f"{where} rules")
-            rules = RuleBase(self.n, premises, sets, tuple(picked))
-        r = rules.n_rules
-        named = self.raw.get("poles", {})
-        _check(named, "poles", "[poles]", free=_own(named))
-        chosen = table["poles"]
-        if isinstance(chosen, str):
-            chosen = [chosen] * r  # one named pole set for every rule
-        elif isinstance(chosen, list) and chosen and not any(isinstance(v, list) for v in chosen) \
-                and not all(isinstance(v, str) and not _is_complex(v) for v in chosen):
-            chosen = [chosen] * r  # one pole set (numbers) for every rule
-        _list(chosen, f"{where} poles (one pole set per rule)", r)
-        poles = []
-        for i, row in enumerate(chosen):
-            w = f"{where} poles of rule {i + 1}"
-            if isinstance(row, str):
-                if row not in named:
-                    raise UnknownNameError(f"{w}: unknown pole set {row!r}; [poles] defines "
-                                           f"{sorted(named)}")
-                w, row = f"poles.{row}", named[row]
-            values = tuple(_complex(v, w) for v in _list(row, w))
-            validate_poles(values, self.n, self.m)
-            poles.append(tuple(v if v.imag else v.real for v in values))
-        x_ops = (None if "x_ops" not in table else
-                 _matrix(table["x_ops"], f"{where} x_ops", (r, self.n)))
-        u_ops = (None if "u_ops" not in table else
-                 _matrix(table["u_ops"], f"{where} u_ops", (r, self.m)))
-        return rules, tuple(poles), x_ops, u_ops
 
     def _schedule(self, params):
         table = self.raw.get("schedule", {})
