@@ -49,6 +49,12 @@ FUSED = "mjfuzzy/loop/fused.py"
 NUMPY_STEPS = "mjfuzzy/loop/numpy_steps.py"
 RUN_SETUP = "mjfuzzy/loop/run_setup.py"
 FUSED = "mjfuzzy/loop/fused.py"
+NUMPY_STEPS = "mjfuzzy/loop/numpy_steps.py"
+RUN_SETUP = "mjfuzzy/loop/run_setup.py"
+FUSED = "mjfuzzy/loop/fused.py"
+NUMPY_STEPS = "mjfuzzy/loop/numpy_steps.py"
+RUN_SETUP = "mjfuzzy/loop/run_setup.py"
+FUSED = "mjfuzzy/loop/fused.py"
 SCENARIO_FILE = "mjfuzzy/scenario/reader.py"
 MUTATIONS = [
     # ---- the loop (Fig. 1)
@@ -153,7 +159,7 @@ MUTATIONS = [
       "mujoco.mj_step(self.model, d, self.substeps - 1)",
       ("tests/test_mujoco_plant.py", "tests/test_fidelity.py")),
     # ---- results, video, sweeps
-    M("sweep: the delay axis not applied", "mjfuzzy/studies/sweep/cell.py",
+    M("sweep: the delay axis not applied", "mjfuzzy/studies/sweep/build.py",
       "sc = sc.replace(delay=int(v))", "sc = sc.replace(delay=0)", ("tests/test_sweep.py",)),
     M("settle step one early", "mjfuzzy/loop/results.py",
       "return 0 if outside.size == 0 else int(outside[-1] + 1)",
@@ -226,7 +232,7 @@ MUTATIONS = [
       "mjfuzzy/studies/sweep/cell.py",
       "    sc = with_nominal(sc, proto_plant(base, sc))\n    fields, plant_dt = {}, None",
       "    fields, plant_dt = {}, None", ("tests/test_mismatch.py",)),
-    M("sweep cell: the estimates choice not reaching the cells", "mjfuzzy/studies/sweep/cell.py",
+    M("sweep cell: the estimates choice not reaching the cells", "mjfuzzy/studies/sweep/build.py",
       'estimates=base.get("estimates", "nominal"))', 'estimates="nominal")',
       ("tests/test_mismatch.py",)),
     M("u_cmd saved after the clipping", NUMPY_STEPS,
@@ -313,7 +319,7 @@ MUTATIONS = [
       "mjfuzzy/plants/mujoco_plant.py",
       "        d.qpos[self._qadr] = self._offset + self._sign * x[:k]",
       "        d.qpos[self._qadr] = self._offset + x[:k]", ("tests/test_scenario_defaults.py",)),
-    M("sweep: a model-field scale read as the absolute value", "mjfuzzy/studies/sweep/cell.py",
+    M("sweep: a model-field scale read as the absolute value", "mjfuzzy/studies/sweep/build.py",
       'fields[name] = ("scale", v) if scale else v', "fields[name] = v",
       ("tests/test_scenario_defaults.py",)),
     # ---- engines and what a video shows (issue 22)
@@ -424,7 +430,7 @@ MUTATIONS = [
       "        return -np.einsum(\"emn,en->em\", self.K[episodes], y)",
       ("tests/test_baselines.py",)),
     M("sweep cell: the LQR's R kept on the base's limit, not the cell's",
-      "mjfuzzy/studies/sweep/cell.py", "    if given != (sc.lqr_Q, sc.lqr_R):",
+      "mjfuzzy/studies/sweep/build.py", "    if given != (sc.lqr_Q, sc.lqr_R):",
       "    if False:", ("tests/test_fair_sweeps.py",)),
     M("sweep store: LQR cells of 0.6 (identity weights) kept as done",
       "mjfuzzy/studies/sweep/spec.py", '        key["lqr_weights"] = "bryson"', "        pass",

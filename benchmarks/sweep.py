@@ -29,7 +29,8 @@ from pathlib import Path
 from mjfuzzy.loop.simulate import simulate
 from mjfuzzy.studies.sweep import resolve, run_sweep
 from mjfuzzy.studies.sweep import store as store_mod
-from mjfuzzy.studies.sweep.cell import build_cell, proto_plant
+from mjfuzzy.studies.sweep.build import proto_plant
+from mjfuzzy.studies.sweep.cell import build_cell
 from mjfuzzy.studies.sweep.run import axes_meta
 
 

@@ -55,7 +55,7 @@ from mjfuzzy.scenario.reader import MEMBERSHIP_TYPES, load_scenario_file
 from mjfuzzy.scenario.registry import get_scenario
 from mjfuzzy.scenario.settling import Settle
 from mjfuzzy.studies.sweep import resolve
-from mjfuzzy.studies.sweep import spec as sweep_spec
+from mjfuzzy.studies.sweep import spec_axes as sweep_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS, SWEEPS = ROOT / "scenarios", ROOT / "sweeps"
@@ -437,7 +437,7 @@ def test_the_tables_of_shared_helpers_are_their_keys():
     # a sweep's [plant]: --plant-spec's keys and bounds, but not linearize (refused there)
     assert set(SWEEP["plant"].names) == (set(SPEC_KEYS) | {"bounds"}) - {"linearize"}
     # the axis forms the sweep reader tells apart
-    assert set(sweep_spec._GRID_FORMS + sweep_spec._RANDOM_FORMS) == \
+    assert set(sweep_spec.GRID_FORMS + sweep_spec.RANDOM_FORMS) == \
         set(SWEEP["axes.values"].names)
     assert set(sweep_spec.AXIS_KINDS) == set(SWEEP["axes"].names)
     # the paper's parameters, as the free keys of [params] say

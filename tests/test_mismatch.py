@@ -17,7 +17,8 @@ from scipy.stats import binomtest
 from mjfuzzy.loop.batch import make_batch_plant
 from mjfuzzy.loop.lockstep import run_lockstep
 from mjfuzzy.studies.sweep import run_sweep
-from mjfuzzy.studies.sweep.cell import base_scenario, build_cell, proto_plant
+from mjfuzzy.studies.sweep.build import base_scenario, proto_plant
+from mjfuzzy.studies.sweep.cell import build_cell
 from mjfuzzy.studies.sweep.run import axes_meta
 from mjfuzzy.studies.sweep.spec import resolve
 

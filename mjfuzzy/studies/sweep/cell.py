@@ -7,22 +7,14 @@ worker on another machine runs it from the sweep's resolved description alone.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
-from ...errors import ConfigError
 from ...loop.batch import make_batch_plant, perturbed
 from ...loop.lockstep import run_lockstep
-from ...plants.fields import resolve_field, with_fields
-from ...plants.mjcf import spec_from_dict
-from ...scenario.byo import adapt_scenario, mjcf_plant
-from ...scenario.nominal import with_nominal, with_weights
-from ...scenario.registry import Scenario, get_scenario, make_plant, with_init
-from ...scenario.settling import settle_from
+from .build import cell_scenario
 
-__all__ = ["base_scenario", "proto_plant", "scaled_params", "build_cell", "run_cell",
-           "episode_metrics", "cell_summary", "EPISODE_VARS", "CELL_VARS", "STATUS_CODES"]
+__all__ = ["build_cell", "run_cell", "episode_metrics", "cell_summary", "EPISODE_VARS",
+           "CELL_VARS", "STATUS_CODES"]
 
 #: ``status`` in the store: an episode's status (``loop.results.run_status``; -1: not run).
 STATUS_CODES = {"settled": 0, "bounded": 1, "diverged": 2, "limit": 3}
@@ -68,61 +60,10 @@ CELL_VARS = {
 }
 
 
-def base_scenario(base: dict, layout: str | None = None, *,
-                  allow_python: bool = False) -> Scenario:
-    """The sweep's scenario (for your own MJCF: adapted to its state, input and masses);
-    ``allow_python``: consent to its file's ``python:`` controller (see
-    :func:`~mjfuzzy.scenario.reader.load_scenario_file`)."""
-    sc = get_scenario(base["scenario"], layout or base.get("layout"),
-                      allow_python=allow_python)
-    if isinstance(base["plant"], dict):
-        sc = adapt_scenario(sc, proto_plant(base, sc, params=False), where="sweep")
-    return sc
-
-
-def proto_plant(base: dict, scenario: Scenario, plant_dt: float | None = None,
-                fields: dict | None = None, params: bool = True):
-    """The plant every episode of a cell copies: the base's kind with the scenario's
-    parameters (your own MJCF: its own masses if ``params`` is False), at ``plant_dt``
-    (default: the scenario's Te), holding model ``fields``."""
-    kind = base["plant"]
-    if isinstance(kind, dict):
-        spec = spec_from_dict(kind, ".", "[plant]", extra=("bounds", "xml_sha256"))
-        if plant_dt is not None:
-            spec = dataclasses.replace(spec, dt=plant_dt)
-        bounds = kind.get("bounds")
-        plant = mjcf_plant(spec, bounds=None if bounds is None else np.asarray(bounds, float))
-        if params:
-            plant.set_params(**{f.name: getattr(scenario.params, f.name)
-                                for f in dataclasses.fields(plant.params)})
-    else:
-        at = scenario if plant_dt is None else dataclasses.replace(scenario, dt=plant_dt)
-        plant = make_plant(at, kind)
-    if fields:
-        with_fields(plant, fields)
-    return plant
-
-
-def scaled_params(sc, name, v, scale):
-    """The scenario's parameters and schedule with parameter ``name`` set to ``v`` (or
-    scaled by it) everywhere: initially and in every scheduled change."""
-    if scale and not v > 0:
-        raise ConfigError(f"a scale must be > 0; got {v!r}")
-    base = getattr(sc.params, name)
-    params = dataclasses.replace(sc.params, **{name: base * v if scale else float(v)})
-    schedule = {}
-    for k, ch in sc.schedule.items():
-        ch = dict(ch)
-        if name in ch:
-            ch[name] = ch[name] * v if scale else float(v)
-            dataclasses.replace(params, **{name: ch[name]})  # checks the value
-        schedule[k] = ch
-    return params, schedule
-
-
 def build_cell(base: dict, axes: dict, values: dict, *, allow_python: bool = False):
-    """The cell's episodes and the plant they copy (``allow_python``: consent to the base
-    scenario file's ``python:`` controller, as :func:`base_scenario` takes it).
+    """The cell's episodes and the plant they copy: the cell's scenario
+    (:func:`~mjfuzzy.studies.sweep.build.cell_scenario`) perturbed into the base's seeds
+    (x0 within x0_spread, each its own noise seed).
 
     Parameters
     ----------
@@ -138,50 +79,7 @@ def build_cell(base: dict, axes: dict, values: dict, *, allow_python: bool = Fal
     episodes : list of Scenario
     proto : Plant
     """
-
-    sc = base_scenario(base, values.get("layout"), allow_python=allow_python)
-    init = values.get("init", "scenario")
-    if init != "scenario":
-        sc = with_init(sc, init)
-    sc = sc.replace(controller=values.get("controller", base.get("controller", sc.controller)),
-                    estimates=base.get("estimates", "nominal"))
-    if "settle" in base:  # the sweep file's settle, over the scenario file's
-
-        sc = sc.replace(settle=settle_from(base["settle"]))
-    # What the controller is given comes from the nominal plant (the base's, before any
-    # axis changes parameters or model fields), fixed here before the axes apply.
-    given = sc.lqr_Q, sc.lqr_R  # (Bryson's rule is resolved once the cell's limits apply)
-    nominal = proto_plant(base, sc)
-    sc = with_nominal(sc, nominal)
-    fields, plant_dt = {}, None
-    for name, v in values.items():
-        kind, scale = axes[name]["kind"], axes[name]["scale"]
-        if kind == "param":
-            params, schedule = scaled_params(sc, name, v, scale)
-            sc = sc.replace(params=params, schedule=schedule)
-        elif kind == "field":
-            fields[name] = ("scale", v) if scale else v
-        elif kind == "change_step":
-            (change,) = sc.schedule.values()
-            sc = sc.replace(schedule={int(v): change})
-        elif kind == "delay":
-            sc = sc.replace(delay=int(v))
-        elif kind == "noise":
-            sc = sc.replace(noise_std=float(v))
-        elif kind in ("delta", "u_max"):
-            sc = sc.replace(**{kind: float(v)})
-        elif kind == "plant_dt":
-            plant_dt = float(v)
-        # "controller", "layout" and "init" were applied above
-    if given != (sc.lqr_Q, sc.lqr_R):  # LQR's weights on the cell's input limits
-        sc = with_weights(sc.replace(lqr_Q=given[0], lqr_R=given[1]), nominal)
-    if any(isinstance(v, tuple) for v in fields.values()):
-        model = proto_plant(base, sc, plant_dt).model
-        fields = {t: (v[1] * resolve_field(model, t).read(model) if isinstance(v, tuple) else v)
-                  for t, v in fields.items()}
-    proto = proto_plant(base, sc, plant_dt, fields)
-    if sc.seed != base["seed"]:
-        sc = sc.replace(seed=base["seed"])
+    sc, proto = cell_scenario(base, axes, values, allow_python=allow_python)
     episodes = perturbed(sc, base["seeds"], base["x0_spread"], seed=base["seed"])
     return episodes, proto
 

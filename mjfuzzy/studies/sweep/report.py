@@ -18,7 +18,8 @@ from ...scenario.controller_choice import names_only
 from ...viz.responses import time_response_plot
 from ...viz.sweep_figures import heatmap, line_plot, paired_heatmap, scatter_plot, tick_labels
 from ..pages import provenance
-from .cell import CELL_VARS, STATUS_CODES, base_scenario
+from .build import base_scenario
+from .cell import CELL_VARS, STATUS_CODES
 from .integrity import check_status, check_store
 from .responses import check_python_consent, response_panels
 from .stats import INTERVAL_VARS, cell_intervals, paired_difference, seeds_needed

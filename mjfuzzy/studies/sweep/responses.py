@@ -18,7 +18,8 @@ from ...loop.batch import make_batch_plant
 from ...loop.lockstep import run_lockstep
 from ...plants.mjlog import LOGGER
 from ...scenario.controller_choice import check_consent, names_only
-from .cell import base_scenario, build_cell
+from .build import base_scenario
+from .cell import build_cell
 from .nominal import nominal_index
 
 __all__ = ["response_cells", "response_panels", "check_python_consent"]

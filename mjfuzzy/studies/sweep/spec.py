@@ -22,7 +22,6 @@ the table the documentation's key reference is generated from.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import itertools
 import json
@@ -38,17 +37,16 @@ from ...loop.layout import check_size
 from ...onboard.failures import first_command_ratios
 from ...onboard.preflight import outside_ranges
 from ...output.names import check_output_name
-from ...plants.fields import check_field_value, resolve_field
 from ...plants.mjcf import spec_from_dict
 from ...scenario.controller_choice import check_consent, check_controller
 from ...scenario.fileformat import check_format
 from ...scenario.keys import SWEEP as _SECTIONS
-from ...scenario.nominal import check_estimates, with_nominal
-from ...scenario.registry import get_scenario, scenario_names, with_init
+from ...scenario.nominal import check_estimates
+from ...scenario.registry import get_scenario, scenario_names
 from ...scenario.settling import settle_from
-from ...scenario.validate import check_delay, check_dt, check_noise, check_u_max
-from .cell import base_scenario, proto_plant, scaled_params
+from .build import base_scenario, nominal_scenario, proto_plant
 from .nominal import with_nominal_cell
+from .spec_axes import AXIS_KINDS, GRID_FORMS, Axis, Probe, read_axis, sample_design
 
 log = logging.getLogger("mjfuzzy.sweep")
 
@@ -59,15 +57,6 @@ __all__ = ["SweepSpec", "Axis", "resolve", "load_spec", "AXIS_KINDS", "cell_key"
 _TOP_KEYS = set(_SECTIONS["top"].names)
 _PLANT_KEYS = set(_SECTIONS["plant"].names)
 _DESIGN_KEYS = set(_SECTIONS["design"].names)
-_SCALE_KEYS = set(_SECTIONS["axes.scale"].names)
-#: The forms of an axis given as a table (the ``axes.values`` section): grids, random designs.
-_GRID_FORMS, _RANDOM_FORMS = ("linspace", "logspace"), ("range", "logrange")
-
-#: Axes that are not physical parameters or model fields: name -> what a value means (the
-#: fixed keys of the ``axes`` section of :data:`mjfuzzy.scenario.keys.SWEEP`).
-AXIS_KINDS = {k.name: k.description for k in _SECTIONS["axes"].keys}
-_INTEGER = {"delay", "change_step"}
-_TEXT = {"layout", "init", "controller"}
 
 
 #: The most cells a sweep runs unless told otherwise (``max_cells``, ``--max-cells``): a
@@ -100,7 +89,7 @@ def _axis_size(value) -> int | None:
         return len(value)
     if isinstance(value, dict) and len(value) == 1:
         (form, args), = value.items()
-        if form in _GRID_FORMS and isinstance(args, list) and len(args) == 3:
+        if form in GRID_FORMS and isinstance(args, list) and len(args) == 3:
             n = args[2]
             if isinstance(n, int) and not isinstance(n, bool) and n >= 1:
                 return n
@@ -123,33 +112,6 @@ def _check_sizes(axes_raw: dict, kind: str, n, seeds: int, max_cells) -> None:
     total = math.prod(known.values())
     if total > limit:
         raise ConfigError(too_many(total, tuple(known), tuple(known.values()), seeds, limit))
-
-
-@dataclass(frozen=True)
-class Axis:
-    """One swept quantity.
-
-    Attributes
-    ----------
-    name : str
-        As written in the file (a parameter, a model field ``ATTR:NAME`` or one of
-        :data:`AXIS_KINDS`); the Dataset's dimension or coordinate of that name.
-    kind : str
-        ``"param"``, ``"field"`` or the name itself for the others.
-    values : tuple
-        Grid: the axis's values. Random designs: one per sample.
-    scale : bool
-        Values multiply the scenario's (or the model's) value.
-    """
-
-    name: str
-    kind: str
-    values: tuple
-    scale: bool = False
-
-    def describe(self) -> dict:
-        return {"name": self.name, "kind": self.kind, "scale": self.scale,
-                "values": list(self.values)}
 
 
 @dataclass(frozen=True)
@@ -317,7 +279,7 @@ def resolve(source, *, allow_python: bool = False, max_cells: int | None = None)
             scenario = base_scenario(base, allow_python=allow_python)
         except MjfuzzyError as exc:
             raise ConfigError(f"[plant]: {exc}") from None
-    probe = _Probe(scenario, plant, base)
+    probe = Probe(scenario, plant, base)
     if plant != "analytic":  # every start of every cell inside the joints' ranges
         _check_starts(scenario, proto_plant(base, scenario, params=False), float(spread))
     names = axes_raw.get("controller", [controller])
@@ -325,10 +287,10 @@ def resolve(source, *, allow_python: bool = False, max_cells: int | None = None)
                          set(names) if isinstance(names, list) else {controller})
     axes = []
     for axis_name, value in axes_raw.items():
-        axes.append(_axis(axis_name, value, kind, probe))
+        axes.append(read_axis(axis_name, value, kind, probe))
     nominal, added = None, ()
     if kind != "grid":
-        axes = _sample(axes, kind, n, dseed)
+        axes = sample_design(axes, kind, n, dseed)
     else:  # the reference cell: every axis at the base's own value, added where missing
         axes, added, nominal = with_nominal_cell(axes, scenario, probe, probe.limits())
     return SweepSpec(base, tuple(axes), kind, sweep_name,
@@ -417,35 +379,6 @@ def _design(design):
     return kind, n, seed
 
 
-class _Probe:
-    """What the axis checks need: the scenario and, for model fields, one compiled plant."""
-
-    def __init__(self, scenario, plant, base):
-        self.scenario, self.plant, self.base = scenario, plant, base
-        self._model = None
-
-    def plant_object(self):
-        """The base plant (the nominal one: no axis applied)."""
-        if getattr(self, "_plant", None) is None:
-            self._plant = proto_plant(self.base, self.scenario)
-        return self._plant
-
-    def limits(self):
-        """The base plant's own input limits ``(lo, hi)`` (an MJCF's ctrlrange)."""
-        try:
-            return self.plant_object().input_limits()
-        except (MjfuzzyError, AttributeError):
-            return None
-
-    def model(self):
-        if self.plant == "analytic":
-            raise ConfigError("model fields need a MuJoCo plant: set plant = 'mujoco' or "
-                              "your own MJCF table")
-        if self._model is None:
-                self._model = proto_plant(self.base, self.scenario).model
-        return self._model
-
-
 def _check_starts(scenario, plant, spread: float) -> None:
     """x0 and x0 +- x0_spread (the cells' starts lie in that box) inside the state
     joints' ranges: a start outside one ends as ``limit`` at k = 0."""
@@ -463,8 +396,7 @@ def _warn_first_commands(scenario, base, spread: float, controllers=None) -> Non
     (``controllers``: names; None: all) has a first command from the sweep's starts beyond
     the input limits: its cells then say more about the actuator than about the law."""
     try:
-        plant = proto_plant(base, scenario)
-        ratios = first_command_ratios(with_nominal(scenario, plant), plant, spread)
+        ratios = first_command_ratios(*nominal_scenario(base, scenario), spread)
     except (MjfuzzyError, np.linalg.LinAlgError, ValueError):
         return  # (the run says what is wrong with the scenario)
     names = {"pdc": "the PDC gains' (adaptive, fixed, oracle)", "lqr": "LQR's"}
@@ -479,173 +411,3 @@ def _warn_first_commands(scenario, base, spread: float, controllers=None) -> Non
             log.warning("mjfuzzy sweep: %s first command from the sweep's starts (x0 +- "
                         "x0_spread) reaches %.3g x the input limits: those episodes saturate "
                         "from the start; %s", names[who], r, fix[who])
-
-
-def _axis(name, value, design, probe) -> Axis:
-    """One [axes] entry, its values checked one by one."""
-    sc = probe.scenario
-    params = {f.name for f in dataclasses.fields(sc.params)}
-    if ":" in name:
-        kind = "field"
-    elif name in params:
-        kind = "param"
-    elif name in AXIS_KINDS:
-        kind = name
-    else:
-        raise ConfigError(f"unknown axis {name!r}: give a parameter of scenario {sc.name!r} "
-                          f"{sorted(params)}, a model field ATTR:NAME (e.g. body_mass:pole) or "
-                          f"one of {sorted(AXIS_KINDS)}")
-    scale = isinstance(value, dict) and "scale" in value
-    if scale:
-        if kind not in ("param", "field"):
-            raise ConfigError(f"axis {name!r}: 'scale' applies to parameters and model fields "
-                              "only; give the values")
-        if set(value) != _SCALE_KEYS:
-            raise ConfigError(f"axis {name!r}: a scale table holds only 'scale'; got "
-                              f"{sorted(value)}")
-        value = value["scale"]
-    values = _values(name, value, design, text=kind in _TEXT)
-    ref = None
-    if kind == "field":
-        try:
-            ref = resolve_field(probe.model(), name)
-        except MjfuzzyError as exc:
-            raise ConfigError(f"axis {name!r}: {exc}") from None
-    for v in values:
-        _check_value(name, kind, v, scale, probe, ref)
-    return Axis(name, kind, tuple(values), scale)
-
-
-def _values(name, value, design, text: bool):
-    """A list, ``{linspace = [lo, hi, n]}``, ``{logspace = [lo, hi, n]}`` (grids) or
-    ``{range = [lo, hi]}`` / ``{logrange = [lo, hi]}`` (random designs: the bounds)."""
-    grid = design == "grid"
-    if isinstance(value, list):
-        if not value:
-            raise ConfigError(f"axis {name!r} is empty; give at least one value")
-        if not grid and not text:
-            raise ConfigError(f"axis {name!r}: a {design} design samples ranges; give "
-                              "{ range = [lo, hi] } or { logrange = [lo, hi] }")
-        kinds = {type(v) for v in value}
-        if text and kinds != {str}:
-            raise ConfigError(f"axis {name!r} takes names (strings); got {value!r}")
-        if not text and not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                for v in value):
-            raise ConfigError(f"axis {name!r} takes numbers; got {value!r}")
-        if len(set(value)) != len(value):
-            raise ConfigError(f"axis {name!r} repeats a value: {value!r}; give each once")
-        return list(value)
-    if isinstance(value, dict) and len(value) == 1 and not text:
-        (form, args), = value.items()
-        if form in _GRID_FORMS:
-            if not grid:
-                raise ConfigError(f"axis {name!r}: a {design} design samples ranges; give "
-                                  "{ range = [lo, hi] } instead of " + form)
-            lo, hi, n = _bounds(name, form, args, 3)
-            if not (isinstance(n, int) and not isinstance(n, bool)) or n < 1:
-                raise ConfigError(f"axis {name!r}: {form} needs n >= 1 points; got {n!r}")
-            if n > 1 and hi == lo:
-                raise ConfigError(f"axis {name!r}: {form} from {lo} to {hi} repeats one value")
-            out = np.linspace(lo, hi, n) if form == "linspace" else np.geomspace(lo, hi, n)
-            return [float(v) for v in out]
-        if form in _RANDOM_FORMS:
-            if grid:
-                raise ConfigError(f"axis {name!r}: a range is for lhs/sobol designs; on a grid "
-                                  "give a list, { linspace = [lo, hi, n] } or { logspace = ... }")
-            lo, hi = _bounds(name, form, args, 2)
-            if hi == lo:
-                raise ConfigError(f"axis {name!r}: {form} [{lo}, {hi}] is empty")
-            return [form, lo, hi]
-    raise ConfigError(f"axis {name!r} needs a list of values, {{ linspace = [lo, hi, n] }}, "
-                      f"{{ logspace = [lo, hi, n] }} or (lhs/sobol) {{ range = [lo, hi] }} "
-                      f"or {{ logrange = [lo, hi] }}; got {value!r}")
-
-
-def _bounds(name, form, args, size):
-    if not isinstance(args, list) or len(args) != size or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in args):
-        what = "[lo, hi, n]" if size == 3 else "[lo, hi]"
-        raise ConfigError(f"axis {name!r}: {form} needs {what}; got {args!r}")
-    lo, hi = float(args[0]), float(args[1])
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        raise ConfigError(f"axis {name!r}: {form} bounds must be finite; got {args!r}")
-    if hi < lo:
-        raise ConfigError(f"axis {name!r}: {form} is reversed ({lo} > {hi}); give [lo, hi] "
-                          "with lo <= hi")
-    if form.startswith("log") and lo <= 0:
-        raise ConfigError(f"axis {name!r}: {form} needs lo > 0; got {lo}")
-    return (lo, hi, args[2]) if size == 3 else (lo, hi)
-
-
-def _check_value(name, kind, v, scale, probe, ref):
-    """One value of an axis (random designs: both bounds), without simulating."""
-    sc = probe.scenario
-    if isinstance(v, str) and kind not in _TEXT:
-        return  # the "range"/"logrange" tag of a random design
-    try:
-        if kind == "param":
-            scaled_params(sc, name, v, scale)
-        elif kind == "field":
-            base_value = ref.read(probe.model())
-            check_field_value(ref, v * base_value if scale else v)
-        elif kind in _INTEGER:
-            if not math.isfinite(v) or float(v) != int(v) or v < 0:
-                raise ConfigError(f"needs whole numbers >= 0; got {v!r}")
-            if kind == "delay":
-                check_delay(int(v), "delay", probe.base["steps"])
-            if kind == "change_step":
-                if len(sc.schedule) != 1:
-                    raise ConfigError(f"scenario {sc.name!r} has {len(sc.schedule)} change "
-                                      "steps; change_step moves exactly one")
-                if v >= probe.base["steps"]:
-                    raise ConfigError(f"{v} is past the run's {probe.base['steps']} steps")
-        elif kind in ("u_max", "plant_dt"):
-            if not (v > 0):
-                raise ConfigError(f"needs values > 0; got {v!r}")
-            (check_u_max if kind == "u_max" else check_dt)(v, kind)
-            if kind == "plant_dt":
-                        proto_plant(probe.base, sc, plant_dt=float(v))
-        elif kind == "noise":
-            check_noise(v, "noise")
-        elif kind == "delta":
-            if not (0 < v < 2):
-                raise ConfigError(f"needs 0 < delta < 2 (eq. 15); got {v!r}")
-        elif kind == "layout":
-            get_scenario(sc.name, v)
-        elif kind == "init":
-            if v == "scenario":
-                return
-            if probe.plant not in ("analytic", "mujoco") and v != "plant":
-                raise ConfigError("your own MJCF starts from its own local models; only "
-                                  "'plant' applies")
-            with_init(sc, v)
-        elif kind == "controller":
-            check_controller(v)
-    except MjfuzzyError as exc:
-        raise ConfigError(f"axis {name!r}, value {v!r}: {exc}") from None
-
-
-def _sample(axes, kind, n, seed):
-    """A random design's n cells: one point per cell from ``scipy.stats.qmc``."""
-    # deferred: scipy's submodules: ~0.1-0.3 s each to import, only on this path
-    from scipy.stats import qmc
-
-    d = len(axes)
-    sampler = qmc.LatinHypercube(d, seed=seed) if kind == "lhs" else qmc.Sobol(d, seed=seed)
-    U = sampler.random(n)
-    out = []
-    for j, a in enumerate(axes):
-        u = U[:, j]
-        if a.kind in _TEXT:
-            vals = [a.values[min(int(x * len(a.values)), len(a.values) - 1)] for x in u]
-        else:
-            form, lo, hi = a.values
-            if a.kind in _INTEGER:
-                vals = [int(min(math.floor(lo + x * (hi - lo + 1)), hi)) for x in u]
-            elif form == "logrange":
-                vals = [float(math.exp(math.log(lo) + x * (math.log(hi) - math.log(lo))))
-                        for x in u]
-            else:
-                vals = [float(lo + x * (hi - lo)) for x in u]
-        out.append(dataclasses.replace(a, values=tuple(vals)))
-    return out

@@ -15,8 +15,7 @@ import numpy as np
 
 from ...errors import MjfuzzyError
 from ...scenario.controller_choice import names_only
-from ...scenario.nominal import with_nominal
-from .cell import base_scenario, proto_plant
+from .build import base_scenario, nominal_scenario
 from .nominal import fails_nominal, nominal_index
 from .stats import ALPHA, bootstrap_median_interval, min_discordant, wilson_interval
 
@@ -235,8 +234,7 @@ def _nominal_scenario(spec):
     """The base scenario with its nominal models and resolved weights (no axis applied)."""
     with names_only():  # a store's scenario file runs none of its code here
         sc = base_scenario(spec["base"])
-    plant = proto_plant(spec["base"], sc)
-    return with_nominal(sc, plant), plant
+    return nominal_scenario(spec["base"], sc)
 
 
 def _pole(p) -> str:
