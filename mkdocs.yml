@@ -58,6 +58,7 @@ nav:
       - Scenario-file keys: reference/scenario-keys.md
       - Sweep-file keys: reference/sweep-keys.md
       - Python API: reference/api.md
+      - Architecture: architecture.md
       - "Security: files from elsewhere": security.md
   - Results:
       - Findings: findings.md

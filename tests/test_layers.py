@@ -1,11 +1,13 @@
 """The package's rooms import only downward:
-ts, plants < output < scenario < loop < onboard, viz < studies < cli.
+ts, plants, output < scenario < loop < onboard < studies < cli, and viz (on ts, plants and
+output only) < studies.
 
 Checked on the source, so a lazy import inside a function is caught too."""
 
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -19,7 +21,7 @@ _ABOVE = {  # what stands above each room (it may import none of them)
     "scenario": ["loop", "onboard", "viz", "studies", "cli"],
     "loop": ["onboard", "viz", "studies", "cli"],
     "onboard": ["viz", "studies", "cli"],
-    "viz": ["onboard", "studies", "cli"],
+    "viz": ["scenario", "loop", "onboard", "studies", "cli"],  # (it draws saved runs)
     "studies": ["cli"],
 }
 # What each room may not import: mjfuzzy subpackages (or third-party top-level modules).
@@ -180,3 +182,67 @@ def test_function_level_imports_only_defer_heavy_dependencies_and_say_why():
                 if mod.split(".")[0] not in DEFERRABLE or not said:
                     bad.append(f"{path.relative_to(PKG)}:{sub.lineno} {ast.unparse(sub)}")
     assert bad == []
+
+
+#: The most lines a module of the package may have, and a class (the point past which one
+#: reader no longer holds it; issue 32).
+MAX_MODULE_LINES, MAX_CLASS_LINES = 600, 300
+
+
+def _oversized(path: Path, text: str | None = None) -> list[str]:
+    """``path``'s module if over MAX_MODULE_LINES, and each class over MAX_CLASS_LINES
+    (nested ones too), as ``"PATH: N lines"`` / ``"PATH:CLASS N lines"``."""
+    text = path.read_text() if text is None else text
+    out = []
+    n = len(text.splitlines())
+    if n > MAX_MODULE_LINES:
+        out.append(f"{path.name}: {n} lines")
+    for node in ast.walk(ast.parse(text)):
+        if isinstance(node, ast.ClassDef):
+            size = node.end_lineno - node.lineno + 1
+            if size > MAX_CLASS_LINES:
+                out.append(f"{path.name}:{node.name} {size} lines")
+    return out
+
+
+def test_no_module_over_600_lines_and_no_class_over_300():
+    paths = sorted(PKG.rglob("*.py"))
+    assert len(paths) > 100  # the package was found
+    assert [o for p in paths for o in _oversized(p)] == []
+
+
+def test_the_size_check_sees_a_long_module_and_a_long_nested_class():
+    body = "\n".join(f"        x{i} = {i}" for i in range(MAX_CLASS_LINES))
+    text = f"class Outer:\n    class Inner:\n{body}\n" + "\n" * (MAX_MODULE_LINES - 300)
+    assert len(text.splitlines()) == MAX_MODULE_LINES + 2
+    assert _oversized(PKG / "example.py", text) == [
+        f"example.py: {MAX_MODULE_LINES + 2} lines",
+        f"example.py:Outer {MAX_CLASS_LINES + 2} lines",
+        f"example.py:Inner {MAX_CLASS_LINES + 1} lines"]
+    assert _oversized(PKG / "example.py", "class A:\n    x = 1\n") == []
+
+
+def test_each_room_says_what_it_is_for_and_what_it_may_import():
+    for room in sorted(FORBIDDEN):
+        doc = ast.get_docstring(ast.parse((PKG / room / "__init__.py").read_text())) or ""
+        assert len(doc) > 80, room  # what the room is for
+        said = doc.replace("\n", " ")
+        assert "Imports" in said and "test_layers.py" in said, room
+        for above in _ABOVE[room]:  # names what it may not import, or does not name it
+            assert f"Imports ``{above}``" not in said and f", ``{above}``," not in \
+                said.split("never")[0], (room, above)
+
+
+def test_the_architecture_picture_has_the_rooms_of_this_table():
+    text = (PKG.parent / "docs" / "architecture.md").read_text()
+    picture = text.split("<!-- rooms:", 1)[1].split("<!-- /rooms -->", 1)[0]
+    drawn = set(re.findall(r"\b([a-z_]+)\b", picture.split("```text", 1)[1].split("```")[0]))
+    rooms = {p.name for p in PKG.iterdir() if (p / "__init__.py").is_file()} - {"examples"}
+    assert rooms <= drawn  # every room is in the picture
+    # drawn top to bottom: a room stands above every room it may import
+    order = [w for w in re.findall(r"\b([a-z_]+)\b", picture) if w in rooms]
+    first = {room: order.index(room) for room in rooms}
+    for room, above in _ABOVE.items():
+        for other in rooms - set(above) - {room}:
+            if other in _ABOVE and room in _ABOVE[other]:  # room may import other
+                assert first[other] > first[room], (room, other)

@@ -6,7 +6,7 @@ Run it as any built-in controller::
 
 or name a file of your own: ``--controller python:path/to/my_controller.py:MyController``.
 A controller is any class with ``reset(context)`` and ``act(k, episodes, y) -> u`` (the
-protocol :class:`mjfuzzy.loop.controllers.Controller`); its constructor takes no
+protocol :class:`mjfuzzy.Controller`); its constructor takes no
 arguments. It acts on every running episode of a batch at once; ``episodes`` are the
 episode indices of the rows of ``y``, so per-episode state is indexed by them (an episode
 that diverged is no longer among them). The loop clips the returned command to the input

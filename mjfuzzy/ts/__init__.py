@@ -2,5 +2,6 @@
 (eqs. 2-5), the normalized gradient estimator (eqs. 11-15), per-rule pole placement
 (eq. 7), the PDC law (eq. 8) and the stability monitor (eqs. 10, 16-25).
 
-This layer imports neither MuJoCo nor the plants (a test enforces it).
+Imports ``errors`` only: neither MuJoCo nor the plants nor any room above
+(tests/test_layers.py checks it).
 """
