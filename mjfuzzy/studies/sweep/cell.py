@@ -63,16 +63,8 @@ CELL_VARS = {
 def build_cell(base: dict, axes: dict, values: dict, *, allow_python: bool = False):
     """The cell's episodes and the plant they copy: the cell's scenario
     (:func:`~mjfuzzy.studies.sweep.build.cell_scenario`) perturbed into the base's seeds
-    (x0 within x0_spread, each its own noise seed).
-
-    Parameters
-    ----------
-    base : dict
-        The sweep's base (:attr:`SweepSpec.base`).
-    axes : dict
-        ``{axis name: {"kind": ..., "scale": bool}}``.
-    values : dict
-        ``{axis name: value}`` of this cell.
+    (x0 within x0_spread, each its own noise seed). The parameters are
+    :func:`~mjfuzzy.studies.sweep.build.cell_scenario`'s.
 
     Returns
     -------
