@@ -15,6 +15,10 @@ The package:
   ``--update-docs`` commands share;
 * :mod:`.parser` (:func:`build_parser`) and :mod:`.entry` (:func:`main`: the exit
   statuses).
+
+The top room: it may import every room below it, and nothing in the package imports it
+but ``mjfuzzy/__main__.py`` (tests/test_layers.py checks it). A command imports what it
+runs when it runs, so ``mjfuzzy --help`` and a refused input stay fast.
 """
 
 from . import early as _early
