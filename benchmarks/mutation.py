@@ -40,6 +40,7 @@ LOCK = "mjfuzzy/loop/lockstep.py"
 NUMPY_STEPS = "mjfuzzy/loop/numpy_steps.py"
 RUN_SETUP = "mjfuzzy/loop/run_setup.py"
 SCENARIO_FILE = "mjfuzzy/scenario/reader.py"
+_DIST = ("tests/test_disturbances.py",)
 MUTATIONS = [
     # ---- the loop (Fig. 1)
     M("PDC on the true state x instead of the measurement y", NUMPY_STEPS,
@@ -477,6 +478,39 @@ MUTATIONS = [
     M("paired heatmap: a controller failing at the nominal cell not marked",
       "mjfuzzy/viz/sweep_figures.py", "if name in failing:", "if name in ():",
       ("tests/test_sweep_figures.py",)),
+    # ---- disturbances (issue 33)
+    M("disturbance: a body's or joint's force set one step late", "mjfuzzy/loop/disturb.py",
+      "F = np.stack([f[k, rows] for f in self.F], axis=1)",
+      "F = np.stack([f[max(k - 1, 0), rows] for f in self.F], axis=1)", _DIST),
+    M("disturbance: forces left on after their windows", "mjfuzzy/loop/disturb.py",
+      "        bplant.set_applied(rows, self._bodies, F, self._dofs, Q)",
+      "        if F.any() or Q.any():\n"
+      "            bplant.set_applied(rows, self._bodies, F, self._dofs, Q)", _DIST),
+    M("disturbance: the input's not clipped like the command", "mjfuzzy/loop/disturb.py",
+      "return np.clip(U + self.inp[k, rows], lo, hi)", "return U + self.inp[k, rows]", _DIST),
+    M("disturbance: the measurement's left out of y", "mjfuzzy/loop/disturb.py",
+      "return Y if self.meas is None else Y + self.meas[k, rows]", "return Y", _DIST),
+    M("disturbance: white draws the same for every episode", "mjfuzzy/loop/disturb.py",
+      "np.random.default_rng((int(sc.seed), 0x6D6A66, j))",
+      "np.random.default_rng((0x6D6A66, j))", _DIST),
+    M("disturbance: a window after the run's end let through", "mjfuzzy/loop/disturb.py",
+      "                if d.start >= T:", "                if False:", _DIST),
+    M("disturbance: a sine's time from k = 0, not from its start",
+      "mjfuzzy/scenario/disturbances.py",
+      "t = (np.arange(first, end) - first) * dt", "t = np.arange(first, end) * dt", _DIST),
+    M("disturbance: a drift one step behind", "mjfuzzy/scenario/disturbances.py",
+      "shape = (t + dt)[:, None]", "shape = t[:, None]", _DIST),
+    M("disturbance: an impulse held to the end", "mjfuzzy/scenario/disturbances.py",
+      "1 if self.shape == \"impulse\" else total - self.start",
+      "total - self.start", _DIST),
+    M("disturbance: the compiled engine's measurement one step early", "mjfuzzy/loop/fused.py",
+      "Yn = disturb.measured(Yn, k + 1, rows)", "Yn = disturb.measured(Yn, k, rows)", _DIST),
+    M("disturbance: a sweep's scale not applied", "mjfuzzy/scenario/disturbances.py",
+      "new = {field: tuple(v * x for x in _base_vector(d, field))}",
+      "new = {field: tuple(_base_vector(d, field))}", _DIST),
+    M("disturbance: check lets an unknown body through", "mjfuzzy/onboard/preflight.py",
+      "        return [Finding(\"error\", \"disturbances\", str(exc), refuse=True)]",
+      "        return []", _DIST),
 ]
 def copy_tree(dst: Path) -> None:
     """The package, models and tests (not .git, the venv or outputs)."""

@@ -178,7 +178,19 @@ USES = {
             "schedule": KEEP, "choices": KEEP, "estimates": "true",
             "controller": {"name": "fixed"}, "settle": {"hold": 5},
             "linearize": Use({"contacts": "include"}, base="cartpole4"),
-            "outside": Use(base="floating")}),
+            "outside": Use(base="floating"),
+            "disturbances": [{"on": "measurement", "shape": "bias", "size": [0.01, 0.0]}]}),
+        "disturbances": ("pendulum", ("disturbances", 0), {
+            "on": Use("input", also={"shape": "step", "size": [1.0]}),
+            "shape": Use("sine", also={"on": "input", "size": [1.0], "freq": 2.0}),
+            "start": Use(5, also={"on": "input", "shape": "step", "size": [1.0]}),
+            "steps": Use(3, also={"on": "input", "shape": "step", "size": [1.0]}),
+            "force": Use([1.0, 0.0, 0.0], also={"on": "body:pole", "shape": "impulse"}),
+            "torque": Use([0.0, 0.1, 0.0], also={"on": "body:pole", "shape": "impulse"}),
+            "size": Use([1.0], also={"on": "input", "shape": "bias"}),
+            "freq": Use(1.0, also={"on": "input", "shape": "sine", "size": [1.0]}),
+            "phase": Use(0.5, also={"on": "input", "shape": "sine", "size": [1.0],
+                                    "freq": 1.0})}),
         "outside": ("floating", ("outside", 0), {
             "joint": KEEP, "min_height": KEEP, "max_tilt": KEEP,
             "range": Use(path=("outside", 1))}),
@@ -561,6 +573,8 @@ def test_every_key_of_the_shipped_files_and_of_init_is_in_the_table(tmp_path):
         params = {f.name for f in dataclasses.fields(get_scenario(raw["scenario"]).params)}
 
         def free_ok(section, key, params=params):
-            # an axis: a parameter of the scenario or a model field ATTR:NAME
-            return (key in params or ":" in key) if section == "axes" else True
+            # an axis: a parameter of the scenario, a model field ATTR:NAME or a field of
+            # one of its disturbances
+            return (key in params or ":" in key or key.startswith("disturbances.")) \
+                if section == "axes" else True
         assert _unlisted("sweep", _sweep_tables(raw), free_ok) == [], path.name

@@ -46,6 +46,7 @@ def fused_steps(run: Run, progress, pipe=None, lane=None, shared=None) -> None:
     controller."""
     T, S, A, B, Y = run.T, run.S, run.A, run.B, run.Y
     delays, measure, bounds, QP = run.delays, run.measure, run.bounds, run.QP
+    disturb = run.disturb
     events, status, diverged, active, taken = run.events, run.status, run.diverged, \
         run.active, run.taken
     change_steps = run.change_steps
@@ -66,7 +67,7 @@ def fused_steps(run: Run, progress, pipe=None, lane=None, shared=None) -> None:
     single = None
     # (the exact class: a subclass may step, clip or record otherwise)
     if type(bplant) is SingleBatch and type(bplant.proto) is MujocoPlant \
-            and not delayed and not measure.any and QP is not None:
+            and not delayed and not measure.any and QP is not None and disturb is None:
         single = SingleMujoco(bplant.proto, S, QP)
     if lane is None:
         warm(fc, Y, pipe, single)
@@ -116,6 +117,9 @@ def fused_steps(run: Run, progress, pipe=None, lane=None, shared=None) -> None:
         if code < 0 or code == 2:  # the general path (or the step of a MuJoCo warning)
             U = S_u[k, sel]
             Up = delayed_input(U, S_u, delays[sel], rows, k) if delayed else U
+            if disturb is not None:  # pushes, and what the input disturbance adds
+                disturb.forces(bplant, k, rows)
+                Up = disturb.command(Up, k, rows, run.u_lo[sel], run.u_hi[sel])
             if code == 2:
                 Xn, errors = np.full((1, Y.shape[1]), np.nan), {0: single.error()}
             else:
@@ -123,6 +127,8 @@ def fused_steps(run: Run, progress, pipe=None, lane=None, shared=None) -> None:
             for i, text in errors.items():
                 record_event(events[i], k, "plant_error", text)
             Yn = measure(Xn, rows)
+            if disturb is not None:
+                Yn = disturb.measured(Yn, k + 1, rows)
             S_applied[k, sel] = bplant.applied_input(Up, rows)
             rare = estimate_step(k, rows, np.ascontiguousarray(Yn, float),
                                  np.ascontiguousarray(Xn, float), *est_args)
@@ -132,6 +138,8 @@ def fused_steps(run: Run, progress, pipe=None, lane=None, shared=None) -> None:
             rare = code == 1
         # the bookkeeping: the kernels wrote the arrays; Python records the rare events
         taken[sel] = k + 1
+        if disturb is not None:
+            disturb.record(S["d"], k + 1, rows)
         if rare:
             nr = len(rows)
             for j in np.nonzero(fc.bad[:nr])[0]:

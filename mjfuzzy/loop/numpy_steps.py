@@ -183,10 +183,15 @@ class NumpySteps:
         rows, sel = self.rows, self.sel
         st.Up = delayed_input(st.U, self.S["u"], self.delays[sel], rows, k) \
             if self.delays.any() else st.U
+        if self.disturb is not None:  # pushes, and what the input disturbance adds
+            self.disturb.forces(self.bplant, k, rows)
+            st.Up = self.disturb.command(st.Up, k, rows, self.u_lo[sel], self.u_hi[sel])
         st.Xn, errors = self.bplant.step(st.Up, rows)
         for i, text in errors.items():
             record_event(self.events[i], k, "plant_error", text)
         st.Yn = self.measure(st.Xn, rows)
+        if self.disturb is not None:
+            st.Yn = self.disturb.measured(st.Yn, k + 1, rows)
 
     def estimate(self, k: int, st: _Step) -> None:
         """The prediction, its error and the updated estimates (eqs. 11-15) of the running
@@ -259,6 +264,8 @@ class NumpySteps:
             S["d_hat"][k + 1, sel] = Dn
             self.Doff[sel] = Dn
         self.taken[sel] = k + 1
+        if self.disturb is not None:
+            self.disturb.record(S["d"], k + 1, rows)
         # NaN fails the bound test (no floating-point flag); inf needs isfinite.
         out_of = ~((np.abs(Xn) <= self.bounds[sel]).all(axis=-1) & np.isfinite(Xn).all(axis=-1))
         if st.bad_est:

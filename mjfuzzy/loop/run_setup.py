@@ -19,6 +19,7 @@ from ..ts.placement import PolePlacer
 from .compiled import FusedController
 from .controllers import context_for, make_controller
 from .controllers import describe as describe_controller
+from .disturb import resolve_disturbances
 from .engines import ENGINES, MONITORS, resolve_engine
 from .events import record_event
 from .layout import _allocate, check_size
@@ -188,6 +189,7 @@ class Run(NumpySteps):
         self.limited = bool(np.isfinite(self.u_lo).any() or np.isfinite(self.u_hi).any())
         self.delays = np.array([int(sc.delay) for sc in scenarios])
         self.measure = _Noise(scenarios, n)
+        self.disturb = disturb = resolve_disturbances(scenarios, bplant, steps, n, m)
 
         # Initial estimates: the scenario's, or the plant's own linearization (eq. 6).
         self._linearized = {}
@@ -239,6 +241,9 @@ class Run(NumpySteps):
         if affine:
             S["d_hat"] = np.full((T + 1, E, r, n), np.nan)
             S["d_hat"][0] = self.Doff
+        if disturb is not None:  # what acts besides the controller (T + 1 rows, as x)
+            S["d"] = np.full((T + 1, E, disturb.width), np.nan)
+            disturb.record(S["d"], 0, np.arange(E))
         self.events = [[] for _ in range(E)]
         self.taken = np.zeros(E, int)
         self.status = ["ok"] * E
@@ -252,11 +257,15 @@ class Run(NumpySteps):
         for i, sc in enumerate(scenarios):
             self.configs.append(scenario_config(sc, bplant, params=bplant.params[i]))
             self.configs[-1]["steps"] = steps
+            if disturb is not None:
+                self.configs[-1]["disturbances"] = disturb.describe(i)
+                self.configs[-1]["disturbance_channels"] = disturb.channels
         q0 = bplant.physics_qpos(self.all_rows)
         self.QP = None if q0 is None else np.full((T + 1, E, q0.shape[-1]), np.nan)
         if self.QP is not None:
             self.QP[0] = q0
-        self.Y = Y = self.measure(X, self.all_rows)
+        Y = self.measure(X, self.all_rows)
+        self.Y = Y = Y if disturb is None else disturb.measured(Y, 0, self.all_rows)
         S["x"][0], S["y"][0], S["A_hat"][0], S["B_hat"][0] = X, Y, A, B
         self.active = np.ones(E, bool)
         self.rows = self.all_rows
@@ -311,7 +320,8 @@ class Run(NumpySteps):
         if ctl is not None:  # no T-S model: no estimates to show
             S["A_hat"][:], S["B_hat"][:] = np.nan, np.nan
             monitor = "off"
-        keys = _KEYS + (("d_hat",) if self.affine else ())
+        keys = _KEYS + (("d_hat",) if self.affine else ()) \
+            + (("d",) if self.disturb is not None else ())
         arrays = {key: np.moveaxis(S.pop(key), 0, 1) for key in keys}  # views, episode first
         if QP is not None:
             arrays["qpos"] = np.moveaxis(QP, 0, 1)

@@ -23,9 +23,11 @@ import mujoco
 import numpy as np
 
 from ..errors import ConfigError, MjfuzzyError
+from ..loop.disturb import resolve_disturbances
 from ..loop.run_config import outside_ranges
 from ..loop.simulate import run_bounds
 from ..plants.base import AnalyticPlant
+from ..plants.batch import SingleBatch
 from ..plants.equilibrium import actuator_map, holding_input, is_held, residual, state_acceleration
 from ..plants.inventory import actuators_of, joints_of
 from ..scenario.nominal import input_bounds
@@ -106,9 +108,26 @@ def preflight(scenario, plant) -> list[Finding]:
         out += _physics_notes(plant)
         out += operating_findings(scenario, plant, Finding)
     out += _thresholds(scenario, plant)
+    out += _disturbances(scenario, plant)
     out += bound_findings(scenario, plant, Finding)
     out += command_findings(scenario, plant, Finding)
     return out
+
+
+def _disturbances(scenario, plant) -> list[Finding]:
+    """Each disturbance resolved against the plant as a run resolves it: one that never
+    reaches it (a body or joint the model lacks, a MuJoCo target on an analytic plant, a
+    size of the wrong length, a window after the run's end) is refused."""
+    if not scenario.disturbances:
+        return []
+    try:
+        d = resolve_disturbances([scenario], SingleBatch(plant), int(scenario.steps),
+                                 plant.n_states, plant.n_inputs)
+    except MjfuzzyError as exc:
+        return [Finding("error", "disturbances", str(exc), refuse=True)]
+    targets = ", ".join(x.on for x in scenario.disturbances)
+    return [Finding("note", "disturbances", f"{len(scenario.disturbances)} acting on "
+                    f"{d.width} channel(s): {targets}")]
 
 
 def refuse_problems(findings, where: str = "") -> None:

@@ -166,6 +166,13 @@ class SingleBatch(_Rows):
     def applied_input(self, U, ids):
         return self.proto.applied_input(U[0])[None]
 
+    def set_applied(self, ids, bodies, F, dofs, Q) -> None:
+        """External forces on the row of a MuJoCo plant, kept until set again (see
+        :meth:`MujocoBatch.set_applied`)."""
+        data = self.proto.data
+        data.xfrc_applied[bodies] = F[0]
+        data.qfrc_applied[dofs] = Q[0]
+
     def physics_qpos(self, ids):
         q = self.proto.physics_qpos()
         return None if q is None else q[None]
@@ -279,6 +286,29 @@ class MujocoBatch(_Rows):
     def applied_input(self, U, ids):
         return self.proto.applied_input(U)
 
+    def set_applied(self, ids, bodies, F, dofs, Q) -> None:
+        """External forces on the episodes ``ids`` for their next steps (they persist until
+        set again): ``F`` (len(ids), nb, 6), force then torque in the world frame at each
+        body's centre of mass, on ``bodies`` (``xfrc_applied``); ``Q`` (len(ids), nd) on
+        the generalized ``dofs`` (``qfrc_applied``)."""
+        self._set_applied(self._local(ids), bodies, F, dofs, Q)
+
+    def _local(self, ids):
+        return np.asarray(ids)
+
+    def _set_applied(self, local, bodies, F, dofs, Q) -> None:
+        if not hasattr(self, "_xfrc"):  # bound on first use: most runs push nothing
+            self._xfrc, self._qfrc = self.batch.bind("xfrc_applied"), \
+                self.batch.bind("qfrc_applied")
+        if len(bodies):
+            x = self._xfrc[local]
+            x[:, bodies] = F
+            self._xfrc[local] = x
+        if len(dofs):
+            q = self._qfrc[local]
+            q[:, dofs] = Q
+            self._qfrc[local] = q
+
     def physics_qpos(self, ids):
         return self._qpos[ids].copy()
 
@@ -319,6 +349,9 @@ class MujocoLane(MujocoBatch):
 
     def physics_qpos(self, ids):
         return self._qpos[self._pos[np.asarray(ids)]].copy()
+
+    def _local(self, ids):
+        return self._pos[np.asarray(ids)]
 
     def reset(self, X0):
         raise NotImplementedError("a lane runs on from the batch's state; reset the batch")

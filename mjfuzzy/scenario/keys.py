@@ -189,6 +189,8 @@ SCENARIO: dict[str, Section] = {
             "plants)"),
          _k("outside", "joints outside the state that can fail a run: `[[outside]]` "
             "tables (xml plants)"),
+         _k("disturbances", "what acts on the run besides the controller: "
+            "`[[disturbances]]` tables, one per disturbance (default none)"),
          _k("membership", "membership functions by name: the `[membership]` table"),
          _k("premises", "the premise variables: `[[premises]]` tables, at least one", True),
          _k("layouts", "rule layouts by name: `[layouts.NAME]` tables, at least one", True),
@@ -355,6 +357,29 @@ SCENARIO: dict[str, Section] = {
             "stay above it"),
          _k("max_tilt", "a free joint: the angle between its body's z axis and the "
             "world's (rad, e.g. `\"pi/4\"`) must stay below it"))),
+    "disturbances": Section(
+        "`[[disturbances]]`", "One table per disturbance: a push on a body, a force on a "
+        "joint, or a disturbance of the input or of the measurement, with its time profile "
+        "over a window of steps (zero outside it). A white one is seeded by the run's seed "
+        "and its place in the file, so every controller of a sweep meets the same. Each "
+        "run records them as its array `d` (one row per step, as x).",
+        (_k("on", "`\"body:NAME\"` (a force and torque at the body's centre of mass, world "
+            "frame; MuJoCo plants), `\"joint:NAME\"` (a generalized force on its dofs; MuJoCo "
+            "plants), `\"input\"` (added to the command before the plant, then clipped like "
+            "it; the estimator is not told) or `\"measurement\"` (added to y)", True),
+         _k("shape", "`\"impulse\"`, `\"step\"` or `\"bias\"` (the amplitude held), "
+            "`\"sine\"` (a sin(2 pi freq t + phase)), `\"white\"` (a times a standard "
+            "normal draw per step and channel) or `\"drift\"` (a per second: a (t + Te)), "
+            "t the time since `start`", True),
+         _k("start", "the first step k it acts at, >= 0 (default 0)"),
+         _k("steps", "how many steps it acts, >= 1 (default: an impulse 1, any other "
+            "shape to the end of the run)"),
+         _k("force", "a body's force `[fx, fy, fz]` (N, world frame)"),
+         _k("torque", "a body's torque `[tx, ty, tz]` (N m, world frame)"),
+         _k("size", "a joint's, the input's or the measurement's amplitude, one value per "
+            "channel (the joint's dofs, the inputs, the states)"),
+         _k("freq", "a sine's frequency (Hz, > 0)"),
+         _k("phase", "a sine's phase (rad, default 0)"))),
     "linearize": Section(
         "`[linearize]`", "What an xml plant's local models leave out: MuJoCo's non-smooth "
         "terms, each `\"exclude\"` (the default) or `\"include\"`. The true plant always "
@@ -446,10 +471,13 @@ SWEEP: dict[str, Section] = {
         free="a physical parameter of the scenario (`m`, `M`, `l`, `g`; `m1`, `m2`, ...; "
         "its values set the true plant's, initially and in its scheduled change) or a "
         "compiled MuJoCo model field `\"ATTR:NAME\"` (`\"body_mass:pole\"`, "
-        "`\"actuator_gear:slide\"`, ...)"),
+        "`\"actuator_gear:slide\"`, ...), or a field of the scenario's I-th disturbance "
+        "(from 0) `\"disturbances.I.FIELD\"`: `force`, `torque` or `size` as `{ scale = "
+        "[...] }` of the file's vector (0, no push, is the nominal cell), one channel "
+        "`\"disturbances.I.FIELD.J\"` or `start`, `steps`, `freq`, `phase` as values"),
     "axes.scale": Section(
-        "An axis as `{ scale = ... }`", "A parameter or model field axis whose values "
-        "multiply the scenario's (or the model's) value.",
+        "An axis as `{ scale = ... }`", "A parameter, model field or disturbance vector axis "
+        "whose values multiply the scenario's (or the model's) value.",
         (_k("scale", "the factors: a list or a table of the next section", True),)),
     "axes.values": Section(
         "An axis's values as a table", "Exactly one of these keys: the first two on a grid, "

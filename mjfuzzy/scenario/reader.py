@@ -29,6 +29,7 @@ from ..output.names import check_output_name
 from ..ts.affine import MODELS
 from ..ts.estimator import EPS_FORMS, DeltaSchedule
 from .controller_choice import check_file_controller, replace_weights
+from .disturbances import Disturbance, check_disturbance
 from .fileformat import check_format
 from .nominal import check_estimates
 from .read_plant import PlantSections, resolve_xml
@@ -175,6 +176,9 @@ class _Reader(PlantSections, RuleSections):
             state_names=self.state_names, n_inputs=m,
             layouts=tuple([default] + [k for k in layouts if k != default]))
         sc = self._controller(sc)
+        disturbances = self._disturbances(steps)
+        if disturbances:  # (only where given: a file without any builds what it built)
+            sc = dataclasses.replace(sc, disturbances=disturbances)
         sc = dataclasses.replace(sc, equilibrium=self.equilibrium,
                                  settle=(settle_from(raw["settle"], "settle")
                                          if "settle" in raw else None))
@@ -185,6 +189,29 @@ class _Reader(PlantSections, RuleSections):
         if init == "analytic":
             sc = dataclasses.replace(analytic_init(sc), choices=sc.choices)
         return sc
+
+    def _disturbances(self, steps: int) -> tuple:
+        """The ``[[disturbances]]`` tables as checked
+        :class:`~mjfuzzy.scenario.disturbances.Disturbance` records (their targets are
+        resolved against the plant when a run starts)."""
+        out = []
+        for i, t in enumerate(_list(self.raw.get("disturbances", []), "[[disturbances]]")):
+            where = f"[[disturbances]] {i + 1}"
+            _check(t, "disturbances", where)
+            num = {k: parse_number(t[k], f"{where} {k}") for k in ("freq", "phase") if k in t}
+            vec = {k: tuple(parse_number(v, f"{where} {k}[{j}]")
+                            for j, v in enumerate(_list(t[k], f"{where} {k}")))
+                   for k in ("force", "torque", "size") if k in t}
+            d = check_disturbance(Disturbance(
+                on=_str(t["on"], f"{where} on"), shape=_str(t["shape"], f"{where} shape"),
+                start=_int(t.get("start", 0), f"{where} start", 0),
+                steps=_int(t["steps"], f"{where} steps", 1) if "steps" in t else None,
+                **vec, **num), where)
+            if d.start >= steps:
+                raise ConfigError(f"{where}: start = {d.start} is past the run's last step "
+                                  f"({steps - 1}); start it earlier or give more steps")
+            out.append(d)
+        return tuple(out)
 
     def _schedule(self, params):
         table = self.raw.get("schedule", {})

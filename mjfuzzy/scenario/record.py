@@ -131,6 +131,10 @@ class Scenario:
         ``"none"``: the rules' input operating points are the file's (zero by default);
         ``"hold"``: the input that holds each rule's operating point at rest (an MJCF
         plant's inverse dynamics), set by :func:`~mjfuzzy.scenario.nominal.with_nominal`.
+    disturbances : tuple of Disturbance
+        What acts on the run besides the controller: pushes on bodies, forces on joints,
+        disturbances of the input and of the measurement
+        (:mod:`mjfuzzy.scenario.disturbances`); empty: none.
     """
 
     name: str
@@ -176,6 +180,7 @@ class Scenario:
     origin_u: tuple | None = None
     settle: object | None = None
     equilibrium: str = "none"
+    disturbances: tuple = ()
 
     def replace(self, **changes) -> Scenario:
         """A copy with fields changed (e.g. ``delta=0.5``).

@@ -14,6 +14,7 @@ from ...errors import ConfigError
 from ...plants.fields import resolve_field, with_fields
 from ...plants.mjcf import spec_from_dict
 from ...scenario.byo import adapt_scenario, mjcf_plant
+from ...scenario.disturbances import with_axis_value
 from ...scenario.nominal import with_nominal, with_weights
 from ...scenario.registry import Scenario, get_scenario, make_plant, with_init
 from ...scenario.settling import settle_from
@@ -138,6 +139,8 @@ def cell_scenario(base: dict, axes: dict, values: dict, *, allow_python: bool = 
             sc = sc.replace(**{kind: float(v)})
         elif kind == "plant_dt":
             plant_dt = float(v)
+        elif kind == "disturbance":
+            sc = sc.replace(disturbances=with_axis_value(sc.disturbances, name, v, scale))
         # "controller", "layout" and "init" were applied above
     if given != (sc.lqr_Q, sc.lqr_R):  # LQR's weights on the cell's input limits
         sc = with_weights(sc.replace(lqr_Q=given[0], lqr_R=given[1]), nominal)

@@ -16,6 +16,7 @@ import numpy as np
 
 from ...errors import MjfuzzyError
 from ...plants.fields import resolve_field
+from ...scenario.disturbances import axis_nominal_value
 
 __all__ = ["ANY", "axis_nominal", "is_nominal", "with_nominal_cell", "fails_nominal",
            "nominal_index", "CHOICE_KINDS"]
@@ -37,6 +38,9 @@ def axis_nominal(axis, scenario, probe=None):
     kind = axis.kind
     if kind in CHOICE_KINDS:
         return ANY
+    if kind == "disturbance":  # no push (0) for a size; the file's own start, freq, ...
+        value = axis_nominal_value(axis.name, scenario.disturbances)
+        return None if math.isnan(value) else value
     if axis.scale:
         return 1.0
     if kind == "param":

@@ -11,6 +11,7 @@ numbers, not whether a cell can be built.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import logging
 
@@ -62,7 +63,9 @@ def check_whole(spec) -> int:
             try:
                 episodes, proto = build_cell(base, meta, values,
                                              allow_python=True)  # spec resolved: consented
-                one = episodes[:1]
+                # the one probing step meets every disturbance (its window moved to k = 0)
+                one = [episodes[0].replace(disturbances=tuple(
+                    dataclasses.replace(d, start=0) for d in episodes[0].disturbances))]
                 run_lockstep(one, make_batch_plant(one, proto, nthread=1), steps=1,
                              monitor="off")
             except MjfuzzyError as exc:

@@ -239,6 +239,11 @@ def resolve(source, *, allow_python: bool = False, max_cells: int | None = None)
     except UnknownNameError as exc:
         raise ConfigError(str(exc)) from None
     steps = _int(raw, "steps", scenario.steps, 1)
+    for i, d in enumerate(scenario.disturbances):  # (an axis may move a start: its values)
+        if d.start >= steps:
+            raise ConfigError(f"the scenario's disturbance {i} ({d.on}) starts at k = "
+                              f"{d.start}, past the sweep's {steps} steps; give more steps "
+                              "or start it earlier")
     seeds = _int(raw, "seeds", 1, 1)
     seed = _int(raw, "seed", 0, 0)
     spread = raw.get("x0_spread", 0.0)

@@ -14,6 +14,7 @@ import numpy as np
 from ...errors import ConfigError, MjfuzzyError
 from ...plants.fields import check_field_value, resolve_field
 from ...scenario.controller_choice import check_controller
+from ...scenario.disturbances import axis_parts, with_axis_value
 from ...scenario.keys import SWEEP as _SECTIONS
 from ...scenario.registry import get_scenario, with_init
 from ...scenario.validate import check_delay, check_dt, check_noise, check_u_max
@@ -93,7 +94,10 @@ def read_axis(name, value, design, probe) -> Axis:
     """One [axes] entry, its values checked one by one."""
     sc = probe.scenario
     params = {f.name for f in dataclasses.fields(sc.params)}
-    if ":" in name:
+    if name.startswith("disturbances."):
+        kind = "disturbance"
+        axis_parts(name, sc.disturbances)  # the name's form, against the scenario's
+    elif ":" in name:
         kind = "field"
     elif name in params:
         kind = "param"
@@ -105,9 +109,9 @@ def read_axis(name, value, design, probe) -> Axis:
                           f"one of {sorted(AXIS_KINDS)}")
     scale = isinstance(value, dict) and "scale" in value
     if scale:
-        if kind not in ("param", "field"):
-            raise ConfigError(f"axis {name!r}: 'scale' applies to parameters and model fields "
-                              "only; give the values")
+        if kind not in ("param", "field", "disturbance"):
+            raise ConfigError(f"axis {name!r}: 'scale' applies to parameters, model fields "
+                              "and disturbances' vectors only; give the values")
         if set(value) != _SCALE_KEYS:
             raise ConfigError(f"axis {name!r}: a scale table holds only 'scale'; got "
                               f"{sorted(value)}")
@@ -215,6 +219,11 @@ def _check_value(name, kind, v, scale, probe, ref):
                         proto_plant(probe.base, sc, plant_dt=float(v))
         elif kind == "noise":
             check_noise(v, "noise")
+        elif kind == "disturbance":
+            for d in with_axis_value(sc.disturbances, name, v, scale):
+                if d.start >= probe.base["steps"]:
+                    raise ConfigError(f"starts at k = {d.start}, past the run's "
+                                      f"{probe.base['steps']} steps")
         elif kind == "delta":
             if not (0 < v < 2):
                 raise ConfigError(f"needs 0 < delta < 2 (eq. 15); got {v!r}")
