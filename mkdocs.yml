@@ -49,6 +49,7 @@ nav:
       - Batches of episodes: howto/batches.md
       - Sweeps on a Dask cluster: howto/dask.md
       - Mismatch experiments and baselines: mismatch.md
+      - Disturbances: howto/disturbances.md
       - LMI certificates and designs, the affine model: howto/lmi-affine.md
       - The MuJoCo models: howto/mujoco-models.md
       - Reproduce the published pages: howto/reproduce.md
@@ -69,6 +70,7 @@ nav:
       - Sweep, arm payload: sweep-arm_payload-report.md
       - Sweep, dm_control cart-pole: sweep-dmc_cartpole_mismatch-report.md
       - Sweep, Gymnasium pendulum: sweep-gym_pendulum_mismatch-report.md
+      - Sweep, a push on the cart-pole: sweep-cartpole4_push-report.md
   - The paper's errata: errata.md
   - Tests: testing.md
   - Changelog: changelog.md

@@ -75,7 +75,8 @@ def _python_blocks(path: Path) -> list[str]:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("page", ["README.md", "docs/index.md", "docs/tutorial/pendulum.md",
-                                  "docs/howto/batches.md", "docs/reference/api.md"])
+                                  "docs/howto/batches.md", "docs/reference/api.md",
+                                  "docs/howto/disturbances.md"])
 def test_the_python_examples_of_the_readme_and_the_docs_run(page, tmp_path):
     blocks = [b for b in _python_blocks(ROOT / page) if "from mjfuzzy import" in b]
     assert blocks, page  # the page's example uses the stable surface
