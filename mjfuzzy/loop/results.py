@@ -20,6 +20,7 @@ from .._version import __version__  # the package's own (an editable install's m
 from ..errors import ConfigError
 from ..scenario.settling import Settle, settle_from
 from .certificates import lmi_summary
+from .performance import performance
 
 __all__ = ["Trajectory", "BatchTrajectory", "settle_step", "package_versions", "outcome",
            "run_status", "STATUSES", "saturation",
@@ -268,6 +269,7 @@ class Trajectory:
         settle = judged.get("settle_step")
         with np.errstate(over="ignore"):  # a diverged run's last state may be ~1e308
             final_norm = float(np.linalg.norm(last))
+        sat = saturation(self.arrays)
         return {
             "status": run_status(self.status, settle),
             "outcome": outcome(self.status, settle),
@@ -284,7 +286,9 @@ class Trajectory:
             "max_abs_u": float(np.max(np.abs(u))) if u.size else 0.0,
             "max_abs_u_applied": (float(np.max(np.abs(self.arrays["u_applied"])))
                                   if u.size and "u_applied" in self.arrays else None),
-            **saturation(self.arrays),
+            **sat,
+            **performance(self.arrays, float(self.config["dt"]), settle, self.diverged_step,
+                          self.n_steps, sat["saturated_fraction"]),
             "rms_e": float(np.sqrt(np.mean(self.arrays["e"] ** 2))) if u.size else 0.0,
             **self._monitor_metrics(),
             "lmi": lmi_summary(self.arrays),

@@ -11,6 +11,8 @@ import numpy as np
 
 from ...loop.batch import make_batch_plant, perturbed
 from ...loop.lockstep import run_lockstep
+from ...loop.performance import effort as control_effort
+from ...loop.performance import error_integrals
 from .build import cell_scenario
 
 __all__ = ["build_cell", "run_cell", "episode_metrics", "cell_summary", "EPISODE_VARS",
@@ -84,8 +86,8 @@ def episode_metrics(traj) -> dict:
     xf = x[np.isfinite(x).all(axis=-1)]
     with np.errstate(over="ignore", invalid="ignore"):
         rms_x = float(np.sqrt(np.mean(np.sum(xf ** 2, axis=-1)))) if xf.size else np.nan
-        iae = float(dt * np.sum(np.abs(xf)))
-        effort = float(dt * np.sum(u[np.isfinite(u).all(axis=-1)] ** 2))
+        iae = error_integrals(x, dt)["iae"]  # (the runs' own definitions)
+        effort = control_effort(u, dt)
         ef = e[np.isfinite(e).all(axis=-1)]
         rms_e = float(np.sqrt(np.mean(ef ** 2))) if ef.size else np.nan
     cond = m["cond22_rho_fraction"]
