@@ -41,6 +41,7 @@ NUMPY_STEPS = "mjfuzzy/loop/numpy_steps.py"
 RUN_SETUP = "mjfuzzy/loop/run_setup.py"
 SCENARIO_FILE = "mjfuzzy/scenario/reader.py"
 _DIST = ("tests/test_disturbances.py",)
+_PERF = ("tests/test_performance.py",)
 MUTATIONS = [
     # ---- the loop (Fig. 1)
     M("PDC on the true state x instead of the measurement y", NUMPY_STEPS,
@@ -511,6 +512,16 @@ MUTATIONS = [
     M("disturbance: check lets an unknown body through", "mjfuzzy/onboard/preflight.py",
       "        return [Finding(\"error\", \"disturbances\", str(exc), refuse=True)]",
       "        return []", _DIST),
+    # ---- the metrics engineers report (issue 33)
+    M("metrics: ITAE's time weight one step late", "mjfuzzy/loop/performance.py",
+      "ax, t = np.abs(xf), (k * dt)[:, None]", "ax, t = np.abs(xf), ((k + 1) * dt)[:, None]",
+      _PERF),
+    M("metrics: overshoot measured on the start's side", "mjfuzzy/loop/performance.py",
+      "past = np.max(-np.sign(s) * xf[:, i])", "past = np.max(np.sign(s) * xf[:, i])", _PERF),
+    M("metrics: a run that never failed given no time", "mjfuzzy/loop/performance.py",
+      "(diverged_step if failed else steps)", "(diverged_step if failed else 0)", _PERF),
+    M("metrics: the total variation taken across inputs", "mjfuzzy/loop/performance.py",
+      "np.diff(uf, axis=0)", "np.diff(uf, axis=1)", _PERF),
 ]
 def copy_tree(dst: Path) -> None:
     """The package, models and tests (not .git, the venv or outputs)."""
