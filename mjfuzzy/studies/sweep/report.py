@@ -15,6 +15,7 @@ import numpy as np
 from ...errors import ConfigError, MjfuzzyError
 from ...output.staging import _probe, staged_file
 from ...scenario.controller_choice import names_only
+from ...scenario.disturbances import axis_nominal_value
 from ...viz.responses import time_response_plot
 from ...viz.sweep_figures import heatmap, line_plot, paired_heatmap, scatter_plot, tick_labels
 from ..pages import provenance
@@ -229,7 +230,10 @@ def nominal_values(spec: dict) -> dict | None:
     out = {}
     for a in spec["axes"]:
         name, kind = a["name"], a["kind"]
-        if a.get("scale"):
+        if kind == "disturbance":  # no push for a size; the file's own start, freq, ...
+            value = axis_nominal_value(name, sc.disturbances)
+            out[name] = None if math.isnan(value) else value
+        elif a.get("scale"):
             out[name] = 1.0
         elif kind == "param":
             out[name] = getattr(sc.params, name)
