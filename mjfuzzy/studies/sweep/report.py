@@ -258,6 +258,9 @@ def worst_cells(ds, n: int = 8) -> list[dict]:
         cell = _cell_axes(ds, dims, index)
         cell.update({k: _scalar(ds[k].values[index]) for k in (*CELL_VARS, *INTERVAL_VARS)
                      if k in ds})
+        status = ds["status"].values[index]  # the first episode that did not settle
+        cell["replay_seed"] = int(next(iter(np.nonzero((status != 0) & (status >= 0))[0]),
+                                       0))
         rows.append(cell)
     with np.errstate(invalid="ignore"):
         rows.sort(key=lambda r: (r["settled_fraction"], -np.nan_to_num(r["worst_final_norm_x"],
@@ -371,6 +374,14 @@ def _markdown(ds, spec, figures) -> str:
                          f"{_num(r['median_settle_step'])}{_ci(r, 'settle_step', '.0f')} | "
                          f"{r['worst_final_norm_x']:.3g} | {_g(r.get('median_iae'))} | "
                          f"{_g(r.get('median_effort'))} |")
+        lines += ["", "The first episode that did not settle in each of the three worst cells, "
+                  "again as a run folder (figures, arrays; `--video` for a video), its numbers "
+                  "held against the store's (DIR: this sweep's folder):", ""]
+        for r in worst[:3]:
+            cell = ",".join(f"{a}={r[a]!r}" if isinstance(r[a], float) else f"{a}={r[a]}"
+                            for a in axes)
+            lines.append(f"    mjfuzzy replay DIR --cell {cell} --seed {r['replay_seed']} "
+                         "--out out/replay")
     saturated = saturated_cells(ds)
     if saturated:
         lines += ["", "## Saturated controllers", "", "Cells whose median episode has some input "
