@@ -522,6 +522,15 @@ MUTATIONS = [
       "(diverged_step if failed else steps)", "(diverged_step if failed else 0)", _PERF),
     M("metrics: the total variation taken across inputs", "mjfuzzy/loop/performance.py",
       "np.diff(uf, axis=0)", "np.diff(uf, axis=1)", _PERF),
+    # ---- replay (issue 33)
+    M("replay: the episode one place off", "mjfuzzy/studies/sweep/replay.py",
+      "one = [episodes[seed]]", "one = [episodes[(seed + 1) % len(episodes)]]",
+      ("tests/test_replay.py",)),
+    M("replay: only the status held against the store", "mjfuzzy/studies/sweep/replay.py",
+      "    for var in EPISODE_VARS:", "    for var in (\"status\",):", ("tests/test_replay.py",)),
+    M("report: a worst cell's replay names a settled episode", "mjfuzzy/studies/sweep/report.py",
+      "np.nonzero((status != 0) & (status >= 0))", "np.nonzero(status >= 0)",
+      ("tests/test_replay.py",)),
 ]
 def copy_tree(dst: Path) -> None:
     """The package, models and tests (not .git, the venv or outputs)."""

@@ -98,3 +98,15 @@ def test_the_command_writes_a_run_folder_that_says_it_matches(store, tmp_path):
                           str(tmp_path / "no")], capture_output=True, text=True)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
     assert "not one of the sweep's values" in bad.stderr and not (tmp_path / "no").exists()
+
+
+def test_the_reports_worst_cells_name_an_episode_that_did_not_settle(store):
+    from mjfuzzy.studies.sweep.report import worst_cells
+
+    ds = open_sweep(store)
+    # every cell's episodes: settled, settled, then diverged (2) in the last seed
+    ds["status"].values[...] = np.array([0, 0, 2], dtype=ds["status"].dtype)
+    rows = worst_cells(ds)
+    assert rows and all(r["replay_seed"] == 2 for r in rows)
+    ds["status"].values[...] = 0  # all settled: the first
+    assert all(r["replay_seed"] == 0 for r in worst_cells(ds))
