@@ -20,7 +20,7 @@ from .._version import __version__  # the package's own (an editable install's m
 from ..errors import ConfigError
 from ..scenario.settling import Settle, settle_from
 from .certificates import lmi_summary
-from .performance import performance
+from .performance import PERFORMANCE_KEYS, performance
 
 __all__ = ["Trajectory", "BatchTrajectory", "settle_step", "package_versions", "outcome",
            "run_status", "STATUSES", "saturation",
@@ -287,8 +287,9 @@ class Trajectory:
             "max_abs_u_applied": (float(np.max(np.abs(self.arrays["u_applied"])))
                                   if u.size and "u_applied" in self.arrays else None),
             **sat,
-            **performance(self.arrays, float(self.config["dt"]), settle, self.diverged_step,
-                          self.n_steps, sat["saturated_fraction"]),
+            **(performance(self.arrays, float(self.config["dt"]), settle, self.diverged_step,
+                           self.n_steps, sat["saturated_fraction"]) if "dt" in self.config
+               else dict.fromkeys(PERFORMANCE_KEYS)),  # (a record without its Te)
             "rms_e": float(np.sqrt(np.mean(self.arrays["e"] ** 2))) if u.size else 0.0,
             **self._monitor_metrics(),
             "lmi": lmi_summary(self.arrays),
