@@ -15,6 +15,8 @@ import atexit
 import os
 import signal
 import sys
+import threading
+import time
 
 from .early import PENDING, is_the_command
 
@@ -35,6 +37,32 @@ class _Interrupt:
     def __call__(self, signum, frame):
         type(self).seen = True
         raise KeyboardInterrupt
+
+
+def _resend() -> None:
+    time.sleep(0.005)
+    os.kill(os.getpid(), signal.SIGINT)
+
+
+class _Unraisable:
+    """``sys.unraisablehook`` while the command runs: a Ctrl-C whose KeyboardInterrupt
+    landed where Python cannot raise it (a weakref's callback, a ``__del__``: importlib's
+    module locks have one) would be printed as "Exception ignored ... Traceback" and lost;
+    it is sent again instead, a few milliseconds later, from a helper thread, so that the
+    handler raises it where the command reports it in one line. Anything else goes to the
+    hook that was in place."""
+
+    def __init__(self, previous):
+        self.previous = previous
+
+    def __call__(self, unraisable):
+        if unraisable.exc_type is not None and issubclass(unraisable.exc_type,
+                                                          KeyboardInterrupt) \
+                and _Interrupt.seen:
+            threading.Thread(target=_resend, name="mjfuzzy-resend-sigint",
+                             daemon=True).start()
+            return
+        self.previous(unraisable)
 
 
 class _Late:
@@ -232,6 +260,9 @@ def main(argv=None) -> int:
         previous = signal.signal(signal.SIGINT, _Interrupt())
     except ValueError:  # not the main thread: the signal is not this call's to handle
         previous = None
+    hook = sys.unraisablehook
+    if previous is not None:
+        sys.unraisablehook = _Unraisable(hook)
     rc = None
     try:
         if process and PENDING.seen:  # a Ctrl-C while the package was importing
@@ -282,6 +313,7 @@ def main(argv=None) -> int:
         if previous is not None:
             if not process:
                 signal.signal(signal.SIGINT, previous)
+                sys.unraisablehook = hook
             elif rc in (None, 130):
                 signal.signal(signal.SIGINT, signal.SIG_IGN)
             else:
