@@ -33,24 +33,38 @@ class _Interrupt:
     """
 
     seen = False
+    #: Set by :func:`main` once it has the interruption in hand (its one line is next).
+    handled = False
 
     def __call__(self, signum, frame):
+        first = not type(self).seen
         type(self).seen = True
+        if first:  # a raise can be lost (see _watch): make sure one lands
+            threading.Thread(target=_watch, name="mjfuzzy-sigint-watch", daemon=True).start()
         raise KeyboardInterrupt
 
 
-def _resend() -> None:
-    time.sleep(0.005)
-    os.kill(os.getpid(), signal.SIGINT)
+def _watch(every: float = 0.05, tries: int = 200) -> None:
+    """Send SIGINT again until :func:`main` has handled the first: the KeyboardInterrupt
+    the handler raises is lost where Python cannot raise it (a weakref's callback, a
+    ``__del__``, numba's ctypes callbacks) or where C code clears any error it meets, and
+    the command would then run on as if no Ctrl-C had come."""
+    for _ in range(tries):
+        time.sleep(every)
+        if _Interrupt.handled:
+            return
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+        except OSError:
+            return
 
 
 class _Unraisable:
     """``sys.unraisablehook`` while the command runs: a Ctrl-C whose KeyboardInterrupt
     landed where Python cannot raise it (a weakref's callback, a ``__del__``: importlib's
-    module locks have one) would be printed as "Exception ignored ... Traceback" and lost;
-    it is sent again instead, a few milliseconds later, from a helper thread, so that the
-    handler raises it where the command reports it in one line. Anything else goes to the
-    hook that was in place."""
+    module locks have one) would be printed as "Exception ignored ... Traceback"; it is not
+    printed, and :func:`_watch` sends it again until the command has it in hand. Anything
+    else goes to the hook that was in place."""
 
     def __init__(self, previous):
         self.previous = previous
@@ -59,9 +73,7 @@ class _Unraisable:
         if unraisable.exc_type is not None and issubclass(unraisable.exc_type,
                                                           KeyboardInterrupt) \
                 and _Interrupt.seen:
-            threading.Thread(target=_resend, name="mjfuzzy-resend-sigint",
-                             daemon=True).start()
-            return
+            return  # (the watch sends it again: see _watch)
         self.previous(unraisable)
 
 
@@ -255,7 +267,7 @@ def main(argv=None) -> int:
     if locks is not None:  # an earlier call's in this process
         locks._owned["written"] = []
     state = _State(list(sys.argv[1:] if argv is None else argv))
-    _Interrupt.seen = False
+    _Interrupt.seen = _Interrupt.handled = False
     try:
         previous = signal.signal(signal.SIGINT, _Interrupt())
     except ValueError:  # not the main thread: the signal is not this call's to handle
@@ -288,6 +300,7 @@ def main(argv=None) -> int:
     except BaseException as exc:
         if isinstance(exc, KeyboardInterrupt) or _Interrupt.seen:
             signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C: the same line
+            _Interrupt.handled = True
             _say(f"{state.prog}: interrupted; {_kept(state)}")
             rc = 130
             return rc
@@ -311,7 +324,8 @@ def main(argv=None) -> int:
         if process and rc is not None:
             _STATUS[0] = rc
         if previous is not None:
-            if not process:
+            if not process:  # the caller's handler is back: no more of ours
+                _Interrupt.handled = True
                 signal.signal(signal.SIGINT, previous)
                 sys.unraisablehook = hook
             elif rc in (None, 130):
