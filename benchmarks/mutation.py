@@ -531,6 +531,13 @@ MUTATIONS = [
     M("report: a worst cell's replay names a settled episode", "mjfuzzy/studies/sweep/report.py",
       "np.nonzero((status != 0) & (status >= 0))", "np.nonzero(status >= 0)",
       ("tests/test_replay.py",)),
+    # ---- survival of time to failure (issue 33)
+    M("survival: censored episodes counted as failures", "mjfuzzy/studies/sweep/survival.py",
+      "stats.CensoredData(uncensored=steps[failed], right=steps[~failed])",
+      "stats.CensoredData(uncensored=steps)", ("tests/test_survival.py",)),
+    M("survival: a failure's time read from the steps taken", "mjfuzzy/studies/sweep/survival.py",
+      "np.where(failed, ds[\"diverged_step\"].values[index], ds[\"steps_taken\"].values[index])",
+      "ds[\"steps_taken\"].values[index]", ("tests/test_survival.py",)),
 ]
 def copy_tree(dst: Path) -> None:
     """The package, models and tests (not .git, the venv or outputs)."""

@@ -17,6 +17,7 @@ from ...output.staging import _probe, staged_file
 from ...scenario.controller_choice import names_only
 from ...scenario.disturbances import axis_nominal_value
 from ...viz.responses import time_response_plot
+from ...viz.survival import survival_plot
 from ...viz.sweep_figures import heatmap, line_plot, paired_heatmap, scatter_plot, tick_labels
 from ..pages import provenance
 from .build import base_scenario
@@ -25,6 +26,7 @@ from .integrity import check_status, check_store
 from .responses import check_python_consent, response_panels
 from .stats import INTERVAL_VARS, cell_intervals, paired_difference, seeds_needed
 from .store import STORE_NAME
+from .survival import survival_panels
 from .tables import (
     baselines_markdown,
     controller_markdown,
@@ -317,8 +319,11 @@ def write_report(ds, out, *, allow_python: bool = False) -> list[Path]:
     if panels:
         fig("time_response.png", lambda p: time_response_plot(
             panels, p, "every controller from the same start (each cell's first episode)"))
+    survival = survival_panels(ds)
+    if survival:
+        fig("survival.png", lambda p: survival_plot(survival, p))
     for stale in out.glob("*.png"):  # figures of an earlier report (other axes)
-        if stale not in files and re.match(r"(heatmap|line|scatter|paired|time)_",
+        if stale not in files and re.match(r"(heatmap|line|scatter|paired|time|survival)[_.]",
                                            stale.name):
             stale.unlink()
     text = _markdown(ds, spec, [f.name for f in files])
