@@ -11,8 +11,6 @@ import numpy as np
 
 from ...loop.batch import make_batch_plant, perturbed
 from ...loop.lockstep import run_lockstep
-from ...loop.performance import effort as control_effort
-from ...loop.performance import error_integrals
 from .build import cell_scenario
 
 __all__ = ["build_cell", "run_cell", "episode_metrics", "cell_summary", "EPISODE_VARS",
@@ -81,13 +79,10 @@ def build_cell(base: dict, axes: dict, values: dict, *, allow_python: bool = Fal
 def episode_metrics(traj) -> dict:
     """The per-episode numbers of :data:`EPISODE_VARS` from a Trajectory."""
     m = traj.metrics()
-    x, u, e = traj.arrays["x"], traj.arrays["u"], traj.arrays["e"]
-    dt = traj.config["dt"]
+    x, e = traj.arrays["x"], traj.arrays["e"]
     xf = x[np.isfinite(x).all(axis=-1)]
     with np.errstate(over="ignore", invalid="ignore"):
         rms_x = float(np.sqrt(np.mean(np.sum(xf ** 2, axis=-1)))) if xf.size else np.nan
-        iae = error_integrals(x, dt)["iae"]  # (the runs' own definitions)
-        effort = control_effort(u, dt)
         ef = e[np.isfinite(e).all(axis=-1)]
         rms_e = float(np.sqrt(np.mean(ef ** 2))) if ef.size else np.nan
     cond = m["cond22_rho_fraction"]
@@ -98,11 +93,11 @@ def episode_metrics(traj) -> dict:
         "steps_taken": m["steps"],
         "final_norm_x": m["final_norm_x"],
         "rms_x": rms_x,
-        "iae": iae,
+        "iae": m["iae"],  # (the run's metrics: loop/performance.py)
         "max_abs_u": m["max_abs_u"],
         "max_abs_u_cmd": m["max_abs_u_cmd"],
         "saturated_fraction": m["saturated_fraction"],
-        "effort": effort,
+        "effort": m["effort"],
         "rms_e": rms_e,
         "cond22_fraction": np.nan if cond is None else cond,
         "placement_failures": int(np.sum(~traj.arrays["placed"].all(axis=-1))),
