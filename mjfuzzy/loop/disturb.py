@@ -23,9 +23,6 @@ from ..scenario.disturbances import describe, profile
 
 __all__ = ["Disturbances", "resolve_disturbances"]
 
-_DOFS = {0: 6, 1: 3, 2: 1, 3: 1}  # mjJNT_FREE, BALL, SLIDE, HINGE
-
-
 def _model(bplant):
     """The MuJoCo model a batch plant steps, or None (an analytic plant)."""
     proto = getattr(bplant, "proto", None)
@@ -42,8 +39,7 @@ def _joint_dofs(model, name: str, where: str) -> np.ndarray:
         known = [model.joint(i).name for i in range(model.njnt)]
         raise UnknownNameError(f"{where}: no joint named {name!r} in the model; joints: "
                                f"{some_names(known)}")
-    n = _DOFS[int(model.jnt_type[jid])]
-    return int(model.jnt_dofadr[jid]) + np.arange(n)
+    return np.nonzero(np.asarray(model.dof_jntid) == jid)[0]  # MuJoCo's own dof map
 
 
 class Disturbances:
@@ -53,7 +49,10 @@ class Disturbances:
     ----------
     channels : list of str
         What each column of the run's ``d`` is, e.g. ``"body:pole fx"``.
-    any_force, any_input, any_measurement : bool
+    width : int
+        The number of columns of ``d``.
+    any_force : bool
+        Whether some disturbance pushes a body or forces a joint.
     """
 
     def __init__(self, scenarios, bplant, steps: int, n: int, m: int):
@@ -74,8 +73,7 @@ class Disturbances:
         self.inp = np.zeros((T + 1, E, m)) if any(d.kind == "input" for d in first) else None
         self.meas = np.zeros((T + 1, E, n)) if any(d.kind == "measurement" for d in first) \
             else None
-        self._cols = []  # (kind, column slice in d, index into its list)
-        col = 0
+        self._blocks = []  # each disturbance's (T + 1, E, width), in the file's order
         for j, d0 in enumerate(first):
             where = f"disturbance {j + 1} ({d0.on})"
             if d0.kind in ("body", "joint") and model is None:
@@ -118,10 +116,9 @@ class Disturbances:
                 self.inp += block
             else:
                 self.meas += block
-            self._cols.append((d0.kind, slice(col, col + width), block))
+            self._blocks.append(block)
             self.channels += names
-            col += width
-        self.width = col
+        self.width = len(self.channels)
         self.any_force = bool(self.bodies or self.dofs)
         self._bodies = np.asarray(self.bodies, int)
         self._dofs = np.concatenate(self.dofs) if self.dofs else np.zeros(0, int)
@@ -148,11 +145,13 @@ class Disturbances:
         """y(k) with the measurement disturbance of step k added."""
         return Y if self.meas is None else Y + self.meas[k, rows]
 
-    def record(self, D, k: int, rows) -> None:
-        """Row k of the run's ``d`` (T + 1, E, width) on ``rows``: every disturbance's
-        value at step k (what reached the plant's input, after the clip, is ``u_applied``)."""
-        for _, cols, block in self._cols:
-            D[k, rows, cols] = block[k, rows]
+    def recorded(self, taken) -> np.ndarray:
+        """The run's ``d`` (T + 1, E, width): every disturbance's value at each step an
+        episode ran (k <= its ``taken``), NaN after (what reached the plant's input, after
+        the clip, is ``u_applied``)."""
+        D = np.concatenate(self._blocks, axis=-1)
+        D[np.arange(D.shape[0])[:, None] > np.asarray(taken)[None, :]] = np.nan
+        return D
 
     def describe(self, i: int) -> list:
         """Episode i's disturbances as its configuration records them."""

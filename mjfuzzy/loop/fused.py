@@ -138,8 +138,6 @@ def fused_steps(run: Run, progress, pipe=None, lane=None, shared=None) -> None:
             rare = code == 1
         # the bookkeeping: the kernels wrote the arrays; Python records the rare events
         taken[sel] = k + 1
-        if disturb is not None:
-            disturb.record(S["d"], k + 1, rows)
         if rare:
             nr = len(rows)
             for j in np.nonzero(fc.bad[:nr])[0]:

@@ -264,8 +264,6 @@ class NumpySteps:
             S["d_hat"][k + 1, sel] = Dn
             self.Doff[sel] = Dn
         self.taken[sel] = k + 1
-        if self.disturb is not None:
-            self.disturb.record(S["d"], k + 1, rows)
         # NaN fails the bound test (no floating-point flag); inf needs isfinite.
         out_of = ~((np.abs(Xn) <= self.bounds[sel]).all(axis=-1) & np.isfinite(Xn).all(axis=-1))
         if st.bad_est:

@@ -241,9 +241,6 @@ class Run(NumpySteps):
         if affine:
             S["d_hat"] = np.full((T + 1, E, r, n), np.nan)
             S["d_hat"][0] = self.Doff
-        if disturb is not None:  # what acts besides the controller (T + 1 rows, as x)
-            S["d"] = np.full((T + 1, E, disturb.width), np.nan)
-            disturb.record(S["d"], 0, np.arange(E))
         self.events = [[] for _ in range(E)]
         self.taken = np.zeros(E, int)
         self.status = ["ok"] * E
@@ -320,8 +317,10 @@ class Run(NumpySteps):
         if ctl is not None:  # no T-S model: no estimates to show
             S["A_hat"][:], S["B_hat"][:] = np.nan, np.nan
             monitor = "off"
-        keys = _KEYS + (("d_hat",) if self.affine else ()) \
-            + (("d",) if self.disturb is not None else ())
+        keys = _KEYS + (("d_hat",) if self.affine else ())
+        if self.disturb is not None:  # what acted besides the controller (T + 1 rows, as x)
+            S["d"] = self.disturb.recorded(taken)
+            keys += ("d",)
         arrays = {key: np.moveaxis(S.pop(key), 0, 1) for key in keys}  # views, episode first
         if QP is not None:
             arrays["qpos"] = np.moveaxis(QP, 0, 1)
