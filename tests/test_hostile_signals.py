@@ -103,8 +103,13 @@ def test_ctrl_c_during_the_imports_is_one_line_not_a_traceback(tmp_path, args):
 def test_ctrl_c_at_any_early_moment_is_one_line(tmp_path, secs):
     """Bug: a Ctrl-C before the command's handler was in place killed it with a traceback.
     Sent ``secs`` after numpy's library is mapped (before that is the interpreter's own
-    start-up, the package's code not yet running: Python's own KeyboardInterrupt)."""
-    proc, err = _start(["init", ACROBOT, "--out", "s.toml"], tmp_path)
+    start-up, the package's code not yet running: Python's own KeyboardInterrupt). The
+    command takes several seconds even on an idle machine (``init`` on the acrobot takes
+    0.6 s in all, so at 0.8 s the signal could land after its last write, once a Ctrl-C
+    is ignored by design)."""
+    args = ["run", "pendulum", "--plant", "mujoco", "--episodes", "64", "--steps", "4000",
+            "--no-figures", "--out", "o"]
+    proc, err = _start(args, tmp_path)
     assert _wait_for(proc, lambda: _mapped(proc.pid), 60), "never reached the imports"
     time.sleep(secs)
     if proc.poll() is not None:
@@ -112,7 +117,7 @@ def test_ctrl_c_at_any_early_moment_is_one_line(tmp_path, secs):
     proc.send_signal(signal.SIGINT)
     rc, lines = _finish(proc, err)
     assert rc == 130 and len(lines) <= 3 and lines[-1] == (
-        "mjfuzzy init: interrupted; nothing was left under a final name"), lines
+        "mjfuzzy run: interrupted; nothing was left under a final name"), lines
     assert os.listdir(tmp_path) == []
 
 
