@@ -1,0 +1,140 @@
+"""The breaking point the linear closed loop predicts, for the laws that are linear at
+the origin (``fixed``: the PDC gains placed once on the nominal models; ``lqr``).
+
+At a value v of the axis the true plant's Te-step map is linearized at the origin (its
+own Jacobians, ``plant.linearize``: A(v), B(v), with the parameters in force after the
+scenario's last scheduled change); the law is ``u = -K x`` with K the
+controller's gain at the origin (``fixed``: sum_i alpha_i(0) K_i from
+:class:`~mjfuzzy.ts.placement.PolePlacer` on the nominal models, eq. 8; ``lqr``: the
+nominal model's discrete LQR). The loop is stable while the spectral radius
+rho(A(v) - B(v) K) < 1: ``rho_one`` is where it crosses 1 (e.g. a gear scale s multiplies
+B: rho(A - s B K) = 1). From small starts a run of N steps settles (``settle`` rule
+``tol``, held ``hold`` samples) only if rho^(N - hold) <= tol: ``settle`` is where rho
+crosses tol^(1 / (N - hold)), the breaking point a margin's settled criterion should find
+(it tends to ``rho_one`` as N grows).
+
+Predicted only where the law is linear at the origin: the linear model (an affine law has
+a feedforward), no input delay, an axis that changes the plant (a parameter or a model
+field); elsewhere the entry says why not.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ...errors import MjfuzzyError
+from ...loop.controllers import lqr_gain
+from ...scenario.settling import Settle
+from ...scenario.weights import resolved_weights
+from ...ts.pdc import pdc_control
+from ...ts.placement import PolePlacer
+from ..sweep.build import cell_scenario
+
+__all__ = ["predict", "origin_gain", "spectral_radius", "final_params"]
+
+
+def origin_gain(scenario, controller: str) -> np.ndarray:
+    """K (m, n) of ``controller``'s law ``u = -K x`` at the origin."""
+    n, m = len(scenario.x0), np.asarray(scenario.B0).shape[-1]
+    if controller == "lqr":
+        A, B = (np.asarray(a, float) for a in scenario.nominal_origin)
+        return lqr_gain(A, B, *resolved_weights(scenario, n, m))
+    K, _ = PolePlacer(scenario.poles, m).gains(scenario.A0, scenario.B0)
+    alpha, _ = scenario.rules.alpha(np.zeros(n))
+    # eq. (8) is linear in x: its columns at the unit vectors are -K
+    return -np.stack([pdc_control(alpha, K, e) for e in np.eye(n)], axis=-1)
+
+
+def final_params(scenario):
+    """The plant's parameters once every scheduled change has applied (the paper's mass
+    change at k = 20 or 30): the plant most of a run steps."""
+    params = scenario.params
+    for k in sorted(scenario.schedule):
+        params = dataclasses.replace(params, **scenario.schedule[k])
+    return params
+
+
+def spectral_radius(A, B, K) -> float:
+    """max |eig(A - B K)|."""
+    return float(np.max(np.abs(np.linalg.eigvals(np.asarray(A) - np.asarray(B) @ K))))
+
+
+def _why_not(ms, controller: str) -> str | None:
+    sc = ms.sweep
+    if controller not in ("fixed", "lqr"):
+        return "only the laws linear at the origin (fixed, lqr) are predicted"
+    if ms.kind not in ("param", "field"):
+        return "the axis does not change the plant's linear model"
+    scenario, _ = cell_scenario(sc.base, ms.meta, {ms.axis: ms.nominal,
+                                                   "controller": controller},
+                                allow_python=True)
+    if scenario.model != "linear":
+        return "the affine model's law has a feedforward (not linear at the origin)"
+    if scenario.delay:
+        return "an input delay (the loop's linear model would need its states)"
+    return None
+
+
+def predict(ms, controller: str, lines: dict) -> dict:
+    """``{"rho_nominal", "settle_rho", "up"|"down": {"rho_one", "settle"}}`` for
+    ``controller`` along the directions ``lines`` (:meth:`.setup.MarginSpec.lines`), or
+    ``{"predicted": False, "why": ...}``. A crossing is None where rho stays on one side
+    over the whole range; found to a relative 1e-6 (bisection on rho)."""
+    why = _why_not(ms, controller)
+    if why is not None:
+        return {"predicted": False, "why": why}
+    base = ms.sweep.base
+    cache: dict = {}
+
+    def rho(v: float) -> float:
+        if v not in cache:
+            sc, plant = cell_scenario(base, ms.meta, {ms.axis: v, "controller": controller},
+                                      allow_python=True)
+            K = cache.setdefault("K", origin_gain(sc, controller))
+            n, m = K.shape[1], K.shape[0]
+            A, B = plant.linearize(np.zeros((1, n)), np.zeros((1, m)), final_params(sc))
+            cache[v] = spectral_radius(A[0], B[0], K)
+        return cache[v]
+
+    try:
+        nominal = rho(ms.nominal)
+    except (MjfuzzyError, np.linalg.LinAlgError, ValueError) as exc:
+        return {"predicted": False, "why": f"the gain or the linear model failed ({exc})"}
+    sc, _ = cell_scenario(base, ms.meta, {ms.axis: ms.nominal, "controller": controller},
+                          allow_python=True)
+    rule = sc.settle or Settle()
+    # a band relative to |x(0)|: reached from small starts once rho^(N - hold) <= tol
+    limit = rule.tol ** (1.0 / max(int(base["steps"]) - rule.hold, 1)) \
+        if rule.scale == "x0" and rule.tol < 1 else None
+    out = {"predicted": True, "rho_nominal": nominal, "settle_rho": limit}
+    for name, line in lines.items():
+        out[name] = {"rho_one": _crossing(rho, line, 1.0),
+                     "settle": None if limit is None else _crossing(rho, line, limit)}
+    return out
+
+
+def _crossing(rho, line, level: float) -> float | None:
+    """The first value along ``line`` where rho reaches ``level`` (None: never in the
+    range, or already there at the nominal value)."""
+    if rho(line.nominal) >= level:
+        return None
+    last = line.nominal
+    for v in line.probes():
+        if rho(v) >= level:
+            break
+        last = v
+    else:
+        return None
+    lo, hi = last, v
+    while abs(hi - lo) > 1e-6 * max(abs(hi), abs(lo)):
+        mid = math.sqrt(lo * hi) if line.log else 0.5 * (lo + hi)
+        if line.integer:
+            return hi
+        if rho(mid) >= level:
+            hi = mid
+        else:
+            lo = mid
+    return hi
