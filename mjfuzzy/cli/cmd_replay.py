@@ -21,9 +21,10 @@ def add_command(sub) -> None:
     sub : argparse._SubParsersAction
         The commands of the top-level parser.
     """
-    sp = sub.add_parser("replay", help="run one stored episode of a sweep again, as a run "
-                        "folder (its numbers held against the store's)")
-    sp.add_argument("dir", help="sweep folder (holding results.zarr)")
+    sp = sub.add_parser("replay", help="run one stored episode of a sweep or a margin study "
+                        "again, as a run folder (its numbers held against the stored ones)")
+    sp.add_argument("dir", help="sweep folder (holding results.zarr) or margin folder "
+                    "(holding margin.json)")
     sp.add_argument("--cell", required=True, help="the cell: AXIS=VALUE for every axis, "
                     "comma-separated (e.g. m=2.0,delay=1), as report.md lists them")
     sp.add_argument("--controller", help="the controller (the value of a controller axis; "
@@ -54,6 +55,7 @@ def cmd_replay(args) -> int:
     """
     # deferred: the sweep stack (xarray, zarr) and the figures, only when the command runs
     from ..output.staging import check_dir, staged_dir
+    from ..studies.margin.replay import is_margin, replay_margin_episode
     from ..studies.sweep.cluster import check_dask_env
     from ..studies.sweep.replay import parse_cell, replay_episode
     from ..viz.figures import paper_figures
@@ -61,8 +63,12 @@ def cmd_replay(args) -> int:
     check_dask_env(cluster=False)  # a Dask config file xarray cannot read: one line
     out = check_dir(Path(args.out))
     cell = parse_cell(args.cell)
-    tr, record = replay_episode(args.dir, cell, args.controller, args.seed,
-                                allow_python=args.allow_python)
+    if is_margin(args.dir):  # a margin study's folder: one of its evaluated episodes
+        tr, record = replay_margin_episode(args.dir, cell, args.controller, args.seed,
+                                           allow_python=args.allow_python)
+    else:
+        tr, record = replay_episode(args.dir, cell, args.controller, args.seed,
+                                    allow_python=args.allow_python)
     with staged_dir(out) as tmp:
         tr.save(tmp)
         (tmp / "replay.json").write_text(json.dumps(record, indent=2, default=str) + "\n")

@@ -17,6 +17,7 @@ from .cmd_check import add_command as add_check
 from .cmd_compare import add_command as add_compare
 from .cmd_init import add_command as add_init
 from .cmd_list import add_command as add_list
+from .cmd_margin import add_command as add_margin
 from .cmd_replay import add_command as add_replay
 from .cmd_reproduce import add_command as add_reproduce
 from .cmd_robots import add_command as add_robots
@@ -29,7 +30,7 @@ __all__ = ["COMMANDS", "build_parser"]
 
 #: Each command module's ``add_command``, in the order ``mjfuzzy --help`` lists them.
 COMMANDS = (add_list, add_run, add_init, add_check, add_video, add_compare, add_reproduce,
-            add_beyond, add_robots, add_sweep, add_sweep_report, add_replay)
+            add_beyond, add_robots, add_sweep, add_sweep_report, add_replay, add_margin)
 
 
 class _Parser(argparse.ArgumentParser):

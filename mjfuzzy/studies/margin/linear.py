@@ -8,10 +8,13 @@ controller's gain at the origin (``fixed``: sum_i alpha_i(0) K_i from
 :class:`~mjfuzzy.ts.placement.PolePlacer` on the nominal models, eq. 8; ``lqr``: the
 nominal model's discrete LQR). The loop is stable while the spectral radius
 rho(A(v) - B(v) K) < 1: ``rho_one`` is where it crosses 1 (e.g. a gear scale s multiplies
-B: rho(A - s B K) = 1). From small starts a run of N steps settles (``settle`` rule
-``tol``, held ``hold`` samples) only if rho^(N - hold) <= tol: ``settle`` is where rho
-crosses tol^(1 / (N - hold)), the breaking point a margin's settled criterion should find
-(it tends to ``rho_one`` as N grows).
+B: rho(A - s B K) = 1). From small starts a run of N steps settles (the settle rule's
+band ``tol`` times max |x_i(0)|, held ``hold`` samples) only if its slowest mode has
+decayed into the band by step N - hold: ``settle`` is where it no longer has
+(:func:`settle_excess`: the dominant eigenvalue and its mode's share of the start), the
+breaking point a margin's settled criterion should find once the run is long against
+that mode; it tends to ``rho_one`` as N grows (slowly where rho changes slowly along the
+axis).
 
 Predicted only where the law is linear at the origin: the linear model (an affine law has
 a feedforward), no input delay, an axis that changes the plant (a parameter or a model
@@ -33,7 +36,8 @@ from ...ts.pdc import pdc_control
 from ...ts.placement import PolePlacer
 from ..sweep.build import cell_scenario
 
-__all__ = ["predict", "origin_gain", "spectral_radius", "final_params"]
+__all__ = ["predict", "origin_gain", "spectral_radius", "final_params",
+           "settle_excess"]
 
 
 def origin_gain(scenario, controller: str) -> np.ndarray:
@@ -57,9 +61,9 @@ def final_params(scenario):
     return params
 
 
-def spectral_radius(A, B, K) -> float:
-    """max |eig(A - B K)|."""
-    return float(np.max(np.abs(np.linalg.eigvals(np.asarray(A) - np.asarray(B) @ K))))
+def spectral_radius(M) -> float:
+    """max |eig(M)| (M: the closed loop A - B K)."""
+    return float(np.max(np.abs(np.linalg.eigvals(np.asarray(M, float)))))
 
 
 def _why_not(ms, controller: str) -> str | None:
@@ -79,61 +83,81 @@ def _why_not(ms, controller: str) -> str | None:
 
 
 def predict(ms, controller: str, lines: dict) -> dict:
-    """``{"rho_nominal", "settle_rho", "up"|"down": {"rho_one", "settle"}}`` for
+    """``{"predicted", "rho_nominal", "up"|"down": {"rho_one", "settle"}}`` for
     ``controller`` along the directions ``lines`` (:meth:`.setup.MarginSpec.lines`), or
     ``{"predicted": False, "why": ...}``. A crossing is None where rho stays on one side
-    over the whole range; found to a relative 1e-6 (bisection on rho)."""
+    over the whole range; found to a relative 1e-5 (bisection)."""
     why = _why_not(ms, controller)
     if why is not None:
         return {"predicted": False, "why": why}
     base = ms.sweep.base
     cache: dict = {}
 
-    def rho(v: float) -> float:
+    def loop(v: float):
         if v not in cache:
             sc, plant = cell_scenario(base, ms.meta, {ms.axis: v, "controller": controller},
                                       allow_python=True)
             K = cache.setdefault("K", origin_gain(sc, controller))
             n, m = K.shape[1], K.shape[0]
             A, B = plant.linearize(np.zeros((1, n)), np.zeros((1, m)), final_params(sc))
-            cache[v] = spectral_radius(A[0], B[0], K)
+            cache[v] = A[0] - B[0] @ K
         return cache[v]
 
     try:
-        nominal = rho(ms.nominal)
+        nominal = spectral_radius(loop(ms.nominal))
     except (MjfuzzyError, np.linalg.LinAlgError, ValueError) as exc:
         return {"predicted": False, "why": f"the gain or the linear model failed ({exc})"}
     sc, _ = cell_scenario(base, ms.meta, {ms.axis: ms.nominal, "controller": controller},
                           allow_python=True)
     rule = sc.settle or Settle()
-    # a band relative to |x(0)|: reached from small starts once rho^(N - hold) <= tol
-    limit = rule.tol ** (1.0 / max(int(base["steps"]) - rule.hold, 1)) \
-        if rule.scale == "x0" and rule.tol < 1 else None
-    out = {"predicted": True, "rho_nominal": nominal, "settle_rho": limit}
+    x0 = np.asarray(sc.x0, float)
+    span = int(base["steps"]) - rule.hold  # the last step a run can start to settle at
+    settles = rule.scale == "x0" and rule.norm == "max" and span > 0 and np.any(x0)
+    out = {"predicted": True, "rho_nominal": nominal}
     for name, line in lines.items():
-        out[name] = {"rho_one": _crossing(rho, line, 1.0),
-                     "settle": None if limit is None else _crossing(rho, line, limit)}
+        out[name] = {"rho_one": _crossing(lambda v: np.log(spectral_radius(loop(v))), line),
+                     "settle": _crossing(lambda v: settle_excess(loop(v), x0, rule.tol, span),
+                                         line) if settles else None}
     return out
 
 
-def _crossing(rho, line, level: float) -> float | None:
-    """The first value along ``line`` where rho reaches ``level`` (None: never in the
-    range, or already there at the nominal value)."""
-    if rho(line.nominal) >= level:
+def settle_excess(M, x0, tol: float, span: int) -> float:
+    """How far the slowest mode of ``x+ = M x`` from ``x0`` is from the settle band after
+    ``span`` steps, in log units (> 0: not settled): the dominant eigenvalue lambda with
+    right and left eigenvectors v, w (w^H v = 1) leaves x(k) ~ lambda^k (w^H x0) v, so
+    max_i |x_i(span)| <= tol max_i |x0_i| needs span ln|lambda| + ln C <= ln tol, with
+    C = c |w^H x0| max_i |v_i| / max_i |x0_i| (c = 2 for a complex pair: both modes).
+    Where ``x0`` has no component along that mode, the next mode is the slowest seen."""
+    lam, V = np.linalg.eig(M)
+    W = np.linalg.inv(V)  # rows: the left eigenvectors, scaled so that W V = I
+    amp = np.abs(W @ x0) * np.max(np.abs(V), axis=0)
+    c = np.where(np.abs(lam.imag) > 1e-12, 2.0, 1.0)
+    seen = amp > 1e-12 * np.max(np.abs(x0))
+    if not seen.any():
+        return -np.inf
+    rate = np.where(seen, np.log(np.maximum(np.abs(lam), 1e-300)), -np.inf)
+    j = int(np.argmax(rate))
+    return float(span * rate[j] + np.log(c[j] * amp[j] / np.max(np.abs(x0))) - np.log(tol))
+
+
+def _crossing(excess, line) -> float | None:
+    """The first value along ``line`` where ``excess(v)`` reaches 0 (None: never in the
+    range, or already there at the nominal value), to a relative 1e-5 by bisection."""
+    if excess(line.nominal) >= 0:
         return None
     last = line.nominal
     for v in line.probes():
-        if rho(v) >= level:
+        if excess(v) >= 0:
             break
         last = v
     else:
         return None
     lo, hi = last, v
-    while abs(hi - lo) > 1e-6 * max(abs(hi), abs(lo)):
+    if line.integer:
+        return hi
+    while abs(hi - lo) > 1e-5 * max(abs(hi), abs(lo)):
         mid = math.sqrt(lo * hi) if line.log else 0.5 * (lo + hi)
-        if line.integer:
-            return hi
-        if rho(mid) >= level:
+        if excess(mid) >= 0:
             hi = mid
         else:
             lo = mid

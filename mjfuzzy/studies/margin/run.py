@@ -24,6 +24,9 @@ from .setup import MarginSpec
 
 __all__ = ["run_margin", "Evaluations"]
 
+#: What margin.json shows of each evaluation.
+_SHOWN = ("value", "settled", "episodes", "settled_ci", "passes", "diverged", "saturated")
+
 
 class Evaluations:
     """Every value run, once per controller and value: its cell's per-episode numbers
@@ -51,7 +54,8 @@ class Evaluations:
         low, high = wilson_interval(k, n)
         row = {"controller": controller, "value": float(value), "settled": k, "episodes": n,
                "settled_ci": [low, high], "passes": bool(low >= ms.target),
-               "diverged": int(np.sum(status == STATUS_CODES["diverged"]))}
+               "diverged": int(np.sum(status == STATUS_CODES["diverged"])),
+               "saturated": float(np.median(out["saturated_fraction"]))}
         self._seen[key] = len(self.rows)
         self.rows.append(row)
         self.episodes.append({v: np.asarray(out[v]) for v in EPISODE_VARS})
@@ -81,8 +85,7 @@ def _direction(evals: Evaluations, controller: str, line, nominal_row: dict) -> 
         found = {"last_pass": None, "first_fail": line.nominal}
     mine = [r for r in evals.rows[start:] if r["controller"] == controller]
     return {**found, "episodes": sum(r["episodes"] for r in mine),
-            "evaluations": [{k: r[k] for k in ("value", "settled", "episodes", "settled_ci",
-                                                "passes")} for r in mine]}
+            "evaluations": [{k: r[k] for k in _SHOWN} for r in mine]}
 
 
 def run_margin(ms: MarginSpec, *, progress: bool = True, nthread: int = 0) -> tuple:
@@ -111,8 +114,7 @@ def run_margin(ms: MarginSpec, *, progress: bool = True, nthread: int = 0) -> tu
         controllers = {}
         for c in ms.controllers:
             nom = evals.run(c, ms.nominal)
-            entry = {"nominal": {k: nom[k] for k in ("value", "settled", "episodes",
-                                                     "settled_ci", "passes")}}
+            entry = {"nominal": {k: nom[k] for k in _SHOWN}}
             for name, line in lines.items():
                 entry[name] = _direction(evals, c, line, nom)
             entry["episodes"] = sum(r["episodes"] for r in evals.rows if r["controller"] == c)

@@ -25,7 +25,7 @@ from .report import open_sweep
 from .responses import check_python_consent
 from .spec import cell_key
 
-__all__ = ["parse_cell", "find_cell", "replay_episode"]
+__all__ = ["parse_cell", "find_cell", "replay_episode", "run_episode", "compare_numbers"]
 
 
 def parse_cell(text: str) -> dict:
@@ -144,20 +144,32 @@ def replay_episode(folder, cell: dict, controller: str | None, seed: int,
                           "key differs): this one would not rebuild it; rerun the sweep")
     check_python_consent(ds, f"{folder}", allow_python)
     meta = {a["name"]: {"kind": a["kind"], "scale": a["scale"]} for a in spec["axes"]}
+    tr, one = run_episode(base, meta, values, seed)
+    stored = {var: ds[var].values[index + (seed,)].item() for var in EPISODE_VARS}
+    compared = compare_numbers(stored, episode_metrics(tr))
+    record = {"store": str(folder), "cell": values, "seed": seed,
+              "noise_seed": one.seed, "x0": list(one.x0),
+              "matches": all(c["equal"] for c in compared.values()), "numbers": compared}
+    return tr, record
+
+
+def run_episode(base: dict, meta: dict, values: dict, seed: int):
+    """Episode ``seed`` of the cell ``values``, built as its cell was and run alone on a
+    batch of one (which steps it as its cell's batch did): ``(trajectory, its scenario)``."""
     episodes, proto = build_cell(base, meta, values, allow_python=True)  # consent checked
     one = [episodes[seed]]
     bt = run_lockstep(one, make_batch_plant(one, proto, nthread=1), steps=base["steps"],
                       monitor="summary")
-    tr = bt.episode(0)
-    row = episode_metrics(tr)
-    compared = {}
-    for var in EPISODE_VARS:
-        stored = ds[var].values[index + (seed,)].item()
-        got = row[var]
-        same = (stored == got) or (isinstance(stored, float) and isinstance(got, float)
-                                   and np.isnan(stored) and np.isnan(got))
-        compared[var] = {"store": stored, "replay": got, "equal": bool(same)}
-    record = {"store": str(folder), "cell": values, "seed": seed,
-              "noise_seed": one[0].seed, "x0": list(one[0].x0),
-              "matches": all(c["equal"] for c in compared.values()), "numbers": compared}
-    return tr, record
+    return bt.episode(0), one[0]
+
+
+def compare_numbers(stored: dict, got: dict) -> dict:
+    """``{variable: {"store", "replay", "equal"}}``: each stored number against the
+    replay's, exactly (NaN equals NaN)."""
+    out = {}
+    for var, s in stored.items():
+        g = got[var]
+        same = (s == g) or (isinstance(s, float) and isinstance(g, float) and np.isnan(s)
+                            and np.isnan(g))
+        out[var] = {"store": s, "replay": g, "equal": bool(same)}
+    return out
