@@ -89,7 +89,7 @@ def test_the_command_writes_a_run_folder_that_says_it_matches(store, tmp_path):
                         "m=6.0", "--controller", "adaptive", "--seed", "1", "--out", str(out),
                         "--no-figures"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert "14 numbers equal to the store's" in r.stdout
+    assert f"{len(EPISODE_VARS)} numbers equal to the store's" in r.stdout
     rec = json.loads((out / "replay.json").read_text())
     assert rec["matches"] and rec["cell"] == {"m": 6.0, "controller": "adaptive"}
     assert (out / "trajectory.npz").is_file() and (out / "summary.json").is_file()
@@ -110,3 +110,31 @@ def test_the_reports_worst_cells_name_an_episode_that_did_not_settle(store):
     assert rows and all(r["replay_seed"] == 2 for r in rows)
     ds["status"].values[...] = 0  # all settled: the first
     assert all(r["replay_seed"] == 0 for r in worst_cells(ds))
+
+
+@pytest.mark.slow
+def test_the_stores_metrics_are_the_episodes_arrays_by_hand(store):
+    """0.7.0's per-episode metrics in the store, each re-derived from the replayed
+    episode's arrays (the replay equals the stored episode: the test above)."""
+    ds = open_sweep(store)
+    for j, c in enumerate(["adaptive", "lqr"]):
+        tr, _ = replay_episode(store, {"m": 6.0}, c, 2)
+        x, u = tr.arrays["x"], tr.arrays["u"]
+        dt = tr.config["dt"]
+        ok = np.isfinite(x).all(axis=1)
+        xf, k = x[ok], np.nonzero(ok)[0]
+        got = {v: ds[v].values[(1, j, 2)].item() for v in EPISODE_VARS}
+        assert got["ise"] == pytest.approx(dt * np.sum(xf ** 2), rel=1e-12)
+        assert got["itae"] == pytest.approx(dt * np.sum(k[:, None] * dt * np.abs(xf)),
+                                            rel=1e-12)
+        shoot = [max(0.0, np.max(-np.sign(s) * xf[:, i])) / abs(s)
+                 for i, s in enumerate(xf[0]) if s != 0]
+        assert got["overshoot"] == pytest.approx(max(shoot), rel=1e-12)
+        assert got["tv_u"] == pytest.approx(np.sum(np.abs(np.diff(u, axis=0))), rel=1e-12)
+        settle = got["settle_step"]
+        assert got["settle_time"] == pytest.approx(settle * dt) if settle >= 0 \
+            else np.isnan(got["settle_time"])
+        assert got["saturated_time"] == pytest.approx(
+            got["saturated_fraction"] * got["steps_taken"] * dt, rel=1e-12)
+        end = got["diverged_step"] if got["diverged_step"] >= 0 else got["steps_taken"]
+        assert got["time_to_failure"] == pytest.approx(end * dt, rel=1e-12)

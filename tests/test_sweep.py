@@ -445,6 +445,42 @@ def test_cells_stored_by_other_versions_are_kept_with_a_warning(tmp_path, caplog
     assert_same(first, again)
 
 
+def _as_made_before_0_7(store: Path) -> None:
+    """Take the 0.7.0 variables out of a store, as a store made before has none."""
+    import shutil
+
+    import zarr
+
+    from mjfuzzy.studies.sweep.cell import ADDED_0_7
+
+    for name in ADDED_0_7:
+        shutil.rmtree(store / name)
+    zarr.consolidate_metadata(str(store))
+
+
+@pytest.mark.parametrize("grow", [False, True], ids=["same axes", "axes grown"])
+def test_a_store_made_before_0_7_is_reported_then_rerun_to_the_same_numbers(tmp_path, caplog,
+                                                                          capsys, grow):
+    """Its report draws (the new metrics not stored: '-'); a resume (or a rebuild for
+    grown axes) runs its cells again, which adds the metrics and changes no other bit."""
+    from mjfuzzy.studies.sweep.cell import ADDED_0_7
+
+    out = tmp_path / "out"
+    first = run_sweep(spec_file(tmp_path, "m = [1.0, 2.0]"), out, progress=False,
+                      report=False)
+    _as_made_before_0_7(out / "results.zarr")
+    assert main(["sweep-report", str(out)]) == 0
+    capsys.readouterr()
+    values = "m = [1.0, 2.0, 3.0]" if grow else "m = [1.0, 2.0]"
+    with caplog.at_level("WARNING", logger="mjfuzzy.sweep"):
+        again = run_sweep(spec_file(tmp_path, values), out, progress=False, report=False)
+    assert "made before mjfuzzy 0.7.0" in caplog.text and "2 stored cell(s)" in caplog.text
+    for name in ADDED_0_7:
+        assert np.isfinite(again[name].values[..., 0, :]).any() or name in (
+            "overshoot", "settle_time"), name
+    assert_same(first, again.isel(m=slice(0, 2)))
+
+
 @pytest.mark.slow
 def test_scheduler_address_joins_a_running_cluster(tmp_path):
     """--scheduler: the sweep runs on a cluster someone else started (here a LocalCluster

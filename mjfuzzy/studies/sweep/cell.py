@@ -14,7 +14,7 @@ from ...loop.lockstep import run_lockstep
 from .build import cell_scenario
 
 __all__ = ["build_cell", "run_cell", "episode_metrics", "cell_summary", "EPISODE_VARS",
-           "CELL_VARS", "STATUS_CODES"]
+           "CELL_VARS", "STATUS_CODES", "ADDED_0_7"]
 
 #: ``status`` in the store: an episode's status (``loop.results.run_status``; -1: not run).
 STATUS_CODES = {"settled": 0, "bounded": 1, "diverged": 2, "limit": 3}
@@ -41,7 +41,26 @@ EPISODE_VARS = {
     "cond22_fraction": ("float64", np.nan, "fraction of steps where eq. (22) holds "
                                            "(sum_i alpha_i max_j rho(G_ij) < 1)"),
     "placement_failures": ("int32", -1, "steps where some rule's gain could not be placed"),
+    # 0.7.0: the run's metrics (loop/performance.py); stores made before lack them
+    "ise": ("float64", np.nan, "Te * sum_k sum_i x_i(k)^2 (integral of squared error)"),
+    "itae": ("float64", np.nan, "Te * sum_k (k Te) sum_i |x_i(k)| (time-weighted IAE)"),
+    "overshoot": ("float64", np.nan, "the largest over the states of max_k(-sign(x_i(0)) "
+                                     "x_i(k)) / |x_i(0)| (states that start at 0 left out; "
+                                     "NaN: all do)"),
+    "settle_time": ("float64", np.nan, "settle_step * Te in s (NaN: never settled)"),
+    "tv_u": ("float64", np.nan, "sum_k sum_j |u_j(k+1) - u_j(k)| (total variation of the "
+                                "clipped command)"),
+    "saturated_time": ("float64", np.nan, "Te times the steps at which some input was "
+                                          "clipped, in s"),
+    "time_to_failure": ("float64", np.nan, "the time the run diverged at, in s, or its "
+                                           "length if it did not (right-censored: status "
+                                           "says which)"),
 }
+
+#: The variables added in 0.7.0: a store made before lacks them (:mod:`.store` reruns
+#: its cells when the sweep resumes; ``sweep-report`` shows them as not stored).
+ADDED_0_7 = ("ise", "itae", "overshoot", "settle_time", "tv_u", "saturated_time",
+             "time_to_failure")
 
 #: Per-cell variables (over the cell's seeds).
 CELL_VARS = {
@@ -101,6 +120,12 @@ def episode_metrics(traj) -> dict:
         "rms_e": rms_e,
         "cond22_fraction": np.nan if cond is None else cond,
         "placement_failures": int(np.sum(~traj.arrays["placed"].all(axis=-1))),
+        "ise": m["ise"], "itae": m["itae"],
+        "overshoot": max((v for v in m["overshoot"] if v is not None), default=np.nan),
+        "settle_time": np.nan if m["settle_time"] is None else m["settle_time"],
+        "tv_u": m["tv_u"],
+        "saturated_time": np.nan if m["saturated_time"] is None else m["saturated_time"],
+        "time_to_failure": m["time_to_failure"],
     }
 
 

@@ -5,7 +5,8 @@ What is checked (cheaply: one ``stat`` per stored chunk, no data read):
 
 * the group's attributes (``.zattrs``): ``spec`` (the resolved sweep, JSON) and
   ``versions`` present and readable; the consolidated metadata (``.zmetadata``) JSON;
-* each variable's metadata (``.zarray``) readable, and every chunk file exactly the size
+* each variable's metadata (``.zarray``) readable (those added in 0.7.0 may be absent:
+  a store made before), and every chunk file exactly the size
   an uncompressed chunk has (a truncated or overwritten chunk reads as an error or as
   garbage);
 * every cell whose ``cell_key`` is set has each of its variables' chunks;
@@ -25,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import ConfigError
-from .cell import EPISODE_VARS, STATUS_CODES
+from .cell import ADDED_0_7, EPISODE_VARS, STATUS_CODES
 
 __all__ = ["check_store", "read_attrs", "check_status"]
 
@@ -141,6 +142,8 @@ def check_store(path, flag: str = "") -> None:
             from None
     sizes = {}
     for name in (*EPISODE_VARS, "cell_key"):
+        if name in ADDED_0_7 and not (path / name).is_dir():
+            continue  # a store made before 0.7.0 (see ADDED_0_7)
         _, size = _array_meta(path, name, flag)
         files = _chunk_sizes(path / name)
         for chunk, got in sorted(files.items()):

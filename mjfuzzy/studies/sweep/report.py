@@ -33,6 +33,7 @@ from .tables import (
     failing_controllers,
     nominal_markdown,
     paired_markdown,
+    performance_markdown,
 )
 
 __all__ = ["cell_stats", "paired_stats", "write_report", "sweep_report", "open_sweep",
@@ -361,7 +362,8 @@ def _markdown(ds, spec, figures) -> str:
               f"joint's range: each episode has one of the four, together all {ran.size})."
               if ran.size else
               f"Cells stored: {stored} of {n_cells}.", ""]
-    lines += nominal_markdown(ds) + baselines_markdown(ds) + controller_markdown(ds)
+    lines += nominal_markdown(ds) + baselines_markdown(ds) + controller_markdown(ds) \
+        + performance_markdown(ds)
     worst = worst_cells(ds)
     if worst:
         lines += ["## Worst cells", "", "Lowest settled fraction first (ties: largest worst "

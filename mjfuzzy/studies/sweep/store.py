@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import logging
 import os
 import platform
 import shutil
@@ -49,11 +50,13 @@ import numpy as np
 from ...errors import ConfigError
 from ...loop.results import package_versions
 from ...output.staging import SWEEP_STORE
-from .cell import EPISODE_VARS
+from .cell import ADDED_0_7, EPISODE_VARS
 from .integrity import check_status, check_store, read_attrs
 from .spec import SweepSpec, _keyed, cell_key
 
 __all__ = ["SweepStore", "STORE_NAME", "recover"]
+
+log = logging.getLogger("mjfuzzy.sweep")
 
 STORE_NAME = SWEEP_STORE  # the name result folders are checked against
 _UMASK = os.umask(0)
@@ -98,19 +101,49 @@ def _create_store(path: Path, spec: SweepSpec) -> None:
             put(a.name, np.asarray(a.values), ["sample"])
         coordinates = {"coordinates": " ".join(a.name for a in spec.axes)}
     cell_chunks = (1,) * len(shape)
-    for name, (dtype, fill, meaning) in EPISODE_VARS.items():
-        attrs = {"_ARRAY_DIMENSIONS": [*dims, "seed"], "long_name": meaning, **coordinates}
-        if name == "status":
-            attrs.update(flag_values=[0, 1, 2, 3],
-                         flag_meanings="settled not_settled diverged limit")
-        g.create_array(name, shape=shape + (S,), chunks=cell_chunks + (S,), dtype=dtype,
-                       fill_value=fill, compressors=None, attributes=attrs)
+    for name in EPISODE_VARS:
+        _episode_array(g, name, spec, coordinates)
     g.create_array("cell_key", shape=shape, chunks=cell_chunks, dtype="uint64",
                    fill_value=None, compressors=None,  # unmasked: 0 = not stored
                    attributes={"_ARRAY_DIMENSIONS": list(dims), **coordinates,
                                "long_name": "hash of the cell's resolved config; 0 while the "
                                             "cell is not stored"})
     zarr.consolidate_metadata(str(path))
+
+
+def _episode_array(g, name: str, spec: SweepSpec, coordinates: dict) -> None:
+    """Create the empty per-episode array ``name`` in group ``g`` (one chunk a cell)."""
+    dtype, fill, meaning = EPISODE_VARS[name]
+    attrs = {"_ARRAY_DIMENSIONS": [*spec.dims, "seed"], "long_name": meaning, **coordinates}
+    if name == "status":
+        attrs.update(flag_values=[0, 1, 2, 3], flag_meanings="settled not_settled diverged limit")
+    g.create_array(name, shape=spec.shape + (spec.seeds,),
+                   chunks=(1,) * len(spec.shape) + (spec.seeds,), dtype=dtype,
+                   fill_value=fill, compressors=None, attributes=attrs)
+
+
+def _upgrade(path: Path, spec: SweepSpec) -> int:
+    """A store made before 0.7.0 given the variables it lacks (:data:`ADDED_0_7`), its
+    cells marked not stored, so the sweep reruns them (a cell's numbers are the same
+    bits every run: only the new metrics are added). Returns how many cells it had."""
+    import zarr  # deferred: zarr: only for sweep stores
+
+    missing = [k for k in ADDED_0_7 if not (path / k).is_dir()]
+    if not missing:
+        return 0
+    g = zarr.open_group(str(path), mode="r+", zarr_format=2)
+    coordinates = {} if spec.design == "grid" else \
+        {"coordinates": " ".join(a.name for a in spec.axes)}
+    keys = g["cell_key"]
+    stored = int(np.count_nonzero(keys[...]))
+    for name in missing:
+        _episode_array(g, name, spec, coordinates)
+    keys[...] = np.zeros(keys.shape, keys.dtype)
+    zarr.consolidate_metadata(str(path))
+    log.warning("mjfuzzy sweep: %s was made before mjfuzzy 0.7.0 and lacks %s; its %d "
+                "stored cell(s) are run again to add them (the same numbers otherwise)",
+                path, ", ".join(missing), stored)
+    return stored
 
 
 def _staging(path: Path, kind: str) -> Path:
@@ -183,6 +216,7 @@ class SweepStore:
                                   "stored cell), give another --out, or --force to discard "
                                   "the store and recompute every cell")
             store._rebuild(path)
+        _upgrade(path, spec)
         return store
 
     def _dropped(self, path: Path, old: dict) -> tuple[int, str]:
@@ -250,6 +284,12 @@ class SweepStore:
         keys = np.zeros(self.spec.shape, np.uint64)
         data = {k: np.full(self.spec.shape + (self.spec.seeds,), fill, dtype)
                 for k, (dtype, fill, _) in EPISODE_VARS.items()}
+        lacks = [k for k in data if k not in old]
+        if lacks:  # made before 0.7.0: its cells are run again (see _upgrade)
+            log.warning("mjfuzzy sweep: %s was made before mjfuzzy 0.7.0 and lacks %s; its "
+                        "%d stored cell(s) are run again to add them", self.path,
+                        ", ".join(lacks), len(old_index))
+            old_index = {}
         for index, key in self.keys.items():
             if key in old_index:
                 src = old_index[key]

@@ -16,11 +16,13 @@ import numpy as np
 from ...errors import MjfuzzyError
 from ...scenario.controller_choice import names_only
 from .build import base_scenario, nominal_scenario
+from .cell import STATUS_CODES
 from .nominal import fails_nominal, nominal_index
 from .stats import ALPHA, bootstrap_median_interval, min_discordant, wilson_interval
 
 __all__ = ["nominal_rows", "failing_controllers", "nominal_markdown", "controller_markdown",
-           "baselines_markdown", "paired_markdown", "FAILS_TEXT", "warn_failing"]
+           "baselines_markdown", "paired_markdown", "FAILS_TEXT", "warn_failing",
+           "performance_markdown"]
 
 log = logging.getLogger("mjfuzzy.sweep")
 
@@ -190,6 +192,60 @@ def controller_markdown(ds) -> list[str]:
              "median_iae": med("iae"), "median_effort": med("effort"),
              "median_saturated_fraction": med("saturated_fraction")}
         lines.append(f"| {name} | {_row_cells(r)} |")
+    return lines + [""]
+
+
+#: The performance table's columns: (variable, heading, which episodes, format).
+_PERFORMANCE = (("ise", "ISE", "all", ".3g"), ("iae", "IAE", "all", ".3g"),
+                ("itae", "ITAE", "all", ".3g"), ("overshoot", "overshoot", "all", ".2f"),
+                ("settle_time", "settle time (s)", "settled", ".3g"),
+                ("effort", "effort", "all", ".3g"), ("tv_u", "TV(u)", "all", ".3g"),
+                ("saturated_time", "time saturated (s)", "all", ".3g"),
+                ("time_to_failure", "time to failure (s)", "failed", ".3g"))
+
+
+def performance_markdown(ds) -> list[str]:
+    """``## Performance, per controller``: medians over every stored episode of each
+    controller of the run metrics (``loop/performance.py``); settle time over the settled
+    episodes, time to failure over the failed (diverged) ones."""
+    spec = _spec(ds)
+    status = _codes(ds["status"].values)
+    dims = list(ds["status"].dims)
+    names = _controllers(ds, spec)
+    head = " | ".join(h for _, h, _, _ in _PERFORMANCE)
+    lines = ["## Performance, per controller", "",
+             "Medians over every stored episode of each controller, pooled over the cells: "
+             "ISE = Te sum |x|^2, IAE = Te sum |x_i|, ITAE = Te sum t |x_i|, overshoot = the "
+             "largest swing past the origin as a share of the state's start (the largest "
+             "over the states), effort = Te sum |u|^2, TV(u) = sum |u(k+1) - u(k)| (u after "
+             "the clip to the limits); settle time over the settled episodes, time to "
+             "failure over the diverged ones (n: how many).", "",
+             f"| controller | {head} |", "|---|" + "---|" * len(_PERFORMANCE)]
+    lacking = [v for v, _, _, _ in _PERFORMANCE if v not in ds]
+    for i, name in enumerate(names):
+        take = (Ellipsis,)
+        if "controller" in dims:
+            take = [slice(None)] * len(dims)
+            take[dims.index("controller")] = i
+            take = tuple(take)
+        st = status[take].ravel()
+        if not (st >= 0).any():
+            continue
+        which = {"all": st >= 0, "settled": st == STATUS_CODES["settled"],
+                 "failed": st == STATUS_CODES["diverged"]}
+        cells = []
+        for var, _, among, spec_ in _PERFORMANCE:
+            if var not in ds:
+                cells.append("-")
+                continue
+            v = np.asarray(ds[var].values[take], float).ravel()[which[among]]
+            v = v[np.isfinite(v)]
+            text = _fmt(float(np.median(v)), spec_) if v.size else "-"
+            cells.append(text if among == "all" else f"{text} (n {v.size})")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    if lacking:
+        lines += ["", f"Not stored: {', '.join(lacking)} (a store made before mjfuzzy 0.7.0; "
+                  "rerun the sweep to add them)."]
     return lines + [""]
 
 
