@@ -277,3 +277,21 @@ def test_the_range_and_target_checks_name_the_fix():
     with pytest.raises(ConfigError, match="no single nominal value"):
         resolve_margin("pendulum", "u_max", ["fixed"], plant="analytic", episodes=4,
                        target=0.5, value_range=(1.0, 10.0))
+
+
+def test_the_prediction_is_the_plant_after_its_scheduled_change():
+    """The paper's pendulum changes its masses at k = 20 (m 2 -> 4, M 8 -> 11): the loop
+    most of the run steps is the one after, linearized by hand here with those masses."""
+    ms = resolve_margin("pendulum", "m", ["fixed"], plant="mujoco", episodes=4, target=0.5,
+                        value_range=(0.5, 2.0))
+    lines = ms.lines()
+    from mjfuzzy.studies.margin.linear import final_params, predict
+
+    sc, plant = cell_scenario(ms.sweep.base, ms.meta, {"m": 1.0, "controller": "fixed"})
+    after = final_params(sc)
+    assert (after.m, after.M) == (4.0, 11.0) and (sc.params.m, sc.params.M) == (2.0, 8.0)
+    plant.set_params(m=4.0, M=11.0)
+    A, B = (a[0] for a in plant.linearize(np.zeros((1, 2)), np.zeros((1, 1))))
+    got = predict(ms, "fixed", lines)
+    assert got["rho_nominal"] == pytest.approx(
+        spectral_radius(A - B @ origin_gain(sc, "fixed")), rel=1e-9)

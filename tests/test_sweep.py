@@ -383,6 +383,30 @@ def test_sweep_report_redraws_from_the_store(tmp_path, capsys):
     assert main(["sweep-report", str(tmp_path / "nothing")]) == 2
 
 
+def test_the_performance_table_is_the_stores_medians(tmp_path):
+    """Each column of the report's performance table, recomputed from the store: the
+    median over every episode, settle time over the settled ones, time to failure over
+    the diverged ones."""
+    out = tmp_path / "out"
+    ds = run_sweep(spec_file(tmp_path, "m = [1.0, 40.0]\ndelay = [0, 3]"), out,
+                   progress=False)
+    text = (out / "report.md").read_text().split("## Performance, per controller")[1]
+    row = next(r for r in text.splitlines() if r.startswith("| adaptive |"))
+    cells = [c.strip() for c in row.strip("|").split("|")][1:]
+    status = ds["status"].values.ravel()
+    among = {"settle_time": status == 0, "time_to_failure": status == 2}
+    names = ["ise", "iae", "itae", "overshoot", "settle_time", "effort", "tv_u",
+             "saturated_time", "time_to_failure"]
+    assert (status == 2).any() and (status == 0).any()  # both kinds of episode
+    for name, cell in zip(names, cells, strict=True):
+        v = ds[name].values.ravel()[among.get(name, status >= 0)]
+        want = float(np.median(v[np.isfinite(v)]))
+        got = float(cell.split(" (n")[0])
+        assert got == pytest.approx(want, rel=5e-3, abs=5e-3), name
+        if name in among:
+            assert f"(n {int(among[name].sum())})" in cell
+
+
 def test_stored_cells_read_back_through_zarr_and_xarray_as_computed(tmp_path):
     """The store's hand-written chunk files against the cell results in memory."""
     import xarray as xr
