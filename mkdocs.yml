@@ -50,6 +50,7 @@ nav:
       - Sweeps on a Dask cluster: howto/dask.md
       - Mismatch experiments and baselines: mismatch.md
       - Disturbances: howto/disturbances.md
+      - Breaking points (margins): howto/margins.md
       - LMI certificates and designs, the affine model: howto/lmi-affine.md
       - The MuJoCo models: howto/mujoco-models.md
       - Reproduce the published pages: howto/reproduce.md

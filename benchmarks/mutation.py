@@ -42,6 +42,8 @@ RUN_SETUP = "mjfuzzy/loop/run_setup.py"
 SCENARIO_FILE = "mjfuzzy/scenario/reader.py"
 _DIST = ("tests/test_disturbances.py",)
 _PERF = ("tests/test_performance.py",)
+_MARGIN = ("tests/test_margin.py",)
+
 MUTATIONS = [
     # ---- the loop (Fig. 1)
     M("PDC on the true state x instead of the measurement y", NUMPY_STEPS,
@@ -526,8 +528,9 @@ MUTATIONS = [
     M("replay: the episode one place off", "mjfuzzy/studies/sweep/replay.py",
       "one = [episodes[seed]]", "one = [episodes[(seed + 1) % len(episodes)]]",
       ("tests/test_replay.py",)),
-    M("replay: only the status held against the store", "mjfuzzy/studies/sweep/replay.py",
-      "    for var in EPISODE_VARS:", "    for var in (\"status\",):", ("tests/test_replay.py",)),
+    M("replay: only the first number held against the store", "mjfuzzy/studies/sweep/replay.py",
+      "    for var, s in stored.items():", "    for var, s in list(stored.items())[:1]:",
+      ("tests/test_replay.py",)),
     M("report: a worst cell's replay names a settled episode", "mjfuzzy/studies/sweep/report.py",
       "np.nonzero((status != 0) & (status >= 0))", "np.nonzero(status >= 0)",
       ("tests/test_replay.py",)),
@@ -538,6 +541,43 @@ MUTATIONS = [
     M("survival: a failure's time read from the steps taken", "mjfuzzy/studies/sweep/survival.py",
       "np.where(failed, ds[\"diverged_step\"].values[index], ds[\"steps_taken\"].values[index])",
       "ds[\"steps_taken\"].values[index]", ("tests/test_survival.py",)),
+    # ---- the store's run metrics (issue 33)
+    M("store: itae stored as the iae", "mjfuzzy/studies/sweep/cell.py",
+      '"ise": m["ise"], "itae": m["itae"],', '"ise": m["ise"], "itae": m["iae"],',
+      ("tests/test_replay.py",)),
+    M("store: a store made before 0.7.0 keeps its cells without the metrics",
+      "mjfuzzy/studies/sweep/store.py", "    keys[...] = np.zeros(keys.shape, keys.dtype)\n",
+      "", ("tests/test_sweep.py",)),
+    M("report: settle time over every episode, not the settled",
+      "mjfuzzy/studies/sweep/tables.py", '("settle_time", "settle time (s)", "settled", ".3g")',
+      '("settle_time", "settle time (s)", "all", ".3g")', ("tests/test_sweep.py",)),
+    # ---- margin (issue 33)
+    M("margin: the bisection keeps the wrong half", "mjfuzzy/studies/margin/search.py",
+      "        if passes(m):\n            last = m\n        else:\n            fail = m",
+      "        if passes(m):\n            fail = m\n        else:\n            last = m", _MARGIN),
+    M("margin: the bisection stops ten times wider", "mjfuzzy/studies/margin/search.py",
+      "return abs(a - b) <= self.tol * max(abs(a), abs(b))",
+      "return abs(a - b) <= 10 * self.tol * max(abs(a), abs(b))", _MARGIN),
+    M("margin: the bracketing skips the nearest probe", "mjfuzzy/studies/margin/search.py",
+      "2.0 ** (j - PROBES + 1)", "2.0 ** (j - PROBES + 2)", _MARGIN),
+    M("margin: a value passes on the Wilson upper bound", "mjfuzzy/studies/margin/run.py",
+      '"passes": bool(low >= ms.target)', '"passes": bool(high >= ms.target)', _MARGIN),
+    M("margin: a controller that fails at nominal is searched anyway",
+      "mjfuzzy/studies/margin/run.py", '    if nominal_row["passes"]:', "    if True:", _MARGIN),
+    M("margin: the fixed gain's sign", "mjfuzzy/studies/margin/linear.py",
+      "    return -np.stack([pdc_control(alpha, K, e) for e in np.eye(n)], axis=-1)",
+      "    return np.stack([pdc_control(alpha, K, e) for e in np.eye(n)], axis=-1)", _MARGIN),
+    M("margin: the scheduled change left out of the prediction",
+      "mjfuzzy/studies/margin/linear.py",
+      "        params = dataclasses.replace(params, **scenario.schedule[k])", "        pass",
+      _MARGIN),
+    M("margin: the settle prediction without the mode's share of x0",
+      "mjfuzzy/studies/margin/linear.py",
+      "np.log(c[j] * amp[j] / np.max(np.abs(x0)))", "0.0", _MARGIN),
+    M("margin: too few episodes to pass accepted", "mjfuzzy/studies/margin/setup.py",
+      "    if best < target:", "    if False:", _MARGIN),
+    M("margin: replay held against the row before", "mjfuzzy/studies/margin/replay.py",
+      "    row = int(rows[0])", "    row = max(int(rows[0]) - 1, 0)", _MARGIN),
 ]
 def copy_tree(dst: Path) -> None:
     """The package, models and tests (not .git, the venv or outputs)."""

@@ -45,9 +45,9 @@ def margin_plot(record: dict, path, log: bool) -> None:
         ax.set_ylabel("settled")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="lower left")
-    what = "scale of the nominal value" if record.get("scale") else "value"
-    axes[-1, 0].set_xlabel(f"{record['axis']} ({what}; grey line: nominal; dashed: first "
-                           "value that fails)")
+    what = "scale" if record.get("scale") else "value"
+    axes[-1, 0].set_xlabel(f"{record['axis']} ({what}; grey: nominal; dashed: the first "
+                           "value that fails)", fontsize=9)
     fig.suptitle(f"breaking points along {record['axis']}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=100)

@@ -180,7 +180,7 @@ def resolve_margin(scenario: str, axis: str, controllers, *, plant=None, steps=N
         raw["plant"] = plant
     if steps is not None:
         raw["steps"] = steps
-    sweep = resolve(raw, allow_python=allow_python)
+    sweep = resolve(raw, allow_python=allow_python, command="margin")
     kind = next(a.kind for a in sweep.axes if a.name == axis)
     nominal = (sweep.nominal or {}).get(axis)
     if not isinstance(nominal, (int, float)) or not math.isfinite(nominal):

@@ -198,7 +198,8 @@ def load_spec(source) -> tuple[dict, Path | None]:
     return parse_toml(text, "sweep file", path), path.parent
 
 
-def resolve(source, *, allow_python: bool = False, max_cells: int | None = None) -> SweepSpec:
+def resolve(source, *, allow_python: bool = False, max_cells: int | None = None,
+            command: str = "sweep") -> SweepSpec:
     """Read and check a sweep (a TOML path or a dict) without running anything.
 
     Parameters
@@ -214,6 +215,8 @@ def resolve(source, *, allow_python: bool = False, max_cells: int | None = None)
     max_cells : int, optional
         The cell limit (default :data:`MAX_CELLS`): axes whose sizes (or a design's
         ``n``) multiply past it are refused before their values are made.
+    command : str
+        The command its warnings name (``margin`` resolves its evaluations as a sweep).
 
     Raises
     ------
@@ -288,7 +291,7 @@ def resolve(source, *, allow_python: bool = False, max_cells: int | None = None)
     if plant != "analytic":  # every start of every cell inside the joints' ranges
         _check_starts(scenario, proto_plant(base, scenario, params=False), float(spread))
     names = axes_raw.get("controller", [controller])
-    _warn_first_commands(scenario, base, float(spread),
+    _warn_first_commands(scenario, base, float(spread), command,
                          set(names) if isinstance(names, list) else {controller})
     axes = []
     for axis_name, value in axes_raw.items():
@@ -396,7 +399,8 @@ def _check_starts(scenario, plant, spread: float) -> None:
             raise ConfigError(f"{what} puts {bad[0]}; give a smaller x0_spread or move x0")
 
 
-def _warn_first_commands(scenario, base, spread: float, controllers=None) -> None:
+def _warn_first_commands(scenario, base, spread: float, command: str,
+                         controllers=None) -> None:
     """A warning (never a refusal) where a linear controller the sweep runs
     (``controllers``: names; None: all) has a first command from the sweep's starts beyond
     the input limits: its cells then say more about the actuator than about the law."""
@@ -413,6 +417,6 @@ def _warn_first_commands(scenario, base, spread: float, controllers=None) -> Non
             "lqr": controllers is None or bool(set(controllers) & {"lqr"})}
     for who, r in ratios.items():
         if r > 1 and runs[who]:
-            log.warning("mjfuzzy sweep: %s first command from the sweep's starts (x0 +- "
+            log.warning("mjfuzzy %s: %s first command from the %s's starts (x0 +- "
                         "x0_spread) reaches %.3g x the input limits: those episodes saturate "
-                        "from the start; %s", names[who], r, fix[who])
+                        "from the start; %s", command, names[who], command, r, fix[who])
