@@ -132,6 +132,28 @@ def test_each_verdict_is_the_wilson_lower_bound_of_the_stored_episodes(delay_mar
             assert passed[up["last_pass"]] and not passed[up["first_fail"]]
 
 
+@pytest.mark.parametrize("settled,passes", [(8, True), (7, False), (5, False), (0, False)])
+def test_a_value_passes_only_when_the_lower_bound_reaches_the_target(monkeypatch, settled,
+                                                                     passes):
+    """8 episodes, target 0.6: 8/8 has a Wilson lower bound of 0.676, 7/8 0.529 (its upper
+    bound 0.978 would pass), 5/8 0.306."""
+    import mjfuzzy.studies.margin.run as margin_run
+    from mjfuzzy.studies.margin.run import Evaluations
+    from mjfuzzy.studies.sweep.cell import EPISODE_VARS
+
+    ms = resolve_margin("pendulum", "m", ["fixed"], plant="analytic", steps=20, episodes=8,
+                        target=0.6)
+
+    def cell(base, meta, values, nthread):
+        out = {v: np.zeros(8, dtype) for v, (dtype, _, _) in EPISODE_VARS.items()}
+        out["status"] = np.array([0] * settled + [1] * (8 - settled), np.int8)
+        return out
+    monkeypatch.setattr(margin_run, "run_cell", cell)
+    row = Evaluations(ms).run("fixed", 1.0)
+    assert row["settled"] == settled and row["passes"] is passes
+    assert bool(_wilson_low(settled, 8) >= 0.6) is passes
+
+
 def test_the_same_starts_for_every_value_and_controller_and_from_the_seed(delay_margin):
     ms, record, evals = delay_margin
     starts = set()
