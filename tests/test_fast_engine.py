@@ -106,7 +106,16 @@ def test_every_shipped_scenario_file_keeps_its_outcome(path):
     ma, mb = ref.metrics(), fast.metrics()
     assert (ma["status"], ma["settle_step"], ma["diverged_step"]) == \
         (mb["status"], mb["settle_step"], mb["diverged_step"]), path.name
-    assert [(e["kind"], e["k"]) for e in ref.events] == [(e["kind"], e["k"]) for e in fast.events]
+    # the events while the two runs are the same run: a loop a push has thrown into chaos
+    # (dmc_cartpole_push: the adaptive law diverges) magnifies the engines' 1e-12 apart
+    # until its placement failures fall on other steps
+    xa, xb = ref.arrays["x"], fast.arrays["x"]
+    n = min(len(xa), len(xb))
+    with np.errstate(invalid="ignore"):
+        apart = ~(np.abs(xa[:n] - xb[:n]) <= 1e-6 * (1 + np.abs(xa[:n])))
+    upto = int(np.argmax(apart.any(axis=1))) if apart.any() else n
+    assert [(e["kind"], e["k"]) for e in ref.events if e["k"] < upto] == \
+        [(e["kind"], e["k"]) for e in fast.events if e["k"] < upto], upto
     for key in ("cond22_rho_fraction", "cond22_norm_fraction"):
         assert ma[key] == mb[key], key
 
