@@ -86,6 +86,9 @@ def test_run_writes_trajectory_summary_and_figures(tmp_path):
     (["run", "pendulum", "--model", "cubic"], "invalid choice"),
     (["run", "pendulum", "--dead-zone", "-1"], "--dead-zone must be"),
     (["run", "pendulum", "--eps-form", "regularized", "--engine", "numba"], "numpy engine"),
+    (["check", str(Path(__file__).resolve().parents[1] / "sweeps" / "pendulum_mass.toml")],
+     "is a sweep file (it has [axes] and scenario = ...), not a scenario file; run it "
+     "with: mjfuzzy sweep"),
 ])
 def test_bad_input_is_one_line_and_exit_2(args, msg, tmp_path):
     r = _run(*args, cwd=tmp_path)

@@ -101,6 +101,9 @@ def load_scenario_file(path, layout: str | None = None, *,
     p = Path(path)
     text = read_text_file(p, "scenario file")
     raw = parse_toml(text, "scenario file", p)
+    if isinstance(raw.get("axes"), dict) and "scenario" in raw:  # a sweep file's marks
+        raise ConfigError(f"{p} is a sweep file (it has [axes] and scenario = ...), not a "
+                          f"scenario file; run it with: mjfuzzy sweep {p}")
     try:
         return _Reader(raw, p, allow_python).scenario(layout)
     except MjfuzzyError as exc:
