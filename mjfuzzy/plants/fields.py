@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 
 from ..errors import ConfigError, UnknownNameError
+from .mjcf import object_id, object_labels, some_names
 
 __all__ = ["FieldRef", "resolve_field", "check_field_value", "with_fields", "field_value"]
 
@@ -83,13 +84,13 @@ def resolve_field(model, text: str) -> FieldRef:
                                "array of named objects, e.g. body_mass, dof_damping, "
                                "geom_friction, actuator_gear, actuator_ctrlrange")
     obj = _PREFIX[prefix]
-    idx = mujoco.mj_name2id(model, obj, name)
-    if idx < 0:
-        kind = mujoco.mju_type2Str(obj)
-        names = [mujoco.mj_id2name(model, obj, i) for i in
-                 range(getattr(model, _COUNT["jnt" if prefix == "dof" else prefix]))]
+    kind = mujoco.mju_type2Str(obj)
+    try:  # a name, or #K for an unnamed one (as mjfuzzy init writes it)
+        idx = object_id(model, kind, name)
+    except UnknownNameError:
+        known = some_names(object_labels(model, kind))
         raise UnknownNameError(f"the model has no {kind} named {name!r} (in {text!r}); "
-                               f"known: {[n for n in names if n]}")
+                               f"known: {known} (unnamed ones by index, #K)") from None
     if prefix == "dof":
         if int(model.jnt_type[idx]) not in (int(mujoco.mjtJoint.mjJNT_HINGE),
                                             int(mujoco.mjtJoint.mjJNT_SLIDE)):

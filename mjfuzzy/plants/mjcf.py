@@ -18,8 +18,9 @@ import numpy as np
 from ..errors import ConfigError, ModelError, UnknownNameError, not_a_file, read_text_file
 from . import mjlog  # noqa: F401 - MuJoCo's warnings go to logging, not MUJOCO_LOG.TXT
 
-__all__ = ["JointMap", "PlantSpec", "load_model", "parse_joint_maps", "parse_spec_file",
-           "spec_from_dict", "LINEARIZE_DEFAULTS", "check_linearize", "linearize_flags"]
+__all__ = ["object_id", "object_labels", "JointMap", "PlantSpec", "load_model",
+           "parse_joint_maps", "parse_spec_file", "spec_from_dict", "LINEARIZE_DEFAULTS",
+           "check_linearize", "linearize_flags"]
 
 
 @dataclass(frozen=True)
@@ -322,15 +323,51 @@ def some_names(names, limit: int = 20) -> str:
     return str(names[:limit])[:-1] + f", ... and {len(names) - limit} more]"
 
 
+#: ``(object type, its count on MjModel, the word for it)`` by kind.
+_OBJECTS = {"joint": (mujoco.mjtObj.mjOBJ_JOINT, "njnt", "joints"),
+            "body": (mujoco.mjtObj.mjOBJ_BODY, "nbody", "bodies"),
+            "actuator": (mujoco.mjtObj.mjOBJ_ACTUATOR, "nu", "actuators"),
+            "geom": (mujoco.mjtObj.mjOBJ_GEOM, "ngeom", "geoms"),
+            "site": (mujoco.mjtObj.mjOBJ_SITE, "nsite", "sites"),
+            "tendon": (mujoco.mjtObj.mjOBJ_TENDON, "ntendon", "tendons"),
+            "sensor": (mujoco.mjtObj.mjOBJ_SENSOR, "nsensor", "sensors")}
+
+
+def object_labels(model, kind: str) -> list[str]:
+    """Every ``kind`` (joint, body, actuator, geom, site, tendon) of ``model`` as files name
+    it: its name, or ``#K`` (its index from 0) where it has none."""
+    obj, count, _ = _OBJECTS[kind]
+    return [mujoco.mj_id2name(model, obj, i) or f"#{i}" for i in range(getattr(model, count))]
+
+
+def object_id(model, kind: str, name: str) -> int:
+    """The id of the ``kind`` named ``name``, or given as ``#K`` (the K-th, from 0: what
+    ``mjfuzzy init`` writes for an unnamed one).
+
+    Raises
+    ------
+    UnknownNameError
+        No such object (the message lists the model's, unnamed ones as ``#K``).
+    """
+    obj, count, plural = _OBJECTS[kind]
+    n = getattr(model, count)
+    if name.startswith("#") and name[1:].isdigit():
+        if int(name[1:]) < n:
+            return int(name[1:])
+        raise UnknownNameError(f"no {kind} {name} in the model: it has {n} (#0 to #{n - 1})")
+    i = mujoco.mj_name2id(model, obj, name)
+    if i < 0:
+        raise UnknownNameError(f"no {kind} named {name!r} in the model; {plural}: "
+                               f"{some_names(object_labels(model, kind))} (unnamed ones by "
+                               "index, #K)")
+    return int(i)
+
+
 def joint_indices(model, joints) -> tuple[np.ndarray, np.ndarray]:
     """qpos and qvel addresses of single-dof joints, with clear errors for bad names."""
     qadr, vadr = [], []
     for j in joints:
-        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j.name)
-        if jid < 0:
-            names = [model.joint(i).name for i in range(model.njnt)]
-            raise UnknownNameError(f"no joint named {j.name!r} in the model; joints: "
-                                   f"{some_names(names)}")
+        jid = object_id(model, "joint", j.name)
         if int(model.jnt_type[jid]) not in (int(mujoco.mjtJoint.mjJNT_HINGE),
                                             int(mujoco.mjtJoint.mjJNT_SLIDE)):
             raise ConfigError(f"joint {j.name!r} must be a hinge or slide (one degree of "
@@ -345,35 +382,17 @@ def actuator_indices(model, names) -> np.ndarray:
     0), for models whose actuators have no names."""
     ids = []
     for name in names:
-        if name.startswith("#"):
-            try:
-                aid = int(name[1:])
-            except ValueError:
-                raise ConfigError(f"an actuator by index is #K (e.g. #0); got {name!r}") \
-                    from None
-            if not 0 <= aid < model.nu:
-                raise UnknownNameError(f"no actuator {name} in the model: it has {model.nu} "
-                                       f"(#0 to #{model.nu - 1})")
-        else:
-            aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
-        if aid < 0:
-            known = [model.actuator(i).name or f"#{i}" for i in range(model.nu)]
-            raise UnknownNameError(f"no actuator named {name!r} in the model; actuators: "
-                                   f"{some_names(known)} (unnamed ones by index, #K)")
-        ids.append(aid)
+        if name.startswith("#") and not name[1:].isdigit():
+            raise ConfigError(f"an actuator by index is #K (e.g. #0); got {name!r}")
+        ids.append(object_id(model, "actuator", name))
     if len(set(ids)) != len(ids):
         raise ConfigError(f"the actuators {list(names)} name one actuator twice")
     return np.asarray(ids)
 
 
 def body_index(model, name) -> int:
-    """Body id, with a clear error for a bad name."""
-    bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
-    if bid < 0:
-        known = [model.body(i).name for i in range(model.nbody)]
-        raise UnknownNameError(f"no body named {name!r} in the model; bodies: "
-                               f"{some_names(known)}")
-    return bid
+    """Body id (a name, or ``#K``), with a clear error for a bad name."""
+    return object_id(model, "body", name)
 
 
 def parse_joint_maps(text: str) -> tuple[JointMap, ...]:
