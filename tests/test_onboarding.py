@@ -87,7 +87,7 @@ def test_init_lists_every_joint_and_actuator_with_its_kind(tmp_path):
         assert f"#   {model.joint(j).name}" in text
     assert text.count("position servo: u is a setpoint") == 2
     text = scenario_text(resolve_xml("dm_control:suite/finger.xml", Path(".")))
-    assert "left out of the state (a separate body" in text  # the spinner's hinge
+    assert "left out of the state: a separate body's (not in the actuated chain)" in text
     assert "frictionloss: left out of the local models" in text
     text = scenario_text(resolve_xml("dm_control:suite/point_mass.xml", Path(".")))
     assert "tendon 't1' over joints ['root_x']" in text

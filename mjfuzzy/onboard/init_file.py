@@ -38,7 +38,7 @@ from ..scenario.registry import make_plant
 from ..scenario.validate import check_dt
 from .init_bounds import VELOCITY_RATE, outside_bounds, state_bound
 from .init_poles import bandwidth_poles, fitting_bandwidth
-from .preflight import preflight
+from .preflight import ILL_CONDITIONED, preflight
 
 __all__ = ["scenario_text", "default_te", "bandwidth_poles", "MAX_RULES", "MARK",
            "written_by_init"]
@@ -212,7 +212,7 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
                           "(N >= 2) with it")
     if premises is not None and len(set(premises)) != len(premises):
         raise ConfigError(f"--premises names a joint twice: {list(premises)}")
-    joints = _unstable_only(xml, joints, acts, te, round(te / step))
+    joints, unreachable = _reachable_only(xml, joints, acts, te, round(te / step))
     n = 2 * len(joints)
     if bandwidth is not None:
         bandwidth_poles(n, bandwidth, te)  # (a bad one refused before anything is built)
@@ -272,9 +272,9 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
             flags.append(f"{j.type} joint: not a state (hinge and slide only)"
                          + ("; its failure bound: [[outside]]" if j.label in watched else ""))
         elif j.label not in state:
-            flags.append("left out of the state (a separate body or a floating base): "
-                         "evolves freely" + ("; its failure bound: [[outside]]"
-                                             if j.label in watched else ""))
+            flags.append("left out of the state: "
+                         + left_out_reason(model, j.label, state, unreachable)
+                         + ("; its failure bound: [[outside]]" if j.label in watched else ""))
         elif not any(j.label in a.joints for a in acts):
             flags.append("unactuated, in the state: it moves with the actuated chain")
         if j.frictionloss > 0:
@@ -399,29 +399,62 @@ def _range_offset(j) -> float:
     return 0.0 if lo + margin <= 0 <= hi - margin else 0.5 * (lo + hi)
 
 
-def _unstable_only(xml, joints, acts, te, substeps):
-    """The candidate state joints without the unactuated ones that are stable on their
-    own: of the unactuated joints :func:`~mjfuzzy.plants.inventory.state_joints` finds
-    in the actuated chain, keep those that take part in an unstable mode of the free
-    (u = 0) local model at the origin (a pole on a cart); a sprung or hanging passive
-    joint (a finger's tip) would only add a weakly controllable mode."""
+def _reachable_only(xml, joints, acts, te, substeps):
+    """The candidate state joints without the unactuated ones the inputs do not reach:
+    of the unactuated joints :func:`~mjfuzzy.plants.inventory.state_joints` finds in the
+    actuated chain, keep each whose modes of the free (u = 0) local model at the origin
+    (those it takes a share of 0.1 or more of) u controls well (the PBH test per mode,
+    with :mod:`.preflight`'s thresholds), and each in an unstable mode (a pole on a cart:
+    leaving it out would hide the mode the law exists for). A sprung link chained to a
+    driven one (dm_control's lqr) stays; a joint in a mode u cannot move, or barely, would
+    make (A, B) uncontrollable or its gains huge, and is left out. Returns ``(kept
+    joints, labels of those left out)``."""
 
     actuated = {name for a in acts for name in a.joints}
     passive = [i for i, j in enumerate(joints) if j.label not in actuated]
     if not passive:
-        return joints
+        return joints, []
     spec = PlantSpec(xml, tuple(JointMap(j.label, _range_offset(j)) for j in joints),
                      tuple(a.label for a in acts), te, substeps)
     plant = MujocoPlant(spec)
-    A, _ = plant.linearize(np.zeros(2 * len(joints)), np.zeros(len(acts)))
+    A, B = plant.linearize(np.zeros(2 * len(joints)), np.zeros(len(acts)))
     lam, vec = np.linalg.eig(A)
-    k = len(joints)
-    keep = set()
-    for col in np.nonzero(np.abs(lam) > 1 + 1e-6)[0]:
+    k, n = len(joints), A.shape[0]
+    unstable, good, poor = set(), set(), set()
+    for col in range(n):
+        s = np.linalg.svd(np.hstack([A - lam[col] * np.eye(n), B]), compute_uv=False)
+        ratio = s[-1] / s[0] if s[0] > 0 else 0.0
         v = np.abs(vec[:, col])
         share = np.maximum(v[:k], v[k:]) / max(float(v.max()), 1e-300)
-        keep.update(i for i in passive if share[i] > 0.1)
-    return [j for i, j in enumerate(joints) if i not in passive or i in keep]
+        mine = {i for i in passive if share[i] > 0.1}
+        if abs(lam[col]) > 1 + 1e-6:
+            unstable |= mine  # its joints are what the law must move
+        elif ratio < 1.0 / ILL_CONDITIONED:
+            poor |= mine  # a stable mode u cannot move, or barely
+        else:
+            good |= mine
+    kept = unstable | (good - poor)
+    return ([j for i, j in enumerate(joints) if i not in passive or i in kept],
+            [joints[i].label for i in passive if i not in kept])
+
+
+def left_out_reason(model, label: str, state: set, unreachable) -> str:
+    """Why the 1-dof joint ``label`` is not in the state, truthfully: the inputs cannot
+    reach it, it is a floating base's, or its body is not in the actuated chain."""
+    if label in unreachable:
+        return ("a passive joint the inputs do not reach (a stable mode of it that u cannot "
+                "move, or barely: the PBH test at the origin): it moves on its own")
+    j = next(i for i in range(model.njnt) if (model.joint(i).name or f"#{i}") == label)
+    body = int(model.jnt_bodyid[j])
+    root = int(model.body_rootid[body])
+    per_body = np.bincount(model.jnt_bodyid, minlength=model.nbody)
+    if root == body and per_body[body] >= 2:
+        return "a floating base's joint (its body's other joints too): it evolves freely"
+    roots = {int(model.body_rootid[model.jnt_bodyid[i]]) for i in range(model.njnt)
+             if (model.joint(i).name or f"#{i}") in state}
+    if root not in roots:
+        return "a separate body's (not in the actuated chain): it evolves freely"
+    return "not reached by any input's chain: it evolves freely"
 
 
 def _balance(xml, joints, acts, offsets, te, substeps) -> list[float]:
