@@ -70,3 +70,12 @@ def test_a_separate_body_is_named_as_one():
     text = scenario_text(resolve_xml("dm_control:suite/finger.xml", Path(".")))
     assert "left out of the state: a separate body's (not in the actuated chain)" in \
         _line(text, "hinge")
+
+
+def test_a_servos_comment_names_what_its_setpoint_is():
+    """Bug: "u is a setpoint in the joint's units" for a slider-crank, whose setpoint is
+    the slider-crank's length."""
+    text = scenario_text(ROBOTS / "slider_crank_servo.xml")
+    line = _line(text, "rod")
+    assert "u is a setpoint of the slider-crank's length, crank pin to slider (m)" in line
+    assert "joint's" not in line

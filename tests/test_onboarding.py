@@ -85,7 +85,7 @@ def test_init_lists_every_joint_and_actuator_with_its_kind(tmp_path):
     model = mujoco.MjModel.from_xml_path(str(ROBOTS / "arm2_servo.xml"))
     for j in range(model.njnt):
         assert f"#   {model.joint(j).name}" in text
-    assert text.count("position servo: u is a setpoint") == 2
+    assert text.count("position servo: u is a setpoint of the joint's position (rad or m)") == 2
     text = scenario_text(resolve_xml("dm_control:suite/finger.xml", Path(".")))
     assert "left out of the state: a separate body's (not in the actuated chain)" in text
     assert "frictionloss: left out of the local models" in text

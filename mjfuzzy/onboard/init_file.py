@@ -293,7 +293,7 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
         elif a.index not in used:
             flags.append("reaches no hinge or slide: not an input")
         if a.servo:
-            flags.append(f"{a.kind} servo: u is a setpoint in the joint's units, not a force")
+            flags.append(f"{a.kind} servo: u is a setpoint of {a.setpoint}, not a force")
             if a.gear != 1:
                 flags.append(f"gear {_q(a.gear)} on a servo (inherited from a default?): its "
                              "force is kp x gear^2; give it gear=\"1\" unless you mean it")

@@ -402,8 +402,7 @@ def _physics_notes(plant) -> list[Finding]:
         if a.servo:
             kp, kv = a.gain[0], abs(a.bias[2])
             text = (f"actuator {a.label!r} is a {a.kind} servo (kp {kp:g}, kv {kv:g}): u is a "
-                    "setpoint in the joint's units" + (" (rad or m)" if a.kind == "position"
-                                                       else " per second") + ", not a force")
+                    f"setpoint of {a.setpoint}, not a force")
             out.append(Finding("note", "servo", text))
             if a.gear != 1:
                 out.append(Finding("warning", "servo", f"actuator {a.label!r} is a {a.kind} "

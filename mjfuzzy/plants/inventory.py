@@ -83,8 +83,31 @@ class ActuatorInfo:
 
     @property
     def servo(self) -> bool:
-        """``ctrl`` is a setpoint (position or velocity), in the joint's units."""
+        """``ctrl`` is a setpoint (position or velocity) of what it drives."""
         return self.kind in SERVO_KINDS
+
+    @property
+    def setpoint(self) -> str:
+        """What a servo's ``ctrl`` sets, in words with its units: a joint's position, a
+        tendon's or a slider-crank's length, a site's displacement (a velocity servo: their
+        rates)."""
+        table = _SETPOINT_RATE if self.kind == "velocity" else _SETPOINT
+        return table.get(self.transmission, table["other"])
+
+
+#: What a position servo's ``ctrl`` sets, by transmission; and a velocity servo's.
+_SETPOINT = {"joint": "the joint's position (rad or m)",
+             "jointinparent": "the joint's position (rad or m)",
+             "tendon": "the tendon's length (m)",
+             "slidercrank": "the slider-crank's length, crank pin to slider (m)",
+             "site": "the site's displacement along the gear's axis (m or rad)",
+             "other": "its transmission's length"}
+_SETPOINT_RATE = {"joint": "the joint's velocity (rad/s or m/s)",
+                  "jointinparent": "the joint's velocity (rad/s or m/s)",
+                  "tendon": "the tendon's rate of lengthening (m/s)",
+                  "slidercrank": "the slider-crank's rate of lengthening (m/s)",
+                  "site": "the site's velocity along the gear's axis (m/s or rad/s)",
+                  "other": "its transmission's rate"}
 
 
 def _name(model, kind, i) -> str:
