@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ConfigError, UnknownNameError
-from ..plants.mjcf import body_index, some_names
+from ..plants.mjcf import body_index, object_id
 from ..plants.mujoco_plant import MujocoPlant
 from ..scenario.disturbances import describe, profile
 
@@ -32,13 +32,10 @@ def _model(bplant):
 
 
 def _joint_dofs(model, name: str, where: str) -> np.ndarray:
-    import mujoco  # deferred: only MuJoCo plants resolve joint names
-
-    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
-    if jid < 0:
-        known = [model.joint(i).name for i in range(model.njnt)]
-        raise UnknownNameError(f"{where}: no joint named {name!r} in the model; joints: "
-                               f"{some_names(known)}")
+    try:  # a name, or #K for an unnamed joint
+        jid = object_id(model, "joint", name)
+    except UnknownNameError as exc:
+        raise UnknownNameError(f"{where}: {exc}") from None
     return np.nonzero(np.asarray(model.dof_jntid) == jid)[0]  # MuJoCo's own dof map
 
 

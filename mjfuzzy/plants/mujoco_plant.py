@@ -31,6 +31,7 @@ from .mjcf import (
     joint_indices,
     linearize_flags,
     load_model,
+    object_id,
 )
 from .mjlog import take_messages
 from .outside import resolve_outside
@@ -131,8 +132,7 @@ class MujocoPlant(Plant):
         self.data = mujoco.MjData(model)
         self._warnings = self.data.warning.number
         self._qadr, self._vadr = joint_indices(model, spec.joints)
-        self._jid = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j.name)
-                              for j in spec.joints])
+        self._jid = np.array([object_id(model, "joint", j.name) for j in spec.joints])
         self._act = actuator_indices(model, spec.actuators)
         self.outside = resolve_outside(model, spec.outside, self._jid)
         for a in self._act:  # an activation state would be a state the T-S model lacks

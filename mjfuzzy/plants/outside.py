@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from ..errors import ConfigError, UnknownNameError
+from .mjcf import object_id, object_labels
 
 __all__ = ["OutsideBound", "ResolvedOutside", "resolve_outside", "first_violation", "tilt"]
 
@@ -74,14 +75,11 @@ class ResolvedOutside:
 
 
 def _joint_id(model, name: str) -> int:
-    if name.startswith("#") and name[1:].isdigit() and int(name[1:]) < model.njnt:
-        return int(name[1:])
-    j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
-    if j < 0:
-        known = [model.joint(i).name or f"#{i}" for i in range(model.njnt)]
+    try:
+        return object_id(model, "joint", name)
+    except UnknownNameError:
         raise UnknownNameError(f"[[outside]]: the model has no joint named {name!r}; known: "
-                               f"{known}")
-    return j
+                               f"{object_labels(model, 'joint')}") from None
 
 
 def resolve_outside(model, bounds, state_joints=()) -> tuple[ResolvedOutside, ...]:

@@ -9,7 +9,6 @@ import importlib.util
 import re
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
 from ..errors import ConfigError, ModelError, UnknownNameError
@@ -22,6 +21,7 @@ from ..plants.mjcf import (
     check_linearize,
     joint_indices,
     load_model,
+    object_id,
     some_names,
 )
 from ..plants.mujoco_plant import mass_params_for
@@ -163,11 +163,10 @@ class PlantSections:
             return f"#{_int(table['index'], f'{where} index')}"
         joint = _str(table["joint"], f"{where} joint")
 
-        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
-        if jid < 0:
-            known = [model.joint(k).name for k in range(model.njnt)]
-            raise UnknownNameError(f"{where}: no joint named {joint!r} in the model; joints: "
-                                   f"{some_names(known)}")
+        try:  # a name, or #K for an unnamed joint
+            object_id(model, "joint", joint)
+        except UnknownNameError as exc:
+            raise UnknownNameError(f"{where}: {exc}") from None
         if model.nu == 0:
             raise ConfigError(f"{where}: the model has no actuators at all, so nothing drives "
                               f"joint {joint!r}; add an <actuator> (e.g. <motor joint="
