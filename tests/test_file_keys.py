@@ -100,6 +100,13 @@ def _sweep_raw(name: str) -> dict:
                 "plant": {"xml": DMC_CARTPOLE, "joints": ["hinge_1"], "actuators": ["slide"],
                           "masses": {"m": "pole_1", "M": "cart"}},
                 "axes": {"m": {"scale": [1.0, 2.0]}}}
+    if name == "own_keyed":  # your own MJCF with a keyframe (tests/robots/floating_base.xml)
+        return {"scenario": "pendulum", "steps": 40, "seeds": 1, "x0_spread": 0.0,
+                "plant": {"xml": str(SCENARIOS.parent / "tests" / "robots" /
+                                     "floating_base.xml"),
+                          "joints": ["arm"], "actuators": ["arm_motor"],
+                          "masses": {"m": "link", "M": "base"}},
+                "axes": {"m": {"scale": [1.0, 2.0]}}}
     if name == "lhs":  # a random design
         return {"scenario": "pendulum", "plant": "mujoco", "steps": 100, "seeds": 1,
                 "design": {"kind": "lhs", "n": 4},
@@ -196,7 +203,7 @@ USES = {
             "range": Use(path=("outside", 1))}),
         "plant": ("cartpole4", ("plant",), {
             "system": Use(base="pendulum"), "xml": KEEP, "substeps": 5,
-            "integrator": "rk4", "masses": KEEP}),
+            "integrator": "rk4", "masses": KEEP, "keyframe": Use("tail_out", base="floating")}),
         "states": ("cartpole4", ("states", 0), {
             "joint": KEEP, "offset": 0.001, "sign": -1, "name": KEEP, "bound": 0.9,
             "velocity_bound": 50.0}),
@@ -238,7 +245,8 @@ USES = {
             "estimates": "true", "controller": "fixed", "settle": {"tol": 0.05}}),
         "plant": ("own", ("plant",), {
             "xml": KEEP, "joints": KEEP, "actuators": KEEP, "dt": 0.01, "substeps": 1,
-            "integrator": "rk4", "masses": KEEP, "bounds": [3.0, 50.0]}),
+            "integrator": "rk4", "masses": KEEP, "bounds": [3.0, 50.0],
+            "keyframe": Use("tail_out", base="own_keyed")}),
         "plant.joints": ("own", ("plant", "joints", 0), {
             "name": KEEP, "offset": 0.001, "sign": 1.0}),
         "axes": ("pendulum_mass", ("axes",), {

@@ -33,6 +33,9 @@ def add_command(sub) -> None:
                     "from x0 fits the input limits)")
     sp.add_argument("--te", type=float, help="Te in s (default: the multiple of the model's "
                     "timestep nearest 0.01 s)")
+    sp.add_argument("--keyframe", help="a <key> of the model (name, or #K): the operating "
+                    "point is its pose and every episode starts from it (default: qpos0; "
+                    "the file's header lists the model's keyframes)")
     sp.set_defaults(func=cmd_init)
 
 
@@ -65,7 +68,7 @@ def cmd_init(args) -> int:
     findings = []
     text = scenario_text(args.model, out, rules=args.rules, bandwidth=args.bandwidth,
                          premises=premises, te=args.te, findings=findings,
-                         progress=True)
+                         progress=True, keyframe=args.keyframe)
     if out is None:
         sys.stdout.write(text)
     else:

@@ -27,9 +27,9 @@ import numpy as np
 from ..errors import ConfigError, MjfuzzyError
 from ..output.names import safe_output_name
 from ..output.progress import progress_bar
-from ..plants.equilibrium import holding_input, inverse_force
+from ..plants.equilibrium import holding_input
 from ..plants.inventory import actuators_of, joints_of, state_joints
-from ..plants.mjcf import JointMap, PlantSpec, load_model
+from ..plants.mjcf import JointMap, PlantSpec, load_model, object_labels, start_from_keyframe
 from ..plants.mujoco_plant import MujocoPlant
 from ..scenario.fileformat import FORMAT
 from ..scenario.nominal import with_nominal
@@ -38,7 +38,8 @@ from ..scenario.registry import make_plant
 from ..scenario.validate import check_dt
 from .init_bounds import VELOCITY_RATE, outside_bounds, state_bound
 from .init_poles import bandwidth_poles, fitting_bandwidth
-from .preflight import ILL_CONDITIONED, preflight
+from .init_state import balance, left_out_reason, range_offset, reachable_only
+from .preflight import preflight
 
 __all__ = ["scenario_text", "default_te", "bandwidth_poles", "MAX_RULES", "MARK",
            "written_by_init"]
@@ -96,7 +97,7 @@ def _xml_ref(xml: Path, out: Path | None) -> str:
 def scenario_text(xml, out=None, rules: int = 1, bandwidth: float | None = None,
                   premises: tuple[str, ...] | None = None, te: float | None = None,
                   affine: bool | None = None, findings: list | None = None,
-                  progress: bool = False) -> str:
+                  progress: bool = False, keyframe: str | None = None) -> str:
     """The scenario file for ``xml`` (see the module docstring).
 
     Parameters
@@ -129,6 +130,10 @@ def scenario_text(xml, out=None, rules: int = 1, bandwidth: float | None = None,
     progress : bool
         A progress bar on stderr over the drafts and checks (at most eight; shown once
         they take :data:`~mjfuzzy.output.progress.DEFAULT_DELAY` s: a large model's).
+    keyframe : str, optional
+        A ``<key>`` of the model (name or ``#K``): the operating point is its pose (the
+        state joints' offsets are its qpos; the file's ``[plant] keyframe`` starts every
+        episode's other joints there). Default: the model's ``qpos0``.
     """
     # one draft and one check per model choice tried (up to 3), the final check and text
     with progress_bar(8, f"init {Path(xml).name}", unit="stage", enabled=progress) as bar:
@@ -136,7 +141,7 @@ def scenario_text(xml, out=None, rules: int = 1, bandwidth: float | None = None,
         if mode is None:
             for mode in ("linear", "hold", "affine"):
                 bar.set_postfix_str(f"{mode} model", refresh=False)
-                text = _draft(xml, None, rules, bandwidth, premises, te, mode)
+                text = _draft(xml, None, rules, bandwidth, premises, te, mode, keyframe=keyframe)
                 bar.update()
                 found = _check_text(text, strict=False)
                 bar.update()
@@ -147,12 +152,13 @@ def scenario_text(xml, out=None, rules: int = 1, bandwidth: float | None = None,
             else:
                 mode = "affine"
         bar.set_postfix_str(f"check, {mode}", refresh=False)
-        probe = _check_text(_draft(xml, None, rules, bandwidth, premises, te, mode))
+        probe = _check_text(_draft(xml, None, rules, bandwidth, premises, te, mode,
+                                    keyframe=keyframe))
         bar.update(max(1, bar.total - 1 - bar.n))
         if findings is not None:
             findings[:] = probe
         problems = [f for f in probe if f.level == "error"]
-        text = _draft(xml, out, rules, bandwidth, premises, te, mode, problems)
+        text = _draft(xml, out, rules, bandwidth, premises, te, mode, problems, keyframe)
         bar.update(bar.total - bar.n)
         return text
 
@@ -177,11 +183,17 @@ def _check_text(text: str, strict: bool = True):
             return None
 
 
-def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
+def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=(),
+           keyframe=None) -> str:
     """The file's text for one model choice (``linear``, ``hold``, ``affine``)."""
 
     xml = Path(xml)
     model = load_model(xml)
+    if keyframe is not None:
+        try:
+            start_from_keyframe(model, keyframe)
+        except MjfuzzyError as exc:
+            raise ConfigError(f"--keyframe: {exc}") from None
     if isinstance(rules, bool) or not isinstance(rules, int) or rules < 1:
         raise ConfigError(f"--rules must be a whole number >= 1; got {rules!r}")
     joints, acts = state_joints(model)
@@ -212,7 +224,8 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
                           "(N >= 2) with it")
     if premises is not None and len(set(premises)) != len(premises):
         raise ConfigError(f"--premises names a joint twice: {list(premises)}")
-    joints, unreachable = _reachable_only(xml, joints, acts, te, round(te / step))
+    joints, unreachable = reachable_only(xml, joints, acts, te, round(te / step), keyframe,
+                                          model)
     n = 2 * len(joints)
     if bandwidth is not None:
         bandwidth_poles(n, bandwidth, te)  # (a bad one refused before anything is built)
@@ -220,7 +233,7 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
     offsets, x0 = [], []
     for j in joints:
         lo, hi = j.range if j.range is not None else (-math.inf, math.inf)
-        off = _range_offset(j)
+        off = range_offset(j, model if keyframe is not None else None)
         offsets.append(off)
         size = 0.1 if j.type == "hinge" else 0.05
         if j.range is not None:
@@ -228,12 +241,12 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
             if off + size > hi:  # 0 at the top of the range: start below it
                 size = -size
         x0.append(size)
-    balanced = _balance(xml, joints, acts, offsets, te, round(te / step))
+    balanced = balance(xml, joints, acts, offsets, te, round(te / step), keyframe)
     shifted = {j.label for j, a, b in zip(joints, offsets, balanced, strict=True) if a != b}
     offsets = balanced
     spec = PlantSpec(xml, tuple(JointMap(j.label, o) for j, o in zip(joints, offsets,
                                                                       strict=True)),
-                     tuple(a.label for a in acts), te, round(te / step))
+                     tuple(a.label for a in acts), te, round(te / step), keyframe=keyframe)
     plant = MujocoPlant(spec)
     eq = holding_input(plant, np.zeros(n))
     dofs = plant._vadr
@@ -261,6 +274,11 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
     w("#")
     w(f"# Model: {model.nq} qpos, {model.nv} dofs, {model.nu} actuator(s); timestep {step:g} s, "
       f"integrator {_integrator(model)}; Te = {te:g} s = {round(te / step)} x timestep.")
+    if model.nkey:
+        keys = object_labels(model, "keyframe")
+        w(f"# Keyframes: {', '.join(keys)}"
+          + (f"; this file starts from {keyframe!r}" if keyframe is not None else
+             " (mjfuzzy init --keyframe NAME takes the operating point from one)"))
     w("# Joints (type, range, damping, armature, frictionloss):")
     state = {j.label for j in joints}
     outside = outside_bounds(model, state)
@@ -327,6 +345,8 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=()) -> str:
     w("")
     w("[plant]")
     w(f'xml = "{_xml_ref(xml, out)}"')
+    if keyframe is not None:
+        w(f'keyframe = "{keyframe}"   # every episode starts from this <key> (the state from x0)')
     w("")
     w("[linearize]   # what the local models leave out (the true plant keeps all of it)")
     w('frictionloss = "exclude"')
@@ -390,116 +410,6 @@ def _number(v: float) -> str:
         if abs(v) == value:
             return f'"{"-" if v < 0 else ""}{text}"'
     return _q(v)
-
-
-def _range_offset(j) -> float:
-    """0, or mid-range where 0 lies outside a joint's range or within 10% of its ends."""
-    lo, hi = j.range if j.range is not None else (-math.inf, math.inf)
-    margin = 0.1 * (hi - lo) if math.isfinite(hi - lo) else 0.0
-    return 0.0 if lo + margin <= 0 <= hi - margin else 0.5 * (lo + hi)
-
-
-def _reachable_only(xml, joints, acts, te, substeps):
-    """The candidate state joints without the unactuated ones the inputs do not reach:
-    of the unactuated joints :func:`~mjfuzzy.plants.inventory.state_joints` finds in the
-    actuated chain, keep each whose modes of the free (u = 0) local model at the origin
-    (those it takes a share of 0.1 or more of) u controls well (the PBH test per mode,
-    with :mod:`.preflight`'s thresholds), and each in an unstable mode (a pole on a cart:
-    leaving it out would hide the mode the law exists for). A sprung link chained to a
-    driven one (dm_control's lqr) stays; a joint in a mode u cannot move, or barely, would
-    make (A, B) uncontrollable or its gains huge, and is left out. Returns ``(kept
-    joints, labels of those left out)``."""
-
-    actuated = {name for a in acts for name in a.joints}
-    passive = [i for i, j in enumerate(joints) if j.label not in actuated]
-    if not passive:
-        return joints, []
-    spec = PlantSpec(xml, tuple(JointMap(j.label, _range_offset(j)) for j in joints),
-                     tuple(a.label for a in acts), te, substeps)
-    plant = MujocoPlant(spec)
-    A, B = plant.linearize(np.zeros(2 * len(joints)), np.zeros(len(acts)))
-    lam, vec = np.linalg.eig(A)
-    k, n = len(joints), A.shape[0]
-    unstable, good, poor = set(), set(), set()
-    for col in range(n):
-        s = np.linalg.svd(np.hstack([A - lam[col] * np.eye(n), B]), compute_uv=False)
-        ratio = s[-1] / s[0] if s[0] > 0 else 0.0
-        v = np.abs(vec[:, col])
-        share = np.maximum(v[:k], v[k:]) / max(float(v.max()), 1e-300)
-        mine = {i for i in passive if share[i] > 0.1}
-        if abs(lam[col]) > 1 + 1e-6:
-            unstable |= mine  # its joints are what the law must move
-        elif ratio < 1.0 / ILL_CONDITIONED:
-            poor |= mine  # a stable mode u cannot move, or barely
-        else:
-            good |= mine
-    kept = unstable | (good - poor)
-    return ([j for i, j in enumerate(joints) if i not in passive or i in kept],
-            [joints[i].label for i in passive if i not in kept])
-
-
-def left_out_reason(model, label: str, state: set, unreachable) -> str:
-    """Why the 1-dof joint ``label`` is not in the state, truthfully: the inputs cannot
-    reach it, it is a floating base's, or its body is not in the actuated chain."""
-    if label in unreachable:
-        return ("a passive joint the inputs do not reach (a stable mode of it that u cannot "
-                "move, or barely: the PBH test at the origin): it moves on its own")
-    j = next(i for i in range(model.njnt) if (model.joint(i).name or f"#{i}") == label)
-    body = int(model.jnt_bodyid[j])
-    root = int(model.body_rootid[body])
-    per_body = np.bincount(model.jnt_bodyid, minlength=model.nbody)
-    if root == body and per_body[body] >= 2:
-        return "a floating base's joint (its body's other joints too): it evolves freely"
-    roots = {int(model.body_rootid[model.jnt_bodyid[i]]) for i in range(model.njnt)
-             if (model.joint(i).name or f"#{i}") in state}
-    if root not in roots:
-        return "a separate body's (not in the actuated chain): it evolves freely"
-    return "not reached by any input's chain: it evolves freely"
-
-
-def _balance(xml, joints, acts, offsets, te, substeps) -> list[float]:
-    """The offsets with each unactuated state joint moved to where no force is needed to
-    hold it (Newton on ``qfrc_inverse`` of those dofs, the actuated joints at their
-    offsets): no input can hold an unactuated joint off its balance, so the state's
-    origin must be the balance itself (Gymnasium's pole is drawn 1 mm off vertical:
-    upright is qpos -0.00167). Kept as they are where Newton does not converge within
-    0.2 of the start or leaves the joint's range."""
-
-    actuated = {name for a in acts for name in a.joints}
-    free = [i for i, j in enumerate(joints) if j.label not in actuated]
-    if not free:
-        return list(offsets)
-    spec = PlantSpec(xml, tuple(JointMap(j.label) for j in joints),
-                     tuple(a.label for a in acts), te, substeps)
-    plant = MujocoPlant(spec)
-    q = np.array(offsets, float)
-    k = len(joints)
-    dofs = plant._vadr[free]
-
-    def force(qq):
-        return inverse_force(plant, np.concatenate([qq, np.zeros(k)]))[dofs]
-
-    f = force(q)
-    for _ in range(20):
-        if np.max(np.abs(f)) < 1e-10:
-            break
-        J = np.empty((len(free), len(free)))
-        for c, i in enumerate(free):
-            dq = np.zeros(k)
-            dq[i] = 1e-6
-            J[:, c] = (force(q + dq) - force(q - dq)) / 2e-6
-        try:
-            q[free] -= np.linalg.solve(J, f)
-        except np.linalg.LinAlgError:
-            return list(offsets)
-        f = force(q)
-    moved = np.abs(q - np.asarray(offsets)).max()
-    inside = all(j.range is None or j.range[0] <= q[i] <= j.range[1]
-                 for i, j in enumerate(joints))
-    if np.max(np.abs(f)) > 1e-8 or moved > 0.2 or not inside:
-        return list(offsets)
-    return [float(v) if i in free and abs(v - offsets[i]) > 1e-12 else offsets[i]
-            for i, v in enumerate(q)]
 
 
 def _gear(model, a: int) -> str:

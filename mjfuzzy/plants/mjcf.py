@@ -18,9 +18,9 @@ import numpy as np
 from ..errors import ConfigError, ModelError, UnknownNameError, not_a_file, read_text_file
 from . import mjlog  # noqa: F401 - MuJoCo's warnings go to logging, not MUJOCO_LOG.TXT
 
-__all__ = ["object_id", "object_labels", "JointMap", "PlantSpec", "load_model",
-           "parse_joint_maps", "parse_spec_file", "spec_from_dict", "LINEARIZE_DEFAULTS",
-           "check_linearize", "linearize_flags"]
+__all__ = ["object_id", "object_labels", "start_from_keyframe", "JointMap", "PlantSpec",
+           "load_model", "parse_joint_maps", "parse_spec_file", "spec_from_dict",
+           "LINEARIZE_DEFAULTS", "check_linearize", "linearize_flags"]
 
 
 @dataclass(frozen=True)
@@ -75,6 +75,10 @@ class PlantSpec:
         :data:`LINEARIZE_DEFAULTS` (all excluded). The true plant always keeps them.
     outside : tuple of OutsideBound
         Joints outside the state that can fail a run (:mod:`mjfuzzy.plants.outside`).
+    keyframe : str, optional
+        A ``<key>`` of the model (its name, or ``#K``): every episode starts from its qpos
+        for the joints outside the state (the state's come from x and their offsets),
+        with velocities 0; None: the model's ``qpos0``.
     """
 
     xml: str | Path
@@ -86,6 +90,7 @@ class PlantSpec:
     masses: dict = field(default_factory=dict)
     linearize: dict = field(default_factory=dict)
     outside: tuple = ()
+    keyframe: str | None = None
 
     def __post_init__(self):
         if not self.joints:
@@ -123,7 +128,8 @@ class PlantSpec:
                 "actuators": list(self.actuators), "dt": self.dt, "substeps": self.substeps,
                 "integrator": self.integrator, "masses": dict(self.masses),
                 "linearize": self.linearize_options(),
-                **({"outside": [b.describe() for b in self.outside]} if self.outside else {})}
+                **({"outside": [b.describe() for b in self.outside]} if self.outside else {}),
+                **({"keyframe": self.keyframe} if self.keyframe is not None else {})}
 
 
 #: The non-smooth terms of MuJoCo's dynamics that the local models leave out by default
@@ -330,7 +336,8 @@ _OBJECTS = {"joint": (mujoco.mjtObj.mjOBJ_JOINT, "njnt", "joints"),
             "geom": (mujoco.mjtObj.mjOBJ_GEOM, "ngeom", "geoms"),
             "site": (mujoco.mjtObj.mjOBJ_SITE, "nsite", "sites"),
             "tendon": (mujoco.mjtObj.mjOBJ_TENDON, "ntendon", "tendons"),
-            "sensor": (mujoco.mjtObj.mjOBJ_SENSOR, "nsensor", "sensors")}
+            "sensor": (mujoco.mjtObj.mjOBJ_SENSOR, "nsensor", "sensors"),
+            "keyframe": (mujoco.mjtObj.mjOBJ_KEY, "nkey", "keyframes")}
 
 
 def object_labels(model, kind: str) -> list[str]:
@@ -361,6 +368,17 @@ def object_id(model, kind: str, name: str) -> int:
                                f"{some_names(object_labels(model, kind))} (unnamed ones by "
                                "index, #K)")
     return int(i)
+
+
+def start_from_keyframe(model, name: str | None) -> None:
+    """Make ``model``'s reset pose (``qpos0``, where ``mj_resetData`` puts every episode and
+    every linearization) the keyframe ``name``'s qpos (a name or ``#K``; None: nothing).
+    The model's compiled constants (tendon and actuator lengths at ``qpos0``) stay as
+    compiled. The model must be the caller's own copy (:func:`load_model` gives one)."""
+    if name is None:
+        return
+    k = object_id(model, "keyframe", name)
+    model.qpos0[:] = model.key_qpos[k]
 
 
 def joint_indices(model, joints) -> tuple[np.ndarray, np.ndarray]:
@@ -430,14 +448,14 @@ def parse_spec_file(path) -> PlantSpec:
 
 #: The keys of a plant spec (JSON file or TOML table).
 SPEC_KEYS = ("xml", "joints", "actuators", "dt", "substeps", "integrator", "masses",
-             "linearize")
+             "linearize", "keyframe")
 
 
 def spec_from_dict(raw: dict, folder, where: str = "the plant spec",
                    extra: tuple = ()) -> PlantSpec:
     """A :class:`PlantSpec` from a table (JSON or TOML): ``xml`` (relative to ``folder``),
     ``joints``, ``actuators`` and optionally ``dt``, ``substeps``, ``integrator``,
-    ``masses``."""
+    ``masses``, ``linearize``, ``keyframe``."""
     unknown = sorted(set(raw) - set(SPEC_KEYS) - set(extra))
     if unknown:
         raise ConfigError(f"{where}: unknown key(s) {unknown}; known: "
@@ -456,6 +474,9 @@ def spec_from_dict(raw: dict, folder, where: str = "the plant spec",
             if not isinstance(name, str):
                 form = "a name, or { name, offset, sign }" if key == "joints" else "a name"
                 raise ConfigError(f"{where}: each of {key} must be {form}; got {item!r}")
+    if "keyframe" in raw and not isinstance(raw["keyframe"], str):
+        raise ConfigError(f"{where}: keyframe must be a <key>'s name (or #K); got "
+                          f"{raw['keyframe']!r}")
     if "integrator" in raw and not isinstance(raw["integrator"], str):
         raise ConfigError(f"{where}: integrator must be a name (e.g. \"rk4\"); got "
                           f"{raw['integrator']!r}")
@@ -465,7 +486,8 @@ def spec_from_dict(raw: dict, folder, where: str = "the plant spec",
         return PlantSpec(xml if xml.is_absolute() else Path(folder) / xml, joints,
                          tuple(raw["actuators"]), float(raw.get("dt", 0.01)),
                          raw.get("substeps"), raw.get("integrator"), dict(raw.get("masses", {})),
-                         check_linearize(raw.get("linearize", {}), f"{where} linearize"))
+                         check_linearize(raw.get("linearize", {}), f"{where} linearize"),
+                         keyframe=raw.get("keyframe"))
     except ConfigError as exc:  # a value PlantSpec refused: say which
         raise ConfigError(f"{where}: {exc}") from None
     except (KeyError, TypeError, ValueError) as exc:

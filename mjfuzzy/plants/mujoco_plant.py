@@ -32,6 +32,7 @@ from .mjcf import (
     linearize_flags,
     load_model,
     object_id,
+    start_from_keyframe,
 )
 from .mjlog import take_messages
 from .outside import resolve_outside
@@ -127,6 +128,7 @@ class MujocoPlant(Plant):
         else:
             self.substeps = int(spec.substeps)
             model.opt.timestep = spec.dt / self.substeps
+        start_from_keyframe(model, spec.keyframe)  # every reset starts there
         self.spec = spec
         self.model = model
         self.data = mujoco.MjData(model)

@@ -11,7 +11,7 @@ from __future__ import annotations
 from .._version import __version__
 from ..errors import ConfigError
 
-__all__ = ["FORMAT", "check_format"]
+__all__ = ["FORMAT", "check_format", "check_not_a_sweep"]
 
 #: The file format this version reads and writes.
 FORMAT = 1
@@ -35,3 +35,11 @@ def check_format(raw: dict, what: str) -> int:
                           f"{__version__} reads (format = {FORMAT}): upgrade mjfuzzy (pip "
                           f"install -U mjfuzzy) or write the file for format = {FORMAT}")
     return value
+
+
+def check_not_a_sweep(raw: dict, path) -> None:
+    """Refuse a sweep file where a scenario file was meant (``check``, ``run``): its
+    ``[axes]`` and ``scenario = ...`` say what it is, and ``mjfuzzy sweep`` runs it."""
+    if isinstance(raw.get("axes"), dict) and "scenario" in raw:
+        raise ConfigError(f"{path} is a sweep file (it has [axes] and scenario = ...), not a "
+                          f"scenario file; run it with: mjfuzzy sweep {path}")

@@ -220,7 +220,10 @@ SCENARIO: dict[str, Section] = {
          _k("integrator", "(xml) overrides the model's integrator: `\"euler\"`, `\"rk4\"`, "
             "`\"implicit\"` or `\"implicitfast\"`"),
          _k("masses", "(xml) the bodies the schedule's parameters change: `[plant] masses`, "
-            "below"))),
+            "below"),
+         _k("keyframe", "(xml) a `<key>` of the model, by name or `\"#K\"`: every episode "
+            "starts from its qpos for the joints outside the state (the state's from x0 "
+            "and their offsets), velocities 0; default: the model's qpos0"))),
     "plant.masses": Section(
         "`[plant] masses`", "An xml plant's parameters: `masses = { m = \"pole\" }`.",
         free=_MASSES_FREE),
@@ -440,7 +443,9 @@ SWEEP: dict[str, Section] = {
          _k("masses", "the bodies the scenario's parameters change (`[plant] masses`, "
             "below)"),
          _k("bounds", "abs(x_i) beyond which an episode is diverged, one per state (default: "
-            "none)"))),
+            "none)"),
+         _k("keyframe", "a `<key>` of the model every episode starts from (its qpos for the "
+            "joints outside the state), by name or `\"#K\"`"))),
     "plant.joints": Section(
         "`[plant] joints` as tables", "A joint of `joints` given as a table instead of a "
         "name.",

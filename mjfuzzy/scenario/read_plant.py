@@ -119,9 +119,16 @@ class PlantSections:
         if substeps is not None:
             _int(substeps, "[plant] substeps", 1)
 
+        keyframe = plant.get("keyframe")
+        if keyframe is not None:
+            try:
+                object_id(model, "keyframe", _str(keyframe, "[plant] keyframe"))
+            except UnknownNameError as exc:
+                raise UnknownNameError(f"[plant] keyframe: {exc}") from None
         spec = PlantSpec(xml, tuple(joints), actuators, self.dt, substeps,
                          plant.get("integrator"), dict(masses),
-                         check_linearize(self.raw.get("linearize", {})), self._outside())
+                         check_linearize(self.raw.get("linearize", {})), self._outside(),
+                         keyframe)
 
         joint_indices(model, spec.joints)  # unknown joints and actuators, named here
         actuator_indices(model, spec.actuators)

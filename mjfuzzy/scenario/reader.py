@@ -30,7 +30,7 @@ from ..ts.affine import MODELS
 from ..ts.estimator import EPS_FORMS, DeltaSchedule
 from .controller_choice import check_file_controller, replace_weights
 from .disturbances import Disturbance, check_disturbance
-from .fileformat import check_format
+from .fileformat import check_format, check_not_a_sweep
 from .nominal import check_estimates
 from .read_plant import PlantSections, resolve_xml
 from .read_rules import MEMBERSHIP_TYPES, RuleSections
@@ -101,9 +101,7 @@ def load_scenario_file(path, layout: str | None = None, *,
     p = Path(path)
     text = read_text_file(p, "scenario file")
     raw = parse_toml(text, "scenario file", p)
-    if isinstance(raw.get("axes"), dict) and "scenario" in raw:  # a sweep file's marks
-        raise ConfigError(f"{p} is a sweep file (it has [axes] and scenario = ...), not a "
-                          f"scenario file; run it with: mjfuzzy sweep {p}")
+    check_not_a_sweep(raw, p)
     try:
         return _Reader(raw, p, allow_python).scenario(layout)
     except MjfuzzyError as exc:

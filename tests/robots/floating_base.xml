@@ -1,8 +1,9 @@
 <!-- A hand-written floating robot: a 5 kg base on a free joint, 1 m above a floor, carrying
      an arm on a vertical hinge (the actuated joint: gravity does not act on it) and a
      passive damped tail. The base falls to the floor while the arm can settle: the case of a
-     fallen robot whose state joints settle. Used by tests/test_outside.py and
-     tests/test_file_keys.py. -->
+     fallen robot whose state joints settle; a keyframe turns the arm to 0.3 rad and the
+     tail to 0.5. Used by tests/test_outside.py, tests/test_file_keys.py and
+     tests/test_keyframes.py. -->
 <mujoco model="floating_base">
   <compiler angle="radian"/>
   <option timestep="0.002" integrator="RK4"/>
@@ -21,6 +22,9 @@
       </body>
     </body>
   </worldbody>
+  <keyframe>
+    <key name="tail_out" qpos="0 0 1 1 0 0 0 0.3 0.5"/>
+  </keyframe>
   <actuator>
     <motor name="arm_motor" joint="arm" gear="1" ctrlrange="-20 20"/>
   </actuator>
