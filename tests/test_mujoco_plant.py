@@ -143,6 +143,19 @@ def test_mujoco_warnings_go_to_logging_and_events_not_to_a_log_file(tmp_path, mo
     assert list(tmp_path.iterdir()) == []  # no MUJOCO_LOG.TXT
 
 
+def test_a_library_that_took_mujocos_warning_handler_does_not_hide_its_texts(caplog):
+    """Bug: importing dm_control's wrapper (user code, a test) put dm_control's handler in
+    place of ours, and MuJoCo's own words no longer reached the run's events."""
+    import dm_control.mujoco  # noqa: F401 - installs its own handler at import
+
+    mujoco.set_mju_user_warning(lambda text: None)  # any other library's, as well
+    plant = cartpole_plant()  # a plant puts ours back
+    plant.reset([0.1, 0.0])
+    with caplog.at_level("WARNING", logger="mjfuzzy.mujoco"), \
+            pytest.raises(FloatingPointError, match="huge value in CTRL"):
+        plant.step([1e14])
+
+
 @pytest.mark.parametrize("name", ["pendulum", "arm"])
 def test_paper_scenarios_on_mujoco(name):
     sc = get_scenario(name)

@@ -38,7 +38,13 @@ from ..scenario.registry import make_plant
 from ..scenario.validate import check_dt
 from .init_bounds import VELOCITY_RATE, outside_bounds, state_bound
 from .init_poles import bandwidth_poles, fitting_bandwidth
-from .init_state import balance, left_out_reason, range_offset, reachable_only
+from .init_state import (
+    balance,
+    closed_joints,
+    left_out_reason,
+    range_offset,
+    reachable_only,
+)
 from .preflight import preflight
 
 __all__ = ["scenario_text", "default_te", "bandwidth_poles", "MAX_RULES", "MARK",
@@ -224,6 +230,8 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=(),
                           "(N >= 2) with it")
     if premises is not None and len(set(premises)) != len(premises):
         raise ConfigError(f"--premises names a joint twice: {list(premises)}")
+    closed = closed_joints(model, acts)  # an equality puts them: no states of their own
+    joints = [j for j in joints if j.label not in closed]
     joints, unreachable = reachable_only(xml, joints, acts, te, round(te / step), keyframe,
                                           model)
     n = 2 * len(joints)
@@ -291,7 +299,7 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=(),
                          + ("; its failure bound: [[outside]]" if j.label in watched else ""))
         elif j.label not in state:
             flags.append("left out of the state: "
-                         + left_out_reason(model, j.label, state, unreachable)
+                         + left_out_reason(model, j.label, state, unreachable, closed)
                          + ("; its failure bound: [[outside]]" if j.label in watched else ""))
         elif not any(j.label in a.joints for a in acts):
             flags.append("unactuated, in the state: it moves with the actuated chain")

@@ -10,12 +10,13 @@ import math
 
 import numpy as np
 
+from ..plants.constraints import pinned_joints
 from ..plants.equilibrium import inverse_force
 from ..plants.mjcf import JointMap, PlantSpec
 from ..plants.mujoco_plant import MujocoPlant
 from .preflight import ILL_CONDITIONED
 
-__all__ = ["range_offset", "reachable_only", "left_out_reason", "balance"]
+__all__ = ["range_offset", "reachable_only", "left_out_reason", "balance", "closed_joints"]
 
 
 def range_offset(j, keyed=None) -> float:
@@ -68,9 +69,26 @@ def reachable_only(xml, joints, acts, te, substeps, keyframe=None, model=None):
             [joints[i].label for i in passive if i not in kept])
 
 
-def left_out_reason(model, label: str, state: set, unreachable) -> str:
-    """Why the 1-dof joint ``label`` is not in the state, truthfully: the inputs cannot
-    reach it, it is a floating base's, or its body is not in the actuated chain."""
+def closed_joints(model, acts) -> dict:
+    """``{label: reason}`` of the unactuated hinges and slides an equality constraint puts
+    (:func:`~mjfuzzy.plants.constraints.pinned_joints`: a twin finger slaved to its
+    driver, a four-bar's coupler and rocker): they are no states, and every pose has them
+    where the constraint puts them."""
+    actuated = {name for a in acts for name in a.joints}
+    out = {}
+    for j, why in pinned_joints(model).items():
+        label = model.joint(j).name or f"#{j}"
+        if label not in actuated:
+            out[label] = why
+    return out
+
+
+def left_out_reason(model, label: str, state: set, unreachable, closed=None) -> str:
+    """Why the 1-dof joint ``label`` is not in the state, truthfully: an equality
+    constraint puts it, the inputs cannot reach it, it is a floating base's, or its body
+    is not in the actuated chain."""
+    if closed and label in closed:
+        return f"{closed[label]}: its position follows from the state's"
     if label in unreachable:
         return ("a passive joint the inputs do not reach (a stable mode of it that u cannot "
                 "move, or barely: the PBH test at the origin): it moves on its own")

@@ -17,6 +17,11 @@ rule's operating point.
   margin, a part resting on another (distance 0) included (:func:`contacts_at`): the
   local model there is taken through a constraint that makes and breaks as the state
   moves.
+* **Equality constraints.** At x0 and at each rule's operating point, with the joints
+  outside the state where the constraints put them
+  (:func:`~mjfuzzy.plants.constraints.project`), the residual left: a state the closed
+  chain cannot reach, or a joint slaved by an equality that is itself a state, is an
+  error with the residual and the constraint.
 """
 
 from __future__ import annotations
@@ -28,10 +33,12 @@ import mujoco
 import numpy as np
 
 from ..errors import MjfuzzyError
+from ..plants.constraints import RESIDUAL_TOL, equality_names, equality_residual
 from ..scenario.settling import settle_from
 from ..ts.placement import PolePlacer
 
 __all__ = ["operating_findings", "stiction_findings", "contact_findings", "Stall", "stalls",
+           "constraint_findings",
            "law_force_maps", "moment_matrix", "ctrl_gains", "contacts_at", "MARGIN_EPS"]
 
 #: Added to every geom's and pair's margin on a copy of the model before collision
@@ -303,3 +310,39 @@ def _label(model, g: int) -> str:
         return repr(name)
     body = int(model.geom_bodyid[g])
     return f"body {model.body(body).name or '#' + str(body)!r}"
+
+
+def constraint_findings(scenario, plant, finding) -> list:
+    """An error where an equality constraint cannot hold at x0 or a rule's operating point
+    (the joints outside the state already solved for it); a note of the constraints
+    otherwise (see the module's docstring)."""
+    model = plant.model
+    if model.neq == 0 or not model.eq_active0.any():
+        return []
+    names = equality_names(model)
+    points = [("x0", np.asarray(scenario.x0, float))]
+    points += [(f"rule {i + 1}'s operating point", np.asarray(x, float))
+               for i, x in enumerate(scenario.x_ops)]
+    out = []
+    for where, x in points:
+        d = mujoco.MjData(model)
+        mujoco.mj_resetData(model, d)
+        plant._write(d, x)  # the joints outside the state where the constraints put them
+        r = equality_residual(model, d)
+        if r.size and np.max(np.abs(r)) > 1e3 * RESIDUAL_TOL:
+            rows = np.flatnonzero(d.efc_type[:d.nefc]
+                                  == int(mujoco.mjtConstraint.mjCNSTR_EQUALITY))
+            worst = int(np.argmax(np.abs(r)))
+            eq = names[int(d.efc_id[rows[worst]])]
+            out.append(finding("error", "equality", f"at {where} the equality '{eq}' is "
+                               f"violated by {abs(r[worst]):.3g} (m or rad) with every joint "
+                               "outside the state solved for it: the state puts the chain "
+                               "where it cannot close (a point beyond the linkage's reach, "
+                               "or a joint the equality slaves in the state); move the point "
+                               "or take the slaved joint out of [[states]]"))
+    if not out:
+        out.append(finding("note", "equality", f"{len(names)} equality constraint(s) "
+                           f"({', '.join(names[:4])}{' ...' if len(names) > 4 else ''}) "
+                           "hold at x0 and every operating point, the joints outside the "
+                           "state solved for them"))
+    return out

@@ -34,7 +34,7 @@ from ..scenario.nominal import input_bounds
 from ..scenario.settling import settle_from
 from ..ts.placement import PolePlacer, place_poles
 from .failures import base_joints, bound_findings, command_findings
-from .operating_checks import operating_findings
+from .operating_checks import constraint_findings, operating_findings
 
 __all__ = ["Finding", "preflight", "pbh", "refuse_problems", "outside_ranges", "LEVELS",
            "ILL_CONDITIONED"]
@@ -107,6 +107,7 @@ def preflight(scenario, plant) -> list[Finding]:
     if mujoco_plant:
         out += _physics_notes(plant)
         out += operating_findings(scenario, plant, Finding)
+        out += constraint_findings(scenario, plant, Finding)
     out += _thresholds(scenario, plant)
     out += _disturbances(scenario, plant)
     out += bound_findings(scenario, plant, Finding)

@@ -31,6 +31,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from .base import AnalyticPlant, Plant
+from .constraints import project
 from .mjlog import take_messages
 from .mujoco_plant import BAD_WARNINGS
 
@@ -222,6 +223,13 @@ class MujocoBatch(_Rows):
         qpos, qvel = self._qpos.copy(), self._qvel.copy()
         qpos[:, self._qadr] = self._offset + self._sign * X0[:, :k]
         qvel[:, self._vadr] = self._sign * X0[:, k:]
+        if self.proto._movable.size:  # each start where the equality constraints put it
+            d = mujoco.MjData(self.proto.model)
+            for i in range(self.nsim):
+                ref = self._qpos[i][self._qadr]  # the reset pose: the branch to stay on
+                d.qpos[:], d.qvel[:] = qpos[i], qvel[i]
+                project(self._models[i], d, self.proto._movable, self.proto._pinned, ref)
+                qpos[i], qvel[i] = d.qpos, d.qvel
         self._qpos[:], self._qvel[:] = qpos, qvel
         return self._read(slice(None))
 

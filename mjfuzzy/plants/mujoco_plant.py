@@ -21,6 +21,7 @@ from mujoco import rollout
 
 from ..errors import ConfigError, ModelError, check_array
 from .base import Plant, param_field
+from .constraints import movable_joints, project
 from .inventory import actuators_of
 from .linearize import jacobians
 from .mjcf import (
@@ -34,6 +35,7 @@ from .mjcf import (
     object_id,
     start_from_keyframe,
 )
+from .mjlog import install as install_warning_handler
 from .mjlog import take_messages
 from .outside import resolve_outside
 
@@ -108,6 +110,9 @@ class MujocoPlant(Plant):
 
     def __init__(self, spec: PlantSpec, params=None, binding=None, bounds=None,
                  name: str = "mujoco", state_names=None, input_names=None, model=None):
+        # ours again: a library imported since (dm_control's wrapper does at import) may
+        # have put its own in place, and MuJoCo's texts would then miss the run's events
+        install_warning_handler()
         model = load_model(spec.xml) if model is None else model
         if spec.integrator is not None:
             key = spec.integrator.lower()
@@ -135,6 +140,9 @@ class MujocoPlant(Plant):
         self._warnings = self.data.warning.number
         self._qadr, self._vadr = joint_indices(model, spec.joints)
         self._jid = np.array([object_id(model, "joint", j.name) for j in spec.joints])
+        # the joints outside the state that equality constraints pin (none without them)
+        self._movable = movable_joints(model, self._jid)
+        self._pinned = np.stack([self._qadr, self._vadr], axis=1)
         self._act = actuator_indices(model, spec.actuators)
         self.outside = resolve_outside(model, spec.outside, self._jid)
         for a in self._act:  # an activation state would be a state the T-S model lacks
@@ -207,10 +215,17 @@ class MujocoPlant(Plant):
             return x
         return self._sign2 * (x - self._offset2)
 
-    def _write(self, d, x) -> None:
+    def _write(self, d, x, model=None) -> None:
+        """Put the state ``x`` into ``d``; with equality constraints, the joints outside
+        the state then where the constraints put them (:func:`~.constraints.project`,
+        on ``model``: default the plant's)."""
         k = len(self._qadr)
+        start = d.qpos[self._qadr].copy() if self._movable.size else None
         d.qpos[self._qadr] = self._offset + self._sign * x[:k]
         d.qvel[self._vadr] = self._sign * x[k:]
+        if self._movable.size:  # closed on the branch of the pose it had (qpos0)
+            project(self.model if model is None else model, d, self._movable, self._pinned,
+                    start)
 
     def _apply(self, model, data, params) -> None:
         """Write params into model; ``mj_setConst`` with the physics state kept."""
@@ -331,6 +346,12 @@ class MujocoPlant(Plant):
         k = len(self._qadr)
         init[:, 1 + self._qadr] = self._offset + self._sign * X[:, :k]
         init[:, 1 + model.nq + self._vadr] = self._sign * X[:, k:]
+        if self._movable.size:  # each start where the equality constraints put it
+            ref = base[1 + self._qadr]
+            for row in init:
+                mujoco.mj_setState(model, d, row, _SIG)
+                project(model, d, self._movable, self._pinned, ref)
+                mujoco.mj_getState(model, d, row, _SIG)
         ctrl = np.zeros((X.shape[0], 1, model.nu))
         ctrl[:, 0, self._act] = U
         take_messages()  # stale texts; what follows is this call's
