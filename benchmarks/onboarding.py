@@ -30,12 +30,31 @@ MODELS = ["dm_control:suite/cartpole.xml", "dm_control:suite/acrobot.xml",
           "gymnasium:envs/mujoco/assets/reacher.xml", "gymnasium:envs/mujoco/assets/pusher.xml",
           "gymnasium:envs/mujoco/assets/inverted_pendulum.xml",
           "gymnasium:envs/mujoco/assets/inverted_double_pendulum.xml",
+          # issue 34's kinds: unnamed actuators, filtered actuators with tendon couplings,
+          # a driven chain (dm_control's lqr, generated below)
+          "gymnasium:envs/mujoco/assets/swimmer.xml", "dm_control:suite/quadruped.xml",
+          "lqr:2_1",
           *(str(ROBOTS / f"{n}.xml") for n in ("arm2_friction", "arm2_gravity", "arm2_servo",
-                                               "arm2_servo_gear", "slide_two_motors"))]
+                                               "arm2_servo_gear", "slide_two_motors",
+                                               "twin_fingers", "four_bar", "unnamed_pole"))]
+
+
+def _lqr_model(folder: Path) -> Path:
+    """dm_control's suite ``lqr_2_1`` model, written out as its task generates it."""
+    from dm_control.suite import lqr
+
+    xml, assets = lqr.get_model_and_assets(2, 1, np.random.RandomState(0))
+    (folder / "lqr.xml").write_bytes(xml if isinstance(xml, bytes) else xml.encode())
+    for name, data in assets.items():
+        (folder / name).parent.mkdir(parents=True, exist_ok=True)
+        (folder / name).write_bytes(data)
+    return folder / "lqr.xml"
 
 
 def row(model: str, folder: Path) -> str:
-    xml = resolve_xml(model, folder)
+    xml = _lqr_model(folder) if model == "lqr:2_1" else resolve_xml(model, folder)
+    if model == "lqr:2_1":
+        model = "dm_control suite lqr_2_1 (generated)"
     model = model.replace(str(ROBOTS.parent.parent) + "/", "")  # shown from the checkout
     path = folder / f"{xml.stem}-{abs(hash(model)) % 10**6}.toml"
     try:

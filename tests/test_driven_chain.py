@@ -79,3 +79,14 @@ def test_a_servos_comment_names_what_its_setpoint_is():
     line = _line(text, "rod")
     assert "u is a setpoint of the slider-crank's length, crank pin to slider (m)" in line
     assert "joint's" not in line
+
+
+def test_an_actuator_with_activation_dynamics_is_refused_with_what_to_change(tmp_path,
+                                                                              capsys):
+    """No way forward was named: "none ... without activation dynamics"."""
+    rc = main(["init", str(ROBOTS / "filtered_hinge.xml"), "--out", str(tmp_path / "f.toml")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1
+    assert "its actuators have activation dynamics (filter: slow)" in err[0]
+    assert 'make them act at once (dyntype="none" on a <general>' in err[0]
+    assert not (tmp_path / "f.toml").exists()

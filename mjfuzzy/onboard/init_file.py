@@ -169,6 +169,28 @@ def scenario_text(xml, out=None, rules: int = 1, bandwidth: float | None = None,
         return text
 
 
+def no_input_text(xml, acts) -> str:
+    """Why no actuator of ``xml`` can be an input, and what to change: an actuator with
+    activation dynamics (a muscle, a filter, an integrator) applies a force that follows
+    its own state (``data.act``), which the state does not hold (mjfuzzy does not yet put
+    activations in the state); one on no hinge or slide moves no state joint."""
+    dyn = {}
+    for a in acts:
+        if a.dyntype != "none":
+            dyn.setdefault(a.dyntype, []).append(a.label)
+    if not dyn:
+        return (f"{xml}: none of its {len(acts)} actuators drives a hinge or slide, so none "
+                "can form the input; add a <motor joint=\"NAME\"> on a joint to drive")
+    kinds = "; ".join(f"{k}: {', '.join(v[:6])}{' ...' if len(v) > 6 else ''}"
+                      for k, v in dyn.items())
+    return (f"{xml}: its actuators have activation dynamics ({kinds}): their force follows "
+            "an internal state (data.act) that the state does not hold (mjfuzzy does not "
+            "yet put activations in it), so none can form the input; to control the model, "
+            "make them act at once (dyntype=\"none\" on a <general>, keeping their gain and "
+            "transmission) or add a <motor> on the "
+            "joints to drive")
+
+
 def _check_text(text: str, strict: bool = True):
     """``check``'s findings on a scenario text. Where it does not load (a hold the limits
     cannot give, physics that go non-finite): None, or with ``strict`` the error itself
@@ -211,8 +233,7 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=(),
                           f"<motor joint=\"{(all_joints[0].label if all_joints else 'NAME')}"
                           "\" gear=\"1\" ctrlrange=\"-1 1\"/>")
     if not acts:
-        raise ConfigError(f"{xml}: none of its {model.nu} actuators drives a hinge or slide "
-                          "without activation dynamics, so none can form the input")
+        raise ConfigError(no_input_text(xml, all_acts))
     step = float(model.opt.timestep)
     if not (math.isfinite(step) and step > 0):
         raise ConfigError(f"{xml}: the model's timestep must be > 0 s; got {step:g}")
