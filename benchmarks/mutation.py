@@ -43,6 +43,8 @@ SCENARIO_FILE = "mjfuzzy/scenario/reader.py"
 _DIST = ("tests/test_disturbances.py",)
 _PERF = ("tests/test_performance.py",)
 _MARGIN = ("tests/test_margin.py",)
+_EQ = ("tests/test_equality.py",)
+_CHAIN = ("tests/test_driven_chain.py",)
 
 MUTATIONS = [
     # ---- the loop (Fig. 1)
@@ -578,6 +580,45 @@ MUTATIONS = [
       "    if best < target:", "    if False:", _MARGIN),
     M("margin: replay held against the row before", "mjfuzzy/studies/margin/replay.py",
       "    row = int(rows[0])", "    row = max(int(rows[0]) - 1, 0)", _MARGIN),
+    # ---- robots init could not take (issue 34)
+    M("equality: a reset leaves the chain open", "mjfuzzy/plants/mujoco_plant.py",
+      "        if self._movable.size:  # closed on the branch", "        if False:  # closed",
+      _EQ),
+    M("equality: the velocities left off the constraint", "mjfuzzy/plants/constraints.py",
+      "        data.qvel[movable[:, 1]] += np.linalg.lstsq(Jm, -rate, rcond=None)[0]\n", "",
+      _EQ),
+    M("equality: no continuation from the reference pose", "mjfuzzy/plants/constraints.py",
+      "        legs = int(np.ceil(np.max(np.abs(target - start), initial=0.0) / 0.2))",
+      "        legs = 1", _EQ),
+    M("equality: the joint equality's driver taken as the slaved joint",
+      "mjfuzzy/plants/constraints.py", "            out.setdefault(a, f\"slaved",
+      "            out.setdefault(b, f\"slaved", _EQ),
+    M("equality: a batch's episodes start off the constraint", "mjfuzzy/plants/batch.py",
+      "        if self.proto._movable.size:  # each start", "        if False:  # each start",
+      _EQ),
+    M("equality: check's residual threshold a million times too loose",
+      "mjfuzzy/onboard/operating_checks.py", "np.max(np.abs(r)) > 1e3 * RESIDUAL_TOL",
+      "np.max(np.abs(r)) > 1e9 * RESIDUAL_TOL", _EQ),
+    M("names: #K one off", "mjfuzzy/plants/mjcf.py", "            return int(name[1:])\n",
+      "            return max(int(name[1:]) - 1, 0)\n", ("tests/test_unnamed.py",)),
+    M("keyframe: read but not applied", "mjfuzzy/plants/mjcf.py",
+      "    model.qpos0[:] = model.key_qpos[k]", "    pass", ("tests/test_keyframes.py",)),
+    M("keyframe: init's offsets not taken from it", "mjfuzzy/onboard/init_state.py",
+      "        return float(keyed.qpos0[keyed.jnt_qposadr[j.index]])", "        return 0.0",
+      ("tests/test_keyframes.py",)),
+    M("init: only unstable passive joints kept (the old rule)", "mjfuzzy/onboard/init_state.py",
+      "    kept = unstable | (good - poor)", "    kept = unstable", _CHAIN),
+    M("init: a separate body called a floating base", "mjfuzzy/onboard/init_state.py",
+      "    if root == body and per_body[body] >= 2:", "    if root == body:", _CHAIN),
+    M("init: a slider-crank's setpoint called the joint's", "mjfuzzy/plants/inventory.py",
+      '"slidercrank": "the slider-crank\'s length, crank pin to slider (m)",',
+      '"slidercrank": "the joint\'s position (rad or m)",', _CHAIN),
+    M("check: a sweep file read as a scenario file", "mjfuzzy/scenario/fileformat.py",
+      '    if isinstance(raw.get("axes"), dict) and "scenario" in raw:', "    if False:",
+      ("tests/test_cli.py",)),
+    M("mujoco: another library's warning handler left in place",
+      "mjfuzzy/plants/mujoco_plant.py", "        install_warning_handler()\n", "",
+      ("tests/test_mujoco_plant.py",)),
 ]
 def copy_tree(dst: Path) -> None:
     """The package, models and tests (not .git, the venv or outputs)."""
