@@ -135,3 +135,36 @@ def test_ctrl_c_with_workers_is_one_line(tmp_path):
     lines = _messages(err)
     assert proc.returncode == 130 and len(lines) == 1, err
     assert "interrupted; the cells stored so far are kept" in lines[0]
+
+
+def test_a_cell_that_kills_every_worker_it_runs_on_is_named_and_the_rest_kept(tmp_path):
+    """The KilledWorker path, for real: a user controller ends its process (os._exit, as a
+    crashing extension does) on every worker that runs its cell, so Dask gives up on it
+    (allowed-failures 1: two workers die). One line names that cell, exit 2; the other
+    cell is stored, and a rerun without the culprit resumes from it."""
+    import zarr
+
+    (tmp_path / "killer.py").write_text(
+        "import os\nimport numpy as np\n\n\nclass Killer:\n"
+        "    def reset(self, context):\n        self.m = context.n_inputs\n\n"
+        "    def act(self, k, episodes, y):\n"
+        "        if k >= 3:  # (the sweep steps every cell once first, in its own process)\n"
+        "            os._exit(3)\n"
+        "        return np.zeros((len(episodes), self.m))\n")
+    killer = f"python:{tmp_path / 'killer.py'}:Killer"
+    spec = tmp_path / "kw.toml"
+    spec.write_text('name = "kw"\nscenario = "pendulum"\nplant = "analytic"\nsteps = 40\n'
+                    f'seeds = 2\n[axes]\nm = [2.0]\ncontroller = ["adaptive", "{killer}"]\n')
+    out = tmp_path / "out"
+    env = {**os.environ, "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "1"}
+    r = subprocess.run([sys.executable, "-m", "mjfuzzy.cli", "sweep", str(spec), "--out",
+                        str(out), "--workers", "2", "--no-report", "--allow-python"],
+                       capture_output=True, text=True, env=env, timeout=300)
+    lines = _messages(r.stderr)
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert lines[0].startswith("mjfuzzy sweep: error: the cell {'m': 2.0, 'controller': "
+                               f"'{killer}'}} killed every Dask worker it ran on "
+                               "(KilledWorker"), lines
+    assert "the cells stored so far are kept" in lines[0]
+    keys = zarr.open_array(str(out / "results.zarr" / "cell_key"), mode="r")[...]
+    assert keys[0, 0] != 0 and keys[0, 1] == 0  # adaptive stored, the culprit not

@@ -224,6 +224,13 @@ def _execute(spec, todo, client, nthread):
         # as itself.
         what = type(exc).__name__
         text = " ".join(str(exc).split())[:200]
+        key = str(getattr(exc, "task", "")) if isinstance(exc, KilledWorker) else ""
+        culprit = [values for index, values in todo if f"mjfuzzy-cell-{index}-" in key]
+        if culprit:  # one cell's process died on every worker that ran it
+            raise ClusterError(f"the cell {culprit[0]} killed every Dask worker it ran on "
+                               f"({what}: {text}); the cells stored so far are kept: fix what "
+                               "ends the process (a user controller or a model that crashes "
+                               "it), then rerun the same command to resume") from None
         raise ClusterError(f"the Dask cluster failed ({what}: {text}); the cells stored so "
                            "far are kept: rerun the same command to resume") from None
 
