@@ -68,8 +68,13 @@ def test_a_batch_starts_every_episode_closed():
 def test_which_joints_a_constraint_pins_and_a_model_without_any():
     m = mujoco.MjModel.from_xml_path(str(FOUR_BAR))
     pinned = {m.joint(j).name: why for j, why in pinned_joints(m).items()}
-    assert set(pinned) == {"crank", "coupler", "rocker"}  # the loop (crank: actuated)
+    assert set(pinned) == {"coupler", "rocker"}  # the connect takes 2 of the loop's 3 dofs
     assert "in the loop the equality 'connect loop' closes" in pinned["rocker"]
+    sites = mujoco.MjModel.from_xml_path(str(ROBOTS / "four_bar_sites.xml"))
+    assert {sites.joint(j).name for j in pinned_joints(sites)} == {"coupler", "rocker"}
+    five = mujoco.MjModel.from_xml_path(str(ROBOTS / "five_bar.xml"))
+    crank = five.joint("crank").id
+    assert {five.joint(j).name for j in pinned_joints(five, keep=[crank])} == {"c2", "rocker"}
     t = mujoco.MjModel.from_xml_path(str(TWIN))
     assert {t.joint(j).name for j in pinned_joints(t)} == {"right"}
     plain = mujoco.MjModel.from_xml_path(str(ROBOTS / "arm2_servo.xml"))
@@ -115,3 +120,26 @@ def test_a_point_the_chain_cannot_close_is_an_error_with_its_residual():
     found = constraint_findings(sc, plant, Finding)
     assert [f.level for f in found] == ["error"]
     assert "at x0 the equality 'joint twin' is violated by 0.01 (m or rad)" in found[0].text
+
+
+def test_a_five_bar_keeps_its_second_degree_of_freedom_in_the_state():
+    """Bug: every hinge of a loop was pinned, whatever the loop's degrees of freedom: a
+    five-bar's second one went uncontrolled (its rocker drifted to 3.44 rad). (init's
+    draft on the five-bar is slow today: its balancing of the passive c1 projects the
+    loop at every trial pose; the state choice is tested here.)"""
+    from mjfuzzy.onboard.init_state import closed_joints
+    from mjfuzzy.plants.inventory import state_joints
+
+    model = mujoco.MjModel.from_xml_path(str(ROBOTS / "five_bar.xml"))
+    joints, acts = state_joints(model)
+    closed = closed_joints(model, acts)
+    assert set(closed) == {"c2", "rocker"}
+    assert {j.label for j in joints} - set(closed) == {"crank", "c1"}
+
+
+def test_a_loop_closed_between_sites_is_traced_too(tmp_path, capsys):
+    text = scenario_text(ROBOTS / "four_bar_sites.xml")
+    out = tmp_path / "s.toml"
+    out.write_text(text)
+    assert main(["check", str(out)]) == 0
+    assert "ok: 0 error(s)" in capsys.readouterr().out

@@ -81,3 +81,13 @@ def test_a_keyframe_in_a_file_that_the_model_lacks_is_refused(tmp_path, capsys):
     assert main(["check", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "[plant] keyframe: no keyframe named 'nope'" in err[0], err
+
+
+def test_a_keyframe_leaves_the_models_reference_pose_and_constants_alone():
+    """Bug: the key was written into qpos0, from which MuJoCo measures joint equalities
+    and (at mj_setConst) tendon and actuator lengths: a keyframe then moved a gripper's
+    coupling. The plant writes the key's pose after each reset instead."""
+    plain, keyed = _plant(), _plant("tail_out")
+    np.testing.assert_array_equal(keyed.model.qpos0, plain.model.qpos0)
+    keyed.set_params(**{f: getattr(keyed.params, f) for f in ()})  # (a no-op change)
+    np.testing.assert_array_equal(keyed.model.actuator_length0, plain.model.actuator_length0)

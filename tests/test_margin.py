@@ -276,6 +276,8 @@ def test_a_push_is_searched_upwards_from_no_push(tmp_path):
     (["--axis", "noise"], "has no natural search range; give --range"),
     (["--axis", "m", "--controllers", "fixed,fixed"], "names one twice"),
     (["--axis", "m", "--controllers", "nosuch"], "nosuch"),
+    (["--axis", "dof_frictionloss:cart_slide", "--plant", "mujoco"],
+     "is 0 in this model: margin searches a scale of its value"),
 ])
 def test_bad_input_is_one_line_exit_2_and_nothing_written(tmp_path, capsys, args, says):
     out = tmp_path / "mg"
@@ -317,3 +319,12 @@ def test_the_prediction_is_the_plant_after_its_scheduled_change():
     got = predict(ms, "fixed", lines)
     assert got["rho_nominal"] == pytest.approx(
         spectral_radius(A - B @ origin_gain(sc, "fixed")), rel=1e-9)
+
+
+def test_a_line_from_zero_where_everything_fails_stops():
+    """Bug: the relative stop never holds at 0: a push that fails at every size halved
+    towards 0 for ever (1076 evaluations down to 5e-324)."""
+    tried = []
+    got = walk(Line(0.0, 100.0), lambda v: tried.append(v) or False)
+    assert got["last_pass"] == 0.0 and 0 < got["first_fail"] <= 1e-4
+    assert len(tried) < 30

@@ -494,6 +494,9 @@ def test_a_store_made_before_0_7_is_reported_then_rerun_to_the_same_numbers(tmp_
                       report=False)
     _as_made_before_0_7(out / "results.zarr")
     assert main(["sweep-report", str(out)]) == 0
+    # its episodes replay, held against the numbers it has (a KeyError on 'ise' before)
+    assert main(["replay", str(out), "--cell", "m=2.0", "--seed", "1", "--out",
+                 str(tmp_path / f"rp{grow}"), "--no-figures"]) == 0
     capsys.readouterr()
     values = "m = [1.0, 2.0, 3.0]" if grow else "m = [1.0, 2.0]"
     with caplog.at_level("WARNING", logger="mjfuzzy.sweep"):

@@ -29,7 +29,7 @@ from ..output.names import safe_output_name
 from ..output.progress import progress_bar
 from ..plants.equilibrium import holding_input
 from ..plants.inventory import actuators_of, joints_of, state_joints
-from ..plants.mjcf import JointMap, PlantSpec, load_model, object_labels, start_from_keyframe
+from ..plants.mjcf import JointMap, PlantSpec, keyframe_qpos, load_model, object_labels
 from ..plants.mujoco_plant import MujocoPlant
 from ..scenario.fileformat import FORMAT
 from ..scenario.nominal import with_nominal
@@ -217,9 +217,9 @@ def _draft(xml, out, rules, bandwidth, premises, te, mode, problems=(),
 
     xml = Path(xml)
     model = load_model(xml)
-    if keyframe is not None:
+    if keyframe is not None:  # (init's own copy: the offsets read from its qpos0)
         try:
-            start_from_keyframe(model, keyframe)
+            model.qpos0[:] = keyframe_qpos(model, keyframe)
         except MjfuzzyError as exc:
             raise ConfigError(f"--keyframe: {exc}") from None
     if isinstance(rules, bool) or not isinstance(rules, int) or rules < 1:

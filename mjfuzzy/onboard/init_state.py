@@ -75,8 +75,9 @@ def closed_joints(model, acts) -> dict:
     driver, a four-bar's coupler and rocker): they are no states, and every pose has them
     where the constraint puts them."""
     actuated = {name for a in acts for name in a.joints}
+    ids = [j for j in range(model.njnt) if (model.joint(j).name or f"#{j}") in actuated]
     out = {}
-    for j, why in pinned_joints(model).items():
+    for j, why in pinned_joints(model, keep=ids).items():
         label = model.joint(j).name or f"#{j}"
         if label not in actuated:
             out[label] = why

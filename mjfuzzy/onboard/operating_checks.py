@@ -213,7 +213,7 @@ def _at_origin(plant):
     other joints at the reference configuration), after ``mj_forward``."""
     model = plant.model
     data = mujoco.MjData(model)
-    mujoco.mj_resetData(model, data)
+    plant.reset_data(data, model)
     plant._write(data, np.zeros(plant.n_states))
     mujoco.mj_forward(model, data)
     return model, data
@@ -238,7 +238,7 @@ def ctrl_gains(plant) -> np.ndarray:
     model.actuator_forcelimited[:] = 0
     model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL)
     data = mujoco.MjData(model)
-    mujoco.mj_resetData(model, data)
+    plant.reset_data(data, model)
     plant._write(data, np.zeros(plant.n_states))
     mujoco.mj_forward(model, data)
     f0 = data.actuator_force.copy()
@@ -291,7 +291,7 @@ def contacts_at(plant, x) -> dict:
     if model.npair:
         model.pair_margin[:] += MARGIN_EPS
     data = mujoco.MjData(model)
-    mujoco.mj_resetData(model, data)
+    plant.reset_data(data, model)
     plant._write(data, np.asarray(x, float))
     mujoco.mj_forward(model, data)
     out = {}
@@ -326,7 +326,7 @@ def constraint_findings(scenario, plant, finding) -> list:
     out = []
     for where, x in points:
         d = mujoco.MjData(model)
-        mujoco.mj_resetData(model, d)
+        plant.reset_data(d, model)
         plant._write(d, x)  # the joints outside the state where the constraints put them
         r = equality_residual(model, d)
         if r.size and np.max(np.abs(r)) > 1e3 * RESIDUAL_TOL:

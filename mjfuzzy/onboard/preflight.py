@@ -344,7 +344,7 @@ def _contacts_at_origin(plant) -> list[str]:
 
     model = plant.model
     d = mujoco.MjData(model)
-    mujoco.mj_resetData(model, d)
+    plant.reset_data(d, model)
     plant._write(d, np.zeros(plant.n_states))
     mujoco.mj_forward(model, d)
     moved = set()

@@ -221,12 +221,15 @@ class MujocoBatch(_Rows):
         self.batch.reset()
         k = len(self._qadr)
         qpos, qvel = self._qpos.copy(), self._qvel.copy()
+        if self.proto._key_qpos is not None:  # the spec's keyframe pose, as a reset has it
+            qpos[:] = self.proto._key_qpos
         qpos[:, self._qadr] = self._offset + self._sign * X0[:, :k]
         qvel[:, self._vadr] = self._sign * X0[:, k:]
         if self.proto._movable.size:  # each start where the equality constraints put it
             d = mujoco.MjData(self.proto.model)
             for i in range(self.nsim):
-                ref = self._qpos[i][self._qadr]  # the reset pose: the branch to stay on
+                ref = (self._qpos[i] if self.proto._key_qpos is None
+                       else self.proto._key_qpos)[self._qadr]  # the branch to stay on
                 d.qpos[:], d.qvel[:] = qpos[i], qvel[i]
                 project(self._models[i], d, self.proto._movable, self.proto._pinned, ref)
                 qpos[i], qvel[i] = d.qpos, d.qvel

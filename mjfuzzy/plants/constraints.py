@@ -156,13 +156,18 @@ def _ancestors(model, body: int) -> set:
     return out | {0}
 
 
-def pinned_joints(model) -> dict:
+def pinned_joints(model, keep=()) -> dict:
     """``{joint id: reason}`` for the 1-dof joints whose position an equality constraint
-    fixes given the others: a joint equality's first joint (``joint1 = poly(joint2)``), and
-    every hinge and slide of a loop that a connect or weld closes (the bodies from each of
-    its two bodies up to their common ancestor). Only constraints active at ``qpos0``."""
+    fixes given the others: a joint equality's first joint (``joint1 = poly(joint2)``);
+    in a loop that a connect or weld closes (the bodies from each of its two bodies, or
+    sites', up to their common ancestor), as many of the loop's hinges and slides as the
+    constraint takes degrees of freedom (the rank of its rows' Jacobian at ``qpos0``: a
+    four-bar's connect 2 of its 3 hinges, a five-bar's 2 of 4), chosen deepest first among
+    the joints not in ``keep`` (ids: the actuated ones, which stay states). Only
+    constraints active at ``qpos0``."""
     out = {}
     names = equality_names(model)
+    keep = set(int(j) for j in keep)
     for i in range(model.neq):
         if not model.eq_active0[i]:
             continue
@@ -173,11 +178,41 @@ def pinned_joints(model) -> dict:
             out.setdefault(a, f"slaved to joint {other!r} by the equality '{names[i]}'"
                            if other else f"held fixed by the equality '{names[i]}'")
         elif kind in (int(mujoco.mjtEq.mjEQ_CONNECT), int(mujoco.mjtEq.mjEQ_WELD)):
-            if int(model.eq_objtype[i]) != int(mujoco.mjtObj.mjOBJ_BODY):
-                continue  # (a site pair: the same loop, not traced here)
+            if int(model.eq_objtype[i]) == int(mujoco.mjtObj.mjOBJ_SITE):  # site1/site2
+                a, b = int(model.site_bodyid[a]), int(model.site_bodyid[b])
             common = _ancestors(model, a) & _ancestors(model, b)
             loop = _chain(model, a, common) + _chain(model, b, common)
-            for j in range(model.njnt):
-                if int(model.jnt_bodyid[j]) in loop and int(model.jnt_type[j]) in _HINGE_SLIDE:
-                    out.setdefault(j, f"in the loop the equality '{names[i]}' closes")
+            joints = [j for j in range(model.njnt) if int(model.jnt_bodyid[j]) in loop
+                      and int(model.jnt_type[j]) in _HINGE_SLIDE]
+            for j in _loop_pins(model, i, joints, keep | set(out)):
+                out.setdefault(j, f"in the loop the equality '{names[i]}' closes")
     return out
+
+
+def _loop_pins(model, i: int, joints: list, keep: set) -> list:
+    """Of a loop's ``joints``, the ones equality ``i`` pins: as many as the rank of its
+    rows' Jacobian over all of them, deepest first among those not in ``keep``, each
+    taken where it adds to the rank."""
+    if not joints:
+        return []
+    data = mujoco.MjData(model)
+    mujoco.mj_resetData(model, data)
+    r = equality_residual(model, data)
+    rows = np.flatnonzero(data.efc_type[:data.nefc]
+                          == int(mujoco.mjtConstraint.mjCNSTR_EQUALITY))
+    mine = data.efc_id[rows] == i
+    qadr = [int(model.jnt_qposadr[j]) for j in joints]
+    J = _jacobian(model, data, qadr, r, 1e-7)[mine]
+    if not J.size:
+        return []
+    scale = max(float(np.abs(J).max()), 1e-300)
+    need = int(np.linalg.matrix_rank(J, tol=1e-6 * scale))
+    chosen: list[int] = []
+    for c in sorted(range(len(joints)), key=lambda c: -joints[c]):  # deepest first
+        if len(chosen) == need:
+            break
+        if joints[c] in keep:
+            continue
+        if np.linalg.matrix_rank(J[:, chosen + [c]], tol=1e-6 * scale) > len(chosen):
+            chosen.append(c)
+    return [joints[c] for c in chosen]

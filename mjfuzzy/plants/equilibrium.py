@@ -31,7 +31,7 @@ def _posed(plant, model, x):
     """A fresh MjData at the paper state ``x`` (joints outside the state at the model's
     reference configuration, every velocity and acceleration zero but x's own)."""
     d = mujoco.MjData(model)
-    mujoco.mj_resetData(model, d)
+    plant.reset_data(d, model)
     plant._write(d, np.asarray(x, float))
     return d
 

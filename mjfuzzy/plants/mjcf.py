@@ -18,7 +18,7 @@ import numpy as np
 from ..errors import ConfigError, ModelError, UnknownNameError, not_a_file, read_text_file
 from . import mjlog  # noqa: F401 - MuJoCo's warnings go to logging, not MUJOCO_LOG.TXT
 
-__all__ = ["object_id", "object_labels", "start_from_keyframe", "JointMap", "PlantSpec",
+__all__ = ["object_id", "object_labels", "keyframe_qpos", "JointMap", "PlantSpec",
            "load_model", "parse_joint_maps", "parse_spec_file", "spec_from_dict",
            "LINEARIZE_DEFAULTS", "check_linearize", "linearize_flags"]
 
@@ -370,15 +370,14 @@ def object_id(model, kind: str, name: str) -> int:
     return int(i)
 
 
-def start_from_keyframe(model, name: str | None) -> None:
-    """Make ``model``'s reset pose (``qpos0``, where ``mj_resetData`` puts every episode and
-    every linearization) the keyframe ``name``'s qpos (a name or ``#K``; None: nothing).
-    The model's compiled constants (tendon and actuator lengths at ``qpos0``) stay as
-    compiled. The model must be the caller's own copy (:func:`load_model` gives one)."""
+def keyframe_qpos(model, name: str | None) -> np.ndarray | None:
+    """The qpos of ``model``'s keyframe ``name`` (a name or ``#K``; None: None). The model
+    is not changed: its ``qpos0`` is also what joint equalities and the compiled lengths
+    (tendons, actuators) are measured from, so a plant writes the key's pose after each
+    reset instead (:meth:`~mjfuzzy.plants.mujoco_plant.MujocoPlant.reset_data`)."""
     if name is None:
-        return
-    k = object_id(model, "keyframe", name)
-    model.qpos0[:] = model.key_qpos[k]
+        return None
+    return np.array(model.key_qpos[object_id(model, "keyframe", name)], float)
 
 
 def joint_indices(model, joints) -> tuple[np.ndarray, np.ndarray]:

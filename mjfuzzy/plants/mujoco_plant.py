@@ -30,10 +30,10 @@ from .mjcf import (
     actuator_indices,
     body_index,
     joint_indices,
+    keyframe_qpos,
     linearize_flags,
     load_model,
     object_id,
-    start_from_keyframe,
 )
 from .mjlog import install as install_warning_handler
 from .mjlog import take_messages
@@ -133,7 +133,7 @@ class MujocoPlant(Plant):
         else:
             self.substeps = int(spec.substeps)
             model.opt.timestep = spec.dt / self.substeps
-        start_from_keyframe(model, spec.keyframe)  # every reset starts there
+        self._key_qpos = keyframe_qpos(model, spec.keyframe)  # every reset starts there
         self.spec = spec
         self.model = model
         self.data = mujoco.MjData(model)
@@ -237,9 +237,16 @@ class MujocoPlant(Plant):
         mujoco.mj_forward(model, data)
 
     # ------------------------------------------------------------------ Plant interface
+    def reset_data(self, d, model=None) -> None:
+        """``mj_resetData`` on ``d`` (of ``model``: default the plant's), then the spec's
+        keyframe pose where it has one: where every state is written."""
+        mujoco.mj_resetData(self.model if model is None else model, d)
+        if self._key_qpos is not None:
+            d.qpos[:] = self._key_qpos
+
     def reset(self, x0) -> np.ndarray:
         x0 = check_array("x0", x0, (self.n_states,))
-        mujoco.mj_resetData(self.model, self.data)
+        self.reset_data(self.data)
         self._write(self.data, x0)
         mujoco.mj_forward(self.model, self.data)
         self.state = self._read(self.data)
@@ -339,7 +346,7 @@ class MujocoPlant(Plant):
         X = np.broadcast_to(x, batch + x.shape[-1:]).reshape(-1, self.n_states)
         U = np.broadcast_to(u, batch + u.shape[-1:]).reshape(-1, self.n_inputs)
         d = self._scratch
-        mujoco.mj_resetData(model, d)
+        self.reset_data(d, model)
         base = np.empty(self._state_size)
         mujoco.mj_getState(model, d, base, _SIG)  # [time, qpos, qvel, act, ...]
         init = np.repeat(base[None], X.shape[0], axis=0)

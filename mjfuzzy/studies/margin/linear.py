@@ -10,8 +10,9 @@ nominal model's discrete LQR). The loop is stable while the spectral radius
 rho(A(v) - B(v) K) < 1: ``rho_one`` is where it crosses 1 (e.g. a gear scale s multiplies
 B: rho(A - s B K) = 1). From small starts a run of N steps settles (the settle rule's
 band ``tol`` times max |x_i(0)|, held ``hold`` samples) only if its slowest mode has
-decayed into the band by step N - hold: ``settle`` is where it no longer has
-(:func:`settle_excess`: the dominant eigenvalue and its mode's share of the start), the
+decayed into the band by step N - hold: ``settle`` is where the linear loop's own
+response from x0 (:func:`settle_excess`: powers of A - B K) no longer stays in the band
+over the run's last ``hold`` samples, the
 breaking point a margin's settled criterion should find once the run is long against
 that mode; it tends to ``rho_one`` as N grows (slowly where rho changes slowly along the
 axis).
@@ -114,30 +115,43 @@ def predict(ms, controller: str, lines: dict) -> dict:
     span = int(base["steps"]) - rule.hold  # the last step a run can start to settle at
     settles = rule.scale == "x0" and rule.norm == "max" and span > 0 and np.any(x0)
     out = {"predicted": True, "rho_nominal": nominal}
-    for name, line in lines.items():
-        out[name] = {"rho_one": _crossing(lambda v: np.log(spectral_radius(loop(v))), line),
-                     "settle": _crossing(lambda v: settle_excess(loop(v), x0, rule.tol, span),
-                                         line) if settles else None}
+    try:
+        _directions(out, lines, loop, x0, rule, span, int(base["steps"]), settles)
+    except (MjfuzzyError, np.linalg.LinAlgError, ValueError) as exc:  # a probe's model
+        return {"predicted": False, "why": f"the linear model failed along the axis ({exc})"}
     return out
 
 
-def settle_excess(M, x0, tol: float, span: int) -> float:
-    """How far the slowest mode of ``x+ = M x`` from ``x0`` is from the settle band after
-    ``span`` steps, in log units (> 0: not settled): the dominant eigenvalue lambda with
-    right and left eigenvectors v, w (w^H v = 1) leaves x(k) ~ lambda^k (w^H x0) v, so
-    max_i |x_i(span)| <= tol max_i |x0_i| needs span ln|lambda| + ln C <= ln tol, with
-    C = c |w^H x0| max_i |v_i| / max_i |x0_i| (c = 2 for a complex pair: both modes).
-    Where ``x0`` has no component along that mode, the next mode is the slowest seen."""
-    lam, V = np.linalg.eig(M)
-    W = np.linalg.inv(V)  # rows: the left eigenvectors, scaled so that W V = I
-    amp = np.abs(W @ x0) * np.max(np.abs(V), axis=0)
-    c = np.where(np.abs(lam.imag) > 1e-12, 2.0, 1.0)
-    seen = amp > 1e-12 * np.max(np.abs(x0))
-    if not seen.any():
-        return -np.inf
-    rate = np.where(seen, np.log(np.maximum(np.abs(lam), 1e-300)), -np.inf)
-    j = int(np.argmax(rate))
-    return float(span * rate[j] + np.log(c[j] * amp[j] / np.max(np.abs(x0))) - np.log(tol))
+def _directions(out, lines, loop, x0, rule, span, steps, settles) -> None:
+    """Each direction's crossings into ``out``."""
+    for name, line in lines.items():
+        out[name] = {"rho_one": _crossing(lambda v: np.log(spectral_radius(loop(v))), line),
+                     "settle": _crossing(lambda v: settle_excess(loop(v), x0, rule.tol, span,
+                                                                 steps),
+                                         line) if settles else None}
+
+
+def settle_excess(M, x0, tol: float, span: int, steps: int | None = None) -> float:
+    """How far the linear loop ``x+ = M x`` from ``x0`` is from having settled, in log
+    units (> 0: not settled): the largest ``max_i |x_i(k)|`` over the samples a settled run
+    must hold (k from ``span`` to ``steps``, default ``span``), against the band ``tol
+    max_i |x0_i|``. The loop's own response (powers of M), so its transient and a nearly
+    repeated eigenvalue count as they are (the dominant mode alone overstated the
+    amplitude where two eigenvalues meet)."""
+    x = np.asarray(x0, float)
+    band = tol * float(np.max(np.abs(x)))
+    steps = span if steps is None else steps
+    M = np.asarray(M, float)
+    worst = 0.0
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(steps + 1):
+            size = float(np.max(np.abs(x)))
+            if not np.isfinite(size):  # it blew up: not settled (NaN would compare False)
+                return np.inf
+            if k >= span:
+                worst = max(worst, size)
+            x = M @ x
+    return float(np.log(max(worst, 1e-300)) - np.log(band))
 
 
 def _crossing(excess, line) -> float | None:

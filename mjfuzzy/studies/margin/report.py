@@ -63,8 +63,8 @@ def margin_markdown(record: dict, title: str) -> str:
         lines += ["", "## The linear loop's prediction", "",
                   "rho(A(v) - B(v) K): the true plant linearized at the origin at each value v, "
                   "the law's gain K at the origin. `rho = 1` is the stability boundary; "
-                  "`settle` is where the slowest mode (the dominant eigenvalue and its share of "
-                  "x0) no longer decays into the settle band by the run's end: the point a run "
+                  "`settle` is where the linear loop's own response from x0 (powers of A - B K) "
+                  "no longer stays in the settle band over the run's last samples: the point a run "
                   "of N steps from small starts stops settling. \"in\": the search's interval "
                   "(widened by the tolerance) holds the settle prediction; \"**no**\": the "
                   "runs break for a reason the linear loop lacks (the median saturated share "

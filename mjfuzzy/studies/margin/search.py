@@ -37,7 +37,8 @@ class Line:
     integer : bool
         Whole values only (a delay): the search stops at neighbours.
     tol : float
-        Stop once ``|first_fail - last_pass| <= tol * max(|first_fail|, |last_pass|)``.
+        Stop once ``|first_fail - last_pass| <= tol * max(|first_fail|, |last_pass|)``
+        (or 1e-6 of the range, for a line from 0).
     """
 
     nominal: float
@@ -79,7 +80,10 @@ class Line:
         line)."""
         if self.integer:
             return abs(a - b) <= 1
-        return abs(a - b) <= self.tol * max(abs(a), abs(b))
+        # relative, and six decades below the range (a line from 0 whose every value
+        # fails would otherwise halve towards 0 for ever)
+        return abs(a - b) <= max(self.tol * max(abs(a), abs(b)),
+                                 1e-6 * abs(self.end - self.nominal))
 
 
 def walk(line: Line, passes: Callable[[float], bool]) -> dict:

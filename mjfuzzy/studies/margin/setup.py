@@ -16,6 +16,8 @@ import math
 from dataclasses import dataclass
 
 from ...errors import ConfigError
+from ...plants.fields import resolve_field
+from ..sweep.build import cell_scenario
 from ..sweep.spec import SweepSpec, resolve
 from ..sweep.stats import wilson_interval
 from .search import Line
@@ -187,11 +189,30 @@ def resolve_margin(scenario: str, axis: str, controllers, *, plant=None, steps=N
         raise ConfigError(f"--axis {axis!r} has no single nominal value in this scenario "
                           f"(got {nominal!r}); a breaking point is a change from one")
     nominal = float(nominal)
+    if scale and kind in ("param", "field"):
+        _check_scalable(sweep, axis, kind, names[0])
     if not low <= nominal <= high:
         raise ConfigError(f"--range [{low:g}, {high:g}] must contain the axis's nominal "
                           f"value {nominal:g}")
     return MarginSpec(sweep, axis, kind, scale, nominal, low, high, tuple(names),
                       float(target), float(tol))
+
+
+def _check_scalable(sweep, axis: str, kind: str, controller: str) -> None:
+    """Refuse a scale axis whose nominal value is 0 (a field the model leaves at 0, e.g. a
+    frictionloss): every scale of it is 0, and the study would find nothing."""
+    meta = {axis: {"kind": kind, "scale": True},
+            "controller": {"kind": "controller", "scale": False}}
+    sc, proto = cell_scenario(sweep.base, meta, {axis: 1.0, "controller": controller},
+                              allow_python=True)
+    if kind == "param":
+        value = float(getattr(sc.params, axis))
+    else:
+        value = float(resolve_field(proto.model, axis).read(proto.model))
+    if value == 0:
+        raise ConfigError(f"--axis {axis!r} is 0 in this model: margin searches a scale of "
+                          "its value, and every scale of 0 is 0; give it a value in the "
+                          "model, or sweep its absolute values (a sweep axis with values)")
 
 
 def _range(axis: str, given, range_kind: str, scale: bool) -> tuple[float, float]:

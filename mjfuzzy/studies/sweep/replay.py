@@ -145,7 +145,9 @@ def replay_episode(folder, cell: dict, controller: str | None, seed: int,
     check_python_consent(ds, f"{folder}", allow_python)
     meta = {a["name"]: {"kind": a["kind"], "scale": a["scale"]} for a in spec["axes"]}
     tr, one = run_episode(base, meta, values, seed)
-    stored = {var: ds[var].values[index + (seed,)].item() for var in EPISODE_VARS}
+    # (a store made before 0.7.0 lacks its newer variables: those are not compared)
+    stored = {var: ds[var].values[index + (seed,)].item() for var in EPISODE_VARS
+              if var in ds}
     compared = compare_numbers(stored, episode_metrics(tr))
     record = {"store": str(folder), "cell": values, "seed": seed,
               "noise_seed": one.seed, "x0": list(one.x0),

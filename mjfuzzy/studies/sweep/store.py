@@ -128,7 +128,10 @@ def _upgrade(path: Path, spec: SweepSpec) -> int:
     bits every run: only the new metrics are added). Returns how many cells it had."""
     import zarr  # deferred: zarr: only for sweep stores
 
-    missing = [k for k in ADDED_0_7 if not (path / k).is_dir()]
+    # what xarray reads (the consolidated metadata), not the folders: an upgrade killed
+    # after it made some arrays is finished by the next one
+    listed = json.loads((path / ".zmetadata").read_text()).get("metadata", {})
+    missing = [k for k in ADDED_0_7 if f"{k}/.zarray" not in listed]
     if not missing:
         return 0
     g = zarr.open_group(str(path), mode="r+", zarr_format=2)
@@ -136,9 +139,10 @@ def _upgrade(path: Path, spec: SweepSpec) -> int:
         {"coordinates": " ".join(a.name for a in spec.axes)}
     keys = g["cell_key"]
     stored = int(np.count_nonzero(keys[...]))
+    keys[...] = np.zeros(keys.shape, keys.dtype)  # first: no cell is kept without them
     for name in missing:
-        _episode_array(g, name, spec, coordinates)
-    keys[...] = np.zeros(keys.shape, keys.dtype)
+        if not (path / name).is_dir():
+            _episode_array(g, name, spec, coordinates)
     zarr.consolidate_metadata(str(path))
     log.warning("mjfuzzy sweep: %s was made before mjfuzzy 0.7.0 and lacks %s; its %d "
                 "stored cell(s) are run again to add them (the same numbers otherwise)",
