@@ -345,37 +345,7 @@ class MujocoPlant(Plant):
         batch = np.broadcast_shapes(x.shape[:-1], u.shape[:-1])
         X = np.broadcast_to(x, batch + x.shape[-1:]).reshape(-1, self.n_states)
         U = np.broadcast_to(u, batch + u.shape[-1:]).reshape(-1, self.n_inputs)
-        d = self._scratch
-        self.reset_data(d, model)
-        base = np.empty(self._state_size)
-        mujoco.mj_getState(model, d, base, _SIG)  # [time, qpos, qvel, act, ...]
-        init = np.repeat(base[None], X.shape[0], axis=0)
-        k = len(self._qadr)
-        init[:, 1 + self._qadr] = self._offset + self._sign * X[:, :k]
-        init[:, 1 + model.nq + self._vadr] = self._sign * X[:, k:]
-        if self._movable.size:  # each start where the equality constraints put it
-            ref = base[1 + self._qadr]
-            for row in init:
-                mujoco.mj_setState(model, d, row, _SIG)
-                project(model, d, self._movable, self._pinned, ref)
-                mujoco.mj_getState(model, d, row, _SIG)
-        ctrl = np.zeros((X.shape[0], 1, model.nu))
-        ctrl[:, 0, self._act] = U
-        take_messages()  # stale texts; what follows is this call's
-        state, _ = rollout.rollout(model, d, init, np.repeat(ctrl, self.substeps, axis=1),
-                                   nstep=self.substeps)
-        bad = [t for t in take_messages() if "unstable" in t or "Nan" in t]
-        if bad:  # MuJoCo reset the state: the map's values are not the physics'
-            raise ModelError(f"{Path(self.spec.xml).name}: the physics became non-finite "
-                             f"within one Te from the states {np.round(X, 4).tolist()[:2]}"
-                             f"{'...' if len(X) > 2 else ''} (MuJoCo: {bad[0]}); a servo's "
-                             "gear or gain far too large (a <default><motor gear> inherited "
-                             "by a <position>?), or a timestep too long for the model")
-        final = state[:, -1]
-        qpos = final[:, 1:1 + model.nq]
-        qvel = final[:, 1 + model.nq:1 + model.nq + model.nv]
-        out = np.concatenate([self._sign * (qpos[:, self._qadr] - self._offset),
-                              self._sign * qvel[:, self._vadr]], axis=-1)
+        out = _step_rows(self, model, X, U)
         return out.reshape(batch + (self.n_states,))
 
     def local_map(self, x, u, params=None):
@@ -411,3 +381,41 @@ class MujocoPlant(Plant):
                   "integrator": mujoco.mjtIntegrator(self.model.opt.integrator).name})
         return d
 
+
+def _step_rows(plant, model, X, U) -> np.ndarray:
+    """One Te of ``model`` from each paper state ``X[i]`` under input ``U[i]``
+    (:meth:`MujocoPlant.transition`'s rows): every start from the reset pose (the spec's
+    keyframe, the equality constraints closed), rolled out over the substeps in one
+    ``rollout`` call; returns the paper states after it, (rows, n)."""
+    d = plant._scratch
+    plant.reset_data(d, model)
+    base = np.empty(plant._state_size)
+    mujoco.mj_getState(model, d, base, _SIG)  # [time, qpos, qvel, act, ...]
+    init = np.repeat(base[None], X.shape[0], axis=0)
+    k = len(plant._qadr)
+    init[:, 1 + plant._qadr] = plant._offset + plant._sign * X[:, :k]
+    init[:, 1 + model.nq + plant._vadr] = plant._sign * X[:, k:]
+    if plant._movable.size:  # each start where the equality constraints put it
+        ref = base[1 + plant._qadr]
+        for row in init:
+            mujoco.mj_setState(model, d, row, _SIG)
+            project(model, d, plant._movable, plant._pinned, ref)
+            mujoco.mj_getState(model, d, row, _SIG)
+    ctrl = np.zeros((X.shape[0], 1, model.nu))
+    ctrl[:, 0, plant._act] = U
+    take_messages()  # stale texts; what follows is this call's
+    state, _ = rollout.rollout(model, d, init, np.repeat(ctrl, plant.substeps, axis=1),
+                               nstep=plant.substeps)
+    bad = [t for t in take_messages() if "unstable" in t or "Nan" in t]
+    if bad:  # MuJoCo reset the state: the map's values are not the physics'
+        raise ModelError(f"{Path(plant.spec.xml).name}: the physics became non-finite "
+                         f"within one Te from the states {np.round(X, 4).tolist()[:2]}"
+                         f"{'...' if len(X) > 2 else ''} (MuJoCo: {bad[0]}); a servo's "
+                         "gear or gain far too large (a <default><motor gear> inherited "
+                         "by a <position>?), or a timestep too long for the model")
+    final = state[:, -1]
+    qpos = final[:, 1:1 + model.nq]
+    qvel = final[:, 1 + model.nq:1 + model.nq + model.nv]
+    out = np.concatenate([plant._sign * (qpos[:, plant._qadr] - plant._offset),
+                          plant._sign * qvel[:, plant._vadr]], axis=-1)
+    return out
