@@ -67,15 +67,13 @@ def spectral_radius(M) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(np.asarray(M, float)))))
 
 
-def _why_not(ms, controller: str) -> str | None:
-    sc = ms.sweep
+def _why_not(ms, controller: str, scenario) -> str | None:
+    """Why ``controller`` has no linear prediction along the axis (``scenario``: the
+    nominal cell's), or None."""
     if controller not in ("fixed", "lqr"):
         return "only the laws linear at the origin (fixed, lqr) are predicted"
     if ms.kind not in ("param", "field"):
         return "the axis does not change the plant's linear model"
-    scenario, _ = cell_scenario(sc.base, ms.meta, {ms.axis: ms.nominal,
-                                                   "controller": controller},
-                                allow_python=True)
     if scenario.model != "linear":
         return "the affine model's law has a feedforward (not linear at the origin)"
     if scenario.delay:
@@ -88,10 +86,12 @@ def predict(ms, controller: str, lines: dict) -> dict:
     ``controller`` along the directions ``lines`` (:meth:`.setup.MarginSpec.lines`), or
     ``{"predicted": False, "why": ...}``. A crossing is None where rho stays on one side
     over the whole range; found to a relative 1e-5 (bisection)."""
-    why = _why_not(ms, controller)
+    base = ms.sweep.base
+    sc, _ = cell_scenario(base, ms.meta, {ms.axis: ms.nominal, "controller": controller},
+                          allow_python=True)  # the nominal cell: its model, delay, settle
+    why = _why_not(ms, controller, sc)
     if why is not None:
         return {"predicted": False, "why": why}
-    base = ms.sweep.base
     cache: dict = {}
 
     def loop(v: float):
@@ -108,8 +108,6 @@ def predict(ms, controller: str, lines: dict) -> dict:
         nominal = spectral_radius(loop(ms.nominal))
     except (MjfuzzyError, np.linalg.LinAlgError, ValueError) as exc:
         return {"predicted": False, "why": f"the gain or the linear model failed ({exc})"}
-    sc, _ = cell_scenario(base, ms.meta, {ms.axis: ms.nominal, "controller": controller},
-                          allow_python=True)
     rule = sc.settle or Settle()
     x0 = np.asarray(sc.x0, float)
     span = int(base["steps"]) - rule.hold  # the last step a run can start to settle at
