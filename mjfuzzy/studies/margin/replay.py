@@ -11,8 +11,8 @@ import numpy as np
 
 from ...errors import ConfigError
 from ...scenario.controller_choice import check_consent
-from ..sweep.cell import EPISODE_VARS, episode_metrics
-from ..sweep.replay import compare_numbers, run_episode
+from ..sweep.cell import EPISODE_VARS
+from ..sweep.replay import replay_against
 from .report import EPISODES, RECORD, read_margin
 
 __all__ = ["replay_margin_episode", "is_margin"]
@@ -95,10 +95,5 @@ def replay_margin_episode(folder, cell: dict, controller: str | None, seed: int,
     meta = {axis: {"kind": spec["kind"], "scale": spec["scale"]},
             "controller": {"kind": "controller", "scale": False}}
     values = {axis: value, "controller": controller}
-    tr, one = run_episode(spec["base"], meta, values, seed)
     stored = {var: arrays[var][row, seed].item() for var in EPISODE_VARS}
-    compared = compare_numbers(stored, episode_metrics(tr))
-    out = {"store": str(folder), "cell": values, "seed": seed, "noise_seed": one.seed,
-           "x0": list(one.x0), "matches": all(x["equal"] for x in compared.values()),
-           "numbers": compared}
-    return tr, out
+    return replay_against(folder, spec["base"], meta, values, seed, stored)

@@ -25,7 +25,8 @@ from .report import open_sweep
 from .responses import check_python_consent
 from .spec import cell_key
 
-__all__ = ["parse_cell", "find_cell", "replay_episode", "run_episode", "compare_numbers"]
+__all__ = ["parse_cell", "find_cell", "replay_episode", "replay_against", "run_episode",
+           "compare_numbers"]
 
 
 def parse_cell(text: str) -> dict:
@@ -144,10 +145,17 @@ def replay_episode(folder, cell: dict, controller: str | None, seed: int,
                           "key differs): this one would not rebuild it; rerun the sweep")
     check_python_consent(ds, f"{folder}", allow_python)
     meta = {a["name"]: {"kind": a["kind"], "scale": a["scale"]} for a in spec["axes"]}
-    tr, one = run_episode(base, meta, values, seed)
     # (a store made before 0.7.0 lacks its newer variables: those are not compared)
     stored = {var: ds[var].values[index + (seed,)].item() for var in EPISODE_VARS
               if var in ds}
+    return replay_against(folder, base, meta, values, seed, stored)
+
+
+def replay_against(folder, base: dict, meta: dict, values: dict, seed: int, stored: dict):
+    """Run episode ``seed`` of the cell ``values`` again (:func:`run_episode`) and hold
+    its numbers against ``stored`` (``{variable: value}``): ``(trajectory, record)``,
+    the record as ``replay.json`` holds it (a sweep's store or a margin study's)."""
+    tr, one = run_episode(base, meta, values, seed)
     compared = compare_numbers(stored, episode_metrics(tr))
     record = {"store": str(folder), "cell": values, "seed": seed,
               "noise_seed": one.seed, "x0": list(one.x0),
