@@ -12,7 +12,8 @@ import numpy as np
 
 from ..plants.constraints import pinned_joints
 from ..plants.equilibrium import inverse_force
-from ..plants.mjcf import JointMap, PlantSpec
+from ..plants.inventory import floating_base
+from ..plants.mjcf import JointMap, PlantSpec, object_id, object_labels
 from ..plants.mujoco_plant import MujocoPlant
 from .preflight import ILL_CONDITIONED
 
@@ -75,13 +76,10 @@ def closed_joints(model, acts) -> dict:
     driver, a four-bar's coupler and rocker): they are no states, and every pose has them
     where the constraint puts them."""
     actuated = {name for a in acts for name in a.joints}
-    ids = [j for j in range(model.njnt) if (model.joint(j).name or f"#{j}") in actuated]
-    out = {}
-    for j, why in pinned_joints(model, keep=ids).items():
-        label = model.joint(j).name or f"#{j}"
-        if label not in actuated:
-            out[label] = why
-    return out
+    labels = object_labels(model, "joint")
+    ids = [j for j, label in enumerate(labels) if label in actuated]
+    return {labels[j]: why for j, why in pinned_joints(model, keep=ids).items()
+            if labels[j] not in actuated}
 
 
 def left_out_reason(model, label: str, state: set, unreachable, closed=None) -> str:
@@ -93,14 +91,13 @@ def left_out_reason(model, label: str, state: set, unreachable, closed=None) -> 
     if label in unreachable:
         return ("a passive joint the inputs do not reach (a stable mode of it that u cannot "
                 "move, or barely: the PBH test at the origin): it moves on its own")
-    j = next(i for i in range(model.njnt) if (model.joint(i).name or f"#{i}") == label)
-    body = int(model.jnt_bodyid[j])
-    root = int(model.body_rootid[body])
-    per_body = np.bincount(model.jnt_bodyid, minlength=model.nbody)
-    if root == body and per_body[body] >= 2:
+    body = int(model.jnt_bodyid[object_id(model, "joint", label)])
+    if floating_base(model, body):
         return "a floating base's joint (its body's other joints too): it evolves freely"
-    roots = {int(model.body_rootid[model.jnt_bodyid[i]]) for i in range(model.njnt)
-             if (model.joint(i).name or f"#{i}") in state}
+    labels = object_labels(model, "joint")
+    roots = {int(model.body_rootid[model.jnt_bodyid[i]]) for i, name in enumerate(labels)
+             if name in state}
+    root = int(model.body_rootid[body])
     if root not in roots:
         return "a separate body's (not in the actuated chain): it evolves freely"
     return "not reached by any input's chain: it evolves freely"

@@ -184,6 +184,13 @@ def actuators_of(model) -> list[ActuatorInfo]:
     return out
 
 
+def floating_base(model, body: int) -> bool:
+    """Whether ``body`` is a floating base: a root body (its parent the world) with two or
+    more joints (a planar walker's x, z and pitch)."""
+    count = int(np.count_nonzero(np.asarray(model.jnt_bodyid) == body))
+    return int(model.body_rootid[body]) == body and count >= 2
+
+
 def state_joints(model) -> tuple[list[JointInfo], list[ActuatorInfo]]:
     """The default state and input map, both in model order.
 
@@ -199,11 +206,9 @@ def state_joints(model) -> tuple[list[JointInfo], list[ActuatorInfo]]:
     reached = {name for a in acts for name in a.joints}
     by_label = {j.label: j for j in joints}
     roots = {int(model.body_rootid[model.jnt_bodyid[by_label[n].index]]) for n in reached}
-    per_body = np.bincount(model.jnt_bodyid, minlength=model.nbody)
 
     def coupled(j: JointInfo) -> bool:
         body = int(model.jnt_bodyid[j.index])
-        floating = int(model.body_rootid[body]) == body and per_body[body] >= 2
-        return int(model.body_rootid[body]) in roots and not floating
+        return int(model.body_rootid[body]) in roots and not floating_base(model, body)
 
     return [j for j in joints if j.one_dof and (j.label in reached or coupled(j))], acts
