@@ -329,7 +329,11 @@ def test_sigkill_at_random_points_then_resume_equals_an_uninterrupted_sweep(tmp_
     kills, seen = 0, []
     for _ in range(4):
         before = max(_stored(store), 0)
-        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        # the sweep at a lower priority than this test: beside busy processes this test's
+        # polling was starved while the sweep stored its remaining cells, and the "kill"
+        # then came after the last one (CI's timing rerun failed so)
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                preexec_fn=lambda: os.nice(10))
         # kill once this run has stored a new cell, at a random moment after it
         # (usually while the next cell simulates, sometimes while it is being written)
         while proc.poll() is None and _stored(store) <= before:
